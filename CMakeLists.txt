@@ -1,0 +1,79 @@
+cmake_minimum_required(VERSION 3.20)
+project(amortile LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+
+option(AMORTILE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(AMORTILE_TESTS "Build the test suite" ON)
+
+# Warnings on. No FMA contraction: the CPU twins must round exactly as the kernels do
+# (the kernels say #pragma OPENCL FP_CONTRACT OFF).
+add_compile_options(-Wall -Wextra -ffp-contract=off)
+if(AMORTILE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(OpenCL REQUIRED)
+find_package(OpenImageIO CONFIG REQUIRED)
+# bookworm's OpenImageIO config lists /usr/include/opencv4, which exists only with libopencv-dev.
+foreach(_p INTERFACE_INCLUDE_DIRECTORIES INTERFACE_SYSTEM_INCLUDE_DIRECTORIES)
+  get_target_property(_d OpenImageIO::OpenImageIO ${_p})
+  if(_d)
+    list(FILTER _d EXCLUDE REGEX "opencv4")
+    set_target_properties(OpenImageIO::OpenImageIO PROPERTIES ${_p} "${_d}")
+  endif()
+endforeach()
+find_package(glm CONFIG REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+
+# Kernels are real .cl files, embedded at build time as raw string literals (cmake/embed.cmake).
+file(GLOB AMORTILE_KERNELS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/kernels/*.cl ${CMAKE_SOURCE_DIR}/kernels/*.h)
+set(AMORTILE_EMBEDDED ${CMAKE_BINARY_DIR}/generated/embedded_kernels.cpp)
+string(REPLACE ";" "|" AMORTILE_KERNEL_LIST "${AMORTILE_KERNELS}")
+add_custom_command(
+  OUTPUT ${AMORTILE_EMBEDDED}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${AMORTILE_EMBEDDED} "-DFILES=${AMORTILE_KERNEL_LIST}" -P ${CMAKE_SOURCE_DIR}/cmake/embed.cmake
+  DEPENDS ${AMORTILE_KERNELS} ${CMAKE_SOURCE_DIR}/cmake/embed.cmake
+  COMMENT "Embedding OpenCL kernels" VERBATIM)
+
+file(GLOB AMORTILE_SOURCES CONFIGURE_DEPENDS
+  ${CMAKE_SOURCE_DIR}/host/*.cpp ${CMAKE_SOURCE_DIR}/raster/*.cpp ${CMAKE_SOURCE_DIR}/amort/*.cpp)
+list(REMOVE_ITEM AMORTILE_SOURCES ${CMAKE_SOURCE_DIR}/host/main.cpp)
+add_library(amortile_core STATIC ${AMORTILE_SOURCES} ${AMORTILE_EMBEDDED})
+target_include_directories(amortile_core PUBLIC ${CMAKE_SOURCE_DIR})
+target_compile_definitions(amortile_core PUBLIC
+  CL_HPP_TARGET_OPENCL_VERSION=120 CL_HPP_MINIMUM_OPENCL_VERSION=120 CL_HPP_ENABLE_EXCEPTIONS
+  AMORTILE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_link_libraries(amortile_core PUBLIC OpenCL::OpenCL OpenImageIO::OpenImageIO glm::glm ZLIB::ZLIB
+  nlohmann_json::nlohmann_json)
+
+add_executable(amortile host/main.cpp)
+target_link_libraries(amortile PRIVATE amortile_core)
+
+file(GLOB AMORTILE_BENCH CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/*.cpp)
+foreach(_b ${AMORTILE_BENCH})
+  get_filename_component(_n ${_b} NAME_WE)
+  add_executable(${_n} ${_b})
+  target_link_libraries(${_n} PRIVATE amortile_core)
+endforeach()
+
+if(AMORTILE_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  file(GLOB AMORTILE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/*.cpp)
+  add_executable(amortile_tests ${AMORTILE_TEST_SOURCES})
+  target_link_libraries(amortile_tests PRIVATE amortile_core GTest::gtest)
+  target_compile_definitions(amortile_tests PRIVATE
+    AMORTILE_BIN="$<TARGET_FILE:amortile>" AMORTILE_BUILD_DIR="${CMAKE_BINARY_DIR}")
+  add_dependencies(amortile_tests amortile)
+  # One process for the whole suite: one shared OpenCL context, kernels cached in the build folder.
+  add_test(NAME amortile_tests COMMAND amortile_tests)
+  set_tests_properties(amortile_tests PROPERTIES
+    ENVIRONMENT "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;AMORTILE_DEVICE=")
+endif()

@@ -1,0 +1,166 @@
+#include "host/cl_runtime.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cstdlib>
+#include <memory>
+
+#include "host/error.h"
+
+namespace amortile {
+
+const char* cl_error_name(cl_int code) {
+  switch (code) {
+    case CL_DEVICE_NOT_FOUND: return "CL_DEVICE_NOT_FOUND";
+    case CL_MEM_OBJECT_ALLOCATION_FAILURE: return "CL_MEM_OBJECT_ALLOCATION_FAILURE";
+    case CL_OUT_OF_RESOURCES: return "CL_OUT_OF_RESOURCES";
+    case CL_OUT_OF_HOST_MEMORY: return "CL_OUT_OF_HOST_MEMORY";
+    case CL_BUILD_PROGRAM_FAILURE: return "CL_BUILD_PROGRAM_FAILURE";
+    case CL_INVALID_VALUE: return "CL_INVALID_VALUE";
+    case CL_INVALID_BUFFER_SIZE: return "CL_INVALID_BUFFER_SIZE";
+    case CL_INVALID_KERNEL_ARGS: return "CL_INVALID_KERNEL_ARGS";
+    case CL_INVALID_WORK_GROUP_SIZE: return "CL_INVALID_WORK_GROUP_SIZE";
+    case CL_INVALID_GLOBAL_WORK_SIZE: return "CL_INVALID_GLOBAL_WORK_SIZE";
+    case CL_INVALID_ARG_SIZE: return "CL_INVALID_ARG_SIZE";
+    case -1001: return "CL_PLATFORM_NOT_FOUND_KHR";
+    default: return "an OpenCL error";
+  }
+}
+
+void rethrow_cl_error(const cl::Error& e, const std::string& what) {
+  std::string msg = what + ": " + e.what() + " failed with " + cl_error_name(e.err()) + " (" +
+                    std::to_string(e.err()) + ")";
+  if (e.err() == CL_MEM_OBJECT_ALLOCATION_FAILURE || e.err() == CL_OUT_OF_RESOURCES ||
+      e.err() == CL_INVALID_BUFFER_SIZE)
+    msg += "; the device ran out of memory: try a smaller --size or another --device";
+  throw DeviceError(msg);
+}
+
+static const char* kNoPlatform =
+    "no OpenCL platform found: install an OpenCL driver, e.g. `apt-get install pocl-opencl-icd` for the "
+    "CPU (or your GPU vendor's ICD), and check that /etc/OpenCL/vendors lists it";
+
+std::vector<DeviceEntry> list_devices() {
+  std::vector<cl::Platform> platforms;
+  try {
+    cl::Platform::get(&platforms);
+  } catch (const cl::Error&) {
+    throw DeviceError(kNoPlatform);
+  }
+  if (platforms.empty()) throw DeviceError(kNoPlatform);
+  std::vector<DeviceEntry> out;
+  for (auto& p : platforms) {
+    std::vector<cl::Device> devices;
+    try {
+      p.getDevices(CL_DEVICE_TYPE_ALL, &devices);
+    } catch (const cl::Error&) {
+      continue;   // a platform without devices
+    }
+    for (auto& d : devices) {
+      DeviceEntry e;
+      e.index = out.size();
+      e.platform = p.getInfo<CL_PLATFORM_NAME>();
+      e.name = d.getInfo<CL_DEVICE_NAME>();
+      e.version = d.getInfo<CL_DEVICE_VERSION>();
+      cl_device_type t = d.getInfo<CL_DEVICE_TYPE>();
+      e.type = (t & CL_DEVICE_TYPE_GPU) ? "GPU" : (t & CL_DEVICE_TYPE_CPU) ? "CPU"
+             : (t & CL_DEVICE_TYPE_ACCELERATOR) ? "accelerator" : "other";
+      e.cl_platform = p;
+      e.cl_device = d;
+      // The names end in a NUL on some platforms.
+      for (std::string* s : {&e.platform, &e.name, &e.version})
+        while (!s->empty() && s->back() == '\0') s->pop_back();
+      out.push_back(std::move(e));
+    }
+  }
+  if (out.empty()) throw DeviceError(kNoPlatform);
+  return out;
+}
+
+static std::string lower(std::string s) {
+  for (char& c : s) c = (char)std::tolower((unsigned char)c);
+  return s;
+}
+
+DeviceEntry select_device(const std::string& selector_in) {
+  std::string selector = selector_in;
+  if (selector.empty()) {
+    const char* env = std::getenv("AMORTILE_DEVICE");
+    if (env) selector = env;
+  }
+  std::vector<DeviceEntry> devices;
+  try {
+    devices = list_devices();
+  } catch (const cl::Error&) {
+    throw DeviceError(kNoPlatform);
+  }
+  if (selector.empty()) {
+    for (auto& d : devices) if (d.type == "GPU") return d;
+    for (auto& d : devices) if (d.type == "CPU") return d;
+    return devices.front();
+  }
+  bool numeric = std::all_of(selector.begin(), selector.end(), [](char c) { return std::isdigit((unsigned char)c); });
+  if (numeric) {
+    std::size_t i = std::stoul(selector);
+    if (i < devices.size()) return devices[i];
+  } else {
+    for (auto& d : devices)
+      if (lower(d.label()).find(lower(selector)) != std::string::npos) return d;
+  }
+  std::string list;
+  for (auto& d : devices) list += "\n  " + std::to_string(d.index) + ": " + d.label();
+  throw InputError("--device '" + selector + "' matches no OpenCL device; the devices are:" + list +
+                   "\n(give an index or part of a name; `amortile devices` lists them)");
+}
+
+Runtime::Runtime(const std::string& selector) : entry_(select_device(selector)) {
+  try {
+    context_ = cl::Context(entry_.cl_device);
+    queue_ = cl::CommandQueue(context_, entry_.cl_device);
+    compute_units_ = entry_.cl_device.getInfo<CL_DEVICE_MAX_COMPUTE_UNITS>();
+    max_alloc_ = entry_.cl_device.getInfo<CL_DEVICE_MAX_MEM_ALLOC_SIZE>();
+    global_mem_ = entry_.cl_device.getInfo<CL_DEVICE_GLOBAL_MEM_SIZE>();
+    std::string ext = entry_.cl_device.getInfo<CL_DEVICE_EXTENSIONS>();
+    int64_atomics_ = ext.find("cl_khr_int64_base_atomics") != std::string::npos;
+    cl_device_fp_config fp = entry_.cl_device.getInfo<CL_DEVICE_SINGLE_FP_CONFIG>();
+    correctly_rounded_sqrt_ = (fp & CL_FP_CORRECTLY_ROUNDED_DIVIDE_SQRT) != 0;
+  } catch (const cl::Error& e) {
+    rethrow_cl_error(e, "creating an OpenCL context on " + entry_.label());
+  }
+}
+
+Runtime& Runtime::shared() {
+  static std::unique_ptr<Runtime> rt(new Runtime(""));
+  return *rt;
+}
+
+cl::Kernel Runtime::kernel(const std::string& file, const std::string& name, const std::string& defines) {
+  auto key = std::make_pair(file, defines);
+  auto it = programs_.find(key);
+  if (it == programs_.end()) {
+    const auto& files = embedded_kernels();
+    auto f = files.find(file);
+    if (f == files.end()) throw DeviceError("internal: no embedded kernel file '" + file + "'");
+    std::string source = files.at("shared_types.h") + "\n" + files.at("accumulate.h") + "\n" + f->second;
+    // Divide and sqrt must round correctly for the kernels to match their CPU twins bit for bit.
+    std::string options = "-cl-std=CL1.2 " + defines;
+    if (correctly_rounded_sqrt_) options += " -cl-fp32-correctly-rounded-divide-sqrt";
+    cl::Program program(context_, source);
+    try {
+      program.build(std::vector<cl::Device>{entry_.cl_device}, options.c_str());
+    } catch (const cl::Error& e) {
+      std::string log;
+      try { log = program.getBuildInfo<CL_PROGRAM_BUILD_LOG>(entry_.cl_device); } catch (...) {}
+      throw DeviceError("kernel file kernels/" + file + " failed to build on " + entry_.label() +
+                        " with options '" + options + "'; build log:\n" + log);
+    }
+    it = programs_.emplace(key, program).first;
+  }
+  try {
+    return cl::Kernel(it->second, name.c_str());
+  } catch (const cl::Error& e) {
+    rethrow_cl_error(e, "creating kernel " + name + " from kernels/" + file);
+  }
+}
+
+}  // namespace amortile

@@ -1,0 +1,75 @@
+#pragma once
+// The OpenCL host layer: device choice, one context and queue, and a program cache keyed by
+// (kernel file, build options). opencl.hpp's cl:: objects are the RAII wrappers.
+#include <CL/opencl.hpp>
+
+#include <cstddef>
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace amortile {
+
+struct DeviceEntry {
+  std::size_t index;          // position in the flat list that `amortile devices` prints
+  std::string platform;
+  std::string name;
+  std::string type;           // "GPU", "CPU", "accelerator", "other"
+  std::string version;
+  cl::Platform cl_platform;
+  cl::Device cl_device;
+  std::string label() const { return platform + ": " + name; }
+};
+
+// Every device of every platform. Throws DeviceError (saying what to install) when there is none.
+std::vector<DeviceEntry> list_devices();
+
+// Picks by index or by a case-insensitive substring of "platform: device"; an empty selector means
+// $AMORTILE_DEVICE, and if that is empty too, the first GPU, else the first CPU, else the first device.
+DeviceEntry select_device(const std::string& selector);
+
+class Runtime {
+ public:
+  explicit Runtime(const std::string& selector = "");
+  Runtime(const Runtime&) = delete;
+  Runtime& operator=(const Runtime&) = delete;
+
+  // The process-wide runtime (tests, batch): created on first use with the default selector.
+  static Runtime& shared();
+
+  const cl::Context& context() const { return context_; }
+  cl::CommandQueue& queue() { return queue_; }
+  const cl::Device& device() const { return entry_.cl_device; }
+  const DeviceEntry& entry() const { return entry_; }
+  std::string device_label() const { return entry_.label(); }
+  bool is_gpu() const { return entry_.type == "GPU"; }
+  std::size_t compute_units() const { return compute_units_; }
+  std::size_t max_alloc() const { return max_alloc_; }
+  std::size_t global_mem() const { return global_mem_; }
+  bool has_int64_atomics() const { return int64_atomics_; }
+
+  // A kernel from kernels/<file>, built with `defines` (e.g. "-DAT_OWNER_ATOMIC=1"). The source is
+  // shared_types.h + accumulate.h + the file. A build failure throws DeviceError with the build log.
+  cl::Kernel kernel(const std::string& file, const std::string& name, const std::string& defines = "");
+
+ private:
+  DeviceEntry entry_;
+  cl::Context context_;
+  cl::CommandQueue queue_;
+  std::size_t compute_units_ = 1, max_alloc_ = 0, global_mem_ = 0;
+  bool int64_atomics_ = false;
+  bool correctly_rounded_sqrt_ = false;
+  std::map<std::pair<std::string, std::string>, cl::Program> programs_;
+};
+
+// Turns a cl::Error into a DeviceError with the failing call and the code's name.
+[[noreturn]] void rethrow_cl_error(const cl::Error& e, const std::string& what);
+const char* cl_error_name(cl_int code);
+
+// Pads n up to a multiple of m.
+inline std::size_t round_up(std::size_t n, std::size_t m) { return (n + m - 1) / m * m; }
+
+const std::map<std::string, std::string>& embedded_kernels();
+
+}  // namespace amortile

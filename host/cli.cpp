@@ -1,0 +1,526 @@
+#include "host/cli.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <charconv>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "host/cl_runtime.h"
+#include "host/error.h"
+#include "host/image_io.h"
+#include "host/table.h"
+#include "raster/layout.h"
+#include "raster/raster_pass.h"
+#include "raster/shade.h"
+
+namespace amortile {
+
+namespace {
+
+struct OptionSpec {
+  const char* name;
+  const char* value;   // nullptr: a flag without a value
+  const char* help;
+};
+
+const std::vector<OptionSpec>& render_options() {
+  static const std::vector<OptionSpec> specs = {
+      {"data", "PATH", "table to draw: .csv, .csv.gz or .npy (required)"},
+      {"plot", "scatter|splom|pcp", "layout (default scatter)"},
+      {"x", "COL", "scatter: column on the x axis"},
+      {"y", "COL", "scatter: column on the y axis"},
+      {"columns", "A,B,...", "splom / pcp: the columns, in order"},
+      {"x-range", "MIN,MAX", "scatter: x range (default: the data's min..max; both ends inclusive)"},
+      {"y-range", "MIN,MAX", "scatter: y range (default: the data's min..max)"},
+      {"size", "WxH", "image size in pixels (default 800x600)"},
+      {"margin", "PX", "blank border around each plot area (default 0 for scatter, 8 for splom and pcp)"},
+      {"point-size", "PX", "point diameter in pixels; 1 bins each point into its pixel (default 1)"},
+      {"line-width", "PX", "pcp line width; 0 = aliased 1-pixel lines (default 0)"},
+      {"how", "linear|log|cbrt|eq_hist", "transfer function (default eq_hist)"},
+      {"cmap", "NAME", "colormap: viridis, inferno, magma, plasma, fire, greys (default fire)"},
+      {"color-by", "COL", "colour by a categorical (string) column: counts per category, colours mixed"},
+      {"background", "COLOR|transparent", "#rrggbb, #rrggbbaa, a colour name or transparent (default)"},
+      {"out", "FILE", "image to write: .png, .tif/.tiff or .exr"},
+      {"aggregate", "FILE.npy", "write the native accumulation: float32 (H, W), row 0 = top, 1.0 = one point"},
+      {"bad-rows", "error|skip", "malformed CSV rows: stop with an error (default) or skip and count them"},
+      {"device", "INDEX|NAME", "OpenCL device (default $AMORTILE_DEVICE, else the first GPU, else the first CPU)"},
+      {"owner", "auto|private|atomic", "raster kernel shape (default auto: private images on CPUs)"},
+      {"workers", "N", "private images / work-items of the raster pass (default: compute units)"},
+      {"local-size", "N", "work-group size of the raster pass (default 1)"},
+      {"quiet", nullptr, "no progress on stderr"},
+  };
+  return specs;
+}
+
+const char* kTopHelp =
+    "amortile: headless OpenCL density rendering of large tables.\n"
+    "\n"
+    "usage: amortile COMMAND [OPTIONS]\n"
+    "  render   draw one image of a table (scatter, splom or pcp)\n"
+    "  batch    run many renders from a JSON file in one process\n"
+    "  devices  list the OpenCL platforms and devices\n"
+    "\n"
+    "`amortile COMMAND --help` describes a command.\n"
+    "exit codes: 0 success, 1 bad input (file, option, value), 2 device or runtime error\n";
+
+std::string render_help() {
+  std::ostringstream o;
+  o << "usage: amortile render --data PATH [OPTIONS]\n\n"
+       "Draws a density image of a table. Example:\n"
+       "  amortile render --data flights-3m.csv.gz --plot pcp --columns day,hour,delay,distance \\\n"
+       "      --size 1920x1080 --how eq_hist --cmap fire --out pcp.png\n\noptions:\n";
+  for (auto& s : render_options()) {
+    std::string left = std::string("  --") + s.name + (s.value ? std::string(" ") + s.value : "");
+    o << left << std::string(left.size() < 34 ? 34 - left.size() : 1, ' ') << s.help << "\n";
+  }
+  o << "\nexit codes: 0 success, 1 bad input, 2 device or runtime error. Outputs are written to a\n"
+       "temporary file and renamed, so a failure never leaves a partial file.\n";
+  return o.str();
+}
+
+const char* kBatchHelp =
+    "usage: amortile batch JOBS.json [--device INDEX|NAME] [--quiet]\n\n"
+    "Runs many renders in one process, sharing the device context, the compiled kernels and the loaded\n"
+    "tables. JOBS.json is a list of jobs (or {\"jobs\": [...]}); a job is an object holding the options\n"
+    "of one `amortile render`, named without the dashes, e.g.\n"
+    "  [{\"data\": \"data/iris.csv\", \"plot\": \"scatter\", \"x\": \"sepal_length\", \"y\": \"sepal_width\",\n"
+    "    \"size\": \"400x400\", \"out\": \"iris.png\"},\n"
+    "   {\"data\": \"data/iris.csv\", \"plot\": \"splom\", \"columns\": [\"sepal_length\", \"petal_length\"],\n"
+    "    \"out\": \"iris-splom.png\"}]\n"
+    "Relative paths are relative to the folder of JOBS.json. All jobs are checked before the first runs;\n"
+    "a job that fails stops the batch with its index in the message.\n"
+    "exit codes: 0 success, 1 bad input, 2 device or runtime error\n";
+
+const char* kDevicesHelp =
+    "usage: amortile devices\n\nLists every OpenCL device as INDEX: PLATFORM: DEVICE (TYPE, VERSION). Pass the\n"
+    "index or part of the name to --device, or set AMORTILE_DEVICE.\n";
+
+// ---- value parsing ---------------------------------------------------------------------------
+
+double parse_number(const std::string& opt, const std::string& text) {
+  double v = 0;
+  auto res = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (res.ec != std::errc() || res.ptr != text.data() + text.size() || !std::isfinite(v))
+    throw InputError("--" + opt + " '" + text + "' is not a number");
+  return v;
+}
+
+int parse_int(const std::string& opt, const std::string& text, int lo, int hi) {
+  long long v = 0;
+  auto res = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (res.ec != std::errc() || res.ptr != text.data() + text.size())
+    throw InputError("--" + opt + " '" + text + "' is not a whole number");
+  if (v < lo || v > hi)
+    throw InputError("--" + opt + " " + text + " is out of range; give " + std::to_string(lo) + ".." + std::to_string(hi));
+  return (int)v;
+}
+
+std::vector<std::string> split(const std::string& s, char sep) {
+  std::vector<std::string> out;
+  std::string cur;
+  for (char c : s) {
+    if (c == sep) { out.push_back(cur); cur.clear(); }
+    else cur += c;
+  }
+  out.push_back(cur);
+  return out;
+}
+
+std::pair<double, double> parse_range(const std::string& opt, const std::string& text) {
+  auto parts = split(text, ',');
+  if (parts.size() != 2) throw InputError("--" + opt + " '" + text + "' is not MIN,MAX");
+  double lo = parse_number(opt, parts[0]), hi = parse_number(opt, parts[1]);
+  if (!(lo < hi)) throw InputError("--" + opt + " " + text + ": MIN must be less than MAX");
+  return {lo, hi};
+}
+
+constexpr long long kMaxPixels = 1ll << 28;   // 16384 x 16384
+
+std::pair<int, int> parse_size(const std::string& text) {
+  auto x = text.find('x');
+  if (x == std::string::npos) throw InputError("--size '" + text + "' is not WIDTHxHEIGHT, e.g. 1920x1080");
+  int w = parse_int("size", text.substr(0, x), 1, 1 << 20);
+  int h = parse_int("size", text.substr(x + 1), 1, 1 << 20);
+  if ((long long)w * h > kMaxPixels)
+    throw InputError("--size " + text + " has " + std::to_string((long long)w * h) + " pixels, more than the " +
+                     std::to_string(kMaxPixels) + " this tool renders; use a smaller size");
+  return {w, h};
+}
+
+std::string extension_of(const std::string& path) {
+  std::string e = std::filesystem::path(path).extension().string();
+  for (char& c : e) c = (char)std::tolower((unsigned char)c);
+  return e;
+}
+
+void check_output_path(const std::string& opt, const std::string& path, const std::set<std::string>& exts) {
+  std::string e = extension_of(path);
+  if (!exts.count(e)) {
+    std::string list;
+    for (auto& x : exts) list += (list.empty() ? "" : ", ") + x;
+    throw InputError("--" + opt + " '" + path + "': unknown extension '" + e + "'; use " + list);
+  }
+  auto dir = std::filesystem::path(path).parent_path();
+  if (dir.empty()) dir = ".";
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec))
+    throw InputError("--" + opt + " '" + path + "': folder '" + dir.string() + "' does not exist; create it first");
+}
+
+// ---- the render command ----------------------------------------------------------------------
+
+struct Progress {
+  bool enabled;
+  std::ostream& err;
+  std::string last;
+  void show(const std::string& what) {
+    if (!enabled) return;
+    err << "\r" << what << std::string(last.size() > what.size() ? last.size() - what.size() : 0, ' ') << std::flush;
+    last = what;
+  }
+  void done() {
+    if (enabled && !last.empty()) err << "\r" << std::string(last.size(), ' ') << "\r" << std::flush;
+    last.clear();
+  }
+};
+
+// What a process keeps between renders: the device, compiled kernels, loaded tables.
+struct Session {
+  std::string device_selector;
+  std::unique_ptr<Runtime> runtime;
+  std::map<std::string, std::shared_ptr<Table>> tables;
+  std::map<std::string, std::shared_ptr<DeviceTable>> device_tables;
+  std::map<std::string, std::unique_ptr<RasterPass>> passes;
+
+  Runtime& rt() {
+    if (!runtime) runtime = std::make_unique<Runtime>(device_selector);
+    return *runtime;
+  }
+};
+
+// A validated render job.
+struct RenderJob {
+  std::string data;
+  LoadOptions load;
+  PlotSpec spec;
+  std::string plot_name;
+  std::string x, y, color_by;
+  ShadeOptions shade;
+  std::string out, aggregate;
+  RasterConfig raster;
+  std::string owner_name = "auto";
+  bool quiet = false;
+};
+
+RenderJob validate_render(const OptionMap& o) {
+  RenderJob j;
+  auto get = [&](const char* k, const std::string& dflt = "") {
+    auto it = o.find(k);
+    return it == o.end() ? dflt : it->second;
+  };
+  j.data = get("data");
+  if (j.data.empty()) throw InputError("render needs --data PATH (a .csv, .csv.gz or .npy table); see --help");
+  std::string br = get("bad-rows", "error");
+  if (br == "error") j.load.bad_rows = BadRows::Error;
+  else if (br == "skip") j.load.bad_rows = BadRows::Skip;
+  else throw InputError("--bad-rows '" + br + "': use error or skip");
+  j.plot_name = get("plot", "scatter");
+  j.spec.kind = parse_plot(j.plot_name);
+  if (o.count("size")) std::tie(j.spec.width, j.spec.height) = parse_size(get("size"));
+  if (o.count("margin")) j.spec.margin = parse_int("margin", get("margin"), 0, 1 << 20);
+  if (o.count("point-size")) {
+    double ps = parse_number("point-size", get("point-size"));
+    if (ps < 1 || ps > 1024) throw InputError("--point-size " + get("point-size") + ": give 1..1024 pixels");
+    j.spec.point_size = (float)ps;
+  }
+  if (o.count("line-width")) {
+    double lw = parse_number("line-width", get("line-width"));
+    if (lw < 0 || lw > 1024) throw InputError("--line-width " + get("line-width") + ": give 0..1024 pixels");
+    j.spec.line_width = (float)lw;
+  }
+  if (j.spec.kind == PlotKind::Scatter) {
+    j.x = get("x");
+    j.y = get("y");
+    if (j.x.empty() || j.y.empty()) throw InputError("--plot scatter needs --x COL and --y COL");
+    j.spec.columns = {j.x, j.y};
+    if (o.count("x-range")) j.spec.x_range = parse_range("x-range", get("x-range"));
+    if (o.count("y-range")) j.spec.y_range = parse_range("y-range", get("y-range"));
+  } else {
+    if (!o.count("columns")) throw InputError("--plot " + j.plot_name + " needs --columns A,B,... (two or more)");
+    j.spec.columns = split(get("columns"), ',');
+    for (auto& c : j.spec.columns)
+      if (c.empty()) throw InputError("--columns '" + get("columns") + "' has an empty column name");
+    if (j.spec.columns.size() < 2) throw InputError("--plot " + j.plot_name + " needs at least two --columns");
+    if (o.count("x-range") || o.count("y-range"))
+      throw InputError("--x-range and --y-range apply to --plot scatter only");
+  }
+  j.shade.how = parse_how(get("how", "eq_hist"));
+  j.shade.cmap = get("cmap", "fire");
+  colormap(j.shade.cmap);   // throws on an unknown name
+  j.shade.background = parse_color(get("background", "transparent"));
+  j.color_by = get("color-by");
+  j.out = get("out");
+  j.aggregate = get("aggregate");
+  if (j.out.empty() && j.aggregate.empty())
+    throw InputError("render needs --out FILE (.png, .tif, .exr) and/or --aggregate FILE.npy");
+  if (!j.out.empty()) check_output_path("out", j.out, {".png", ".tif", ".tiff", ".exr"});
+  if (!j.aggregate.empty()) check_output_path("aggregate", j.aggregate, {".npy"});
+  j.owner_name = get("owner", "auto");
+  if (j.owner_name == "auto") j.raster.owner = Owner::Auto;
+  else if (j.owner_name == "private") j.raster.owner = Owner::Private;
+  else if (j.owner_name == "atomic") j.raster.owner = Owner::Atomic;
+  else throw InputError("--owner '" + j.owner_name + "': use auto, private or atomic");
+  if (o.count("workers")) j.raster.workers = parse_int("workers", get("workers"), 1, 4096);
+  if (o.count("local-size")) j.raster.local_size = parse_int("local-size", get("local-size"), 1, 1024);
+  j.quiet = o.count("quiet") > 0;
+  return j;
+}
+
+void run_render(const RenderJob& j, Session& session, std::ostream& err) {
+  Progress progress{!j.quiet && isatty(fileno(stderr)) != 0, err, {}};
+  std::string key = j.data + (j.load.bad_rows == BadRows::Skip ? "#skip" : "#error");
+  std::shared_ptr<Table> table = session.tables[key];
+  if (!table) {
+    progress.show("loading " + j.data + " ...");
+    table = std::make_shared<Table>(load_table(j.data, j.load));
+    session.tables[key] = table;
+    if (table->skipped_rows && !j.quiet)
+      err << "amortile: skipped " << table->skipped_rows << " malformed rows of " << j.data << "\n";
+  }
+  Scene scene = build_scene(*table, j.spec);
+  int cat_column = -1;
+  std::size_t ncat = 0;
+  if (!j.color_by.empty()) {
+    cat_column = (int)table->column_index(j.color_by);
+    const Column& c = table->columns[cat_column];
+    if (!c.categorical())
+      throw InputError("--color-by '" + j.color_by + "' is a numeric column; colour by a string (categorical) column");
+    ncat = c.categories.size();
+    if (ncat > 64)
+      throw InputError("--color-by '" + j.color_by + "' has " + std::to_string(ncat) +
+                       " categories; at most 64 can be told apart by colour");
+  }
+  Runtime& rt = session.rt();
+  std::shared_ptr<DeviceTable> dt = session.device_tables[key];
+  if (!dt) {
+    progress.show("uploading " + j.data + " ...");
+    dt = std::make_shared<DeviceTable>(upload_table(rt, *table));
+    session.device_tables[key] = dt;
+  }
+  std::string pass_key = j.owner_name + "/" + std::to_string(j.raster.workers) + "/" + std::to_string(j.raster.local_size);
+  auto& pass = session.passes[pass_key];
+  if (!pass) pass = std::make_unique<RasterPass>(rt, j.raster);
+  const Lattice lat = native_lattice(j.spec.width, j.spec.height);
+  const std::size_t n = (std::size_t)j.spec.width * j.spec.height;
+  std::vector<float> total(n, 0.0f);
+  RgbaImage image;
+  if (cat_column < 0) {
+    auto acc = pass->render(*dt, scene, lat, -1, 0.0f,
+                            [&](double f) { progress.show("rendering " + std::to_string(int(f * 100)) + "%"); });
+    total = to_coverage(acc);
+    if (!j.out.empty()) image = shade(total, j.spec.width, j.spec.height, j.shade);
+  } else {
+    std::vector<std::vector<float>> per(ncat);
+    std::vector<std::uint64_t> sum(n, 0);
+    for (std::size_t k = 0; k < ncat; ++k) {
+      auto acc = pass->render(*dt, scene, lat, cat_column, (float)k, [&](double f) {
+        progress.show("rendering category " + std::to_string(k + 1) + "/" + std::to_string(ncat) + " " +
+                      std::to_string(int(f * 100)) + "%");
+      });
+      for (std::size_t i = 0; i < n; ++i) sum[i] += acc[i];
+      per[k] = to_coverage(acc);
+    }
+    total = to_coverage(sum);
+    if (!j.out.empty())
+      image = shade_categorical(per, j.spec.width, j.spec.height, category_colors(ncat), j.shade);
+  }
+  progress.show("writing ...");
+  if (!j.out.empty()) write_image(j.out, image);
+  if (!j.aggregate.empty()) write_npy_f32(j.aggregate, total.data(), j.spec.height, j.spec.width);
+  progress.done();
+}
+
+int run_devices(std::ostream& out) {
+  for (auto& d : list_devices())
+    out << d.index << ": " << d.label() << " (" << d.type << ", " << d.version << ")\n";
+  return kExitOk;
+}
+
+std::string json_value_to_option(const std::string& key, const nlohmann::json& v, std::size_t job) {
+  if (v.is_string()) return v.get<std::string>();
+  if (v.is_boolean()) return v.get<bool>() ? "" : "\x01" "false";
+  if (v.is_number_integer()) return std::to_string(v.get<long long>());
+  if (v.is_number()) {
+    std::ostringstream o;
+    o.precision(17);
+    o << v.get<double>();
+    return o.str();
+  }
+  if (v.is_array()) {
+    std::string s;
+    for (auto& e : v) {
+      if (!e.is_string() && !e.is_number())
+        throw InputError("batch job " + std::to_string(job) + ": \"" + key + "\" must list strings or numbers");
+      s += (s.empty() ? "" : ",") + (e.is_string() ? e.get<std::string>() : json_value_to_option(key, e, job));
+    }
+    return s;
+  }
+  throw InputError("batch job " + std::to_string(job) + ": \"" + key + "\" has a value of the wrong type");
+}
+
+int run_batch(const std::string& path, const OptionMap& global, std::ostream& err) {
+  std::ifstream f(path);
+  if (!f) throw InputError("cannot open batch file '" + path + "'");
+  nlohmann::json doc;
+  try {
+    doc = nlohmann::json::parse(f);
+  } catch (const nlohmann::json::parse_error& e) {
+    throw InputError("batch file '" + path + "' is not valid JSON: " + e.what());
+  }
+  if (doc.is_object() && doc.contains("jobs")) doc = doc["jobs"];
+  if (!doc.is_array()) throw InputError("batch file '" + path + "' must hold a list of jobs (or {\"jobs\": [...]})");
+  const auto base = std::filesystem::path(path).parent_path();
+  std::vector<RenderJob> jobs;
+  std::set<std::string> known;
+  for (auto& s : render_options()) known.insert(s.name);
+  for (std::size_t i = 0; i < doc.size(); ++i) {
+    const auto& job = doc[i];
+    if (!job.is_object()) throw InputError("batch job " + std::to_string(i) + " in '" + path + "' is not an object");
+    OptionMap o;
+    for (auto it = job.begin(); it != job.end(); ++it) {
+      if (!known.count(it.key()) || it.key() == "device")
+        throw InputError("batch job " + std::to_string(i) + " in '" + path + "': unknown option \"" + it.key() +
+                         "\"" + (it.key() == "device" ? " (give --device to `amortile batch`)" : "") +
+                         "; the options are those of `amortile render --help`");
+      std::string v = json_value_to_option(it.key(), it.value(), i);
+      if (v == "\x01" "false") continue;
+      if ((it.key() == "data" || it.key() == "out" || it.key() == "aggregate") && !v.empty() &&
+          std::filesystem::path(v).is_relative())
+        v = (base / v).string();
+      o[it.key()] = v;
+    }
+    if (global.count("quiet")) o["quiet"] = "";
+    try {
+      jobs.push_back(validate_render(o));
+    } catch (const InputError& e) {
+      throw InputError("batch job " + std::to_string(i) + " in '" + path + "': " + e.what());
+    }
+  }
+  Session session;
+  if (global.count("device")) session.device_selector = global.at("device");
+  for (std::size_t i = 0; i < jobs.size(); ++i) {
+    try {
+      run_render(jobs[i], session, err);
+    } catch (const InputError& e) {
+      throw InputError("batch job " + std::to_string(i) + " in '" + path + "': " + e.what());
+    } catch (const DeviceError& e) {
+      throw DeviceError("batch job " + std::to_string(i) + " in '" + path + "': " + e.what());
+    }
+  }
+  if (!global.count("quiet") && isatty(fileno(stderr)))
+    err << "amortile: " << jobs.size() << " jobs done\n";
+  return kExitOk;
+}
+
+}  // namespace
+
+OptionMap parse_options(const std::string& command, const std::vector<std::string>& args) {
+  std::map<std::string, const OptionSpec*> specs;
+  static const OptionSpec batch_specs[] = {{"device", "INDEX|NAME", ""}, {"quiet", nullptr, ""}};
+  if (command == "batch") {
+    for (auto& s : batch_specs) specs[s.name] = &s;
+  } else {
+    for (auto& s : render_options()) specs[s.name] = &s;
+  }
+  OptionMap out;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a.rfind("--", 0) != 0)
+      throw InputError(command + ": unexpected argument '" + a + "'; options start with --, see `amortile " +
+                       command + " --help`");
+    std::string name = a.substr(2), value;
+    bool has_value = false;
+    if (auto eq = name.find('='); eq != std::string::npos) {
+      value = name.substr(eq + 1);
+      name = name.substr(0, eq);
+      has_value = true;
+    }
+    auto it = specs.find(name);
+    if (it == specs.end())
+      throw InputError(command + ": unknown option '--" + name + "'; see `amortile " + command + " --help`");
+    if (it->second->value) {
+      if (!has_value) {
+        if (i + 1 >= args.size()) throw InputError("--" + name + " needs a value: " + it->second->value);
+        value = args[++i];
+      }
+    } else if (has_value) {
+      throw InputError("--" + name + " takes no value");
+    }
+    if (out.count(name)) throw InputError("--" + name + " is given twice");
+    out[name] = value;
+  }
+  return out;
+}
+
+int run_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
+  std::vector<std::string> args(argv + 1, argv + argc);
+  try {
+    if (args.empty() || args[0] == "--help" || args[0] == "-h" || args[0] == "help") {
+      out << kTopHelp;
+      return args.empty() ? kExitBadInput : kExitOk;
+    }
+    const std::string command = args[0];
+    std::vector<std::string> rest(args.begin() + 1, args.end());
+    bool help = std::find(rest.begin(), rest.end(), "--help") != rest.end() ||
+                std::find(rest.begin(), rest.end(), "-h") != rest.end();
+    if (command == "render") {
+      if (help) { out << render_help(); return kExitOk; }
+      RenderJob job = validate_render(parse_options("render", rest));
+      Session session;
+      auto o = parse_options("render", rest);
+      if (o.count("device")) session.device_selector = o["device"];
+      run_render(job, session, err);
+      return kExitOk;
+    }
+    if (command == "batch") {
+      if (help) { out << kBatchHelp; return kExitOk; }
+      if (rest.empty() || rest[0].rfind("--", 0) == 0)
+        throw InputError("batch needs a jobs file: amortile batch JOBS.json (see --help)");
+      std::string path = rest[0];
+      OptionMap global = parse_options("batch", std::vector<std::string>(rest.begin() + 1, rest.end()));
+      return run_batch(path, global, err);
+    }
+    if (command == "devices") {
+      if (help) { out << kDevicesHelp; return kExitOk; }
+      if (!rest.empty()) throw InputError("devices takes no arguments");
+      return run_devices(out);
+    }
+    throw InputError("unknown command '" + command + "'; use render, batch or devices (see amortile --help)");
+  } catch (const InputError& e) {
+    err << "amortile: error: " << e.what() << "\n";
+    return kExitBadInput;
+  } catch (const DeviceError& e) {
+    err << "amortile: device error: " << e.what() << "\n";
+    return kExitDevice;
+  } catch (const cl::Error& e) {
+    err << "amortile: device error: " << e.what() << " failed with " << cl_error_name(e.err()) << "\n";
+    return kExitDevice;
+  } catch (const std::bad_alloc&) {
+    err << "amortile: error: out of host memory; use a smaller --size or a smaller table\n";
+    return kExitDevice;
+  } catch (const std::exception& e) {
+    err << "amortile: error: " << e.what() << "\n";
+    return kExitDevice;
+  }
+}
+
+}  // namespace amortile

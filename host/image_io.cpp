@@ -1,0 +1,297 @@
+// Image and array output. Every writer goes through AtomicFile: the bytes go to a temporary file in
+// the target's folder ("<dir>/.<stem>.tmp-<pid>-<n><ext>", keeping the real extension last so that
+// OpenImageIO picks the right format), which is renamed onto the target only once it is complete.
+// On any failure the temporary is removed and the target is left as it was.
+//
+// Alpha: RgbaImage holds straight (unassociated) alpha, like PNG. PNG and TIFF are written and read
+// with "oiio:UnassociatedAlpha" = 1, so OpenImageIO stores and returns the bytes unchanged. OpenEXR
+// has associated alpha by definition, so EXR files are written as half floats in 0..1 with colour
+// premultiplied by alpha (value / 255 * alpha / 255), and read_image divides it back out.
+#include "host/image_io.h"
+
+#include <OpenImageIO/imageio.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <bit>
+#include <cctype>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <stdexcept>
+#include <system_error>
+
+#include "host/error.h"
+
+namespace amortile {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string in_quotes(const std::string& s) { return "\"" + s + "\""; }
+
+std::string lower(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+// A temporary file beside `target`, removed on destruction unless commit() renamed it onto target.
+class AtomicFile {
+ public:
+  explicit AtomicFile(const std::string& target) : target_(target) {
+    const fs::path t(target);
+    if (t.filename().empty()) throw InputError("cannot write " + in_quotes(target) + ": not a file name");
+    fs::path dir = t.parent_path();
+    const std::string dir_shown = dir.empty() ? "." : dir.string();
+    std::error_code ec;
+    const fs::file_status st = fs::status(dir.empty() ? fs::path(".") : dir, ec);
+    if (!fs::exists(st))
+      throw InputError("cannot write " + in_quotes(target) + ": folder " + in_quotes(dir_shown) +
+                       " does not exist");
+    if (!fs::is_directory(st))
+      throw InputError("cannot write " + in_quotes(target) + ": " + in_quotes(dir_shown) + " is not a folder");
+    static std::atomic<unsigned> counter{0};
+    const std::string name = "." + t.stem().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
+                             std::to_string(counter++) + t.extension().string();
+    temp_ = (dir / name).string();
+  }
+  AtomicFile(const AtomicFile&) = delete;
+  AtomicFile& operator=(const AtomicFile&) = delete;
+  ~AtomicFile() {
+    if (stream_) std::fclose(stream_);
+    if (created_ && !committed_) {
+      std::error_code ec;
+      fs::remove(temp_, ec);
+    }
+  }
+
+  const std::string& temp() const { return temp_; }
+
+  // Creates the temporary (exclusively) and returns a stream on it; the error names the reason.
+  std::FILE* open() {
+    std::FILE* f = std::fopen(temp_.c_str(), "wbx");
+    if (!f) {
+      const int err = errno;
+      throw InputError("cannot write " + in_quotes(target_) + ": " + std::strerror(err) + " (creating " +
+                       in_quotes(temp_) + ")");
+    }
+    created_ = true;
+    stream_ = f;
+    return f;
+  }
+
+  // Creates the temporary and closes it again, for writers (OpenImageIO) that open it themselves.
+  void create_empty() {
+    open();
+    close_stream();
+  }
+
+  void write(const void* data, std::size_t size) {
+    if (size && std::fwrite(data, 1, size, stream_) != size) fail_errno("writing");
+  }
+
+  void close_stream() {
+    std::FILE* f = stream_;
+    stream_ = nullptr;
+    if (f && std::fclose(f) != 0) fail_errno("closing");
+  }
+
+  [[noreturn]] void fail(const std::string& reason) const {
+    throw InputError("cannot write " + in_quotes(target_) + ": " + reason);
+  }
+
+  void commit() {
+    close_stream();
+    std::error_code ec;
+    fs::rename(temp_, target_, ec);
+    if (ec) fail(ec.message());
+    committed_ = true;
+  }
+
+ private:
+  [[noreturn]] void fail_errno(const char* what) {
+    const int err = errno;
+    fail(std::string(std::strerror(err)) + " (" + what + " " + in_quotes(temp_) + ")");
+  }
+
+  std::string target_, temp_;
+  std::FILE* stream_ = nullptr;
+  bool created_ = false, committed_ = false;
+};
+
+enum class Format { Png, Tiff, Exr };
+
+Format format_for(const std::string& path) {
+  const std::string ext = lower(fs::path(path).extension().string());
+  if (ext == ".png") return Format::Png;
+  if (ext == ".tif" || ext == ".tiff") return Format::Tiff;
+  if (ext == ".exr") return Format::Exr;
+  throw InputError("cannot write " + in_quotes(path) + ": unsupported image extension " +
+                   in_quotes(ext.empty() ? std::string("(none)") : fs::path(path).extension().string()) +
+                   "; use .png, .tif, .tiff or .exr");
+}
+
+std::string oiio_error(const OIIO::ImageOutput* out) {
+  std::string e = out ? out->geterror() : std::string();
+  if (e.empty()) e = OIIO::geterror();
+  return e.empty() ? std::string("OpenImageIO reported an error") : e;
+}
+
+void write_oiio(AtomicFile& file, Format format, const RgbaImage& image) {
+  file.create_empty();
+  auto out = OIIO::ImageOutput::create(file.temp());
+  if (!out) file.fail(oiio_error(nullptr));
+  OIIO::ImageSpec spec(image.width, image.height, 4,
+                       format == Format::Exr ? OIIO::TypeDesc::HALF : OIIO::TypeDesc::UINT8);
+  if (format != Format::Exr) spec.attribute("oiio:UnassociatedAlpha", 1);
+  if (format == Format::Png) spec.attribute("png:compressionLevel", 1);
+  if (!out->open(file.temp(), spec)) file.fail(oiio_error(out.get()));
+  bool ok = true;
+  if (format == Format::Exr) {
+    std::vector<float> row(static_cast<std::size_t>(image.width) * 4);
+    for (int y = 0; y < image.height && ok; ++y) {
+      const std::uint8_t* p = &image.pixels[static_cast<std::size_t>(y) * image.width * 4];
+      for (int x = 0; x < image.width; ++x) {
+        const float a = p[x * 4 + 3] / 255.0f;
+        for (int c = 0; c < 3; ++c) row[static_cast<std::size_t>(x) * 4 + c] = p[x * 4 + c] / 255.0f * a;
+        row[static_cast<std::size_t>(x) * 4 + 3] = a;
+      }
+      ok = out->write_scanline(y, 0, OIIO::TypeDesc::FLOAT, row.data());
+    }
+  } else {
+    ok = out->write_image(OIIO::TypeDesc::UINT8, image.pixels.data());
+  }
+  if (!ok) {
+    const std::string e = oiio_error(out.get());
+    out->close();
+    file.fail(e);
+  }
+  if (!out->close()) file.fail(oiio_error(out.get()));
+  out.reset();
+}
+
+}  // namespace
+
+void write_image(const std::string& path, const RgbaImage& image) {
+  const Format format = format_for(path);   // before anything is written
+  if (image.width <= 0 || image.height <= 0 ||
+      image.pixels.size() != static_cast<std::size_t>(image.width) * static_cast<std::size_t>(image.height) * 4)
+    throw std::invalid_argument("write_image: image of " + std::to_string(image.width) + "x" +
+                                std::to_string(image.height) + " with " +
+                                std::to_string(image.pixels.size()) + " bytes");
+  AtomicFile file(path);
+  write_oiio(file, format, image);
+  file.commit();
+}
+
+RgbaImage read_image(const std::string& path) {
+  OIIO::ImageSpec config;
+  config.attribute("oiio:UnassociatedAlpha", 1);
+  auto in = OIIO::ImageInput::open(path, &config);
+  if (!in) {
+    std::string e = OIIO::geterror();
+    if (e.empty()) e = "not a readable image";
+    throw InputError("cannot read image " + in_quotes(path) + ": " + e);
+  }
+  const OIIO::ImageSpec spec = in->spec();
+  const int w = spec.width, h = spec.height, nch = spec.nchannels;
+  if (w <= 0 || h <= 0 || nch <= 0)
+    throw InputError("cannot read image " + in_quotes(path) + ": empty image");
+  const bool associated = std::string(in->format_name()) == "openexr";
+  const bool as_float = spec.format.is_floating_point() || associated;
+  const std::size_t n = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
+
+  // Channel c of pixel i, as a 0..255 value (floats) or byte.
+  std::vector<float> f;
+  std::vector<std::uint8_t> b;
+  bool ok;
+  if (as_float) {
+    f.resize(n * nch);
+    ok = in->read_image(0, 0, 0, nch, OIIO::TypeDesc::FLOAT, f.data());
+  } else {
+    b.resize(n * nch);
+    ok = in->read_image(0, 0, 0, nch, OIIO::TypeDesc::UINT8, b.data());
+  }
+  if (!ok) {
+    std::string e = in->geterror();
+    throw InputError("cannot read image " + in_quotes(path) + ": " + (e.empty() ? "read failed" : e));
+  }
+  in->close();
+
+  RgbaImage img;
+  img.width = w;
+  img.height = h;
+  img.pixels.resize(n * 4);
+  const int alpha_ch = nch == 2 ? 1 : nch >= 4 ? 3 : -1;
+  for (std::size_t i = 0; i < n; ++i) {
+    std::uint8_t* p = &img.pixels[i * 4];
+    if (as_float) {
+      const float* s = &f[i * nch];
+      float a = alpha_ch >= 0 ? std::clamp(s[alpha_ch], 0.0f, 1.0f) : 1.0f;
+      float rgb[3];
+      for (int c = 0; c < 3; ++c) rgb[c] = s[nch >= 3 ? c : 0];
+      if (associated && alpha_ch >= 0) {
+        for (float& v : rgb) v = a > 0.0f ? v / a : 0.0f;
+      }
+      for (int c = 0; c < 3; ++c)
+        p[c] = static_cast<std::uint8_t>(std::lround(std::clamp(rgb[c], 0.0f, 1.0f) * 255.0f));
+      p[3] = static_cast<std::uint8_t>(std::lround(a * 255.0f));
+    } else {
+      const std::uint8_t* s = &b[i * nch];
+      for (int c = 0; c < 3; ++c) p[c] = s[nch >= 3 ? c : 0];
+      p[3] = alpha_ch >= 0 ? s[alpha_ch] : 255;
+    }
+  }
+  return img;
+}
+
+void write_npy_f32(const std::string& path, const float* data, int height, int width) {
+  if (height < 0 || width < 0) throw std::invalid_argument("write_npy_f32: negative shape");
+  const std::size_t n = static_cast<std::size_t>(height) * static_cast<std::size_t>(width);
+  if (n && !data) throw std::invalid_argument("write_npy_f32: no data");
+
+  // NPY format 1.0: magic, version, little-endian uint16 header length, then a Python dict literal
+  // padded with spaces and ended by '\n' so that the data start at a multiple of 64 bytes.
+  std::string dict = "{'descr': '<f4', 'fortran_order': False, 'shape': (" + std::to_string(height) +
+                     ", " + std::to_string(width) + "), }";
+  const std::size_t unpadded = 10 + dict.size() + 1;
+  dict.append((64 - unpadded % 64) % 64, ' ');
+  dict.push_back('\n');
+  const std::size_t header_len = dict.size();
+  std::string head = "\x93NUMPY";
+  head.push_back('\x01');
+  head.push_back('\x00');
+  head.push_back(static_cast<char>(header_len & 0xff));
+  head.push_back(static_cast<char>(header_len >> 8));
+  head += dict;
+
+  AtomicFile file(path);
+  file.open();
+  file.write(head.data(), head.size());
+  if constexpr (std::endian::native == std::endian::little) {
+    file.write(data, n * sizeof(float));
+  } else {
+    std::vector<std::uint32_t> chunk;
+    for (std::size_t i = 0; i < n; i += 65536) {
+      const std::size_t m = std::min<std::size_t>(65536, n - i);
+      chunk.resize(m);
+      std::memcpy(chunk.data(), data + i, m * sizeof(float));
+      for (auto& u : chunk)
+        u = (u >> 24) | ((u >> 8) & 0xff00u) | ((u << 8) & 0xff0000u) | (u << 24);
+      file.write(chunk.data(), m * sizeof(float));
+    }
+  }
+  file.commit();
+}
+
+void write_file_atomic(const std::string& path, const std::string& bytes) {
+  AtomicFile file(path);
+  file.open();
+  file.write(bytes.data(), bytes.size());
+  file.commit();
+}
+
+}  // namespace amortile

@@ -1,0 +1,26 @@
+#pragma once
+// Writing images (PNG, TIFF, EXR through OpenImageIO) and aggregates (.npy), always to a temporary
+// file in the same folder, renamed over the target only on success.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace amortile {
+
+struct RgbaImage {
+  int width = 0, height = 0;
+  std::vector<std::uint8_t> pixels;   // RGBA8, row 0 = top, width*height*4 bytes
+};
+
+// Format by extension (.png, .tif/.tiff, .exr). Throws InputError for an unknown extension or a path
+// that cannot be written.
+void write_image(const std::string& path, const RgbaImage& image);
+RgbaImage read_image(const std::string& path);
+
+// float32 array of shape (height, width), C order, row 0 = top.
+void write_npy_f32(const std::string& path, const float* data, int height, int width);
+
+// Writes `bytes` to `path` atomically (temporary file + rename).
+void write_file_atomic(const std::string& path, const std::string& bytes);
+
+}  // namespace amortile

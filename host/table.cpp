@@ -1,0 +1,884 @@
+// Loading tables: CSV (plain or gzip-compressed) and NPY, into float32 columns.
+//
+// CSV dialect (RFC 4180 plus what real exports do):
+//   * The first record is the header; a UTF-8 byte order mark before it is dropped.
+//   * Records end in LF, CRLF or a lone CR. Lines that are empty or hold only spaces and tabs are
+//     skipped anywhere in the file (so a trailing newline or a blank last line never makes a row).
+//   * A field may be quoted with "..."; inside, "" is one quote, and commas and newlines are data.
+//     Spaces and tabs around a field are dropped unless they are inside the quotes.
+//   * An empty field is a missing value (NaN). A column is numeric when every non-empty field
+//     parses completely as a float32 (std::from_chars, plus an optional leading '+'; "nan", "inf",
+//     "-inf", "infinity" in any case are accepted). Otherwise it is a string column: its values
+//     become codes into the sorted list of its distinct non-empty strings.
+//   * A numeric value beyond float32's range is an error (naming file, line and column); one too
+//     small to be represented becomes a signed zero.
+// Line numbers in messages are 1-based, the header being line 1, and name the line where the
+// record starts.
+//
+// Column types are guessed as the rows are read: every column starts numeric and turns into a
+// string column at the first field that is not a number. If it had already stored numbers, the
+// file is parsed once more with the now-known types (at most twice in all: the first pass has
+// checked every field of every column that stays numeric).
+#include "host/table.h"
+
+#include "host/error.h"
+
+#include <sys/stat.h>
+#include <zlib.h>
+
+#include <algorithm>
+#include <bit>
+#include <cerrno>
+#include <charconv>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <deque>
+#include <functional>
+#include <limits>
+#include <new>
+#include <string_view>
+#include <system_error>
+#include <unordered_map>
+
+namespace amortile {
+
+std::size_t Table::column_index(const std::string& name) const {
+  for (std::size_t i = 0; i < columns.size(); ++i)
+    if (columns[i].name == name) return i;
+  std::string have;
+  for (std::size_t i = 0; i < columns.size(); ++i) {
+    if (i) have += ", ";
+    have += columns[i].name;
+  }
+  if (columns.empty()) have = "(no columns)";
+  throw InputError("unknown column '" + name + "' in " + source + "; it has: " + have);
+}
+
+namespace {
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+// ---------------------------------------------------------------------------------------------
+// Numbers
+
+enum class NumResult { Ok, Empty, NotNumber, OutOfRange };
+
+// Decimal exponent of the leading significant digit of a text that std::from_chars accepted as a
+// float but reported out of range: > 0 means overflow, < 0 underflow (the two are far apart).
+long magnitude_exponent(std::string_view s) {
+  std::size_t i = 0;
+  if (i < s.size() && (s[i] == '-' || s[i] == '+')) ++i;
+  long int_digits = 0;       // digits before the point, counted from the first non-zero one
+  long leading_frac_zeros = 0;
+  bool seen_nonzero = false;
+  for (; i < s.size() && s[i] >= '0' && s[i] <= '9'; ++i) {
+    if (s[i] != '0') seen_nonzero = true;
+    if (seen_nonzero) ++int_digits;
+  }
+  if (i < s.size() && s[i] == '.') {
+    ++i;
+    for (; i < s.size() && s[i] >= '0' && s[i] <= '9'; ++i) {
+      if (s[i] != '0') seen_nonzero = true;
+      if (!seen_nonzero) ++leading_frac_zeros;
+    }
+  }
+  long exp = 0;
+  if (i < s.size() && (s[i] == 'e' || s[i] == 'E')) {
+    ++i;
+    bool neg = false;
+    if (i < s.size() && (s[i] == '-' || s[i] == '+')) neg = s[i++] == '-';
+    for (; i < s.size() && s[i] >= '0' && s[i] <= '9'; ++i)
+      if (exp < 100000000) exp = exp * 10 + (s[i] - '0');
+    if (neg) exp = -exp;
+  }
+  long mag = int_digits > 0 ? int_digits - 1 : -(leading_frac_zeros + 1);
+  return mag + exp;
+}
+
+NumResult parse_number(std::string_view s, float& out) {
+  if (s.empty()) {
+    out = kNaN;
+    return NumResult::Empty;
+  }
+  const char* b = s.data();
+  const char* e = b + s.size();
+  // std::from_chars takes no '+'; allow one, but not "+-1" or "++1".
+  if (*b == '+' && s.size() > 1 && b[1] != '-' && b[1] != '+') ++b;
+  float v;
+  auto r = std::from_chars(b, e, v, std::chars_format::general);
+  if (r.ptr != e) return NumResult::NotNumber;
+  if (r.ec == std::errc()) {
+    out = v != v ? kNaN : v;
+    return NumResult::Ok;
+  }
+  if (r.ec == std::errc::result_out_of_range) {
+    if (magnitude_exponent(std::string_view(b, std::size_t(e - b))) < 0) {
+      out = *b == '-' ? -0.0f : 0.0f;
+      return NumResult::Ok;
+    }
+    out = kNaN;
+    return NumResult::OutOfRange;
+  }
+  return NumResult::NotNumber;
+}
+
+// ---------------------------------------------------------------------------------------------
+// CSV records
+
+struct CsvError {
+  std::size_t line;
+  std::string what;
+};
+
+// One field of the record being read: a view into the input, or (for quoted fields with ""
+// escapes) a range of the scratch string, resolved once the record is complete.
+struct RawField {
+  const char* ptr;  // nullptr: in scratch at [offset, offset + len)
+  std::size_t offset;
+  std::size_t len;
+};
+
+inline bool is_blank(char c) { return c == ' ' || c == '\t'; }
+
+class RecordReader {
+ public:
+  RecordReader(const char* data, std::size_t size) : p_(data), end_(data + size) {}
+
+  bool at_end() const { return p_ >= end_; }
+  std::size_t line() const { return line_; }
+
+  // Skips lines that are empty or hold only spaces and tabs. Returns false at the end of input.
+  bool skip_blank_lines() {
+    while (p_ < end_) {
+      const char* q = p_;
+      while (q < end_ && is_blank(*q)) ++q;
+      if (q == end_) {
+        p_ = q;
+        break;
+      }
+      if (*q == '\n') {
+        p_ = q + 1;
+        ++line_;
+      } else if (*q == '\r') {
+        p_ = q + 1;
+        if (p_ < end_ && *p_ == '\n') ++p_;
+        ++line_;
+      } else {
+        return true;
+      }
+    }
+    return false;
+  }
+
+  // Reads one record into `fields` (views valid until the next call). Call after
+  // skip_blank_lines() returned true. Returns the line the record started on.
+  std::size_t read(std::vector<std::string_view>& fields) {
+    const std::size_t start_line = line_;
+    raw_.clear();
+    scratch_.clear();
+    for (;;) {
+      // Leading blanks.
+      const char* q = p_;
+      while (q < end_ && is_blank(*q)) ++q;
+      if (q < end_ && *q == '"') {
+        read_quoted(q + 1, start_line);
+      } else {
+        // Unquoted: up to the next comma or line end.
+        const char* f = p_;
+        q = f;
+        while (q < end_ && *q != ',' && *q != '\n' && *q != '\r') ++q;
+        const char* fe = q;
+        while (f < fe && is_blank(*f)) ++f;
+        while (fe > f && is_blank(fe[-1])) --fe;
+        raw_.push_back({f, 0, std::size_t(fe - f)});
+        p_ = q;
+      }
+      // Now at a comma, a line end or the end of input.
+      if (p_ >= end_) break;
+      char c = *p_++;
+      if (c == ',') continue;
+      if (c == '\r' && p_ < end_ && *p_ == '\n') ++p_;
+      ++line_;
+      break;
+    }
+    fields.clear();
+    for (const RawField& r : raw_)
+      fields.emplace_back(r.ptr ? r.ptr : scratch_.data() + r.offset, r.len);
+    return start_line;
+  }
+
+ private:
+  // `q` is just past the opening quote. Leaves p_ at the character after the field.
+  void read_quoted(const char* q, std::size_t start_line) {
+    const char* seg = q;
+    bool escaped = false;
+    std::size_t offset = scratch_.size();
+    for (;;) {
+      const char* quote = static_cast<const char*>(std::memchr(q, '"', std::size_t(end_ - q)));
+      if (!quote) {
+        throw CsvError{start_line, "unterminated quoted field (the quote opened on line " +
+                                       std::to_string(line_) + " is never closed)"};
+      }
+      line_ += std::size_t(std::count(q, quote, '\n'));
+      if (quote + 1 < end_ && quote[1] == '"') {
+        // An escaped quote: keep the text so far and one quote.
+        scratch_.append(seg, std::size_t(quote + 1 - seg));
+        escaped = true;
+        q = seg = quote + 2;
+        continue;
+      }
+      if (escaped) {
+        scratch_.append(seg, std::size_t(quote - seg));
+        raw_.push_back({nullptr, offset, scratch_.size() - offset});
+      } else {
+        raw_.push_back({seg, 0, std::size_t(quote - seg)});
+      }
+      q = quote + 1;
+      break;
+    }
+    while (q < end_ && is_blank(*q)) ++q;
+    if (q < end_ && *q != ',' && *q != '\n' && *q != '\r') {
+      throw CsvError{line_, std::string("unexpected character '") + *q +
+                                "' after a closing quote (a quote inside a quoted field is written \"\")"};
+    }
+    p_ = q;
+  }
+
+  const char* p_;
+  const char* end_;
+  std::size_t line_ = 1;
+  std::vector<RawField> raw_;
+  std::string scratch_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// CSV columns
+
+constexpr std::uint32_t kNoCode = std::numeric_limits<std::uint32_t>::max();
+constexpr std::size_t kMaxCategories = std::size_t(1) << 24;  // codes stay exact in float32
+
+struct ColumnState {
+  bool is_string = false;
+  bool has_number = false;        // a non-empty number stored this pass
+  std::vector<float> values;      // numeric column
+  std::vector<std::uint32_t> ids; // string column: first-appearance ids, kNoCode = empty
+  std::unordered_map<std::string_view, std::uint32_t> index;
+  std::vector<std::string_view> names;  // by first-appearance id
+  std::size_t range_line = 0;     // first value out of float32 range (0: none)
+  std::string range_text;
+};
+
+std::string csv_where(const std::string& source, std::size_t line) {
+  return source + ":" + std::to_string(line) + ": ";
+}
+
+std::string column_label(const std::string& name, std::size_t index) {
+  return "column '" + name + "' (" + std::to_string(index + 1) + ")";
+}
+
+// One pass over the data rows. `string_cols` are the columns known to be strings. Returns false
+// when a column that had stored numbers turned out to be a string column: `string_cols` is then
+// updated, and the pass must be repeated.
+bool csv_pass(const char* data, std::size_t size, const RecordReader& body, const std::string& source,
+              const LoadOptions& options, const std::vector<std::string>& names, std::vector<bool>& string_cols,
+              std::size_t row_hint, Table& table) {
+  const std::size_t ncols = names.size();
+  std::vector<ColumnState> cols(ncols);
+  std::deque<std::string> owned;  // string values unescaped from quoted fields
+  for (std::size_t c = 0; c < ncols; ++c) {
+    cols[c].is_string = string_cols[c];
+    if (cols[c].is_string)
+      cols[c].ids.reserve(row_hint);
+    else
+      cols[c].values.reserve(row_hint);
+  }
+
+  RecordReader reader = body;  // positioned after the header
+  bool retry = false;
+  std::size_t rows = 0, skipped = 0;
+  std::vector<std::string_view> fields;
+  fields.reserve(ncols + 4);
+
+  while (reader.skip_blank_lines()) {
+    std::size_t line;
+    try {
+      line = reader.read(fields);
+    } catch (CsvError& e) {
+      throw InputError(csv_where(source, e.line) + e.what);
+    }
+    if (fields.size() != ncols) {
+      if (options.bad_rows == BadRows::Skip) {
+        ++skipped;
+        continue;
+      }
+      throw InputError(csv_where(source, line) + "expected " + std::to_string(ncols) + " fields, found " +
+                       std::to_string(fields.size()) +
+                       " (use the option to skip bad rows to drop such rows)");
+    }
+    for (std::size_t c = 0; c < ncols; ++c) {
+      ColumnState& col = cols[c];
+      std::string_view f = fields[c];
+      if (!col.is_string) {
+        float v;
+        NumResult r = parse_number(f, v);
+        if (r == NumResult::Ok) {
+          col.values.push_back(v);
+          col.has_number = true;
+          continue;
+        }
+        if (r == NumResult::Empty) {
+          col.values.push_back(kNaN);
+          continue;
+        }
+        if (r == NumResult::OutOfRange) {
+          if (!col.range_line) {
+            col.range_line = line;
+            col.range_text = std::string(f);
+          }
+          col.values.push_back(kNaN);
+          continue;
+        }
+        // Not a number: a string column from now on.
+        string_cols[c] = true;
+        col.is_string = true;
+        if (col.has_number || col.range_line) {
+          retry = true;  // its numbers need their text back: parse again
+        } else {
+          col.ids.reserve(row_hint);
+          col.ids.assign(col.values.size(), kNoCode);
+        }
+        col.values = std::vector<float>();
+        col.range_line = 0;
+      }
+      if (retry) continue;  // this pass only checks the types now
+      if (f.empty()) {
+        col.ids.push_back(kNoCode);
+        continue;
+      }
+      auto it = col.index.find(f);
+      if (it != col.index.end()) {
+        col.ids.push_back(it->second);
+        continue;
+      }
+      if (col.names.size() >= kMaxCategories) {
+        throw InputError(csv_where(source, line) + column_label(names[c], c) + " has more than " +
+                         std::to_string(kMaxCategories) +
+                         " distinct strings; their codes would not be exact as float32");
+      }
+      // Views into the input live as long as the parse; unescaped text needs a home.
+      std::less<const char*> before;
+      if (before(f.data(), data) || !before(f.data(), data + size)) f = owned.emplace_back(f);
+      std::uint32_t id = std::uint32_t(col.names.size());
+      col.names.push_back(f);
+      col.index.emplace(f, id);
+      col.ids.push_back(id);
+    }
+    ++rows;
+  }
+  if (retry) return false;
+
+  for (std::size_t c = 0; c < ncols; ++c) {
+    if (!cols[c].is_string && cols[c].range_line) {
+      throw InputError(csv_where(source, cols[c].range_line) + column_label(names[c], c) + ": value '" +
+                       cols[c].range_text + "' is out of the float32 range (about ±3.4e38)");
+    }
+  }
+
+  table.rows = rows;
+  table.skipped_rows = skipped;
+  table.columns.resize(ncols);
+  for (std::size_t c = 0; c < ncols; ++c) {
+    ColumnState& col = cols[c];
+    Column& out = table.columns[c];
+    out.name = names[c];
+    if (!col.is_string) {
+      out.values = std::move(col.values);
+      continue;
+    }
+    // Sorted dictionary; remap first-appearance ids to sorted ranks.
+    const std::size_t k = col.names.size();
+    std::vector<std::uint32_t> order(k);
+    for (std::size_t i = 0; i < k; ++i) order[i] = std::uint32_t(i);
+    std::sort(order.begin(), order.end(),
+              [&](std::uint32_t a, std::uint32_t b) { return col.names[a] < col.names[b]; });
+    std::vector<float> rank(k);
+    out.categories.reserve(k);
+    for (std::size_t r = 0; r < k; ++r) {
+      rank[order[r]] = float(r);
+      out.categories.emplace_back(col.names[order[r]]);
+    }
+    out.values.resize(col.ids.size());
+    for (std::size_t i = 0; i < col.ids.size(); ++i)
+      out.values[i] = col.ids[i] == kNoCode ? kNaN : rank[col.ids[i]];
+  }
+  return true;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Files
+
+std::vector<char> read_file(const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) {
+    int err = errno;
+    throw InputError("cannot open '" + path + "': " + std::strerror(err));
+  }
+  struct stat st {};
+  if (::fstat(::fileno(f), &st) == 0 && S_ISDIR(st.st_mode)) {
+    std::fclose(f);
+    throw InputError("cannot open '" + path + "': " + std::strerror(EISDIR));
+  }
+  // Regular files: read in one go (one byte more, to see the end). Pipes and the like: grow.
+  const bool regular = S_ISREG(st.st_mode) && st.st_size > 0;
+  std::vector<char> buf(regular ? std::size_t(st.st_size) + 1 : std::size_t(1) << 16);
+  std::size_t used = 0;
+  for (;;) {
+    if (used == buf.size()) buf.resize(buf.size() * 2);
+    std::size_t n = std::fread(buf.data() + used, 1, buf.size() - used, f);
+    used += n;
+    if (n == 0) break;
+  }
+  if (std::ferror(f)) {
+    int err = errno;
+    std::fclose(f);
+    throw InputError("cannot read '" + path + "': " + std::strerror(err));
+  }
+  std::fclose(f);
+  buf.resize(used);
+  return buf;
+}
+
+// Decompresses a whole gzip file, including files of several concatenated gzip members.
+std::vector<char> gunzip(const std::vector<char>& in, const std::string& path) {
+  const auto* src = reinterpret_cast<const unsigned char*>(in.data());
+  const std::size_t n = in.size();
+  if (n == 0) throw InputError("'" + path + "' is truncated: the gzip file is empty");
+  if (n < 2 || src[0] != 0x1f || src[1] != 0x8b)
+    throw InputError("'" + path + "' is not gzip data (bad magic bytes); is it an uncompressed file named .gz?");
+
+  std::vector<char> out;
+  {
+    // The trailer holds the last member's size modulo 2^32: a hint for the first allocation.
+    std::size_t hint = 0;
+    if (n >= 18) {
+      hint = std::size_t(src[n - 4]) | std::size_t(src[n - 3]) << 8 | std::size_t(src[n - 2]) << 16 |
+             std::size_t(src[n - 1]) << 24;
+    }
+    std::size_t guess = n * 4;
+    if (hint >= n / 2 && hint <= n * 1100) guess = hint + 1;  // plausible (deflate tops out near 1032:1)
+    out.resize(guess);
+  }
+
+  z_stream zs{};
+  if (inflateInit2(&zs, 15 + 16) != Z_OK) throw std::bad_alloc();
+  struct Guard {
+    z_stream* z;
+    ~Guard() { inflateEnd(z); }
+  } guard{&zs};
+
+  constexpr std::size_t kChunk = std::size_t(1) << 30;  // avail_in/avail_out are 32-bit
+  std::size_t in_pos = 0, out_pos = 0;
+  for (;;) {
+    if (zs.avail_in == 0 && in_pos < n) {
+      std::size_t take = std::min(kChunk, n - in_pos);
+      zs.next_in = const_cast<Bytef*>(src + in_pos);
+      zs.avail_in = uInt(take);
+      in_pos += take;
+    }
+    if (out_pos == out.size()) out.resize(out.size() * 2);
+    std::size_t room = std::min(kChunk, out.size() - out_pos);
+    zs.next_out = reinterpret_cast<Bytef*>(out.data() + out_pos);
+    zs.avail_out = uInt(room);
+    int r = inflate(&zs, Z_NO_FLUSH);
+    out_pos += room - zs.avail_out;
+    if (r == Z_STREAM_END) {
+      // Anything left: another member, zero padding, or garbage.
+      std::size_t left_pos = in_pos - zs.avail_in;
+      if (left_pos == n) break;
+      if (n - left_pos >= 2 && src[left_pos] == 0x1f && src[left_pos + 1] == 0x8b) {
+        if (inflateReset(&zs) != Z_OK) throw std::bad_alloc();
+        continue;
+      }
+      if (std::all_of(src + left_pos, src + n, [](unsigned char c) { return c == 0; })) break;
+      throw InputError("'" + path + "' is corrupt: " + std::to_string(n - left_pos) +
+                       " bytes of trailing data after the gzip stream");
+    }
+    if (r == Z_MEM_ERROR) throw std::bad_alloc();
+    if (r == Z_DATA_ERROR || r == Z_NEED_DICT || r == Z_STREAM_ERROR) {
+      throw InputError("'" + path + "' is corrupt gzip data: " + (zs.msg ? zs.msg : "invalid stream") +
+                       " (after " + std::to_string(out_pos) + " decompressed bytes)");
+    }
+    // Z_OK or Z_BUF_ERROR: out of input or out of room.
+    if (zs.avail_in == 0 && in_pos == n && zs.avail_out != 0) {
+      throw InputError("'" + path + "' is truncated: the gzip stream ends early (after " +
+                       std::to_string(out_pos) + " decompressed bytes)");
+    }
+  }
+  out.resize(out_pos);
+  return out;
+}
+
+bool ends_with_nocase(const std::string& s, std::string_view suffix) {
+  if (s.size() < suffix.size()) return false;
+  for (std::size_t i = 0; i < suffix.size(); ++i) {
+    char c = s[s.size() - suffix.size() + i];
+    if (c >= 'A' && c <= 'Z') c = char(c - 'A' + 'a');
+    if (c != suffix[i]) return false;
+  }
+  return true;
+}
+
+// ---------------------------------------------------------------------------------------------
+// NPY
+
+struct NpyHeader {
+  std::string descr;
+  bool fortran = false;
+  std::vector<std::uint64_t> shape;
+};
+
+// A parser for the Python dict literal of an NPY header: string keys; values are strings,
+// True/False, integers or tuples of integers.
+class PyDictParser {
+ public:
+  PyDictParser(std::string_view s, const std::string& source) : s_(s), source_(source) {}
+
+  NpyHeader parse() {
+    NpyHeader h;
+    bool have_descr = false, have_fortran = false, have_shape = false;
+    expect('{');
+    skip_ws();
+    while (peek() != '}') {
+      std::string key = parse_string();
+      expect(':');
+      skip_ws();
+      if (key == "descr") {
+        if (peek() != '\'' && peek() != '"')
+          fail("'descr' is not a simple dtype string (structured arrays are not supported)");
+        h.descr = parse_string();
+        have_descr = true;
+      } else if (key == "fortran_order") {
+        h.fortran = parse_bool();
+        have_fortran = true;
+      } else if (key == "shape") {
+        h.shape = parse_tuple();
+        have_shape = true;
+      } else {
+        skip_value();
+      }
+      skip_ws();
+      if (peek() == ',') {
+        ++i_;
+        skip_ws();
+      } else if (peek() != '}') {
+        fail("expected ',' or '}'");
+      }
+    }
+    if (!have_descr || !have_fortran || !have_shape)
+      fail("the header lacks one of 'descr', 'fortran_order', 'shape'");
+    return h;
+  }
+
+ private:
+  [[noreturn]] void fail(const std::string& what) {
+    throw InputError(source_ + ": bad NPY header: " + what + " (header: " + std::string(s_) + ")");
+  }
+  char peek() {
+    if (i_ >= s_.size()) fail("unexpected end of header");
+    return s_[i_];
+  }
+  void skip_ws() {
+    while (i_ < s_.size() && (s_[i_] == ' ' || s_[i_] == '\t' || s_[i_] == '\n' || s_[i_] == '\r')) ++i_;
+  }
+  void expect(char c) {
+    skip_ws();
+    if (peek() != c) fail(std::string("expected '") + c + "'");
+    ++i_;
+  }
+  std::string parse_string() {
+    skip_ws();
+    char q = peek();
+    if (q != '\'' && q != '"') fail("expected a quoted string");
+    ++i_;
+    std::string out;
+    while (peek() != q) {
+      if (s_[i_] == '\\') {
+        ++i_;
+        peek();
+      }
+      out += s_[i_++];
+    }
+    ++i_;
+    return out;
+  }
+  bool parse_bool() {
+    skip_ws();
+    if (s_.substr(i_, 4) == "True") {
+      i_ += 4;
+      return true;
+    }
+    if (s_.substr(i_, 5) == "False") {
+      i_ += 5;
+      return false;
+    }
+    fail("'fortran_order' is not True or False");
+  }
+  std::uint64_t parse_int() {
+    skip_ws();
+    std::uint64_t v = 0;
+    auto r = std::from_chars(s_.data() + i_, s_.data() + s_.size(), v);
+    if (r.ec != std::errc()) fail("a shape entry is not a non-negative integer");
+    i_ = std::size_t(r.ptr - s_.data());
+    if (i_ < s_.size() && (s_[i_] == 'L' || s_[i_] == 'l')) ++i_;  // Python 2 long
+    return v;
+  }
+  std::vector<std::uint64_t> parse_tuple() {
+    std::vector<std::uint64_t> out;
+    expect('(');
+    skip_ws();
+    while (peek() != ')') {
+      out.push_back(parse_int());
+      skip_ws();
+      if (peek() == ',') {
+        ++i_;
+        skip_ws();
+      } else if (peek() != ')') {
+        fail("expected ',' or ')' in 'shape'");
+      }
+    }
+    ++i_;
+    return out;
+  }
+  void skip_value() {
+    skip_ws();
+    char c = peek();
+    if (c == '\'' || c == '"') {
+      parse_string();
+      return;
+    }
+    int depth = 0;
+    while (i_ < s_.size()) {
+      c = s_[i_];
+      if (c == '(' || c == '[' || c == '{') ++depth;
+      if (c == ')' || c == ']' || c == '}') {
+        if (depth == 0) return;
+        --depth;
+      }
+      if (c == ',' && depth == 0) return;
+      if (c == '\'' || c == '"') {
+        parse_string();
+        continue;
+      }
+      ++i_;
+    }
+  }
+
+  std::string_view s_;
+  const std::string& source_;
+  std::size_t i_ = 0;
+};
+
+enum class NpyKind { F, I, U, B };
+
+template <class T>
+T load_le(const unsigned char* p) {
+  T v;
+  if constexpr (std::endian::native == std::endian::little || sizeof(T) == 1) {
+    std::memcpy(&v, p, sizeof(T));
+  } else {
+    unsigned char tmp[sizeof(T)];
+    for (std::size_t i = 0; i < sizeof(T); ++i) tmp[i] = p[sizeof(T) - 1 - i];
+    std::memcpy(&v, tmp, sizeof(T));
+  }
+  return v;
+}
+
+template <class T>
+void npy_convert(const unsigned char* data, std::size_t rows, std::size_t cols, bool fortran, Table& t) {
+  for (std::size_t c = 0; c < cols; ++c) {
+    std::vector<float>& v = t.columns[c].values;
+    v.resize(rows);
+    for (std::size_t r = 0; r < rows; ++r) {
+      std::size_t k = fortran ? c * rows + r : r * cols + c;
+      v[r] = float(load_le<T>(data + k * sizeof(T)));
+    }
+  }
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+
+Table parse_csv(const char* data, std::size_t size, const std::string& source, const LoadOptions& options) {
+  Table table;
+  table.source = source;
+  std::size_t start = 0;
+  if (size >= 3 && std::memcmp(data, "\xEF\xBB\xBF", 3) == 0) start = 3;
+
+  RecordReader header_reader(data + start, size - start);
+  if (!header_reader.skip_blank_lines())
+    throw InputError(source + ": empty file, expected a header row");
+  std::vector<std::string_view> header_fields;
+  std::size_t header_line;
+  try {
+    header_line = header_reader.read(header_fields);
+  } catch (CsvError& e) {
+    throw InputError(csv_where(source, e.line) + e.what);
+  }
+  std::vector<std::string> names;
+  names.reserve(header_fields.size());
+  for (std::size_t i = 0; i < header_fields.size(); ++i) {
+    if (header_fields[i].empty())
+      names.push_back("column_" + std::to_string(i + 1));
+    else
+      names.emplace_back(header_fields[i]);
+  }
+  {
+    std::unordered_map<std::string_view, std::size_t> seen;
+    for (std::size_t i = 0; i < names.size(); ++i) {
+      auto [it, fresh] = seen.emplace(names[i], i);
+      if (!fresh) {
+        throw InputError(csv_where(source, header_line) + "duplicate column name '" + names[i] + "' (columns " +
+                         std::to_string(it->second + 1) + " and " + std::to_string(i + 1) + ")");
+      }
+    }
+  }
+
+  table.columns.reserve(names.size());
+  // A row count estimate for reserving: the number of line feeds (an upper bound, give or take
+  // quoted newlines and a last line without one).
+  const std::size_t row_hint =
+      std::size_t(std::count(data + start, data + size, '\n')) + 1;
+  std::vector<bool> string_cols(names.size(), false);
+  while (!csv_pass(data, size, header_reader, source, options, names, string_cols, row_hint, table)) {
+  }
+  return table;
+}
+
+// NPY: versions 1.0, 2.0 and 3.0; little-endian (or one-byte) bool, integer and float dtypes;
+// 1-D arrays (one column) and 2-D arrays (rows x columns), in C or Fortran (column-major) order.
+// Columns are named c0, c1, ...
+Table parse_npy(const char* data, std::size_t size, const std::string& source) {
+  const auto* u = reinterpret_cast<const unsigned char*>(data);
+  if (size < 10 || std::memcmp(data, "\x93NUMPY", 6) != 0)
+    throw InputError(source + ": not an NPY file (bad magic; expected \\x93NUMPY)");
+  const unsigned major = u[6];
+  std::size_t header_len, header_start;
+  if (major == 1) {
+    header_len = std::size_t(u[8]) | std::size_t(u[9]) << 8;
+    header_start = 10;
+  } else if (major == 2 || major == 3) {
+    if (size < 12) throw InputError(source + ": NPY header is truncated");
+    header_len = std::size_t(u[8]) | std::size_t(u[9]) << 8 | std::size_t(u[10]) << 16 | std::size_t(u[11]) << 24;
+    header_start = 12;
+  } else {
+    throw InputError(source + ": unsupported NPY version " + std::to_string(major) + "." + std::to_string(u[7]) +
+                     " (supported: 1.0, 2.0, 3.0)");
+  }
+  if (header_len > size - header_start) throw InputError(source + ": NPY header is truncated");
+  std::string_view header(data + header_start, header_len);
+  NpyHeader h = PyDictParser(header, source).parse();
+
+  const std::string& d = h.descr;
+  std::size_t item = 0;
+  NpyKind kind = NpyKind::F;
+  if (d.size() >= 3 && (d[0] == '<' || d[0] == '|')) {
+    // '|' (no byte order) is for one-byte types only.
+    char k = d[1];
+    std::size_t n = 0;
+    auto r = std::from_chars(d.data() + 2, d.data() + d.size(), n);
+    bool whole = r.ec == std::errc() && r.ptr == d.data() + d.size();
+    bool one_byte_prefix = d[0] != '<';
+    if (whole) {
+      if (k == 'f' && (n == 4 || n == 8) && !one_byte_prefix) kind = NpyKind::F, item = n;
+      if (k == 'i' && (n == 1 || n == 2 || n == 4 || n == 8) && (!one_byte_prefix || n == 1)) kind = NpyKind::I, item = n;
+      if (k == 'u' && (n == 1 || n == 2 || n == 4 || n == 8) && (!one_byte_prefix || n == 1)) kind = NpyKind::U, item = n;
+      if (k == 'b' && n == 1) kind = NpyKind::B, item = 1;
+    }
+  }
+  if (!item) {
+    std::string why = !d.empty() && d[0] == '>' ? " (big-endian)" : "";
+    throw InputError(source + ": unsupported NPY dtype '" + d + "'" + why +
+                     "; supported: <f4, <f8, <i1, <i2, <i4, <i8, <u1, <u2, <u4, <u8, |i1, |u1, |b1");
+  }
+
+  std::size_t rows = 0, cols = 0;
+  if (h.shape.size() == 1) {
+    rows = h.shape[0];
+    cols = 1;
+  } else if (h.shape.size() == 2) {
+    rows = h.shape[0];
+    cols = h.shape[1];
+  } else {
+    throw InputError(source + ": NPY array has " + std::to_string(h.shape.size()) +
+                     " dimensions; expected a 1-D or 2-D array (rows x columns)");
+  }
+  const std::size_t data_start = header_start + header_len;
+  const std::size_t have = size - data_start;
+  const std::size_t max = std::numeric_limits<std::size_t>::max();
+  const bool overflow = (cols && rows > max / cols) || (rows * cols > max / item);
+  if (overflow || rows * cols * item > have) {
+    std::string need = overflow ? "more than " + std::to_string(max) : std::to_string(rows * cols * item);
+    throw InputError(source + ": NPY data is truncated: shape (" + std::to_string(rows) + ", " + std::to_string(cols) +
+                     ") of '" + d + "' needs " + need + " bytes, the file has " + std::to_string(have));
+  }
+
+  Table t;
+  t.source = source;
+  t.rows = rows;
+  t.columns.resize(cols);
+  for (std::size_t c = 0; c < cols; ++c) t.columns[c].name = "c" + std::to_string(c);
+  const unsigned char* p = u + data_start;
+  const bool f = h.fortran && h.shape.size() == 2;
+  switch (kind) {
+    case NpyKind::F:
+      if (item == 4)
+        npy_convert<float>(p, rows, cols, f, t);
+      else
+        npy_convert<double>(p, rows, cols, f, t);
+      break;
+    case NpyKind::I:
+      if (item == 1) npy_convert<std::int8_t>(p, rows, cols, f, t);
+      if (item == 2) npy_convert<std::int16_t>(p, rows, cols, f, t);
+      if (item == 4) npy_convert<std::int32_t>(p, rows, cols, f, t);
+      if (item == 8) npy_convert<std::int64_t>(p, rows, cols, f, t);
+      break;
+    case NpyKind::U:
+      if (item == 1) npy_convert<std::uint8_t>(p, rows, cols, f, t);
+      if (item == 2) npy_convert<std::uint16_t>(p, rows, cols, f, t);
+      if (item == 4) npy_convert<std::uint32_t>(p, rows, cols, f, t);
+      if (item == 8) npy_convert<std::uint64_t>(p, rows, cols, f, t);
+      break;
+    case NpyKind::B:
+      for (std::size_t c = 0; c < cols; ++c) {
+        std::vector<float>& v = t.columns[c].values;
+        v.resize(rows);
+        for (std::size_t r = 0; r < rows; ++r) v[r] = p[f ? c * rows + r : r * cols + c] ? 1.0f : 0.0f;
+      }
+      break;
+  }
+  return t;
+}
+
+Table load_table(const std::string& path, const LoadOptions& options) {
+  enum { Csv, Gz, Npy, NpyGz } kind;
+  if (ends_with_nocase(path, ".npy.gz"))
+    kind = NpyGz;
+  else if (ends_with_nocase(path, ".gz"))
+    kind = Gz;
+  else if (ends_with_nocase(path, ".csv"))
+    kind = Csv;
+  else if (ends_with_nocase(path, ".npy"))
+    kind = Npy;
+  else
+    throw InputError("cannot load '" + path + "': unknown file extension; supported: .csv, .csv.gz (or .gz), .npy");
+
+  std::vector<char> bytes = read_file(path);
+  if (kind == Gz || kind == NpyGz) bytes = gunzip(bytes, path);
+  Table t = (kind == Npy || kind == NpyGz) ? parse_npy(bytes.data(), bytes.size(), path)
+                                           : parse_csv(bytes.data(), bytes.size(), path, options);
+  return t;
+}
+
+}  // namespace amortile

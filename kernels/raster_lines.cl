@@ -1,0 +1,149 @@
+// Lines stage (parallel coordinates): row r is a polyline through the axes, one segment per axis
+// pair; a NaN (or out-of-range) vertex breaks it. Width 0: the aliased Bresenham pixel set, a vertex
+// shared by two segments of one polyline counted once (the later segment skips its first pixel).
+// Width > 0: anti-aliased coverage (at_line_weight). Only this frame's lattice samples are visited.
+// Host prepends shared_types.h and accumulate.h.
+
+// Bresenham from (a0, b0) along the major axis a to a0 + ia * A, the minor axis b stepping by ib.
+// Step n lands on b0 + ib * round(B n / A), ties rounding away from b0 when the major step ia > 0
+// and towards b0 otherwise (the classic error-term loop with Datashader's tie rule, in closed form so that a frame
+// can jump straight to its lattice columns). `transposed` says the major axis is y.
+static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, int n_first, int transposed,
+                                const Lattice lat, __global ulong* img) {
+  const int Wa = transposed ? lat.native_h : lat.native_w;
+  const int Hb = transposed ? lat.native_w : lat.native_h;
+  const int sa = transposed ? lat.stride_y : lat.stride_x, pa = transposed ? lat.phase_y : lat.phase_x;
+  const int sb = transposed ? lat.stride_x : lat.stride_y, pb = transposed ? lat.phase_x : lat.phase_y;
+  // Clip the steps to the image along the major axis.
+  int nlo = n_first, nhi = A;
+  if (ia >= 0) { nlo = max(nlo, -a0); nhi = min(nhi, Wa - 1 - a0); }
+  else { nlo = max(nlo, a0 - (Wa - 1)); nhi = min(nhi, a0); }
+  if (nlo > nhi) return;
+  // First step on the lattice: a0 + ia * n == pa (mod sa).
+  int a = a0 + ia * nlo;
+  int rem = ((a - pa) % sa + sa) % sa;
+  int m = ia > 0 ? (sa - rem) % sa : rem;
+  int n = nlo + m;
+  if (n > nhi) return;
+  a += ia * m;
+  if (A == 0) {   // a single pixel (n == 0)
+    int i = transposed ? at_lattice_index(lat, b0, a) : at_lattice_index(lat, a, b0);
+    if (i >= 0) AT_ADD(img, i, AT_WEIGHT_ONE);
+    return;
+  }
+  const long den = 2 * (long)A;
+  const long num = 2 * (long)B * n + A - (ia > 0 ? 0 : 1);
+  int k = (int)(num / den);
+  long r = num % den;
+  const long dnum = 2 * (long)B * sa;
+  const int Q = (int)(dnum / den);
+  const long R = dnum % den;
+  const int ls_a = (a - pa) / sa;                         // lattice coordinate along a
+  if (sb == 1) {
+    int sidx_a = ls_a;
+    for (; n <= nhi; n += sa) {
+      int b = b0 + ib * k;
+      if (b >= 0 && b < Hb) {
+        int i = transposed ? (sidx_a * lat.low_w + (b - pb)) : (b - pb) * lat.low_w + sidx_a;
+        AT_ADD(img, i, AT_WEIGHT_ONE);
+      }
+      sidx_a += ia;
+      k += Q; r += R;
+      if (r >= den) { r -= den; ++k; }
+    }
+  } else {
+    int sidx_a = ls_a;
+    for (; n <= nhi; n += sa) {
+      int b = b0 + ib * k;
+      int rb = b - pb;
+      if (b >= 0 && b < Hb && rb >= 0 && rb % sb == 0) {
+        int tb = rb / sb;
+        int i = transposed ? (sidx_a * lat.low_w + tb) : tb * lat.low_w + sidx_a;
+        AT_ADD(img, i, AT_WEIGHT_ONE);
+      }
+      sidx_a += ia;
+      k += Q; r += R;
+      if (r >= den) { r -= den; ++k; }
+    }
+  }
+}
+
+// Anti-aliased segment: visit the lattice samples along the major axis, and on each only the span
+// of the minor axis that the segment (widened by its reach) can touch there.
+static inline void at_aa_segment(float ua, float va, float ub, float vb, float w, int has_prev,
+                                 int has_next, float nx, float ny, const Lattice lat, __global ulong* img) {
+  const float reach = 0.5f * ((w < 1.0f ? 1.0f : w) + 1.0f) + 1.0f;
+  const int transposed = fabs(vb - va) > fabs(ub - ua);
+  // Major axis coordinates (a), minor (b).
+  const float a0 = transposed ? va : ua, a1 = transposed ? vb : ub;
+  const float b0 = transposed ? ua : va, b1 = transposed ? ub : vb;
+  const int Wa = transposed ? lat.native_h : lat.native_w;
+  const int Hb = transposed ? lat.native_w : lat.native_h;
+  const int sa = transposed ? lat.stride_y : lat.stride_x, pa = transposed ? lat.phase_y : lat.phase_x;
+  const int sb = transposed ? lat.stride_x : lat.stride_y, pb = transposed ? lat.phase_x : lat.phase_y;
+  const float da = a1 - a0;
+  int alo = max((int)floor(fmin(a0, a1) - reach), 0);
+  int ahi = min((int)floor(fmax(a0, a1) + reach), Wa - 1);
+  for (int a = at_first_on_lattice(alo, pa, sa); a <= ahi; a += sa) {
+    float c = (float)a + 0.5f;
+    float t0 = 0.0f, t1 = 1.0f;
+    if (da != 0.0f) {
+      t0 = at_clamp01((c - reach - a0) / da);
+      t1 = at_clamp01((c + reach - a0) / da);
+    }
+    float bb0 = b0 + t0 * (b1 - b0), bb1 = b0 + t1 * (b1 - b0);
+    int blo = max((int)floor(fmin(bb0, bb1) - reach), 0);
+    int bhi = min((int)floor(fmax(bb0, bb1) + reach), Hb - 1);
+    for (int b = at_first_on_lattice(blo, pb, sb); b <= bhi; b += sb) {
+      int x = transposed ? b : a, y = transposed ? a : b;
+      uint wt = at_line_weight(ua, va, ub, vb, w, has_prev, has_next, nx, ny, x, y);
+      if (wt) AT_ADD(img, ((y - lat.phase_y) / lat.stride_y) * lat.low_w + (x - lat.phase_x) / lat.stride_x, wt);
+    }
+  }
+}
+
+__kernel void raster_lines(__global const float* table, __global const PcpAxis* axes,
+                           __global const float* edges, RasterParams p, __global ulong* images) {
+  const Lattice lat = p.lat;
+  __global ulong* img = AT_IMAGE(images, lat.low_w * lat.low_h);
+  AT_ROW_SLICE(p, first, last);
+  __global const float* cat = p.cat_column >= 0 ? table + (ulong)p.cat_column * p.nrows : table;
+  for (int k = 0; k + 1 < p.nitems; ++k) {
+    const PcpAxis A0 = axes[k], A1 = axes[k + 1];
+    __global const float* c0 = table + (ulong)A0.y.column * p.nrows;
+    __global const float* c1 = table + (ulong)A1.y.column * p.nrows;
+    __global const float* cprev = k > 0 ? table + (ulong)axes[k - 1].y.column * p.nrows : c0;
+    const AxisMap yprev = k > 0 ? axes[k - 1].y : A0.y;
+    for (uint r = first; r < last; ++r) {
+      if (p.cat_column >= 0 && cat[r] != p.cat_code) continue;
+      float v0 = c0[r], v1 = c1[r];
+      int e0 = at_cell(A0.y, edges, v0);
+      if (e0 < 0) continue;
+      int e1 = at_cell(A1.y, edges, v1);
+      if (e1 < 0) continue;
+      int skip = k > 0 && at_cell(yprev, edges, cprev[r]) >= 0;
+      if (p.size == 0.0f) {
+        int y0 = at_cell_pixel(A0.y, e0), y1 = at_cell_pixel(A1.y, e1);
+        int dx = A1.x_pix - A0.x_pix, dy = y1 - y0;
+        int ix = (dx > 0) - (dx < 0), iy = (dy > 0) - (dy < 0);
+        int ax = abs(dx), ay = abs(dy);
+        if (ax >= ay) at_bresenham(A0.x_pix, y0, ax, ay, ix, iy, skip, 0, lat, img);
+        else at_bresenham(y0, A0.x_pix, ay, ax, iy, ix, skip, 1, lat, img);
+      } else {
+        int has_next = 0;
+        float nx = 0.0f, ny = 0.0f;
+        if (k + 2 < p.nitems) {
+          const AxisMap ynext = axes[k + 2].y;
+          float vn = table[(ulong)ynext.column * p.nrows + r];
+          if (at_cell(ynext, edges, vn) >= 0) {
+            has_next = 1;
+            nx = axes[k + 2].x_u;
+            ny = at_coord(ynext, vn);
+          }
+        }
+        at_aa_segment(A0.x_u, at_coord(A0.y, v0), A1.x_u, at_coord(A1.y, v1), p.size, skip, has_next, nx, ny,
+                      lat, img);
+      }
+    }
+  }
+}

@@ -1,0 +1,50 @@
+#pragma once
+// Layouts: how the rows of a table become primitives on screen. A Scene holds only small arrays
+// (axis maps, exact cell edges, panels, PCP axes); the kernels read the table columns directly.
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "host/table.h"
+#include "kernels/shared_types.h"
+
+namespace amortile {
+
+enum class PlotKind { Scatter, Splom, Pcp };
+PlotKind parse_plot(const std::string& name);   // throws InputError listing the choices
+
+struct PlotSpec {
+  PlotKind kind = PlotKind::Scatter;
+  std::vector<std::string> columns;   // scatter: {x, y}; splom / pcp: two or more
+  std::optional<std::pair<double, double>> x_range, y_range;   // scatter only
+  int width = 800, height = 600;
+  int margin = -1;                    // -1: the layout's default (default_margin)
+  float point_size = 1.0f;            // native pixels; 1 = bin into the pixel that holds the point
+  float line_width = 0.0f;            // native pixels; 0 = aliased 1-pixel lines
+};
+
+int default_margin(PlotKind kind);
+
+struct Scene {
+  enum class Primitive { Points, Lines };
+  Primitive primitive = Primitive::Points;
+  int width = 0, height = 0;
+  float size = 1.0f;                  // point size or line width
+  std::vector<AxisMap> maps;          // points: two per panel
+  std::vector<float> edges;           // every axis map's ncells + 1 exact edges
+  std::vector<PanelDesc> panels;      // points
+  std::vector<PcpAxis> axes;          // lines
+};
+
+// Builds the scene; throws InputError for unknown columns, bad ranges or an image too small.
+Scene build_scene(const Table& table, const PlotSpec& spec);
+
+// One axis: values [lo, hi] (both inclusive) onto `ncells` cells starting at pixel `pix0`.
+// Appends the exact edges to `edges`.
+AxisMap make_axis(double lo, double hi, int pix0, int ncells, bool flip, int column, std::vector<float>& edges);
+
+// NaN-ignoring min/max of a column, widened by +-1 when it is a single value (or all NaN: 0..1).
+std::pair<double, double> data_range(const Column& column);
+
+}  // namespace amortile

@@ -1,0 +1,166 @@
+#include "raster/raster_pass.h"
+
+#include <algorithm>
+
+#include "host/error.h"
+
+namespace amortile {
+
+Lattice native_lattice(int width, int height) {
+  Lattice l{};
+  l.stride_x = l.stride_y = 1;
+  l.low_w = l.native_w = width;
+  l.low_h = l.native_h = height;
+  return l;
+}
+
+DeviceTable upload_table(Runtime& rt, const Table& table) {
+  DeviceTable t;
+  t.rows = table.rows;
+  t.columns = table.columns.size();
+  std::size_t bytes = std::max<std::size_t>(1, t.rows * t.columns) * sizeof(float);
+  if (bytes > rt.max_alloc())
+    throw DeviceError("the table (" + std::to_string(bytes >> 20) + " MiB) exceeds the largest buffer " +
+                      rt.device_label() + " allows (" + std::to_string(rt.max_alloc() >> 20) +
+                      " MiB); use fewer rows or another --device");
+  try {
+    t.data = cl::Buffer(rt.context(), CL_MEM_READ_ONLY, bytes);
+    for (std::size_t c = 0; c < t.columns; ++c)
+      if (t.rows)
+        rt.queue().enqueueWriteBuffer(t.data, CL_FALSE, c * t.rows * sizeof(float), t.rows * sizeof(float),
+                                      table.columns[c].values.data());
+    rt.queue().finish();
+  } catch (const cl::Error& e) {
+    rethrow_cl_error(e, "uploading the table to " + rt.device_label());
+  }
+  return t;
+}
+
+RasterPass::RasterPass(Runtime& rt, RasterConfig config) : rt_(rt), config_(config) {
+  owner_ = config.owner;
+  if (owner_ == Owner::Auto) owner_ = (rt.is_gpu() && rt.has_int64_atomics()) ? Owner::Atomic : Owner::Private;
+  if (owner_ == Owner::Atomic && !rt.has_int64_atomics())
+    throw DeviceError(rt.device_label() + " lacks cl_khr_int64_base_atomics, needed by the atomic raster kernels");
+  workers_ = config.workers ? config.workers : std::max<std::size_t>(1, rt.compute_units());
+  if (config_.local_size == 0) config_.local_size = 1;
+  if (owner_ == Owner::Private && workers_ % config_.local_size != 0)
+    throw InputError("--workers " + std::to_string(workers_) + " is not a multiple of the work-group size " +
+                     std::to_string(config_.local_size));
+  std::string defines = owner_ == Owner::Atomic ? "-DAT_OWNER_ATOMIC=1" : "-DAT_OWNER_ATOMIC=0";
+  points_ = rt.kernel("raster_points.cl", "raster_points", defines);
+  lines_ = rt.kernel("raster_lines.cl", "raster_lines", defines);
+  clear_ = rt.kernel("reduce.cl", "clear_images");
+  reduce_ = rt.kernel("reduce.cl", "reduce_images");
+}
+
+template <class T>
+static void upload(Runtime& rt, cl::Buffer& buf, const std::vector<T>& v) {
+  std::size_t bytes = std::max<std::size_t>(1, v.size()) * sizeof(T);
+  buf = cl::Buffer(rt.context(), CL_MEM_READ_ONLY, bytes);
+  if (!v.empty()) rt.queue().enqueueWriteBuffer(buf, CL_TRUE, 0, v.size() * sizeof(T), v.data());
+}
+
+const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scene& scene, const Lattice& lat,
+                                            int cat_column, float cat_code, const Progress& progress) {
+  const std::size_t n = (std::size_t)lat.low_w * lat.low_h;
+  const std::size_t images = image_count();
+  if (n == 0) throw InputError("internal: an empty lattice");
+  try {
+    // Images live as long as this pass and are reused frame to frame.
+    std::size_t need = n * images * sizeof(std::uint64_t);
+    if (need > rt_.max_alloc())
+      throw DeviceError("the frame's " + std::to_string(images) + " accumulation images need " +
+                        std::to_string(need >> 20) + " MiB in one buffer, more than " + rt_.device_label() +
+                        " allows (" + std::to_string(rt_.max_alloc() >> 20) + " MiB); use a smaller --size");
+    if (images_bytes_ < need) {
+      rt_.queue().finish();
+      images_ = cl::Buffer(rt_.context(), CL_MEM_READ_WRITE, need);
+      images_bytes_ = need;
+    }
+    if (u_bytes_ < n * sizeof(std::uint64_t)) {
+      rt_.queue().finish();
+      u_ = cl::Buffer(rt_.context(), CL_MEM_READ_WRITE, n * sizeof(std::uint64_t));
+      u_bytes_ = n * sizeof(std::uint64_t);
+    }
+    rt_.queue().finish();   // the small buffers below may still be in use by the last frame
+    const bool points = scene.primitive == Scene::Primitive::Points;
+    upload(rt_, maps_, scene.maps);
+    upload(rt_, edges_, scene.edges);
+    if (points) upload(rt_, items_, scene.panels);
+    else upload(rt_, items_, scene.axes);
+
+    const cl_ulong total = n * images;
+    clear_.setArg(0, images_);
+    clear_.setArg(1, total);
+    rt_.queue().enqueueNDRangeKernel(clear_, cl::NullRange, cl::NDRange(round_up(total, 256)), cl::NDRange(256));
+
+    RasterParams p{};
+    p.lat = lat;
+    p.nrows = (at_uint)table.rows;
+    p.nitems = points ? (at_int)scene.panels.size() : (at_int)scene.axes.size();
+    p.size = scene.size;
+    p.cat_column = cat_column;
+    p.cat_code = cat_code;
+    cl::Kernel& k = points ? points_ : lines_;
+    int a = 0;
+    k.setArg(a++, table.data);
+    if (points) {
+      k.setArg(a++, maps_);
+      k.setArg(a++, edges_);
+      k.setArg(a++, items_);
+    } else {
+      k.setArg(a++, items_);
+      k.setArg(a++, edges_);
+    }
+    const int params_arg = a++;
+    k.setArg(a++, images_);
+    const std::size_t chunk = std::max<std::size_t>(1, config_.chunk_rows);
+    for (std::size_t r0 = 0; r0 < table.rows; r0 += chunk) {
+      std::size_t r1 = std::min(table.rows, r0 + chunk);
+      p.row_begin = (at_uint)r0;
+      p.row_end = (at_uint)r1;
+      k.setArg(params_arg, p);
+      std::size_t global, local;
+      if (owner_ == Owner::Atomic) {
+        local = 64;
+        global = round_up(r1 - r0, local);   // one work-item per row
+      } else {
+        local = config_.local_size;
+        global = workers_;
+      }
+      rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(global), cl::NDRange(local));
+      if (progress) {
+        rt_.queue().finish();
+        progress(double(r1) / double(table.rows));
+      }
+    }
+    reduce_.setArg(0, images_);
+    reduce_.setArg(1, (cl_uint)images);
+    reduce_.setArg(2, (cl_ulong)n);
+    reduce_.setArg(3, u_);
+    rt_.queue().enqueueNDRangeKernel(reduce_, cl::NullRange, cl::NDRange(round_up(n, 256)), cl::NDRange(256));
+  } catch (const cl::Error& e) {
+    rethrow_cl_error(e, "rendering on " + rt_.device_label());
+  }
+  return u_;
+}
+
+std::vector<std::uint64_t> RasterPass::render(const DeviceTable& table, const Scene& scene, const Lattice& lat,
+                                              int cat_column, float cat_code, const Progress& progress) {
+  const cl::Buffer& u = render_device(table, scene, lat, cat_column, cat_code, progress);
+  std::vector<std::uint64_t> out((std::size_t)lat.low_w * lat.low_h);
+  try {
+    rt_.queue().enqueueReadBuffer(u, CL_TRUE, 0, out.size() * sizeof(std::uint64_t), out.data());
+  } catch (const cl::Error& e) {
+    rethrow_cl_error(e, "reading the frame back from " + rt_.device_label());
+  }
+  return out;
+}
+
+std::vector<float> to_coverage(const std::vector<std::uint64_t>& acc) {
+  std::vector<float> out(acc.size());
+  for (std::size_t i = 0; i < acc.size(); ++i) out[i] = (float)((double)acc[i] / AT_WEIGHT_ONE);
+  return out;
+}
+
+}  // namespace amortile

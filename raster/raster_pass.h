@@ -1,0 +1,71 @@
+#pragma once
+// The device raster pass: table columns on the device, a scene and a lattice in, the lattice
+// accumulation U (low_w x low_h, 64-bit fixed point) out.
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "host/cl_runtime.h"
+#include "host/table.h"
+#include "kernels/shared_types.h"
+#include "raster/layout.h"
+
+namespace amortile {
+
+// The table's columns on the device, column c at offset c * rows (float32).
+struct DeviceTable {
+  cl::Buffer data;
+  std::size_t rows = 0, columns = 0;
+};
+DeviceTable upload_table(Runtime& rt, const Table& table);
+
+enum class Owner {
+  Auto,      // per device type: private images on a CPU, atomics on a GPU with 64-bit atomics
+  Private,   // each work-item owns a private image; the images are summed (the fast path on CPUs)
+  Atomic,    // one image, 64-bit global atomics, one work-item per row (the naive baseline)
+};
+
+struct RasterConfig {
+  Owner owner = Owner::Auto;
+  std::size_t workers = 0;        // private images; 0 = the device's compute units
+  std::size_t local_size = 1;     // work-group size (must divide workers for Owner::Private)
+  std::size_t chunk_rows = 1u << 20;   // rows per launch (progress, and bounded launches)
+};
+
+// The lattice of a native render (stride 1, phase 0).
+Lattice native_lattice(int width, int height);
+
+using Progress = std::function<void(double fraction)>;
+
+class RasterPass {
+ public:
+  RasterPass(Runtime& rt, RasterConfig config = {});
+
+  // Renders into the device buffer `u` (resized as needed) and returns it. cat_column >= 0 keeps only
+  // the rows whose value there equals cat_code.
+  const cl::Buffer& render_device(const DeviceTable& table, const Scene& scene, const Lattice& lat,
+                                  int cat_column = -1, float cat_code = 0.0f, const Progress& progress = {});
+  // The same, read back to the host.
+  std::vector<std::uint64_t> render(const DeviceTable& table, const Scene& scene, const Lattice& lat,
+                                    int cat_column = -1, float cat_code = 0.0f, const Progress& progress = {});
+
+  Owner owner() const { return owner_; }
+  std::size_t image_count() const { return owner_ == Owner::Atomic ? 1 : workers_; }
+  // Device bytes this pass holds for images (private images + U).
+  std::size_t image_bytes() const { return images_bytes_ + u_bytes_; }
+
+ private:
+  Runtime& rt_;
+  RasterConfig config_;
+  Owner owner_;
+  std::size_t workers_;
+  cl::Kernel points_, lines_, clear_, reduce_;
+  cl::Buffer images_, u_;
+  std::size_t images_bytes_ = 0, u_bytes_ = 0;
+  cl::Buffer maps_, edges_, items_;
+};
+
+// Accumulation -> float units of full coverage (1.0 = one 1-pixel point).
+std::vector<float> to_coverage(const std::vector<std::uint64_t>& acc);
+
+}  // namespace amortile

@@ -1,0 +1,39 @@
+#pragma once
+// Shading: a native accumulation -> RGBA8 through a transfer function, a colormap and a background.
+// Follows Datashader 0.19's conventions: zero counts are transparent (show the background); the
+// span is the min..max of the non-zero values.
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "host/image_io.h"
+
+namespace amortile {
+
+enum class How { Linear, Log, Cbrt, EqHist };
+How parse_how(const std::string& name);   // throws InputError listing the choices
+
+struct Rgba { std::uint8_t r = 0, g = 0, b = 0, a = 0; };
+Rgba parse_color(const std::string& text);   // "#rrggbb", "#rrggbbaa", a few names, "transparent"
+
+// 256-entry colormap by name: viridis, inferno, magma, plasma, fire, greys (also gray, blues...).
+const std::vector<std::array<std::uint8_t, 3>>& colormap(const std::string& name);   // throws InputError
+
+struct ShadeOptions {
+  How how = How::EqHist;
+  std::string cmap = "fire";
+  Rgba background{0, 0, 0, 0};
+};
+
+// values: width*height accumulation values (units of full coverage), row 0 = top.
+RgbaImage shade(const std::vector<float>& values, int width, int height, const ShadeOptions& options);
+
+// Categorical: one accumulation per category; colours mixed by count, alpha from the total count.
+RgbaImage shade_categorical(const std::vector<std::vector<float>>& per_category, int width, int height,
+                            const std::vector<Rgba>& colors, const ShadeOptions& options);
+
+// Default category colours (Datashader's Sets1to3 palette order), enough for `n` categories.
+std::vector<Rgba> category_colors(std::size_t n);
+
+}  // namespace amortile

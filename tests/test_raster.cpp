@@ -1,0 +1,344 @@
+// Raster stages against independent references: a histogram by Datashader's rule computed here,
+// hand-checked Bresenham and coverage values, and the CPU twins bit for bit.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+#include "host/cl_runtime.h"
+#include "host/table.h"
+#include "raster/layout.h"
+#include "raster/raster_cpu.h"
+#include "raster/raster_pass.h"
+
+using namespace amortile;
+
+namespace {
+
+const Table& flights100k() {
+  static Table t = load_table(AMORTILE_SOURCE_DIR "/data/flights-100k.csv");
+  return t;
+}
+const Table& iris() {
+  static Table t = load_table(AMORTILE_SOURCE_DIR "/data/iris.csv");
+  return t;
+}
+
+// flights-100k with NaN holes punched into every column (every 97th row, shifted per column).
+// The first rows of flights_with_nan(): the anti-aliased twin scans whole bounding boxes.
+const Table& flights_head();
+
+const Table& flights_with_nan() {
+  static Table t = [] {
+    Table c = flights100k();
+    for (std::size_t k = 0; k < c.columns.size(); ++k)
+      for (std::size_t r = k * 13; r < c.rows; r += 97) c.columns[k].values[r] = std::nanf("");
+    return c;
+  }();
+  return t;
+}
+
+const Table& flights_head() {
+  static Table t = [] {
+    Table c = flights_with_nan();
+    c.rows = 6000;
+    for (auto& col : c.columns) col.values.resize(c.rows);
+    return c;
+  }();
+  return t;
+}
+
+Runtime& rt() { return Runtime::shared(); }
+
+struct Uploaded {
+  const Table* table;
+  DeviceTable dt;
+};
+const DeviceTable& on_device(const Table& t) {
+  static std::vector<std::unique_ptr<Uploaded>> cache;
+  for (auto& u : cache) if (u->table == &t) return u->dt;
+  cache.push_back(std::make_unique<Uploaded>(Uploaded{&t, upload_table(rt(), t)}));
+  return cache.back()->dt;
+}
+
+std::vector<std::uint64_t> device_render(const Table& t, const Scene& s, RasterConfig cfg = {}) {
+  RasterPass pass(rt(), cfg);
+  return pass.render(on_device(t), s, native_lattice(s.width, s.height));
+}
+
+// Datashader's point rule, computed in double, independently of the raster code.
+int ds_bin(double v, double lo, double hi, int n) {
+  if (!(v >= lo && v <= hi)) return -1;
+  if (v == hi) return n - 1;
+  return (int)std::floor((v - lo) * n / (hi - lo));
+}
+
+std::vector<std::uint64_t> ds_histogram(const Table& t, const std::string& xc, const std::string& yc,
+                                        double x0, double x1, double y0, double y1, int W, int H) {
+  std::vector<std::uint64_t> h((std::size_t)W * H, 0);
+  const auto& xs = t.column(xc).values;
+  const auto& ys = t.column(yc).values;
+  for (std::size_t r = 0; r < t.rows; ++r) {
+    int cx = ds_bin(xs[r], x0, x1, W), cy = ds_bin(ys[r], y0, y1, H);
+    if (cx < 0 || cy < 0) continue;
+    h[(std::size_t)(H - 1 - cy) * W + cx] += 1;
+  }
+  return h;
+}
+
+std::size_t count_diff(const std::vector<std::uint64_t>& a, const std::vector<std::uint64_t>& b) {
+  if (a.size() != b.size()) return std::numeric_limits<std::size_t>::max();
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) n += a[i] != b[i];
+  return n;
+}
+
+}  // namespace
+
+TEST(PointsRaster, MatchesDatashaderHistogramWithNanAndOutOfRange) {
+  const Table& t = flights_with_nan();
+  struct Case { const char *x, *y; double x0, x1, y0, y1; int W, H; };
+  // Ranges narrower than the data (rows outside are dropped), and integer-valued columns whose
+  // values fall exactly on cell edges (day 0..180 on 360 cells: every value is an edge).
+  for (Case c : {Case{"distance", "delay", 200, 3000, -30, 200, 301, 157},
+                 Case{"day", "hour", 0, 180, 0, 24, 360, 96},
+                 Case{"day", "delay", 10.5, 170.25, -60, 60, 1000, 7}}) {
+    PlotSpec spec;
+    spec.kind = PlotKind::Scatter;
+    spec.columns = {c.x, c.y};
+    spec.x_range = {{c.x0, c.x1}};
+    spec.y_range = {{c.y0, c.y1}};
+    spec.width = c.W;
+    spec.height = c.H;
+    Scene s = build_scene(t, spec);
+    auto expect = ds_histogram(t, c.x, c.y, c.x0, c.x1, c.y0, c.y1, c.W, c.H);
+    std::uint64_t kept = 0;
+    for (auto v : expect) kept += v;
+    ASSERT_GT(kept, 1000u);
+    ASSERT_LT(kept, t.rows);   // some rows were dropped
+    auto dev = device_render(t, s);
+    for (auto& v : dev) {
+      ASSERT_EQ(v % AT_WEIGHT_ONE, 0u);
+      v /= AT_WEIGHT_ONE;
+    }
+    EXPECT_EQ(count_diff(dev, expect), 0u) << c.x << " x " << c.y;
+    auto cpu = raster_cpu(t, s, native_lattice(c.W, c.H));
+    for (auto& v : cpu) v /= AT_WEIGHT_ONE;
+    EXPECT_EQ(count_diff(cpu, expect), 0u) << c.x << " x " << c.y;
+  }
+}
+
+TEST(PointsRaster, DefaultRangeIsDataMinMaxBothEndsInclusive) {
+  const Table& t = iris();
+  PlotSpec spec;
+  spec.columns = {"sepal_length", "petal_width"};
+  spec.width = 37;
+  spec.height = 23;
+  Scene s = build_scene(t, spec);
+  auto xr = data_range(t.column("sepal_length")), yr = data_range(t.column("petal_width"));
+  EXPECT_FLOAT_EQ((float)xr.first, 4.3f);
+  EXPECT_FLOAT_EQ((float)xr.second, 7.9f);
+  auto expect = ds_histogram(t, "sepal_length", "petal_width", xr.first, xr.second, yr.first, yr.second, 37, 23);
+  std::uint64_t total = 0;
+  for (auto v : expect) total += v;
+  EXPECT_EQ(total, 150u);   // nothing dropped: both ends are inclusive
+  auto dev = device_render(t, s);
+  for (auto& v : dev) v /= AT_WEIGHT_ONE;
+  EXPECT_EQ(count_diff(dev, expect), 0u);
+}
+
+TEST(PointsRaster, DiscsMatchTwinAndAnalyticCoverage) {
+  const Table& t = flights_with_nan();
+  PlotSpec spec;
+  spec.kind = PlotKind::Splom;
+  spec.columns = {"day", "hour", "delay"};
+  spec.width = 211;
+  spec.height = 143;
+  spec.point_size = 3.0f;
+  Scene s = build_scene(t, spec);
+  EXPECT_EQ(count_diff(device_render(t, s), raster_cpu(t, s, native_lattice(211, 143))), 0u);
+
+  // One point at the centre of pixel (5, 5), diameter 3: r = 1.5, coverage clamp(r + 0.5 - d).
+  Table one;
+  one.rows = 1;
+  one.columns = {Column{"x", {5.5f}, {}}, Column{"y", {10.0f - 5.5f}, {}}};
+  PlotSpec ps;
+  ps.columns = {"x", "y"};
+  ps.x_range = {{0.0, 10.0}};
+  ps.y_range = {{0.0, 10.0}};
+  ps.width = ps.height = 10;
+  ps.point_size = 3.0f;
+  Scene d = build_scene(one, ps);
+  auto u = device_render(one, d);
+  auto at = [&](int x, int y) { return u[y * 10 + x]; };
+  EXPECT_EQ(at(5, 5), 256u);                                   // d = 0
+  EXPECT_EQ(at(6, 5), 256u);                                   // d = 1: 2 - 1 = 1
+  EXPECT_EQ(at(7, 5), 0u);                                     // d = 2
+  EXPECT_EQ(at(6, 6), (std::uint64_t)std::lround((2.0 - std::sqrt(2.0)) * 256));   // d = sqrt 2
+  EXPECT_EQ(count_diff(u, raster_cpu(one, d, native_lattice(10, 10))), 0u);
+}
+
+namespace {
+// A PCP scene built by hand: axes at the given columns, every column mapped from [0, 1] (or
+// [lo, hi]) onto the rows with margin 0.
+Scene hand_pcp(int W, int H, std::vector<int> xs, double lo = 0, double hi = 1, float width = 0) {
+  Scene s;
+  s.primitive = Scene::Primitive::Lines;
+  s.width = W;
+  s.height = H;
+  s.size = width;
+  for (std::size_t k = 0; k < xs.size(); ++k) {
+    PcpAxis a{};
+    a.y = make_axis(lo, hi, 0, H, true, (int)k, s.edges);
+    a.x_pix = xs[k];
+    a.x_u = (float)xs[k] + 0.5f;
+    s.axes.push_back(a);
+  }
+  return s;
+}
+Table rows_table(std::vector<std::vector<float>> cols) {
+  Table t;
+  t.rows = cols[0].size();
+  for (std::size_t k = 0; k < cols.size(); ++k) t.columns.push_back(Column{"c" + std::to_string(k), cols[k], {}});
+  return t;
+}
+}  // namespace
+
+TEST(LinesRaster, BresenhamHandCheckedXMajorWithSharedVertexAndNaN) {
+  const float nan = std::nanf("");
+  // Row 0: (0, 1, 0); row 1: (NaN, 0.5, 1). Worked out by hand with the error-term loop.
+  Table t = rows_table({{0.0f, nan}, {1.0f, 0.5f}, {0.0f, 1.0f}});
+  Scene s = hand_pcp(9, 4, {0, 4, 8});
+  const std::uint64_t expect[4][9] = {
+      {0, 0, 0, 0, 1, 0, 1, 1, 1},
+      {0, 0, 1, 1, 1, 2, 0, 0, 0},
+      {0, 1, 0, 0, 0, 0, 1, 1, 0},
+      {1, 0, 0, 0, 0, 0, 0, 0, 1},
+  };
+  std::vector<std::uint64_t> e;
+  for (auto& row : expect) for (auto v : row) e.push_back(v * AT_WEIGHT_ONE);
+  EXPECT_EQ(count_diff(device_render(t, s), e), 0u);
+  EXPECT_EQ(count_diff(raster_cpu(t, s, native_lattice(9, 4)), e), 0u);
+}
+
+TEST(LinesRaster, BresenhamHandCheckedYMajorTieRule) {
+  // (0, 8) -> (2, 0): y-major going up; ties do not step x (the major step is negative).
+  Table t = rows_table({{0.0f}, {1.0f}});
+  Scene s = hand_pcp(3, 9, {0, 2});
+  std::vector<std::uint64_t> e(27, 0);
+  for (auto [x, y] : std::vector<std::pair<int, int>>{{0, 8}, {0, 7}, {0, 6}, {1, 5}, {1, 4}, {1, 3}, {1, 2}, {2, 1}, {2, 0}})
+    e[y * 3 + x] = AT_WEIGHT_ONE;
+  EXPECT_EQ(count_diff(device_render(t, s), e), 0u);
+  EXPECT_EQ(count_diff(raster_cpu(t, s, native_lattice(3, 9)), e), 0u);
+}
+
+TEST(LinesRaster, AntialiasedAnalyticCoverage) {
+  // A horizontal segment at v = 5.75 from u = 0.5 to u = 20.5 (the axes' pixel centres).
+  Table t = rows_table({{4.25f}, {4.25f}});
+  for (auto [w, centre, below, above, cap] :
+       std::vector<std::tuple<float, int, int, int, int>>{{1.5f, 256, 128, 0, 56}, {3.0f, 256, 256, 192, 248},
+                                                          {0.5f, 96, 32, 0, 0}}) {
+    Scene s = hand_pcp(30, 10, {0, 20}, 0.0, 10.0, w);
+    auto u = device_render(t, s);
+    auto at = [&](int x, int y) { return (int)u[y * 30 + x]; };
+    // Pixel (10, 5): d = 0.25; (10, 6): d = 0.75; (10, 4): d = 1.25; (21, 5): 1 past the end, d = sqrt(1 + 0.25^2).
+    auto cov = [&](double d) {
+      double we = std::max<double>(w, 1), in = std::min<double>(w, 1);
+      return (int)std::floor(std::clamp(0.5 * (we + 1) - d, 0.0, 1.0) * in * 256 + 0.5);
+    };
+    EXPECT_EQ(at(10, 5), cov(0.25)) << w;
+    EXPECT_EQ(at(10, 6), cov(0.75)) << w;
+    EXPECT_EQ(at(10, 4), cov(1.25)) << w;
+    EXPECT_EQ(at(21, 5), cov(std::sqrt(1.0 + 0.25 * 0.25))) << w;
+    EXPECT_EQ(cov(0.25), centre);
+    EXPECT_EQ(cov(0.75), below);
+    EXPECT_EQ(cov(1.25), above);
+    EXPECT_EQ(cov(std::sqrt(1.0 + 0.25 * 0.25)), cap);
+    EXPECT_EQ(count_diff(u, raster_cpu(t, s, native_lattice(30, 10))), 0u) << w;
+  }
+}
+
+TEST(LinesRaster, AntialiasedJoinCountsSharedVertexOnce) {
+  // A straight polyline through three axes equals one segment from the first to the last.
+  Table t3 = rows_table({{2.0f}, {2.0f}, {2.0f}});
+  Scene s3 = hand_pcp(41, 9, {0, 20, 40}, 0.0, 9.0, 2.0f);
+  Table t2 = rows_table({{2.0f}, {2.0f}});
+  Scene s2 = hand_pcp(41, 9, {0, 40}, 0.0, 9.0, 2.0f);
+  EXPECT_EQ(count_diff(device_render(t3, s3), device_render(t2, s2)), 0u);
+}
+
+TEST(TwinEquality, SplomAndPcpOfIrisAndFlights) {
+  for (const Table* full : {&iris(), &flights_with_nan()}) {
+    bool is_iris = full == &iris();
+    std::vector<std::string> cols = is_iris ? std::vector<std::string>{"sepal_length", "sepal_width", "petal_length", "petal_width"}
+                                            : std::vector<std::string>{"day", "hour", "delay", "distance"};
+    for (PlotKind kind : {PlotKind::Splom, PlotKind::Pcp}) {
+      for (float size : {0.0f, 1.0f, 1.5f, 3.0f}) {
+        if (kind == PlotKind::Splom && size < 1.0f) continue;
+        // The anti-aliased PCP twin scans each segment's bounding box: a head of the rows keeps it fast.
+        const Table* t = (kind == PlotKind::Pcp && size > 0.0f && !is_iris) ? &flights_head() : full;
+        PlotSpec spec;
+        spec.kind = kind;
+        spec.columns = cols;
+        spec.width = 257;
+        spec.height = 131;
+        if (kind == PlotKind::Splom) spec.point_size = size; else spec.line_width = size;
+        Scene s = build_scene(*t, spec);
+        auto dev = device_render(*t, s);
+        auto cpu = raster_cpu(*t, s, native_lattice(spec.width, spec.height));
+        std::uint64_t sum = 0;
+        for (auto v : cpu) sum += v;
+        EXPECT_GT(sum, 0u);
+        EXPECT_EQ(count_diff(dev, cpu), 0u) << (is_iris ? "iris" : "flights") << " kind " << (int)kind << " size " << size;
+      }
+    }
+  }
+}
+
+TEST(Determinism, WorkersWorkGroupsAndOwnersGiveTheSameBits) {
+  const Table& t = flights_with_nan();
+  PlotSpec spec;
+  spec.kind = PlotKind::Pcp;
+  spec.columns = {"day", "hour", "delay", "distance"};
+  spec.width = 320;
+  spec.height = 200;
+  Scene s = build_scene(t, spec);
+  RasterConfig a;
+  a.owner = Owner::Private;
+  a.workers = 2;
+  a.local_size = 1;
+  auto ref = device_render(t, s, a);
+  for (auto [workers, local] : std::vector<std::pair<int, int>>{{1, 1}, {4, 2}, {8, 4}, {3, 1}}) {
+    RasterConfig c;
+    c.owner = Owner::Private;
+    c.workers = workers;
+    c.local_size = local;
+    c.chunk_rows = 7777;
+    EXPECT_EQ(count_diff(device_render(t, s, c), ref), 0u) << workers << "x" << local;
+  }
+  if (rt().has_int64_atomics()) {
+    RasterConfig c;
+    c.owner = Owner::Atomic;
+    EXPECT_EQ(count_diff(device_render(t, s, c), ref), 0u) << "atomic";
+  }
+}
+
+TEST(Overflow, EighteenMillionPointsInOnePixel) {
+  const std::size_t n = 18'000'000;
+  Table t;
+  t.rows = n;
+  t.columns = {Column{"x", std::vector<float>(n, 0.5f), {}}, Column{"y", std::vector<float>(n, 0.5f), {}}};
+  PlotSpec spec;
+  spec.columns = {"x", "y"};
+  spec.x_range = {{0.0, 1.0}};
+  spec.y_range = {{0.0, 1.0}};
+  spec.width = spec.height = 2;
+  Scene s = build_scene(t, spec);
+  DeviceTable dt = upload_table(rt(), t);
+  RasterPass pass(rt());
+  auto u = pass.render(dt, s, native_lattice(2, 2));
+  // 0.5 is the edge between the two cells: it falls in cell 1 (x) and cell 1 (y, the top row).
+  EXPECT_EQ(u[0 * 2 + 1], (std::uint64_t)n * AT_WEIGHT_ONE);
+  EXPECT_EQ(to_coverage(u)[1], 18000000.0f);
+  EXPECT_EQ(u[0] + u[2] + u[3], 0u);
+}

@@ -1,0 +1,604 @@
+// Tests for host/table: CSV (plain and gzip) and NPY loading.
+#include "host/table.h"
+
+#include "host/error.h"
+
+#include <gtest/gtest.h>
+#include <zlib.h>
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <bit>
+#include <cerrno>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <initializer_list>
+#include <iterator>
+#include <limits>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace {
+
+using amortile::BadRows;
+using amortile::InputError;
+using amortile::LoadOptions;
+using amortile::Table;
+namespace fs = std::filesystem;
+
+Table csv(const std::string& text, const std::string& name = "t.csv", LoadOptions options = {}) {
+  return amortile::parse_csv(text.data(), text.size(), name, options);
+}
+
+// Runs `f`, expects an InputError whose message holds every one of `parts`.
+void expect_input_error(const std::function<void()>& f, std::initializer_list<std::string> parts) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    std::string msg = e.what();
+    for (const std::string& p : parts) EXPECT_NE(msg.find(p), std::string::npos) << "'" << p << "' not in: " << msg;
+    return;
+  }
+  ADD_FAILURE() << "no InputError thrown";
+}
+
+std::string csv_error(const std::string& text, LoadOptions options = {}) {
+  try {
+    csv(text, "t.csv", options);
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+// A fresh folder under the system temp folder, removed at exit.
+const fs::path& temp_dir() {
+  struct Dir {
+    fs::path path;
+    Dir() {
+      std::random_device rd;
+      path = fs::temp_directory_path() /
+             ("amortile_test_table_" + std::to_string(::getpid()) + "_" + std::to_string(rd()));
+      fs::create_directories(path);
+    }
+    ~Dir() {
+      std::error_code ec;
+      fs::remove_all(path, ec);
+    }
+  };
+  static Dir dir;
+  return dir.path;
+}
+
+std::string write_file(const std::string& name, const std::string& bytes) {
+  fs::path p = temp_dir() / name;
+  std::ofstream out(p, std::ios::binary);
+  out.write(bytes.data(), std::streamsize(bytes.size()));
+  EXPECT_TRUE(out.good());
+  return p.string();
+}
+
+std::string read_bytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+std::string write_gz(const std::string& name, const std::string& text) {
+  std::string path = (temp_dir() / name).string();
+  gzFile g = gzopen(path.c_str(), "wb9");
+  EXPECT_NE(g, nullptr);
+  EXPECT_EQ(gzwrite(g, text.data(), unsigned(text.size())), int(text.size()));
+  EXPECT_EQ(gzclose(g), Z_OK);
+  return path;
+}
+
+bool is_nan(float v) { return std::isnan(v); }
+
+// ---------------------------------------------------------------------------------------------
+// CSV
+
+TEST(TableCsv, NumericColumnsAndSource) {
+  Table t = csv("x,y\n1,2.5\n-3,4e2\n0.125,-0\n", "numbers.csv");
+  EXPECT_EQ(t.source, "numbers.csv");
+  ASSERT_EQ(t.rows, 3u);
+  ASSERT_EQ(t.columns.size(), 2u);
+  EXPECT_EQ(t.columns[0].name, "x");
+  EXPECT_EQ(t.columns[1].name, "y");
+  EXPECT_FALSE(t.columns[0].categorical());
+  EXPECT_EQ(t.columns[0].values, (std::vector<float>{1.0f, -3.0f, 0.125f}));
+  EXPECT_EQ(t.columns[1].values, (std::vector<float>{2.5f, 400.0f, 0.0f}));
+  EXPECT_EQ(t.skipped_rows, 0u);
+  EXPECT_EQ(t.column_index("y"), 1u);
+  EXPECT_EQ(&t.column("x"), &t.columns[0]);
+}
+
+TEST(TableCsv, QuotedFieldsWithCommasAndEscapedQuotes) {
+  Table t = csv("name,value\n\"a,b\",1\n\"say \"\"hi\"\"\",2\nplain,3\n\"\",4\n");
+  ASSERT_EQ(t.rows, 4u);
+  const auto& name = t.column("name");
+  ASSERT_TRUE(name.categorical());
+  // Sorted bytewise: "a,b" < "plain" < "say \"hi\"".
+  EXPECT_EQ(name.categories, (std::vector<std::string>{"a,b", "plain", "say \"hi\""}));
+  ASSERT_EQ(name.values.size(), 4u);
+  EXPECT_EQ(name.values[0], 0.0f);
+  EXPECT_EQ(name.values[1], 2.0f);
+  EXPECT_EQ(name.values[2], 1.0f);
+  EXPECT_TRUE(is_nan(name.values[3]));  // "" is an empty field
+  EXPECT_EQ(t.column("value").values, (std::vector<float>{1, 2, 3, 4}));
+}
+
+TEST(TableCsv, QuotedHeaderNamesAndQuotedNewlines) {
+  Table t = csv("\"first, name\",\"b \"\"q\"\"\"\n\"two\nlines\",\"7\"\n");
+  ASSERT_EQ(t.columns.size(), 2u);
+  EXPECT_EQ(t.columns[0].name, "first, name");
+  EXPECT_EQ(t.columns[1].name, "b \"q\"");
+  ASSERT_EQ(t.rows, 1u);
+  EXPECT_EQ(t.columns[0].categories, (std::vector<std::string>{"two\nlines"}));
+  EXPECT_EQ(t.columns[1].values, (std::vector<float>{7.0f}));  // a quoted number is a number
+}
+
+TEST(TableCsv, CrLfBomAndLoneCr) {
+  Table t = csv("\xEF\xBB\xBFx,y\r\n1,2\r\n3,4\r\n");
+  ASSERT_EQ(t.columns.size(), 2u);
+  EXPECT_EQ(t.columns[0].name, "x");  // no BOM in the name
+  EXPECT_EQ(t.columns[1].name, "y");  // no CR in the name
+  ASSERT_EQ(t.rows, 2u);
+  EXPECT_EQ(t.columns[0].values, (std::vector<float>{1, 3}));
+  EXPECT_EQ(t.columns[1].values, (std::vector<float>{2, 4}));
+
+  Table cr = csv("a,b\r5,6\r7,8");
+  ASSERT_EQ(cr.rows, 2u);
+  EXPECT_EQ(cr.columns[1].values, (std::vector<float>{6, 8}));
+
+  // CRLF with strings: the CR is not part of the last field.
+  Table s = csv("k,s\r\n1,abc\r\n2,abd\r\n");
+  EXPECT_EQ(s.column("s").categories, (std::vector<std::string>{"abc", "abd"}));
+}
+
+TEST(TableCsv, EmptyFieldsAreNaN) {
+  Table t = csv("a,b,c\n1,,x\n,2,\n,,\n");
+  ASSERT_EQ(t.rows, 3u);
+  const auto& a = t.column("a").values;
+  const auto& b = t.column("b").values;
+  const auto& c = t.column("c");
+  EXPECT_EQ(a[0], 1.0f);
+  EXPECT_TRUE(is_nan(a[1]));
+  EXPECT_TRUE(is_nan(a[2]));
+  EXPECT_TRUE(is_nan(b[0]));
+  EXPECT_EQ(b[1], 2.0f);
+  EXPECT_TRUE(is_nan(b[2]));
+  EXPECT_EQ(c.categories, (std::vector<std::string>{"x"}));
+  EXPECT_EQ(c.values[0], 0.0f);
+  EXPECT_TRUE(is_nan(c.values[1]));
+  EXPECT_TRUE(is_nan(c.values[2]));
+}
+
+TEST(TableCsv, StringCodesFollowSortedCategories) {
+  Table t = csv("city\nparis\namsterdam\nzurich\nparis\nberlin\namsterdam\n");
+  const auto& c = t.column("city");
+  EXPECT_EQ(c.categories, (std::vector<std::string>{"amsterdam", "berlin", "paris", "zurich"}));
+  EXPECT_EQ(c.values, (std::vector<float>{2, 0, 3, 2, 1, 0}));
+}
+
+TEST(TableCsv, NanAndInfSpelledOut) {
+  Table t = csv("v\nnan\nNaN\ninf\n-inf\nINF\nInfinity\n+2.5\n1e-50\n-1e-50\n 3 \n");
+  const auto& v = t.column("v");
+  EXPECT_FALSE(v.categorical());
+  ASSERT_EQ(v.values.size(), 10u);
+  EXPECT_TRUE(is_nan(v.values[0]));
+  EXPECT_TRUE(is_nan(v.values[1]));
+  const float inf = std::numeric_limits<float>::infinity();
+  EXPECT_EQ(v.values[2], inf);
+  EXPECT_EQ(v.values[3], -inf);
+  EXPECT_EQ(v.values[4], inf);
+  EXPECT_EQ(v.values[5], inf);
+  EXPECT_EQ(v.values[6], 2.5f);
+  EXPECT_EQ(v.values[7], 0.0f);  // underflow: zero, not an error
+  EXPECT_EQ(v.values[8], 0.0f);
+  EXPECT_TRUE(std::signbit(v.values[8]));
+  EXPECT_EQ(v.values[9], 3.0f);  // blanks around an unquoted field are dropped
+}
+
+TEST(TableCsv, ColumnTurningIntoStringsLateIsReparsed) {
+  // "k" looks numeric for three rows; its numbers must come back as their text.
+  Table t = csv("k,n\n1,1\n2,2\n10,3\nx,4\n1.0,5\n");
+  const auto& k = t.column("k");
+  ASSERT_TRUE(k.categorical());
+  EXPECT_EQ(k.categories, (std::vector<std::string>{"1", "1.0", "10", "2", "x"}));
+  EXPECT_EQ(k.values, (std::vector<float>{0, 3, 2, 4, 1}));
+  EXPECT_EQ(t.column("n").values, (std::vector<float>{1, 2, 3, 4, 5}));
+  EXPECT_EQ(t.rows, 5u);
+}
+
+TEST(TableCsv, StringColumnAfterEmptyFields) {
+  Table t = csv("a,b\n,1\nfoo,2\nbar,3\n");
+  const auto& a = t.column("a");
+  EXPECT_EQ(a.categories, (std::vector<std::string>{"bar", "foo"}));
+  ASSERT_EQ(a.values.size(), 3u);
+  EXPECT_TRUE(is_nan(a.values[0]));
+  EXPECT_EQ(a.values[1], 1.0f);
+  EXPECT_EQ(a.values[2], 0.0f);
+}
+
+TEST(TableCsv, TrailingNewlinesAndBlankLines) {
+  EXPECT_EQ(csv("a\n1\n2").rows, 2u);
+  EXPECT_EQ(csv("a\n1\n2\n").rows, 2u);
+  EXPECT_EQ(csv("a\n1\n2\n\n").rows, 2u);
+  EXPECT_EQ(csv("a\n1\n2\r\n\r\n").rows, 2u);
+  EXPECT_EQ(csv("a,b\n1,2\n3,4\n   \n").rows, 2u);
+  EXPECT_EQ(csv("a,b\n1,2\n\n3,4\n").rows, 2u);
+}
+
+TEST(TableCsv, HeaderOnly) {
+  Table t = csv("a,b\n");
+  EXPECT_EQ(t.rows, 0u);
+  ASSERT_EQ(t.columns.size(), 2u);
+  EXPECT_EQ(t.columns[1].name, "b");
+  EXPECT_TRUE(t.columns[0].values.empty());
+  EXPECT_EQ(csv("only").columns.size(), 1u);
+}
+
+TEST(TableCsv, EmptyFile) {
+  expect_input_error([] { csv("", "e.csv"); }, {"e.csv: empty file, expected a header row"});
+  expect_input_error([] { csv("\n\n", "e.csv"); }, {"e.csv: empty file"});
+  expect_input_error([] { csv("\xEF\xBB\xBF", "e.csv"); }, {"e.csv: empty file"});
+}
+
+TEST(TableCsv, WrongFieldCount) {
+  EXPECT_NE(csv_error("a,b\n1,2\n3\n4,5\n").find("t.csv:3: expected 2 fields, found 1"), std::string::npos)
+      << csv_error("a,b\n1,2\n3\n4,5\n");
+  EXPECT_NE(csv_error("a,b\n1,2\n4,5,6\n").find("t.csv:3: expected 2 fields, found 3"), std::string::npos);
+  // Lines are counted through quoted newlines: the bad record starts on line 4.
+  std::string msg = csv_error("a,b\n\"x\ny\",1\n2\n");
+  EXPECT_NE(msg.find("t.csv:4: expected 2 fields, found 1"), std::string::npos) << msg;
+  // Blank lines count too.
+  msg = csv_error("a,b\n\n1,2\n\n3\n");
+  EXPECT_NE(msg.find("t.csv:5:"), std::string::npos) << msg;
+}
+
+TEST(TableCsv, SkipBadRows) {
+  LoadOptions skip;
+  skip.bad_rows = BadRows::Skip;
+  Table t = csv("a,b\n1,2\n3\n4,5,6\n7,8\n", "t.csv", skip);
+  EXPECT_EQ(t.rows, 2u);
+  EXPECT_EQ(t.skipped_rows, 2u);
+  EXPECT_EQ(t.column("a").values, (std::vector<float>{1, 7}));
+  EXPECT_EQ(t.column("b").values, (std::vector<float>{2, 8}));
+  // Skipped rows do not decide column types.
+  Table s = csv("a,b\n1,2\nword\n3,4\n", "t.csv", skip);
+  EXPECT_FALSE(s.column("a").categorical());
+  EXPECT_EQ(s.skipped_rows, 1u);
+}
+
+TEST(TableCsv, UnterminatedQuote) {
+  std::string msg = csv_error("a,b\n1,2\n\"x,3\n4,5\n");
+  EXPECT_NE(msg.find("t.csv:3:"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("unterminated"), std::string::npos) << msg;
+  msg = csv_error("\"a,b\n1,2\n");
+  EXPECT_NE(msg.find("t.csv:1:"), std::string::npos) << msg;
+}
+
+TEST(TableCsv, CharacterAfterClosingQuote) {
+  std::string msg = csv_error("a\n1\n\"x\"y\n");
+  EXPECT_NE(msg.find("t.csv:3:"), std::string::npos) << msg;
+}
+
+TEST(TableCsv, DuplicateColumnNames) {
+  std::string msg = csv_error("a,b,a\n1,2,3\n");
+  EXPECT_NE(msg.find("t.csv:1:"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("duplicate column name 'a'"), std::string::npos) << msg;
+}
+
+TEST(TableCsv, OutOfRangeNumber) {
+  std::string msg = csv_error("a,b\n1,2\n3,1e50\n");
+  EXPECT_NE(msg.find("t.csv:3:"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("'b'"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("1e50"), std::string::npos) << msg;
+  EXPECT_NE(csv_error("a\n-1e39\n").find("t.csv:2:"), std::string::npos);
+  // In a column that turns out to hold strings it is just text.
+  Table t = csv("a\n1e50\nfoo\n");
+  EXPECT_EQ(t.column("a").categories, (std::vector<std::string>{"1e50", "foo"}));
+}
+
+TEST(TableCsv, UnknownColumn) {
+  Table t = csv("a,b\n1,2\n", "cols.csv");
+  expect_input_error([&] { t.column_index("z"); }, {"unknown column 'z' in cols.csv; it has: a, b"});
+}
+
+// ---------------------------------------------------------------------------------------------
+// NPY, built byte by byte
+
+std::string npy(const std::string& dict, const std::string& data, int major = 1) {
+  std::string header = dict;
+  const std::size_t prefix = major == 1 ? 10 : 12;
+  while ((prefix + header.size() + 1) % 64 != 0) header += ' ';
+  header += '\n';
+  std::string out = "\x93NUMPY";
+  out += char(major);
+  out += char(0);
+  const std::size_t n = header.size();
+  out += char(n & 0xff);
+  out += char((n >> 8) & 0xff);
+  if (major != 1) {
+    out += char((n >> 16) & 0xff);
+    out += char((n >> 24) & 0xff);
+  }
+  return out + header + data;
+}
+
+template <class T>
+std::string le_bytes(std::initializer_list<T> values) {
+  std::string out;
+  for (T v : values) {
+    unsigned char b[sizeof(T)];
+    std::memcpy(b, &v, sizeof(T));
+    if (std::endian::native == std::endian::big) std::reverse(b, b + sizeof(T));
+    out.append(reinterpret_cast<const char*>(b), sizeof(T));
+  }
+  return out;
+}
+
+Table parse_npy(const std::string& bytes, const std::string& name = "a.npy") {
+  return amortile::parse_npy(bytes.data(), bytes.size(), name);
+}
+
+TEST(TableNpy, Float32TwoDimensional) {
+  std::string b = npy("{'descr': '<f4', 'fortran_order': False, 'shape': (3, 2), }",
+                      le_bytes<float>({1.5f, -2.0f, 3.0f, 4.25f, 5.0f, 6.0f}));
+  Table t = parse_npy(b);
+  EXPECT_EQ(t.source, "a.npy");
+  ASSERT_EQ(t.rows, 3u);
+  ASSERT_EQ(t.columns.size(), 2u);
+  EXPECT_EQ(t.columns[0].name, "c0");
+  EXPECT_EQ(t.columns[1].name, "c1");
+  EXPECT_EQ(t.columns[0].values, (std::vector<float>{1.5f, 3.0f, 5.0f}));
+  EXPECT_EQ(t.columns[1].values, (std::vector<float>{-2.0f, 4.25f, 6.0f}));
+  EXPECT_FALSE(t.columns[0].categorical());
+}
+
+TEST(TableNpy, Float64OneDimensionalIsOneColumn) {
+  std::string b = npy("{'descr': '<f8', 'fortran_order': False, 'shape': (4,), }",
+                      le_bytes<double>({0.5, 1e10, -7.0, 0.1}));
+  Table t = parse_npy(b);
+  ASSERT_EQ(t.rows, 4u);
+  ASSERT_EQ(t.columns.size(), 1u);
+  EXPECT_EQ(t.columns[0].name, "c0");
+  EXPECT_EQ(t.columns[0].values, (std::vector<float>{0.5f, 1e10f, -7.0f, float(0.1)}));
+}
+
+TEST(TableNpy, Int32AndVersion2Header) {
+  std::string data = le_bytes<std::int32_t>({-1, 2, 2147483647, 0});
+  for (int major : {1, 2, 3}) {
+    Table t = parse_npy(npy("{'descr': '<i4', 'fortran_order': False, 'shape': (2, 2)}", data, major));
+    ASSERT_EQ(t.rows, 2u) << major;
+    EXPECT_EQ(t.columns[0].values, (std::vector<float>{-1.0f, 2147483647.0f})) << major;
+    EXPECT_EQ(t.columns[1].values, (std::vector<float>{2.0f, 0.0f})) << major;
+  }
+}
+
+TEST(TableNpy, SmallIntegerAndBoolTypes) {
+  Table u = parse_npy(npy("{'descr': '|u1', 'fortran_order': False, 'shape': (3,)}", std::string("\x00\x7f\xff", 3)));
+  EXPECT_EQ(u.columns[0].values, (std::vector<float>{0, 127, 255}));
+  Table i = parse_npy(npy("{'descr': '|i1', 'fortran_order': False, 'shape': (2,)}", std::string("\xff\x05", 2)));
+  EXPECT_EQ(i.columns[0].values, (std::vector<float>{-1, 5}));
+  Table b = parse_npy(npy("{'descr': '|b1', 'fortran_order': False, 'shape': (3,)}", std::string("\x01\x00\x01", 3)));
+  EXPECT_EQ(b.columns[0].values, (std::vector<float>{1, 0, 1}));
+  Table u2 = parse_npy(npy("{'descr': '<u2', 'fortran_order': False, 'shape': (2,)}", le_bytes<std::uint16_t>({65535, 1})));
+  EXPECT_EQ(u2.columns[0].values, (std::vector<float>{65535, 1}));
+  Table i8 = parse_npy(npy("{'descr': '<i8', 'fortran_order': False, 'shape': (1, 2)}", le_bytes<std::int64_t>({-5, 1LL << 40})));
+  EXPECT_EQ(i8.columns[0].values, (std::vector<float>{-5}));
+  EXPECT_EQ(i8.columns[1].values, (std::vector<float>{float(1LL << 40)}));
+}
+
+TEST(TableNpy, FortranOrder) {
+  // The 2 x 3 matrix [[1, 2, 3], [4, 5, 6]] stored column by column.
+  std::string b = npy("{'descr': '<f4', 'fortran_order': True, 'shape': (2, 3), }",
+                      le_bytes<float>({1, 4, 2, 5, 3, 6}));
+  Table t = parse_npy(b);
+  ASSERT_EQ(t.rows, 2u);
+  ASSERT_EQ(t.columns.size(), 3u);
+  EXPECT_EQ(t.columns[0].values, (std::vector<float>{1, 4}));
+  EXPECT_EQ(t.columns[1].values, (std::vector<float>{2, 5}));
+  EXPECT_EQ(t.columns[2].values, (std::vector<float>{3, 6}));
+}
+
+TEST(TableNpy, Truncated) {
+  std::string b = npy("{'descr': '<f4', 'fortran_order': False, 'shape': (3, 2), }",
+                      le_bytes<float>({1, 2, 3, 4, 5}));  // one value short
+  expect_input_error([&] { parse_npy(b, "short.npy"); }, {"short.npy", "truncated"});
+  // The header itself cut short.
+  std::string h = npy("{'descr': '<f4', 'fortran_order': False, 'shape': (1,), }", le_bytes<float>({1}));
+  expect_input_error([&] { parse_npy(h.substr(0, 40), "cut.npy"); }, {"cut.npy", "truncated"});
+}
+
+TEST(TableNpy, BadMagicAndHeader) {
+  expect_input_error([] { parse_npy(std::string("PK\x03\x04 not numpy at all"), "zip.npy"); }, {"zip.npy", "magic"});
+  expect_input_error([] { parse_npy(std::string(), "empty.npy"); }, {"empty.npy"});
+  expect_input_error(
+      [] { parse_npy(npy("{'descr': '<f4', 'fortran_order': False}", le_bytes<float>({1})), "noshape.npy"); },
+      {"noshape.npy", "header"});
+  expect_input_error(
+      [] { parse_npy(npy("not a dict", ""), "garbage.npy"); }, {"garbage.npy", "header"});
+  expect_input_error(
+      [] { parse_npy(npy("{'descr': '<f4', 'fortran_order': maybe, 'shape': (1,)}", le_bytes<float>({1})), "b.npy"); },
+      {"b.npy", "fortran_order"});
+  expect_input_error(
+      [] { parse_npy(npy("{'descr': '<f4', 'fortran_order': False, 'shape': (1, 1, 1)}", le_bytes<float>({1})), "3d.npy"); },
+      {"3d.npy", "3 dimensions"});
+}
+
+TEST(TableNpy, UnsupportedDtypes) {
+  expect_input_error(
+      [] { parse_npy(npy("{'descr': '>f4', 'fortran_order': False, 'shape': (1,)}", std::string(4, '\0')), "be.npy"); },
+      {"be.npy", "'>f4'", "big-endian"});
+  expect_input_error(
+      [] { parse_npy(npy("{'descr': '<c8', 'fortran_order': False, 'shape': (1,)}", std::string(8, '\0')), "c.npy"); },
+      {"c.npy", "'<c8'"});
+  expect_input_error(
+      [] { parse_npy(npy("{'descr': [('a', '<f4')], 'fortran_order': False, 'shape': (1,)}", std::string(4, '\0'))); },
+      {"structured"});
+}
+
+TEST(TableNpy, LoadFromFile) {
+  std::string path = write_file("m.npy", npy("{'descr': '<f4', 'fortran_order': False, 'shape': (2, 1), }",
+                                             le_bytes<float>({8.0f, 9.0f})));
+  Table t = amortile::load_table(path);
+  EXPECT_EQ(t.source, path);
+  EXPECT_EQ(t.columns.at(0).values, (std::vector<float>{8, 9}));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Files and gzip
+
+TEST(TableLoad, CsvFile) {
+  std::string path = write_file("plain.csv", "a,s\n1,x\n2,y\n");
+  Table t = amortile::load_table(path);
+  EXPECT_EQ(t.source, path);
+  EXPECT_EQ(t.rows, 2u);
+  EXPECT_EQ(t.column("s").categories, (std::vector<std::string>{"x", "y"}));
+}
+
+TEST(TableLoad, GzipFile) {
+  std::string text = "a,s\n";
+  for (int i = 0; i < 5000; ++i) text += std::to_string(i) + ",k" + std::to_string(i % 7) + "\n";
+  for (const char* name : {"data.csv.gz", "data.gz"}) {
+    std::string path = write_gz(name, text);
+    Table t = amortile::load_table(path);
+    ASSERT_EQ(t.rows, 5000u) << name;
+    EXPECT_EQ(t.column("a").values[4321], 4321.0f);
+    EXPECT_EQ(t.column("s").categories.size(), 7u);
+    EXPECT_EQ(t.column("s").values[4321], float(4321 % 7));
+  }
+}
+
+TEST(TableLoad, ConcatenatedGzipMembers) {
+  std::string first = read_bytes(write_gz("m1.gz", "a,b\n1,2\n"));
+  std::string second = read_bytes(write_gz("m2.gz", "3,4\n5,6\n"));
+  std::string path = write_file("both.csv.gz", first + second);
+  Table t = amortile::load_table(path);
+  ASSERT_EQ(t.rows, 3u);
+  EXPECT_EQ(t.column("a").values, (std::vector<float>{1, 3, 5}));
+  EXPECT_EQ(t.column("b").values, (std::vector<float>{2, 4, 6}));
+}
+
+TEST(TableLoad, TruncatedGzip) {
+  std::string text = "a,b\n";
+  std::mt19937 rng(7);
+  for (int i = 0; i < 20000; ++i) text += std::to_string(rng() % 100000) + "," + std::to_string(rng()) + "\n";
+  std::string full = read_bytes(write_gz("full.csv.gz", text));
+  ASSERT_GT(full.size(), 1000u);
+  std::string path = write_file("cut.csv.gz", full.substr(0, full.size() / 2));
+  expect_input_error([&] { amortile::load_table(path); }, {path, "truncated"});
+  // Missing only the trailer (checksum and size) is still truncated.
+  std::string path2 = write_file("cut2.csv.gz", full.substr(0, full.size() - 4));
+  expect_input_error([&] { amortile::load_table(path2); }, {path2, "truncated"});
+}
+
+TEST(TableLoad, CorruptGzip) {
+  std::string full = read_bytes(write_gz("ok.csv.gz", "a\n1\n2\n3\n"));
+  full[full.size() - 8] = char(full[full.size() - 8] ^ 0x5a);  // the CRC-32 of the data
+  std::string path = write_file("crc.csv.gz", full);
+  expect_input_error([&] { amortile::load_table(path); }, {path, "corrupt"});
+  std::string plain = write_file("plain.csv.gz", "a\n1\n");
+  expect_input_error([&] { amortile::load_table(plain); }, {plain, "gzip"});
+  std::string empty = write_file("empty.gz", "");
+  expect_input_error([&] { amortile::load_table(empty); }, {empty, "truncated"});
+}
+
+TEST(TableLoad, MissingFileAndUnknownExtension) {
+  std::string missing = (temp_dir() / "does-not-exist.csv").string();
+  expect_input_error([&] { amortile::load_table(missing); },
+                     {"cannot open '" + missing + "': " + std::strerror(ENOENT)});
+  std::string txt = write_file("table.txt", "a\n1\n");
+  expect_input_error([&] { amortile::load_table(txt); }, {txt, ".csv", ".csv.gz", ".npy"});
+  // A folder named like a CSV file.
+  fs::create_directories(temp_dir() / "folder.csv");
+  expect_input_error([&] { amortile::load_table((temp_dir() / "folder.csv").string()); }, {"folder.csv"});
+}
+
+TEST(TableLoad, ErrorsNameTheFile) {
+  std::string path = write_file("bad.csv", "a,b\n1,2\n3\n");
+  expect_input_error([&] { amortile::load_table(path); }, {path + ":3: expected 2 fields, found 1"});
+}
+
+// ---------------------------------------------------------------------------------------------
+// Real data
+
+TEST(TableData, Iris) {
+  const std::string path = AMORTILE_SOURCE_DIR "/data/iris.csv";
+  Table t = amortile::load_table(path);
+  ASSERT_EQ(t.rows, 150u);
+  ASSERT_EQ(t.columns.size(), 5u);
+  const std::vector<std::string> names = {"sepal_length", "sepal_width", "petal_length", "petal_width", "species"};
+  for (std::size_t c = 0; c < 5; ++c) EXPECT_EQ(t.columns[c].name, names[c]);
+  const auto& species = t.column("species");
+  EXPECT_EQ(species.categories, (std::vector<std::string>{"setosa", "versicolor", "virginica"}));
+  EXPECT_EQ(t.columns[0].values[0], 5.1f);
+  EXPECT_EQ(t.columns[1].values[0], 3.5f);
+  EXPECT_EQ(t.columns[2].values[0], 1.4f);
+  EXPECT_EQ(t.columns[3].values[0], 0.2f);
+  EXPECT_EQ(species.values[0], 0.0f);
+
+  // An independent reading of the same text: split lines on commas.
+  std::ifstream in(path);
+  std::string line;
+  std::getline(in, line);  // header
+  double sums[4] = {0, 0, 0, 0};
+  int counts[3] = {0, 0, 0};
+  std::size_t rows = 0;
+  while (std::getline(in, line)) {
+    if (line.empty()) continue;
+    std::stringstream ss(line);
+    std::string field;
+    for (int c = 0; c < 4; ++c) {
+      std::getline(ss, field, ',');
+      sums[c] += std::stod(field);
+    }
+    std::getline(ss, field, ',');
+    if (field == "setosa") ++counts[0];
+    if (field == "versicolor") ++counts[1];
+    if (field == "virginica") ++counts[2];
+    ++rows;
+  }
+  EXPECT_EQ(rows, 150u);
+  for (int c = 0; c < 4; ++c) {
+    double sum = 0;
+    for (float v : t.columns[c].values) sum += v;
+    EXPECT_NEAR(sum, sums[c], 1e-3) << names[c];
+  }
+  int code_counts[3] = {0, 0, 0};
+  for (float v : species.values) {
+    ASSERT_TRUE(v == 0.0f || v == 1.0f || v == 2.0f);
+    ++code_counts[int(v)];
+  }
+  for (int k = 0; k < 3; ++k) EXPECT_EQ(code_counts[k], counts[k]);
+}
+
+TEST(TableData, Flights100k) {
+  Table t = amortile::load_table(AMORTILE_SOURCE_DIR "/data/flights-100k.csv");
+  ASSERT_EQ(t.rows, 100000u);
+  ASSERT_EQ(t.columns.size(), 6u);
+  for (const char* n : {"day", "hour", "delay", "distance"}) EXPECT_FALSE(t.column(n).categorical()) << n;
+  for (const char* n : {"origin", "destination"}) {
+    const auto& c = t.column(n);
+    ASSERT_TRUE(c.categorical()) << n;
+    EXPECT_TRUE(std::is_sorted(c.categories.begin(), c.categories.end()));
+    EXPECT_TRUE(std::adjacent_find(c.categories.begin(), c.categories.end()) == c.categories.end());
+  }
+  // The first data row: 0,0.2,43,1524,LAS,MKE.
+  EXPECT_EQ(t.column("hour").values[0], 0.2f);
+  EXPECT_EQ(t.column("distance").values[0], 1524.0f);
+  const auto& origin = t.column("origin");
+  EXPECT_EQ(origin.categories.at(std::size_t(origin.values[0])), "LAS");
+  const auto& dest = t.column("destination");
+  EXPECT_EQ(dest.categories.at(std::size_t(dest.values[0])), "MKE");
+}
+
+}  // namespace
