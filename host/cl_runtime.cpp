@@ -144,7 +144,7 @@ cl::Kernel Runtime::kernel(const std::string& file, const std::string& name, con
     std::string source = files.at("shared_types.h") + "\n" + files.at("accumulate.h") + "\n" + f->second;
     // Divide and sqrt must round correctly for the kernels to match their CPU twins bit for bit.
     std::string options = "-cl-std=CL1.2 " + defines;
-    if (correctly_rounded_sqrt_) options += " -cl-fp32-correctly-rounded-divide-sqrt";
+    if (correctly_rounded_sqrt_ && !std::getenv("AMORTILE_X")) options += " -cl-fp32-correctly-rounded-divide-sqrt";
     cl::Program program(context_, source);
     try {
       program.build(std::vector<cl::Device>{entry_.cl_device}, options.c_str());

@@ -57,6 +57,7 @@ const std::vector<OptionSpec>& render_options() {
       {"workers", "N", "private images / work-items of the raster pass (default: compute units)"},
       {"local-size", "N", "work-group size of the raster pass (default 1)"},
       {"quiet", nullptr, "no progress on stderr"},
+      {"timings", nullptr, "print the time of each stage (load, device, render, shade, write) on stderr"},
   };
   return specs;
 }
@@ -219,6 +220,7 @@ struct RenderJob {
   RasterConfig raster;
   std::string owner_name = "auto";
   bool quiet = false;
+  bool timings = false;
 };
 
 RenderJob validate_render(const OptionMap& o) {
@@ -282,11 +284,25 @@ RenderJob validate_render(const OptionMap& o) {
   if (o.count("workers")) j.raster.workers = parse_int("workers", get("workers"), 1, 4096);
   if (o.count("local-size")) j.raster.local_size = parse_int("local-size", get("local-size"), 1, 1024);
   j.quiet = o.count("quiet") > 0;
+  j.timings = o.count("timings") > 0;
   return j;
 }
 
+struct StageTimer {
+  bool enabled;
+  std::ostream& err;
+  std::chrono::steady_clock::time_point t = std::chrono::steady_clock::now();
+  void mark(const char* stage) {
+    auto now = std::chrono::steady_clock::now();
+    if (enabled)
+      err << "amortile: " << stage << " " << std::chrono::duration<double, std::milli>(now - t).count() << " ms\n";
+    t = now;
+  }
+};
+
 void run_render(const RenderJob& j, Session& session, std::ostream& err) {
   Progress progress{!j.quiet && isatty(fileno(stderr)) != 0, err, {}};
+  StageTimer timer{j.timings, err};
   std::string key = j.data + (j.load.bad_rows == BadRows::Skip ? "#skip" : "#error");
   std::shared_ptr<Table> table = session.tables[key];
   if (!table) {
@@ -296,6 +312,7 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err) {
     if (table->skipped_rows && !j.quiet)
       err << "amortile: skipped " << table->skipped_rows << " malformed rows of " << j.data << "\n";
   }
+  timer.mark("load");
   Scene scene = build_scene(*table, j.spec);
   int cat_column = -1;
   std::size_t ncat = 0;
@@ -309,7 +326,9 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err) {
       throw InputError("--color-by '" + j.color_by + "' has " + std::to_string(ncat) +
                        " categories; at most 64 can be told apart by colour");
   }
+  timer.mark("layout");
   Runtime& rt = session.rt();
+  timer.mark("device");
   std::shared_ptr<DeviceTable> dt = session.device_tables[key];
   if (!dt) {
     progress.show("uploading " + j.data + " ...");
@@ -318,7 +337,9 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err) {
   }
   std::string pass_key = j.owner_name + "/" + std::to_string(j.raster.workers) + "/" + std::to_string(j.raster.local_size);
   auto& pass = session.passes[pass_key];
+  timer.mark("upload");
   if (!pass) pass = std::make_unique<RasterPass>(rt, j.raster);
+  timer.mark("kernels");
   const Lattice lat = native_lattice(j.spec.width, j.spec.height);
   const std::size_t n = (std::size_t)j.spec.width * j.spec.height;
   std::vector<float> total(n, 0.0f);
@@ -343,9 +364,11 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err) {
     if (!j.out.empty())
       image = shade_categorical(per, j.spec.width, j.spec.height, category_colors(ncat), j.shade);
   }
+  timer.mark("render+shade");
   progress.show("writing ...");
   if (!j.out.empty()) write_image(j.out, image);
   if (!j.aggregate.empty()) write_npy_f32(j.aggregate, total.data(), j.spec.height, j.spec.width);
+  timer.mark("write");
   progress.done();
 }
 

@@ -129,9 +129,10 @@ Format format_for(const std::string& path) {
   if (ext == ".png") return Format::Png;
   if (ext == ".tif" || ext == ".tiff") return Format::Tiff;
   if (ext == ".exr") return Format::Exr;
-  throw InputError("cannot write " + in_quotes(path) + ": unsupported image extension " +
-                   in_quotes(ext.empty() ? std::string("(none)") : fs::path(path).extension().string()) +
-                   "; use .png, .tif, .tiff or .exr");
+  const std::string what = ext.empty() ? std::string("no image extension")
+                                       : "unsupported image extension " +
+                                             in_quotes(fs::path(path).extension().string());
+  throw InputError("cannot write " + in_quotes(path) + ": " + what + "; use .png, .tif, .tiff or .exr");
 }
 
 std::string oiio_error(const OIIO::ImageOutput* out) {
@@ -147,19 +148,31 @@ void write_oiio(AtomicFile& file, Format format, const RgbaImage& image) {
   OIIO::ImageSpec spec(image.width, image.height, 4,
                        format == Format::Exr ? OIIO::TypeDesc::HALF : OIIO::TypeDesc::UINT8);
   if (format != Format::Exr) spec.attribute("oiio:UnassociatedAlpha", 1);
-  if (format == Format::Png) spec.attribute("png:compressionLevel", 1);
+  // Speed over size, all lossless: PNG at zlib level 1 with the cheap "sub" row filter (about twice
+  // as fast as libpng's adaptive filtering for ~20% more bytes), TIFF as zip level 1, EXR as OIIO's
+  // default (zip).
+  if (format == Format::Png) {
+    spec.attribute("png:compressionLevel", 1);
+    spec.attribute("png:filter", 16);   // PNG_FILTER_SUB
+  }
+  if (format == Format::Tiff) spec.attribute("compression", "zip:1");
   if (!out->open(file.temp(), spec)) file.fail(oiio_error(out.get()));
   bool ok = true;
   if (format == Format::Exr) {
-    std::vector<float> row(static_cast<std::size_t>(image.width) * 4);
-    for (int y = 0; y < image.height && ok; ++y) {
-      const std::uint8_t* p = &image.pixels[static_cast<std::size_t>(y) * image.width * 4];
-      for (int x = 0; x < image.width; ++x) {
-        const float a = p[x * 4 + 3] / 255.0f;
-        for (int c = 0; c < 3; ++c) row[static_cast<std::size_t>(x) * 4 + c] = p[x * 4 + c] / 255.0f * a;
-        row[static_cast<std::size_t>(x) * 4 + 3] = a;
+    // Premultiplied floats, converted to half by OpenImageIO, in strips of 64 rows.
+    constexpr int kStrip = 64;
+    const std::size_t row_values = static_cast<std::size_t>(image.width) * 4;
+    std::vector<float> strip(row_values * kStrip);
+    for (int y0 = 0; y0 < image.height && ok; y0 += kStrip) {
+      const int y1 = std::min(image.height, y0 + kStrip);
+      const std::uint8_t* p = &image.pixels[static_cast<std::size_t>(y0) * row_values];
+      const std::size_t count = static_cast<std::size_t>(y1 - y0) * image.width;
+      for (std::size_t i = 0; i < count; ++i) {
+        const float a = p[i * 4 + 3] / 255.0f;
+        for (int c = 0; c < 3; ++c) strip[i * 4 + c] = p[i * 4 + c] / 255.0f * a;
+        strip[i * 4 + 3] = a;
       }
-      ok = out->write_scanline(y, 0, OIIO::TypeDesc::FLOAT, row.data());
+      ok = out->write_scanlines(y0, y1, 0, OIIO::TypeDesc::FLOAT, strip.data());
     }
   } else {
     ok = out->write_image(OIIO::TypeDesc::UINT8, image.pixels.data());

@@ -1,17 +1,20 @@
 // Accumulation into the frame's images: prepended (after shared_types.h) to the raster kernels.
-// AT_OWNER_ATOMIC = 0 (default): work-item g owns private image g and adds without atomics; the host
-//   sums the images afterwards (integer sums, so the order does not matter: deterministic).
-// AT_OWNER_ATOMIC = 1: every work-item adds into one image with 64-bit global atomics: the naive
-//   one-work-item-per-slice baseline kept for the benchmarks.
+// Images are 32-bit; the host bounds the rows of one launch so that no pixel can pass 2^32 - 1 (each
+// row adds at most AT_WEIGHT_ONE per panel or segment to a pixel), and after each launch
+// reduce_images adds them into the 64-bit accumulation U and zeroes them. 32-bit images halve the
+// memory traffic of the raster loops.
+// AT_OWNER_ATOMIC = 0 (default): work-item g owns private image g and adds without atomics; the
+//   images are summed afterwards (integer sums, so the order does not matter: deterministic).
+// AT_OWNER_ATOMIC = 1: every work-item adds into one image with global atomics: the naive
+//   one-work-item-per-row baseline kept for the benchmarks.
 #ifndef AT_OWNER_ATOMIC
 #define AT_OWNER_ATOMIC 0
 #endif
 #if AT_OWNER_ATOMIC
-#pragma OPENCL EXTENSION cl_khr_int64_base_atomics : enable
-#define AT_ADD(img, i, w) atom_add(&(img)[i], (ulong)(w))
+#define AT_ADD(img, i, w) atomic_add(&(img)[i], (uint)(w))
 #define AT_IMAGE(images, n) (images)
 #else
-#define AT_ADD(img, i, w) ((img)[i] += (ulong)(w))
+#define AT_ADD(img, i, w) ((img)[i] += (uint)(w))
 #define AT_IMAGE(images, n) ((images) + (ulong)get_global_id(0) * (ulong)(n))
 #endif
 

@@ -9,7 +9,7 @@
 // and towards b0 otherwise (the classic error-term loop with Datashader's tie rule, in closed form so that a frame
 // can jump straight to its lattice columns). `transposed` says the major axis is y.
 static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, int n_first, int transposed,
-                                const Lattice lat, __global ulong* img) {
+                                const Lattice lat, __global uint* img) {
   const int Wa = transposed ? lat.native_h : lat.native_w;
   const int Hb = transposed ? lat.native_w : lat.native_h;
   const int sa = transposed ? lat.stride_y : lat.stride_x, pa = transposed ? lat.phase_y : lat.phase_x;
@@ -71,7 +71,7 @@ static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, in
 // Anti-aliased segment: visit the lattice samples along the major axis, and on each only the span
 // of the minor axis that the segment (widened by its reach) can touch there.
 static inline void at_aa_segment(float ua, float va, float ub, float vb, float w, int has_prev,
-                                 int has_next, float nx, float ny, const Lattice lat, __global ulong* img) {
+                                 int has_next, float nx, float ny, const Lattice lat, __global uint* img) {
   const float reach = 0.5f * ((w < 1.0f ? 1.0f : w) + 1.0f) + 1.0f;
   const int transposed = fabs(vb - va) > fabs(ub - ua);
   // Major axis coordinates (a), minor (b).
@@ -103,9 +103,9 @@ static inline void at_aa_segment(float ua, float va, float ub, float vb, float w
 }
 
 __kernel void raster_lines(__global const float* table, __global const PcpAxis* axes,
-                           __global const float* edges, RasterParams p, __global ulong* images) {
+                           __global const float* edges, RasterParams p, __global uint* images) {
   const Lattice lat = p.lat;
-  __global ulong* img = AT_IMAGE(images, lat.low_w * lat.low_h);
+  __global uint* img = AT_IMAGE(images, lat.low_w * lat.low_h);
   AT_ROW_SLICE(p, first, last);
   __global const float* cat = p.cat_column >= 0 ? table + (ulong)p.cat_column * p.nrows : table;
   for (int k = 0; k + 1 < p.nitems; ++k) {

@@ -5,9 +5,9 @@
 
 __kernel void raster_points(__global const float* table, __global const AxisMap* maps,
                             __global const float* edges, __global const PanelDesc* panels,
-                            RasterParams p, __global ulong* images) {
+                            RasterParams p, __global uint* images) {
   const Lattice lat = p.lat;
-  __global ulong* img = AT_IMAGE(images, lat.low_w * lat.low_h);
+  __global uint* img = AT_IMAGE(images, lat.low_w * lat.low_h);
   AT_ROW_SLICE(p, first, last);
   __global const float* cat = p.cat_column >= 0 ? table + (ulong)p.cat_column * p.nrows : table;
   for (int k = 0; k < p.nitems; ++k) {

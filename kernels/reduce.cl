@@ -1,15 +1,19 @@
-// Reduce stage: U = the sum of the P private images (integer adds: exact in any order), and the
-// clear that zeroes images before a frame (faster than clEnqueueFillBuffer on PoCL).
+// Reduce stage: U (+)= the sum of the P private 32-bit images, zeroing them for the next launch
+// (integer adds: exact in any order), and the clear that zeroes images once when they are made
+// (a kernel: faster than clEnqueueFillBuffer on PoCL).
 
-__kernel void clear_images(__global ulong* images, ulong n) {
+__kernel void clear_images(__global uint* images, ulong n) {
   ulong i = get_global_id(0);
   if (i < n) images[i] = 0;
 }
 
-__kernel void reduce_images(__global const ulong* images, uint nimages, ulong n, __global ulong* out) {
+__kernel void reduce_images(__global uint* images, uint nimages, ulong n, uint accumulate, __global ulong* out) {
   ulong i = get_global_id(0);
   if (i >= n) return;
-  ulong s = 0;
-  for (uint k = 0; k < nimages; ++k) s += images[k * n + i];
+  ulong s = accumulate ? out[i] : 0;
+  for (uint k = 0; k < nimages; ++k) {
+    s += images[k * n + i];
+    images[k * n + i] = 0;
+  }
   out[i] = s;
 }

@@ -38,9 +38,7 @@ DeviceTable upload_table(Runtime& rt, const Table& table) {
 
 RasterPass::RasterPass(Runtime& rt, RasterConfig config) : rt_(rt), config_(config) {
   owner_ = config.owner;
-  if (owner_ == Owner::Auto) owner_ = (rt.is_gpu() && rt.has_int64_atomics()) ? Owner::Atomic : Owner::Private;
-  if (owner_ == Owner::Atomic && !rt.has_int64_atomics())
-    throw DeviceError(rt.device_label() + " lacks cl_khr_int64_base_atomics, needed by the atomic raster kernels");
+  if (owner_ == Owner::Auto) owner_ = rt.is_gpu() ? Owner::Atomic : Owner::Private;
   workers_ = config.workers ? config.workers : std::max<std::size_t>(1, rt.compute_units());
   if (config_.local_size == 0) config_.local_size = 1;
   if (owner_ == Owner::Private && workers_ % config_.local_size != 0)
@@ -67,7 +65,7 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
   if (n == 0) throw InputError("internal: an empty lattice");
   try {
     // Images live as long as this pass and are reused frame to frame.
-    std::size_t need = n * images * sizeof(std::uint64_t);
+    std::size_t need = n * images * sizeof(std::uint32_t);
     if (need > rt_.max_alloc())
       throw DeviceError("the frame's " + std::to_string(images) + " accumulation images need " +
                         std::to_string(need >> 20) + " MiB in one buffer, more than " + rt_.device_label() +
@@ -76,6 +74,10 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
       rt_.queue().finish();
       images_ = cl::Buffer(rt_.context(), CL_MEM_READ_WRITE, need);
       images_bytes_ = need;
+      // Zeroed once; reduce_images zeroes them after every launch.
+      clear_.setArg(0, images_);
+      clear_.setArg(1, (cl_ulong)(need / sizeof(std::uint32_t)));
+      rt_.queue().enqueueNDRangeKernel(clear_, cl::NullRange, cl::NDRange(round_up(need / 4, 256)), cl::NDRange(256));
     }
     if (u_bytes_ < n * sizeof(std::uint64_t)) {
       rt_.queue().finish();
@@ -88,11 +90,6 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
     upload(rt_, edges_, scene.edges);
     if (points) upload(rt_, items_, scene.panels);
     else upload(rt_, items_, scene.axes);
-
-    const cl_ulong total = n * images;
-    clear_.setArg(0, images_);
-    clear_.setArg(1, total);
-    rt_.queue().enqueueNDRangeKernel(clear_, cl::NullRange, cl::NDRange(round_up(total, 256)), cl::NDRange(256));
 
     RasterParams p{};
     p.lat = lat;
@@ -114,9 +111,19 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
     }
     const int params_arg = a++;
     k.setArg(a++, images_);
-    const std::size_t chunk = std::max<std::size_t>(1, config_.chunk_rows);
-    for (std::size_t r0 = 0; r0 < table.rows; r0 += chunk) {
+    // A row adds at most AT_WEIGHT_ONE per panel / segment to one pixel: bound the rows of a launch
+    // so that no 32-bit image pixel can overflow before reduce_images empties it.
+    const std::size_t per_row = (std::size_t)AT_WEIGHT_ONE * std::max(1, p.nitems);
+    const std::size_t safe = std::max<std::size_t>(1, 0xFFFFFFFFull / per_row);
+    const std::size_t chunk = std::min(safe, std::max<std::size_t>(1, config_.chunk_rows));
+    reduce_.setArg(0, images_);
+    reduce_.setArg(1, (cl_uint)images);
+    reduce_.setArg(2, (cl_ulong)n);
+    reduce_.setArg(4, u_);
+    bool first = true;
+    for (std::size_t r0 = 0; r0 < table.rows || first; r0 += chunk) {
       std::size_t r1 = std::min(table.rows, r0 + chunk);
+      if (r0 > r1) r0 = r1;
       p.row_begin = (at_uint)r0;
       p.row_end = (at_uint)r1;
       k.setArg(params_arg, p);
@@ -128,17 +135,15 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
         local = config_.local_size;
         global = workers_;
       }
-      rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(global), cl::NDRange(local));
-      if (progress) {
+      if (r1 > r0) rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(global), cl::NDRange(local));
+      reduce_.setArg(3, (cl_uint)(first ? 0 : 1));
+      rt_.queue().enqueueNDRangeKernel(reduce_, cl::NullRange, cl::NDRange(round_up(n, 256)), cl::NDRange(256));
+      first = false;
+      if (progress && table.rows) {
         rt_.queue().finish();
         progress(double(r1) / double(table.rows));
       }
     }
-    reduce_.setArg(0, images_);
-    reduce_.setArg(1, (cl_uint)images);
-    reduce_.setArg(2, (cl_ulong)n);
-    reduce_.setArg(3, u_);
-    rt_.queue().enqueueNDRangeKernel(reduce_, cl::NullRange, cl::NDRange(round_up(n, 256)), cl::NDRange(256));
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "rendering on " + rt_.device_label());
   }

@@ -1,0 +1,112 @@
+// Native raster benchmark: frame time, fragments per second and device memory of the raster kernel
+// shapes (private images against the naive global-atomic baseline), interleaved in one process.
+//   bench_native [--data PATH] [--sizes 1920x1080,3840x2160] [--reps N] [--owners private,atomic]
+//                [--plots pcp,splom] [--out results.json]
+// Writes JSON (and CSV next to it) with the device named; prints medians and ratios.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "host/cl_runtime.h"
+#include "host/table.h"
+#include "raster/layout.h"
+#include "raster/raster_pass.h"
+
+using namespace amortile;
+using Clock = std::chrono::steady_clock;
+
+static std::vector<std::string> split(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string x;
+  while (std::getline(ss, x, ',')) out.push_back(x);
+  return out;
+}
+
+int main(int argc, char** argv) {
+  std::string data = AMORTILE_SOURCE_DIR "/data/flights-3m.csv.gz", out = "bench_native.json";
+  std::string sizes = "1920x1080,3840x2160", owners = "private,atomic", plots = "pcp,splom";
+  int reps = 3;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    std::string k = argv[i], v = argv[i + 1];
+    if (k == "--data") data = v;
+    else if (k == "--sizes") sizes = v;
+    else if (k == "--reps") reps = std::stoi(v);
+    else if (k == "--owners") owners = v;
+    else if (k == "--plots") plots = v;
+    else if (k == "--out") out = v;
+    else { std::cerr << "unknown option " << k << "\n"; return 1; }
+  }
+  auto t0 = Clock::now();
+  Table table = load_table(data);
+  double load_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  Runtime rt;
+  DeviceTable dt = upload_table(rt, table);
+  std::cerr << "device: " << rt.device_label() << "\nloaded " << table.rows << " rows in " << load_s << " s\n";
+  const std::vector<std::string> cols = {"day", "hour", "delay", "distance"};
+  nlohmann::json results = nlohmann::json::array();
+  std::map<std::string, std::unique_ptr<RasterPass>> passes;
+  for (auto& o : split(owners)) {
+    RasterConfig c;
+    c.owner = o == "atomic" ? Owner::Atomic : Owner::Private;
+    c.chunk_rows = table.rows;
+    passes[o] = std::make_unique<RasterPass>(rt, c);
+  }
+  for (auto& sz : split(sizes)) {
+    int W = std::stoi(sz.substr(0, sz.find('x'))), H = std::stoi(sz.substr(sz.find('x') + 1));
+    for (auto& plot : split(plots)) {
+      PlotSpec spec;
+      spec.kind = parse_plot(plot);
+      spec.columns = cols;
+      spec.width = W;
+      spec.height = H;
+      spec.margin = 0;
+      Scene scene = build_scene(table, spec);
+      std::map<std::string, std::vector<double>> times;
+      std::map<std::string, double> fragments;
+      std::map<std::string, std::size_t> bytes;
+      for (int r = 0; r < reps; ++r)
+        for (auto& [o, pass] : passes) {   // interleaved: one rep of each variant in turn
+          auto a = Clock::now();
+          auto u = pass->render(dt, scene, native_lattice(W, H));
+          double ms = std::chrono::duration<double, std::milli>(Clock::now() - a).count();
+          times[o].push_back(ms);
+          double f = 0;
+          for (auto v : u) f += double(v) / AT_WEIGHT_ONE;
+          fragments[o] = f;
+          bytes[o] = pass->image_bytes();
+          std::cerr << plot << " " << sz << " " << o << " rep " << r << ": " << ms << " ms\n";
+        }
+      double best_private = 0;
+      for (auto& [o, ts] : times) {
+        std::sort(ts.begin(), ts.end());
+        double med = ts[ts.size() / 2];
+        if (o == "private") best_private = med;
+        nlohmann::json j = {{"device", rt.device_label()}, {"plot", plot}, {"width", W}, {"height", H},
+                            {"owner", o}, {"rows", table.rows}, {"reps", reps}, {"median_ms", med},
+                            {"times_ms", ts}, {"fragments", fragments[o]},
+                            {"gfragments_per_s", fragments[o] / (med * 1e-3) / 1e9},
+                            {"device_bytes_table", table.rows * table.columns.size() * 4},
+                            {"device_bytes_images", bytes[o]}};
+        results.push_back(j);
+      }
+      for (auto& [o, ts] : times)
+        std::printf("%-6s %-10s %-8s median %9.1f ms  %.3f G frag/s  ratio to private %.2f\n", plot.c_str(),
+                    sz.c_str(), o.c_str(), ts[ts.size() / 2], fragments[o] / (ts[ts.size() / 2] * 1e-3) / 1e9,
+                    best_private > 0 ? ts[ts.size() / 2] / best_private : 0.0);
+    }
+  }
+  nlohmann::json doc = {{"device", rt.device_label()}, {"data", data}, {"load_s", load_s}, {"results", results}};
+  std::ofstream(out) << doc.dump(2) << "\n";
+  std::ofstream csv(out.substr(0, out.rfind('.')) + ".csv");
+  csv << "device,plot,width,height,owner,median_ms,gfragments_per_s,device_bytes_table,device_bytes_images\n";
+  for (auto& j : results)
+    csv << '"' << j["device"].get<std::string>() << "\"," << j["plot"].get<std::string>() << "," << j["width"] << ","
+        << j["height"] << "," << j["owner"].get<std::string>() << "," << j["median_ms"] << "," << j["gfragments_per_s"]
+        << "," << j["device_bytes_table"] << "," << j["device_bytes_images"] << "\n";
+  return 0;
+}
