@@ -68,8 +68,10 @@ std::vector<DeviceEntry> list_devices() {
       e.cl_platform = p;
       e.cl_device = d;
       // The names end in a NUL on some platforms.
-      for (std::string* s : {&e.platform, &e.name, &e.version})
-        while (!s->empty() && s->back() == '\0') s->pop_back();
+      for (std::string* s : {&e.platform, &e.name, &e.version}) {
+        if (auto z = s->find('\0'); z != std::string::npos) s->resize(z);
+        while (!s->empty() && s->back() == ' ') s->pop_back();
+      }
       out.push_back(std::move(e));
     }
   }

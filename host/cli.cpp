@@ -56,6 +56,7 @@ const std::vector<OptionSpec>& render_options() {
       {"owner", "auto|private|atomic", "raster kernel shape (default auto: private images on CPUs)"},
       {"workers", "N", "private images / work-items of the raster pass (default: compute units)"},
       {"local-size", "N", "work-group size of the raster pass (default 1)"},
+      {"chunk-rows", "N", "rows per raster launch (default 1048576; smaller on devices that need it)"},
       {"quiet", nullptr, "no progress on stderr"},
       {"timings", nullptr, "print the time of each stage (load, device, render, shade, write) on stderr"},
   };
@@ -283,6 +284,7 @@ RenderJob validate_render(const OptionMap& o) {
   else throw InputError("--owner '" + j.owner_name + "': use auto, private or atomic");
   if (o.count("workers")) j.raster.workers = parse_int("workers", get("workers"), 1, 4096);
   if (o.count("local-size")) j.raster.local_size = parse_int("local-size", get("local-size"), 1, 1024);
+  if (o.count("chunk-rows")) j.raster.chunk_rows = parse_int("chunk-rows", get("chunk-rows"), 1, 1 << 30);
   j.quiet = o.count("quiet") > 0;
   j.timings = o.count("timings") > 0;
   return j;
@@ -335,7 +337,7 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err) {
     dt = std::make_shared<DeviceTable>(upload_table(rt, *table));
     session.device_tables[key] = dt;
   }
-  std::string pass_key = j.owner_name + "/" + std::to_string(j.raster.workers) + "/" + std::to_string(j.raster.local_size);
+  std::string pass_key = j.owner_name + "/" + std::to_string(j.raster.workers) + "/" + std::to_string(j.raster.local_size) + "/" + std::to_string(j.raster.chunk_rows);
   auto& pass = session.passes[pass_key];
   timer.mark("upload");
   if (!pass) pass = std::make_unique<RasterPass>(rt, j.raster);

@@ -18,12 +18,14 @@
 #define AT_IMAGE(images, n) ((images) + (ulong)get_global_id(0) * (ulong)(n))
 #endif
 
-// This work-item's share of rows [p.row_begin, p.row_end).
+// This work-item's share of rows [p.row_begin, p.row_end): contiguous slices (row order is locality).
+// 32-bit arithmetic only: llvmpipe (Rusticl) mis-executes the 64-bit form.
 #define AT_ROW_SLICE(p, first, last)                                              \
-  ulong at_n_ = (ulong)((p).row_end - (p).row_begin);                             \
-  ulong at_g_ = get_global_id(0), at_G_ = get_global_size(0);                     \
-  uint first = (p).row_begin + (uint)(at_n_ * at_g_ / at_G_);                     \
-  uint last = (p).row_begin + (uint)(at_n_ * (at_g_ + 1) / at_G_)
+  uint at_n_ = (p).row_end - (p).row_begin;                                       \
+  uint at_G_ = (uint)get_global_size(0), at_g_ = (uint)get_global_id(0);          \
+  uint at_c_ = at_n_ / at_G_ + (at_n_ % at_G_ != 0);                              \
+  uint first = min((p).row_end, (p).row_begin + at_g_ * at_c_);                   \
+  uint last = min((p).row_end, first + at_c_)
 
 // First coordinate >= lo (lo >= 0) on the lattice phase + k * stride.
 static inline int at_first_on_lattice(int lo, int phase, int stride) {

@@ -31,6 +31,31 @@ static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, in
     if (i >= 0) AT_ADD(img, i, AT_WEIGHT_ONE);
     return;
   }
+  // Fast path: a full-rate frame (stride 1) with the whole segment inside the image. The minor
+  // coordinate stays in range, so the loop is a pointer walk with a branch-free error term.
+  const int b_end = b0 + ib * B;
+  if (sa == 1 && sb == 1 && nlo == n_first && nhi == A &&
+      b0 >= 0 && b0 < Hb && b_end >= 0 && b_end < Hb) {
+    const int den1 = 2 * A;
+    int num1 = 2 * B * n + A - (ia > 0 ? 0 : 1);
+    int k1 = num1 / den1;
+    int r1 = num1 % den1;
+    const int Q1 = (2 * B) / den1, R1 = (2 * B) % den1;
+    const int dq_a = transposed ? lat.low_w * ia : ia;
+    const int dq_b = transposed ? ib : ib * lat.low_w;
+    const int dq_step = dq_a + Q1 * dq_b;
+    const int b = b0 + ib * k1;
+    __global uint* q = img + (transposed ? (a * lat.low_w + b) : (b * lat.low_w + a));
+    for (; n <= nhi; ++n) {
+      AT_ADD(q, 0, AT_WEIGHT_ONE);
+      q += dq_step;
+      r1 += R1;
+      int wrap = -(r1 >= den1);
+      r1 -= den1 & wrap;
+      q += dq_b & wrap;
+    }
+    return;
+  }
   const long den = 2 * (long)A;
   const long num = 2 * (long)B * n + A - (ia > 0 ? 0 : 1);
   int k = (int)(num / den);
@@ -103,7 +128,11 @@ static inline void at_aa_segment(float ua, float va, float ub, float vb, float w
 }
 
 __kernel void raster_lines(__global const float* table, __global const PcpAxis* axes,
-                           __global const float* edges, RasterParams p, __global uint* images) {
+                           __global const float* edges, __global const RasterParams* params, uint launch,
+                            __global uint* images) {
+  // Parameters come from a buffer, one entry per launch: struct kernel arguments are read wrongly
+  // inside control flow by some implementations (Mesa's Rusticl warns and does).
+  const RasterParams p = params[launch];
   const Lattice lat = p.lat;
   __global uint* img = AT_IMAGE(images, lat.low_w * lat.low_h);
   AT_ROW_SLICE(p, first, last);

@@ -3,9 +3,17 @@
 // diameter in native pixels. Only this frame's lattice samples are evaluated (the footprint contract).
 // Host prepends shared_types.h and accumulate.h.
 
-__kernel void raster_points(__global const float* table, __global const AxisMap* maps,
-                            __global const float* edges, __global const PanelDesc* panels,
-                            RasterParams p, __global uint* images) {
+__kernel void raster_points(__global const float* table_arg, __global const AxisMap* maps_arg,
+                            __global const float* edges_arg, __global const PanelDesc* panels_arg,
+                            __global const RasterParams* params, uint launch,
+                            __global uint* images) {
+  // Parameters come from a buffer, one entry per launch, and every argument is read once, before
+  // any control flow: Mesa's Rusticl (llvmpipe) miscompiles kernel-argument loads inside loops.
+  const RasterParams p = params[launch];
+  __global const float* table = table_arg;
+  __global const AxisMap* maps = maps_arg;
+  __global const float* edges = edges_arg;
+  __global const PanelDesc* panels = panels_arg;
   const Lattice lat = p.lat;
   __global uint* img = AT_IMAGE(images, lat.low_w * lat.low_h);
   AT_ROW_SLICE(p, first, last);

@@ -38,7 +38,11 @@ DeviceTable upload_table(Runtime& rt, const Table& table) {
 
 RasterPass::RasterPass(Runtime& rt, RasterConfig config) : rt_(rt), config_(config) {
   owner_ = config.owner;
-  if (owner_ == Owner::Auto) owner_ = rt.is_gpu() ? Owner::Atomic : Owner::Private;
+  // llvmpipe (Mesa's Rusticl on the CPU) ends any loop after 65535 iterations per work-item
+  // (gallivm's LP_MAX_TGSI_LOOP_ITERATIONS), silently: a private-image worker looping over a slice
+  // of rows stops early. One row per work-item stays far below it.
+  const bool llvmpipe = rt.entry().name.find("llvmpipe") != std::string::npos;
+  if (owner_ == Owner::Auto) owner_ = (rt.is_gpu() || llvmpipe) ? Owner::Atomic : Owner::Private;
   workers_ = config.workers ? config.workers : std::max<std::size_t>(1, rt.compute_units());
   if (config_.local_size == 0) config_.local_size = 1;
   if (owner_ == Owner::Private && workers_ % config_.local_size != 0)
@@ -110,6 +114,7 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
       k.setArg(a++, edges_);
     }
     const int params_arg = a++;
+    const int launch_arg = a++;
     k.setArg(a++, images_);
     // A row adds at most AT_WEIGHT_ONE per panel / segment to one pixel: bound the rows of a launch
     // so that no 32-bit image pixel can overflow before reduce_images empties it.
@@ -120,13 +125,18 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
     reduce_.setArg(1, (cl_uint)images);
     reduce_.setArg(2, (cl_ulong)n);
     reduce_.setArg(4, u_);
-    bool first = true;
-    for (std::size_t r0 = 0; r0 < table.rows || first; r0 += chunk) {
-      std::size_t r1 = std::min(table.rows, r0 + chunk);
-      if (r0 > r1) r0 = r1;
+    std::vector<RasterParams> launches;
+    for (std::size_t r0 = 0; r0 < table.rows || launches.empty(); r0 += chunk) {
       p.row_begin = (at_uint)r0;
-      p.row_end = (at_uint)r1;
-      k.setArg(params_arg, p);
+      p.row_end = (at_uint)std::min(table.rows, r0 + chunk);
+      launches.push_back(p);
+    }
+    upload(rt_, params_, launches);
+    k.setArg(params_arg, params_);
+    bool first = true;
+    for (std::size_t li = 0; li < launches.size(); ++li) {
+      const std::size_t r0 = launches[li].row_begin, r1 = launches[li].row_end;
+      k.setArg(launch_arg, (cl_uint)li);
       std::size_t global, local;
       if (owner_ == Owner::Atomic) {
         local = 64;

@@ -62,7 +62,7 @@ class RasterPass {
   cl::Kernel points_, lines_, clear_, reduce_;
   cl::Buffer images_, u_;
   std::size_t images_bytes_ = 0, u_bytes_ = 0;
-  cl::Buffer maps_, edges_, items_;
+  cl::Buffer maps_, edges_, items_, params_;
 };
 
 // Accumulation -> float units of full coverage (1.0 = one 1-pixel point).

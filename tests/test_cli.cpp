@@ -1,0 +1,235 @@
+// The command-line program end to end: determinism across thread counts, work-group sizes and
+// OpenCL implementations (separate processes), every bad input, batch, help.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <filesystem>
+#include <fstream>
+#include <cstring>
+#include <set>
+#include <sstream>
+#include <unistd.h>
+
+#include "host/cl_runtime.h"
+#include "host/image_io.h"
+#include "host/table.h"
+#include "raster/layout.h"
+#include "raster/shade.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct CliRun {
+  int code;
+  std::string out, err;
+};
+
+fs::path scratch() {
+  static fs::path dir = [] {
+    fs::path d = fs::temp_directory_path() / ("amortile-cli-" + std::to_string(::getpid()));
+    fs::create_directories(d);
+    return d;
+  }();
+  return dir;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+// Runs the amortile binary with `env` prepended (VAR=value ...), in the scratch folder.
+CliRun run_cli_bin(const std::string& args, const std::string& env = "") {
+  fs::path out = scratch() / "stdout.txt", err = scratch() / "stderr.txt";
+  std::string cmd = "cd '" + scratch().string() + "' && env POCL_CACHE_DIR='" AMORTILE_BUILD_DIR "/pocl-cache' " + env +
+                    " '" AMORTILE_BIN "' " + args + " > '" + out.string() + "' 2> '" + err.string() + "'";
+  int status = std::system(cmd.c_str());
+  CliRun r{WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status), slurp(out), slurp(err)};
+  return r;
+}
+
+const std::string kData = AMORTILE_SOURCE_DIR "/data/";
+const std::string kPcp = "render --data " + kData + "flights-100k.csv --plot pcp --columns day,hour,delay,distance --size 401x233 --quiet";
+
+bool has_rusticl() {
+  CliRun r = run_cli_bin("devices", "RUSTICL_ENABLE=llvmpipe");
+  return r.code == 0 && r.out.find("rusticl") != std::string::npos;
+}
+
+}  // namespace
+
+TEST(CliDeterminism, SameBitsAcrossThreadsWorkGroupsAndImplementations) {
+  struct Variant { std::string name, env, args; };
+  std::vector<Variant> variants = {
+      {"pocl-1-thread", "POCL_MAX_PTHREAD_COUNT=1", "--device portable"},
+      {"pocl-2-threads", "POCL_MAX_PTHREAD_COUNT=2", "--device portable"},
+      {"pocl-wg2", "", "--device portable --workers 4 --local-size 2"},
+      {"pocl-wg4-atomic", "", "--device portable --owner atomic"},
+  };
+  if (has_rusticl()) variants.push_back({"rusticl", "RUSTICL_ENABLE=llvmpipe", "--device rusticl"});
+  else ADD_FAILURE() << "Rusticl (mesa-opencl-icd, RUSTICL_ENABLE=llvmpipe) is not available";
+  for (std::string extra : {"", " --line-width 1.5", " --plot splom --point-size 3"}) {
+    std::string args = kPcp + extra;
+    if (extra.find("splom") != std::string::npos)
+      args = "render --data " + kData + "flights-100k.csv --plot splom --columns day,hour,delay --size 401x233 --quiet --point-size 3";
+    std::string ref_npy, ref_png;
+    for (auto& v : variants) {
+      CliRun r = run_cli_bin(args + " " + v.args + " --out " + v.name + ".png --aggregate " + v.name + ".npy", v.env);
+      ASSERT_EQ(r.code, 0) << v.name << ": " << r.err;
+      std::string npy = slurp(scratch() / (v.name + ".npy")), png = slurp(scratch() / (v.name + ".png"));
+      ASSERT_GT(npy.size(), 401u * 233u * 4u);
+      if (ref_npy.empty()) { ref_npy = npy; ref_png = png; continue; }
+      EXPECT_TRUE(npy == ref_npy) << v.name << " aggregate differs" << extra;
+      EXPECT_TRUE(png == ref_png) << v.name << " PNG differs" << extra;
+    }
+  }
+}
+
+TEST(CliErrors, EveryBadInputNamesTheProblemExitsNonZeroAndWritesNothing) {
+  fs::create_directories(scratch() / "bad");
+  {
+    std::ofstream(scratch() / "bad" / "malformed.csv") << "a,b\n1,2\n3\n4,5\n";
+    std::ofstream(scratch() / "bad" / "jobs-bad.json") << "[{\"data\": \"x.csv\",]";
+  }
+  const std::string iris = "--data " + kData + "iris.csv --plot scatter --x sepal_length --y sepal_width";
+  struct Case { std::string args, env; int code; std::vector<std::string> says; };
+  std::vector<Case> cases = {
+      {"render --data nope.csv --plot scatter --x a --y b", "", 1, {"nope.csv", "cannot open"}},
+      {"render --data " + kData + "iris.csv --plot scatter --x sepal_length --y nope", "", 1, {"unknown column 'nope'", "sepal_width"}},
+      {"render --data bad/malformed.csv --plot scatter --x a --y b", "", 1, {"malformed.csv:3", "expected 2 fields"}},
+      {"render " + iris + " --size 0x10", "", 1, {"--size"}},
+      {"render " + iris + " --size -5x10", "", 1, {"--size"}},
+      {"render " + iris + " --size abcx10", "", 1, {"--size", "abc"}},
+      {"render " + iris + " --size 640", "", 1, {"--size", "WIDTHxHEIGHT"}},
+      {"render " + iris + " --size 100000x100000", "", 1, {"--size", "pixels"}},
+      {"render " + iris + " --how sqrt", "", 1, {"sqrt"}},
+      {"render " + iris + " --cmap rainbowz", "", 1, {"rainbowz"}},
+      {"render " + iris + " --background purplish", "", 1, {"purplish"}},
+      {"render --data " + kData + "iris.csv --plot hexbin --columns a,b", "", 1, {"hexbin", "scatter, splom or pcp"}},
+      {"render " + iris + " --frobnicate 3", "", 1, {"--frobnicate"}},
+      {"render " + iris + " --point-size 0", "", 1, {"--point-size"}},
+      {"render " + iris + " --line-width -1", "", 1, {"--line-width"}},
+      {"render " + iris + " --color-by sepal_length", "", 1, {"numeric column"}},
+      {"render " + iris + " --device 99", "", 1, {"--device '99'", "devices"}},
+      {"render " + iris + " --x-range 5,1", "", 1, {"--x-range"}},
+      {"render --data " + kData + "iris.csv --plot pcp --columns sepal_length", "", 1, {"at least two"}},
+      {"render " + iris + " --out-of 3", "", 1, {"unknown option"}},
+      {"render " + iris + " --out nodir/x.png", "", 1, {"nodir", "does not exist"}},
+      {"render " + iris + " --out x.bmp", "", 1, {".bmp"}},
+      {"render " + iris, "OCL_ICD_VENDORS=/nonexistent OCL_ICD_FILENAMES=", 2, {"no OpenCL platform", "pocl-opencl-icd"}},
+      {"batch bad/jobs-bad.json", "", 1, {"jobs-bad.json", "not valid JSON"}},
+      {"batch nope.json", "", 1, {"nope.json"}},
+      {"frobnicate", "", 1, {"unknown command"}},
+  };
+  for (auto& c : cases) {
+    fs::remove(scratch() / "out.png");
+    fs::remove(scratch() / "out.npy");
+    std::string args = c.args;
+    if (args.find("--out ") == std::string::npos && args.rfind("batch", 0) != 0 && args != "frobnicate")
+      args += " --out out.png --aggregate out.npy";
+    CliRun r = run_cli_bin(args, c.env);
+    EXPECT_EQ(r.code, c.code) << args << "\n" << r.err;
+    for (auto& s : c.says) EXPECT_NE(r.err.find(s), std::string::npos) << args << "\nstderr: " << r.err << "\nmissing: " << s;
+    EXPECT_FALSE(fs::exists(scratch() / "out.png")) << args;
+    EXPECT_FALSE(fs::exists(scratch() / "out.npy")) << args;
+    EXPECT_EQ(r.err.find("terminate"), std::string::npos) << args;
+  }
+}
+
+TEST(CliHelp, EveryCommandHasHelp) {
+  for (std::string c : {"", "render ", "batch ", "devices "}) {
+    CliRun r = run_cli_bin(c + "--help");
+    EXPECT_EQ(r.code, 0) << c;
+    EXPECT_NE(r.out.find("usage: amortile"), std::string::npos) << c;
+  }
+  EXPECT_NE(run_cli_bin("render --help").out.find("--color-by"), std::string::npos);
+  EXPECT_NE(run_cli_bin("--help").out.find("exit codes"), std::string::npos);
+}
+
+TEST(CliAggregate, RowZeroIsTheTopAndOnePointIsOne) {
+  {
+    std::ofstream f(scratch() / "corner.csv");
+    f << "x,y\n0,10\n0,10\n10,0\n5,5\n";
+  }
+  CliRun r = run_cli_bin("render --data corner.csv --x x --y y --size 4x3 --aggregate corner.npy --quiet");
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::string npy = slurp(scratch() / "corner.npy");
+  ASSERT_EQ(npy.substr(0, 6), std::string("\x93NUMPY", 6));
+  std::size_t hl = (unsigned char)npy[8] | ((unsigned char)npy[9] << 8);
+  std::string header = npy.substr(10, hl);
+  EXPECT_NE(header.find("'descr': '<f4'"), std::string::npos) << header;
+  EXPECT_NE(header.find("(3, 4)"), std::string::npos) << header;
+  ASSERT_EQ(npy.size(), 10 + hl + 12 * 4);
+  std::vector<float> v(12);
+  std::memcpy(v.data(), npy.data() + 10 + hl, 48);
+  // (0, 10): the top-left pixel, twice; (10, 0): bottom-right; (5, 5): column floor(5*4/10) = 2,
+  // row from the bottom floor(5*3/10) = 1, i.e. image row 1.
+  std::vector<float> expect = {2, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  EXPECT_EQ(v, expect);
+}
+
+TEST(CliBatch, JobsShareOneProcessAndMatchSingleRenders) {
+  {
+    std::ofstream f(scratch() / "jobs.json");
+    f << R"([{"data": ")" << kData << R"(iris.csv", "plot": "scatter", "x": "sepal_length", "y": "petal_length",
+              "size": "120x90", "out": "b0.png", "aggregate": "b0.npy"},
+             {"data": ")" << kData << R"(flights-100k.csv", "plot": "pcp", "columns": ["day", "hour", "delay"],
+              "size": "200x100", "how": "log", "cmap": "viridis", "aggregate": "b1.npy", "out": "b1.png"},
+             {"data": ")" << kData << R"(iris.csv", "plot": "splom", "columns": "sepal_length,sepal_width,petal_length",
+              "size": [150, 150], "color-by": "species", "background": "#000000", "out": "b2.png"}])";
+  }
+  // "size": [150, 150] is not WxH: the whole batch must be refused before anything is written.
+  CliRun bad = run_cli_bin("batch jobs.json --quiet");
+  EXPECT_EQ(bad.code, 1);
+  EXPECT_NE(bad.err.find("batch job 2"), std::string::npos) << bad.err;
+  EXPECT_FALSE(fs::exists(scratch() / "b0.png"));
+  std::string text = slurp(scratch() / "jobs.json");
+  text.replace(text.find("[150, 150]"), 10, "\"150x150\"");
+  std::ofstream(scratch() / "jobs.json") << text;
+  CliRun r = run_cli_bin("batch jobs.json --quiet");
+  ASSERT_EQ(r.code, 0) << r.err;
+  CliRun s0 = run_cli_bin("render --data " + kData + "iris.csv --x sepal_length --y petal_length --size 120x90 --out s0.png --aggregate s0.npy --quiet");
+  CliRun s1 = run_cli_bin("render --data " + kData + "flights-100k.csv --plot pcp --columns day,hour,delay --size 200x100 --how log --cmap viridis --out s1.png --aggregate s1.npy --quiet");
+  CliRun s2 = run_cli_bin("render --data " + kData + "iris.csv --plot splom --columns sepal_length,sepal_width,petal_length --size 150x150 --color-by species --background '#000000' --out s2.png --quiet");
+  ASSERT_EQ(s0.code + s1.code + s2.code, 0) << s0.err << s1.err << s2.err;
+  for (auto [a, b] : std::vector<std::pair<std::string, std::string>>{
+           {"b0.png", "s0.png"}, {"b0.npy", "s0.npy"}, {"b1.png", "s1.png"}, {"b1.npy", "s1.npy"}, {"b2.png", "s2.png"}}) {
+    std::string x = slurp(scratch() / a);
+    EXPECT_FALSE(x.empty()) << a;
+    EXPECT_TRUE(x == slurp(scratch() / b)) << a << " != " << b;
+  }
+}
+
+TEST(CliColorBy, PixelsOfOneCategoryTakeItsColour) {
+  using amortile::RgbaImage; using amortile::Table; using amortile::Rgba;
+  CliRun r = run_cli_bin("render --data " + kData + "iris.csv --x petal_length --y petal_width --size 60x40 --color-by species --out cat.png --quiet");
+  ASSERT_EQ(r.code, 0) << r.err;
+  RgbaImage img = amortile::read_image((scratch() / "cat.png").string());
+  Table t = amortile::load_table(kData + "iris.csv");
+  auto xr = amortile::data_range(t.column("petal_length")), yr = amortile::data_range(t.column("petal_width"));
+  // Which categories land in each pixel, by Datashader's rule computed here.
+  std::map<int, std::set<int>> cats;
+  for (std::size_t i = 0; i < t.rows; ++i) {
+    double x = t.column("petal_length").values[i], y = t.column("petal_width").values[i];
+    int cx = x == xr.second ? 59 : (int)std::floor((x - xr.first) * 60 / (xr.second - xr.first));
+    int cy = y == yr.second ? 39 : (int)std::floor((y - yr.first) * 40 / (yr.second - yr.first));
+    cats[(39 - cy) * 60 + cx].insert((int)t.column("species").values[i]);
+  }
+  auto colors = amortile::category_colors(3);
+  int checked = 0;
+  for (auto& [pix, set] : cats) {
+    if (set.size() != 1) continue;
+    const std::uint8_t* p = &img.pixels[pix * 4];
+    Rgba c = colors[*set.begin()];
+    EXPECT_EQ(p[0], c.r);
+    EXPECT_EQ(p[1], c.g);
+    EXPECT_EQ(p[2], c.b);
+    EXPECT_GT(p[3], 0);
+    ++checked;
+  }
+  EXPECT_GT(checked, 20);
+  EXPECT_EQ(img.pixels[3], 0);   // the top-left corner is empty: transparent
+}
