@@ -32,28 +32,54 @@ static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, in
     return;
   }
   // Fast path: a full-rate frame (stride 1) with the whole segment inside the image. The minor
-  // coordinate stays in range, so the loop is a pointer walk with a branch-free error term.
+  // coordinate stays in range, so the walk is pointer arithmetic with a branch-free error term, split
+  // into four independent chains (steps n, n+1, n+2, n+3 mod 4): the serial error chain, not memory,
+  // limits a single walk on a CPU.
   const int b_end = b0 + ib * B;
-  if (sa == 1 && sb == 1 && nlo == n_first && nhi == A &&
-      b0 >= 0 && b0 < Hb && b_end >= 0 && b_end < Hb) {
+  if (sa == 1 && sb == 1 && nlo == n_first && nhi == A && b0 >= 0 && b0 < Hb && b_end >= 0 && b_end < Hb) {
     const int den1 = 2 * A;
-    int num1 = 2 * B * n + A - (ia > 0 ? 0 : 1);
-    int k1 = num1 / den1;
-    int r1 = num1 % den1;
-    const int Q1 = (2 * B) / den1, R1 = (2 * B) % den1;
+    const int bias = A - (ia > 0 ? 0 : 1);
     const int dq_a = transposed ? lat.low_w * ia : ia;
     const int dq_b = transposed ? ib : ib * lat.low_w;
-    const int dq_step = dq_a + Q1 * dq_b;
-    const int b = b0 + ib * k1;
-    __global uint* q = img + (transposed ? (a * lat.low_w + b) : (b * lat.low_w + a));
-    for (; n <= nhi; ++n) {
-      AT_ADD(q, 0, AT_WEIGHT_ONE);
-      q += dq_step;
-      r1 += R1;
-      int wrap = -(r1 >= den1);
-      r1 -= den1 & wrap;
-      q += dq_b & wrap;
+    const int Q4 = (8 * B) / den1, R4 = (8 * B) % den1;
+    const int dq4 = 4 * dq_a + Q4 * dq_b;
+    const int count = nhi - n + 1;
+#define AT_CHAIN_START(c, q, r)                                                              \
+    int r = 0;                                                                               \
+    __global uint* q = img;                                                                  \
+    {                                                                                        \
+      int nc = n + (c);                                                                      \
+      int num = 2 * B * nc + bias;                                                           \
+      int kc = num / den1;                                                                   \
+      r = num % den1;                                                                        \
+      int ac = a0 + ia * nc, bc = b0 + ib * kc;                                              \
+      q = img + (transposed ? (ac * lat.low_w + bc) : (bc * lat.low_w + ac));                \
     }
+#define AT_CHAIN_STEP(q, r)                                                                  \
+    {                                                                                        \
+      AT_ADD(q, 0, AT_WEIGHT_ONE);                                                           \
+      q += dq4;                                                                              \
+      r += R4;                                                                               \
+      int wrap = -(r >= den1);                                                               \
+      r -= den1 & wrap;                                                                      \
+      q += dq_b & wrap;                                                                      \
+    }
+    AT_CHAIN_START(0, q0, r0)
+    AT_CHAIN_START(1, q1, r1)
+    AT_CHAIN_START(2, q2, r2)
+    AT_CHAIN_START(3, q3, r3)
+    for (int i = count / 4; i > 0; --i) {
+      AT_CHAIN_STEP(q0, r0)
+      AT_CHAIN_STEP(q1, r1)
+      AT_CHAIN_STEP(q2, r2)
+      AT_CHAIN_STEP(q3, r3)
+    }
+    const int tail = count % 4;
+    if (tail > 0) AT_ADD(q0, 0, AT_WEIGHT_ONE);
+    if (tail > 1) AT_ADD(q1, 0, AT_WEIGHT_ONE);
+    if (tail > 2) AT_ADD(q2, 0, AT_WEIGHT_ONE);
+#undef AT_CHAIN_START
+#undef AT_CHAIN_STEP
     return;
   }
   const long den = 2 * (long)A;
