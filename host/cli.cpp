@@ -14,6 +14,8 @@
 #include <set>
 #include <sstream>
 
+#include "amort/amortizer.h"
+#include "amort/camera_path.h"
 #include "host/cl_runtime.h"
 #include "host/error.h"
 #include "host/image_io.h"
@@ -57,6 +59,13 @@ const std::vector<OptionSpec>& render_options() {
       {"workers", "N", "private images / work-items of the raster pass (default: compute units)"},
       {"local-size", "N", "work-group size of the raster pass (default 1)"},
       {"chunk-rows", "N", "rows per raster launch (default 1048576; smaller on devices that need it)"},
+      {"amort", "A", "amortize: render each frame at 1/A of the native resolution and reconstruct (1..64)"},
+      {"mode", "isotropic|horizontal|vertical", "amortization mode (default isotropic: A x A phases)"},
+      {"frames", "N", "frames to render (default: the camera path's, else A*A isotropic / A otherwise)"},
+      {"frame-out", "PATTERN", "write every frame, e.g. 'frames/f%04d.png' (one printf integer)"},
+      {"camera-path", "PATH.json", "[{\"frames\": N, \"pan_px\": [dx, dy], \"zoom\": f, \"about_px\": [x, y]}, ...]"},
+      {"log", "FRAMES.csv", "one row per frame: frame,level,mode,phase_x,phase_y,render_ms,reconstruct_ms,total_ms"},
+      {"phase-anchor", "world|screen", "amortization phase fixed to the world (default) or the screen (the paper)"},
       {"quiet", nullptr, "no progress on stderr"},
       {"timings", nullptr, "print the time of each stage (load, device, render, shade, write) on stderr"},
   };
@@ -222,7 +231,37 @@ struct RenderJob {
   std::string owner_name = "auto";
   bool quiet = false;
   bool timings = false;
+  // Amortized sequences (amortized when level > 0 or frames > 0).
+  int level = 0;
+  Mode mode = Mode::Isotropic;
+  long frames = 0;
+  std::string frame_out, camera_path, log;
+  PhaseAnchor anchor = PhaseAnchor::World;
+  bool sequence() const { return level > 0 || frames > 0 || !camera_path.empty() || !frame_out.empty() || !log.empty(); }
 };
+
+// A printf pattern with exactly one integer conversion (%d, %04d, ...) and no other %.
+std::string frame_path(const std::string& pattern, long frame) {
+  char buf[4096];
+  std::snprintf(buf, sizeof buf, pattern.c_str(), (int)frame);
+  return buf;
+}
+
+void check_frame_pattern(const std::string& pattern) {
+  int conversions = 0;
+  for (std::size_t i = 0; i < pattern.size(); ++i) {
+    if (pattern[i] != '%') continue;
+    if (i + 1 < pattern.size() && pattern[i + 1] == '%') { ++i; continue; }
+    std::size_t j = i + 1;
+    while (j < pattern.size() && (std::isdigit((unsigned char)pattern[j]) || pattern[j] == '0')) ++j;
+    if (j >= pattern.size() || pattern[j] != 'd' || j - i > 4)
+      throw InputError("--frame-out '" + pattern + "': use one integer conversion such as %04d");
+    ++conversions;
+    i = j;
+  }
+  if (conversions != 1)
+    throw InputError("--frame-out '" + pattern + "' needs exactly one integer conversion such as %04d");
+}
 
 RenderJob validate_render(const OptionMap& o) {
   RenderJob j;
@@ -273,7 +312,8 @@ RenderJob validate_render(const OptionMap& o) {
   j.color_by = get("color-by");
   j.out = get("out");
   j.aggregate = get("aggregate");
-  if (j.out.empty() && j.aggregate.empty())
+  const bool seq = o.count("amort") || o.count("frames") || o.count("camera-path") || o.count("frame-out") || o.count("log");
+  if (j.out.empty() && j.aggregate.empty() && !seq)
     throw InputError("render needs --out FILE (.png, .tif, .exr) and/or --aggregate FILE.npy");
   if (!j.out.empty()) check_output_path("out", j.out, {".png", ".tif", ".tiff", ".exr"});
   if (!j.aggregate.empty()) check_output_path("aggregate", j.aggregate, {".npy"});
@@ -287,6 +327,25 @@ RenderJob validate_render(const OptionMap& o) {
   if (o.count("chunk-rows")) j.raster.chunk_rows = parse_int("chunk-rows", get("chunk-rows"), 1, 1 << 30);
   j.quiet = o.count("quiet") > 0;
   j.timings = o.count("timings") > 0;
+  if (o.count("amort")) j.level = parse_int("amort", get("amort"), 1, 64);
+  if (o.count("mode")) j.mode = parse_mode(get("mode"));
+  if (o.count("frames")) j.frames = parse_int("frames", get("frames"), 1, (int)kMaxFrames);
+  j.frame_out = get("frame-out");
+  if (!j.frame_out.empty()) {
+    check_frame_pattern(j.frame_out);
+    check_output_path("frame-out", frame_path(j.frame_out, 0), {".png", ".tif", ".tiff", ".exr"});
+  }
+  j.camera_path = get("camera-path");
+  j.log = get("log");
+  if (!j.log.empty()) check_output_path("log", j.log, {".csv"});
+  std::string anchor = get("phase-anchor", "world");
+  if (anchor == "world") j.anchor = PhaseAnchor::World;
+  else if (anchor == "screen") j.anchor = PhaseAnchor::Screen;
+  else throw InputError("--phase-anchor '" + anchor + "': use world or screen");
+  if (j.sequence() && !j.color_by.empty())
+    throw InputError("--color-by cannot be combined with amortized sequences (--amort, --frames) yet");
+  if (j.sequence() && j.out.empty() && j.aggregate.empty() && j.frame_out.empty() && j.log.empty())
+    throw InputError("an amortized sequence needs --out, --aggregate, --frame-out or --log");
   return j;
 }
 
@@ -301,6 +360,39 @@ struct StageTimer {
     t = now;
   }
 };
+
+// An amortized (or native, level 1) sequence of frames through the Amortizer.
+void run_sequence(const RenderJob& j, const Table& table, const DeviceTable& dt, RasterPass& pass, Runtime& rt,
+                  Progress& progress, std::ostream& err) {
+  (void)err;
+  const int W = j.spec.width, H = j.spec.height;
+  const int level = j.level > 0 ? j.level : 1;
+  std::vector<Camera> cameras;
+  if (!j.camera_path.empty()) cameras = camera_frames(load_camera_path(j.camera_path, W, H));
+  long frames = j.frames;
+  if (frames == 0) frames = cameras.empty() ? (j.mode == Mode::Isotropic ? (long)level * level : level) : (long)cameras.size();
+  while ((long)cameras.size() < frames) cameras.push_back(cameras.empty() ? Camera{} : cameras.back());
+  SceneBuilder scenes(table, j.spec);
+  for (long f = 0; f < frames; ++f) scenes.build(cameras[f]);   // a camera that goes too far fails now
+  Amortizer amortizer(rt, pass, dt, scenes, j.anchor);
+  std::ostringstream log;
+  log << "frame,level,mode,phase_x,phase_y,render_ms,reconstruct_ms,total_ms\n";
+  std::vector<std::uint64_t> acc;
+  for (long f = 0; f < frames; ++f) {
+    FrameInfo info = amortizer.render(cameras[f], level, j.mode);
+    log << info.frame << "," << info.level << "," << mode_name(info.mode) << "," << info.phase_x << ","
+        << info.phase_y << "," << info.render_ms << "," << info.reconstruct_ms << "," << info.total_ms << "\n";
+    const bool last = f + 1 == frames;
+    if (!j.frame_out.empty() || last) acc = amortizer.accumulation();
+    if (!j.frame_out.empty())
+      write_image(frame_path(j.frame_out, f), shade(to_coverage(acc), W, H, j.shade));
+    progress.show("frame " + std::to_string(f + 1) + "/" + std::to_string(frames));
+  }
+  std::vector<float> total = to_coverage(acc);
+  if (!j.out.empty()) write_image(j.out, shade(total, W, H, j.shade));
+  if (!j.aggregate.empty()) write_npy_f32(j.aggregate, total.data(), H, W);
+  if (!j.log.empty()) write_file_atomic(j.log, log.str());
+}
 
 void run_render(const RenderJob& j, Session& session, std::ostream& err) {
   Progress progress{!j.quiet && isatty(fileno(stderr)) != 0, err, {}};
@@ -342,6 +434,12 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err) {
   timer.mark("upload");
   if (!pass) pass = std::make_unique<RasterPass>(rt, j.raster);
   timer.mark("kernels");
+  if (j.sequence()) {
+    run_sequence(j, *table, *dt, *pass, rt, progress, err);
+    timer.mark("sequence");
+    progress.done();
+    return;
+  }
   const Lattice lat = native_lattice(j.spec.width, j.spec.height);
   const std::size_t n = (std::size_t)j.spec.width * j.spec.height;
   std::vector<float> total(n, 0.0f);

@@ -84,6 +84,18 @@ typedef struct {
   at_int pad0;
 } RasterParams;
 
+// One reconstruction (paper eq. 6) at native resolution. Pixel coordinates are continuous image
+// coordinates (pixel centre x + 0.5); world coordinates are the camera's base pixel coordinates.
+typedef struct {
+  Lattice lat;                     // this frame's lattice (U is low_w x low_h)
+  at_float world_sx, world_ox;     // current pixel coordinate -> world: w = p * s + o (per axis)
+  at_float world_sy, world_oy;
+  at_float prev_sx, prev_ox;       // current pixel coordinate -> the previous frame's (M_t)
+  at_float prev_sy, prev_oy;
+  at_int history;                  // 0: no valid history (first frame, refresh, resize)
+  at_int pad0, pad1, pad2;
+} ReconParams;
+
 // ---- the footprint contract --------------------------------------------------------------------
 
 // The cell of value v along an axis, or -1 when v is NaN or outside [lo, hi].
@@ -159,6 +171,21 @@ AT_INLINE at_uint at_line_weight(at_float ua, at_float va, at_float ub, at_float
   return at_fixed(cov * intensity);
 }
 
+// The nearest sample of this frame's lattice along one axis (the separable search of eq. 6): the
+// lattice coordinate phase + stride * s nearest to x, ties to the lower one, falling back to the
+// other neighbour at the border; -1 when the lattice has no sample inside [0, n).
+AT_INLINE at_int at_nearest_sample(at_int x, at_int stride, at_int phase, at_int n) {
+  at_int c = phase;
+  at_int rel = x - phase;
+  if (rel > 0) {
+    at_int s0 = rel / stride;
+    at_int r = rel - s0 * stride;
+    c = phase + stride * (2 * r > stride ? s0 + 1 : s0);
+  }
+  if (c >= n) c -= stride;
+  return c < 0 ? -1 : c;
+}
+
 // Lattice membership and the U index of native pixel (x, y); -1 when it is not a sample this frame.
 AT_INLINE at_int at_lattice_index(Lattice l, at_int x, at_int y) {
   if (x < 0 || y < 0 || x >= l.native_w || y >= l.native_h) return -1;
@@ -175,6 +202,7 @@ static_assert(sizeof(PanelDesc) == 8, "PanelDesc layout");
 static_assert(sizeof(PcpAxis) == 48, "PcpAxis layout");
 static_assert(sizeof(Lattice) == 32, "Lattice layout");
 static_assert(sizeof(RasterParams) == 64, "RasterParams layout");
+static_assert(sizeof(ReconParams) == 80, "ReconParams layout");
 #endif
 
 #endif  // AMORTILE_SHARED_TYPES_H

@@ -73,37 +73,63 @@ static std::vector<int> resolve_columns(const Table& table, const std::vector<st
   return out;
 }
 
-Scene build_scene(const Table& table, const PlotSpec& spec) {
-  if (spec.width <= 0 || spec.height <= 0)
-    throw InputError("--size " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
+SceneBuilder::SceneBuilder(const Table& table, PlotSpec spec) : table_(table), spec_(std::move(spec)) {
+  if (spec_.width <= 0 || spec_.height <= 0)
+    throw InputError("--size " + std::to_string(spec_.width) + "x" + std::to_string(spec_.height) +
                      " is not a size; give WIDTHxHEIGHT with both at least 1");
-  const int margin = spec.margin < 0 ? default_margin(spec.kind) : spec.margin;
+  margin_ = spec_.margin < 0 ? default_margin(spec_.kind) : spec_.margin;
+  cols_ = resolve_columns(table_, spec_.columns);
+  const char* kind = spec_.kind == PlotKind::Scatter ? "scatter" : spec_.kind == PlotKind::Splom ? "splom" : "pcp";
+  if (spec_.kind == PlotKind::Scatter && cols_.size() != 2) throw InputError("--plot scatter needs --x COL and --y COL");
+  if (spec_.kind != PlotKind::Scatter && cols_.size() < 2)
+    throw InputError(std::string("--plot ") + kind + " needs at least two --columns");
+  for (std::size_t k = 0; k < cols_.size(); ++k) {
+    std::optional<std::pair<double, double>> given;
+    if (spec_.kind == PlotKind::Scatter) given = k == 0 ? spec_.x_range : spec_.y_range;
+    ranges_.push_back(given ? *given : data_range(table_.columns[cols_[k]]));
+  }
+  build({});   // reports an image too small for the layout now, not at the first frame
+}
+
+// The cells [pix0, pix0 + n) at rest, through the camera along one axis: whole pixels again.
+static std::pair<int, int> through(double zoom, double off, int pix0, int n) {
+  double a = std::round(zoom * pix0 + off), b = std::round(zoom * (pix0 + n) + off);
+  if (!(std::abs(a) < 1e9 && std::abs(b) < 1e9) || b - a > double(1 << 24))
+    throw InputError("the camera zooms or pans too far (a plot axis would span " + std::to_string(b - a) +
+                     " pixels); use a smaller zoom");
+  return {(int)a, std::max(1, (int)(b - a))};
+}
+
+Scene SceneBuilder::build(const Camera& cam) const {
+  const PlotSpec& spec = spec_;
+  const int margin = margin_;
   Scene s;
   s.width = spec.width;
   s.height = spec.height;
-  std::vector<int> cols = resolve_columns(table, spec.columns);
   auto too_small = [&](const std::string& what) {
     return InputError("--size " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
                       " leaves no room for " + what + " with --margin " + std::to_string(margin) +
                       "; use a larger --size or a smaller --margin");
   };
+  auto xaxis = [&](std::size_t k, int pix0, int n) {
+    auto [p, m] = through(cam.zoom, cam.off_x, pix0, n);
+    return make_axis(ranges_[k].first, ranges_[k].second, p, m, false, cols_[k], s.edges);
+  };
+  auto yaxis = [&](std::size_t k, int pix0, int n) {
+    auto [p, m] = through(cam.zoom, cam.off_y, pix0, n);
+    return make_axis(ranges_[k].first, ranges_[k].second, p, m, true, cols_[k], s.edges);
+  };
   if (spec.kind == PlotKind::Scatter || spec.kind == PlotKind::Splom) {
     s.primitive = Scene::Primitive::Points;
     s.size = spec.point_size;
     if (spec.kind == PlotKind::Scatter) {
-      if (cols.size() != 2) throw InputError("--plot scatter needs --x COL and --y COL");
-      auto xr = spec.x_range ? *spec.x_range : data_range(table.columns[cols[0]]);
-      auto yr = spec.y_range ? *spec.y_range : data_range(table.columns[cols[1]]);
       int w = spec.width - 2 * margin, h = spec.height - 2 * margin;
       if (w <= 0 || h <= 0) throw too_small("the plot");
-      s.maps.push_back(make_axis(xr.first, xr.second, margin, w, false, cols[0], s.edges));
-      s.maps.push_back(make_axis(yr.first, yr.second, margin, h, true, cols[1], s.edges));
+      s.maps.push_back(xaxis(0, margin, w));
+      s.maps.push_back(yaxis(1, margin, h));
       s.panels.push_back({0, 1});
     } else {
-      const int d = (int)cols.size();
-      if (d < 2) throw InputError("--plot splom needs at least two --columns");
-      std::vector<std::pair<double, double>> ranges;
-      for (int c : cols) ranges.push_back(data_range(table.columns[c]));
+      const int d = (int)cols_.size();
       const int g = d - 1;   // grid of g x g cells; pair (i, j), i < j, at grid column i, row j - 1
       const int cw = spec.width / g, ch = spec.height / g;
       const int pw = cw - 2 * margin, ph = ch - 2 * margin;
@@ -111,31 +137,31 @@ Scene build_scene(const Table& table, const PlotSpec& spec) {
       for (int i = 0; i < d; ++i)
         for (int j = i + 1; j < d; ++j) {
           int xm = (int)s.maps.size();
-          s.maps.push_back(make_axis(ranges[i].first, ranges[i].second, i * cw + margin, pw, false, cols[i], s.edges));
-          s.maps.push_back(make_axis(ranges[j].first, ranges[j].second, (j - 1) * ch + margin, ph, true, cols[j], s.edges));
+          s.maps.push_back(xaxis(i, i * cw + margin, pw));
+          s.maps.push_back(yaxis(j, (j - 1) * ch + margin, ph));
           s.panels.push_back({xm, xm + 1});
         }
     }
   } else {
     s.primitive = Scene::Primitive::Lines;
     s.size = spec.line_width;
-    const int d = (int)cols.size();
-    if (d < 2) throw InputError("--plot pcp needs at least two --columns");
+    const int d = (int)cols_.size();
     const int w = spec.width - 2 * margin, h = spec.height - 2 * margin;
     if (w <= 0 || h <= 0) throw too_small("the axes");
     for (int k = 0; k < d; ++k) {
-      auto r = data_range(table.columns[cols[k]]);
       PcpAxis a{};
-      a.y = make_axis(r.first, r.second, margin, h, true, cols[k], s.edges);
+      a.y = yaxis(k, margin, h);
       // Axis k stands at x = k on the x-range [0, d - 1], both ends inclusive (Datashader's rule).
       int x = (int)((long long)k * w / (d - 1));
       if (x > w - 1) x = w - 1;
-      a.x_pix = margin + x;
+      a.x_pix = (int)std::floor(cam.zoom * (margin + x + 0.5) + cam.off_x);
       a.x_u = (float)a.x_pix + 0.5f;
       s.axes.push_back(a);
     }
   }
   return s;
 }
+
+Scene build_scene(const Table& table, const PlotSpec& spec) { return SceneBuilder(table, spec).build({}); }
 
 }  // namespace amortile

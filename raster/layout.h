@@ -37,7 +37,36 @@ struct Scene {
   std::vector<PcpAxis> axes;          // lines
 };
 
-// Builds the scene; throws InputError for unknown columns, bad ranges or an image too small.
+// The camera: screen = zoom * base + offset, per axis, base being the pixel coordinates of the layout
+// at rest. A pan by whole pixels at zoom 1 shifts every cell by whole pixels, so the image shifts
+// exactly; a zoom re-lays the cells (rounded to whole pixels) with exact edges again.
+struct Camera {
+  double zoom = 1.0, off_x = 0.0, off_y = 0.0;
+  void pan(double dx, double dy) { off_x += dx; off_y += dy; }
+  void zoom_about(double f, double px, double py) {
+    zoom *= f;
+    off_x = f * (off_x - px) + px;
+    off_y = f * (off_y - py) + py;
+  }
+  bool operator==(const Camera&) const = default;
+};
+
+// Builds scenes of one table and spec for any camera; the column ranges are computed once.
+class SceneBuilder {
+ public:
+  SceneBuilder(const Table& table, PlotSpec spec);   // throws InputError (columns, ranges, sizes)
+  Scene build(const Camera& camera = {}) const;
+  const PlotSpec& spec() const { return spec_; }
+
+ private:
+  const Table& table_;
+  PlotSpec spec_;
+  int margin_ = 0;
+  std::vector<int> cols_;
+  std::vector<std::pair<double, double>> ranges_;
+};
+
+// Builds the scene at rest; throws InputError for unknown columns, bad ranges or an image too small.
 Scene build_scene(const Table& table, const PlotSpec& spec);
 
 // One axis: values [lo, hi] (both inclusive) onto `ncells` cells starting at pixel `pix0`.

@@ -1,0 +1,64 @@
+#pragma once
+// The amortizer: one native frame per call for a given camera, rendered at 1/a of the native
+// resolution on a jittered lattice and reconstructed against the reprojected previous frame.
+#include <cstdint>
+#include <vector>
+
+#include "amort/reconstruct.h"
+#include "amort/sampling.h"
+#include "raster/layout.h"
+#include "raster/raster_pass.h"
+
+namespace amortile {
+
+enum class PhaseAnchor {
+  World,    // the phase follows the accumulated whole-pixel pan: every pixel is sampled within a
+            // cycle at any pan speed (the default)
+  Screen,   // the paper's phase, fixed to the screen: some pan speeds never sample some pixels
+};
+
+struct FrameInfo {
+  long frame = 0;
+  int level = 1;
+  Mode mode = Mode::Isotropic;
+  int phase_x = 0, phase_y = 0;
+  double render_ms = 0, reconstruct_ms = 0, total_ms = 0;
+};
+
+class Amortizer {
+ public:
+  Amortizer(Runtime& rt, RasterPass& raster, const DeviceTable& table, const SceneBuilder& scenes,
+            PhaseAnchor anchor = PhaseAnchor::World);
+
+  // Renders the next frame at `level` / `mode` for `camera`. A level or mode change keeps the
+  // history (its world positions stay valid); the sequence restarts at its first phase.
+  FrameInfo render(const Camera& camera, int level, Mode mode);
+  // The native accumulation of the last frame (row 0 = top), read back from the device.
+  std::vector<std::uint64_t> accumulation();
+  std::vector<WorldPos> world_positions();
+  // Drops the history: the next frame is a first frame.
+  void refresh();
+
+  int width() const { return width_; }
+  int height() const { return height_; }
+
+ private:
+  Runtime& rt_;
+  RasterPass& raster_;
+  const DeviceTable& table_;
+  const SceneBuilder& scenes_;
+  ReconstructPass reconstruct_;
+  PhaseAnchor anchor_;
+  int width_, height_;
+  cl::Buffer acc_[2], pos_[2];   // ping-pong: [cur_] is the last output
+  int cur_ = 0;
+  bool history_ = false;
+  Camera prev_camera_;
+  long frame_ = 0;
+  std::size_t seq_index_ = 0;
+  int last_level_ = 0;
+  Mode last_mode_ = Mode::Isotropic;
+  std::vector<std::pair<int, int>> sequence_;
+};
+
+}  // namespace amortile

@@ -1,0 +1,83 @@
+#include "amort/reconstruct.h"
+
+#include <cmath>
+#include <limits>
+
+namespace amortile {
+
+void reconstruct_cpu(const std::vector<std::uint64_t>& u, const std::vector<std::uint64_t>& a,
+                     const std::vector<WorldPos>& ap, const ReconParams& p, std::vector<std::uint64_t>& b,
+                     std::vector<WorldPos>& bp) {
+  const Lattice& l = p.lat;
+  const int W = l.native_w, H = l.native_h;
+  const float inf = std::numeric_limits<float>::infinity();
+  b.assign((std::size_t)W * H, 0);
+  bp.assign((std::size_t)W * H, WorldPos{inf, inf});
+  auto world = [&](int x, int y) {
+    return WorldPos{((float)x + 0.5f) * p.world_sx + p.world_ox, ((float)y + 0.5f) * p.world_sy + p.world_oy};
+  };
+  for (int y = 0; y < H; ++y) {
+    const int cy = at_nearest_sample(y, l.stride_y, l.phase_y, H);
+    for (int x = 0; x < W; ++x) {
+      const std::size_t i = (std::size_t)y * W + x;
+      const WorldPos w = world(x, y);
+      const int cx = at_nearest_sample(x, l.stride_x, l.phase_x, W);
+      // The candidates: the nearest current sample and the reprojected history sample.
+      bool have_c = cx >= 0 && cy >= 0;
+      std::uint64_t uc = have_c ? u[(std::size_t)((cy - l.phase_y) / l.stride_y) * l.low_w + (cx - l.phase_x) / l.stride_x] : 0;
+      if (have_c && cx == x && cy == y) {
+        b[i] = uc;
+        bp[i] = w;
+        continue;
+      }
+      WorldPos wc = have_c ? world(cx, cy) : WorldPos{inf, inf};
+      float dc = inf;
+      if (have_c) {
+        float ex = wc.x - w.x, ey = wc.y - w.y;
+        dc = ex * ex + ey * ey;
+      }
+      float dh = inf;
+      long h = -1;
+      if (p.history) {
+        float qx = ((float)x + 0.5f) * p.prev_sx + p.prev_ox;
+        float qy = ((float)y + 0.5f) * p.prev_sy + p.prev_oy;
+        if (qx >= 0.0f && qy >= 0.0f && qx < (float)W && qy < (float)H) {
+          h = (long)(int)qy * W + (int)qx;
+          float ex = ap[h].x - w.x, ey = ap[h].y - w.y;
+          dh = ex * ex + ey * ey;
+          if (!(dh < inf)) dh = inf;
+        }
+      }
+      if (dc <= dh) {
+        b[i] = uc;
+        bp[i] = wc;
+      } else {
+        b[i] = a[h];
+        bp[i] = ap[h];
+      }
+    }
+  }
+}
+
+ReconstructPass::ReconstructPass(Runtime& rt) : rt_(rt), kernel_(rt.kernel("reconstruct.cl", "reconstruct")) {
+  params_ = cl::Buffer(rt.context(), CL_MEM_READ_ONLY, sizeof(ReconParams));
+}
+
+void ReconstructPass::run(const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap, const ReconParams& p,
+                          cl::Buffer& b, cl::Buffer& bp) {
+  try {
+    rt_.queue().enqueueWriteBuffer(params_, CL_TRUE, 0, sizeof(ReconParams), &p);
+    kernel_.setArg(0, u);
+    kernel_.setArg(1, a);
+    kernel_.setArg(2, ap);
+    kernel_.setArg(3, params_);
+    kernel_.setArg(4, b);
+    kernel_.setArg(5, bp);
+    std::size_t n = (std::size_t)p.lat.native_w * p.lat.native_h;
+    rt_.queue().enqueueNDRangeKernel(kernel_, cl::NullRange, cl::NDRange(round_up(n, 256)), cl::NDRange(256));
+  } catch (const cl::Error& e) {
+    rethrow_cl_error(e, "reconstructing a frame on " + rt_.device_label());
+  }
+}
+
+}  // namespace amortile

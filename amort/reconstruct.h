@@ -1,0 +1,34 @@
+#pragma once
+// Reconstruction at native resolution (paper §3.2, eq. 6) on the device, and its CPU twin.
+#include <cstdint>
+#include <vector>
+
+#include "host/cl_runtime.h"
+#include "kernels/shared_types.h"
+
+namespace amortile {
+
+struct WorldPos {
+  float x, y;
+};
+static_assert(sizeof(WorldPos) == 8, "WorldPos must match OpenCL float2");
+
+// The CPU twin of kernels/reconstruct.cl: same buffers, same float operations.
+void reconstruct_cpu(const std::vector<std::uint64_t>& u, const std::vector<std::uint64_t>& a,
+                     const std::vector<WorldPos>& ap, const ReconParams& p, std::vector<std::uint64_t>& b,
+                     std::vector<WorldPos>& bp);
+
+class ReconstructPass {
+ public:
+  explicit ReconstructPass(Runtime& rt);
+  // B, Bp <- reconstruct(U, A, Ap). Buffers are sized by the caller (native W*H; U low_w*low_h).
+  void run(const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap, const ReconParams& p, cl::Buffer& b,
+           cl::Buffer& bp);
+
+ private:
+  Runtime& rt_;
+  cl::Kernel kernel_;
+  cl::Buffer params_;
+};
+
+}  // namespace amortile

@@ -1,0 +1,54 @@
+// Reconstruction stage (paper §3.2, eq. 6), on accumulations, before shading: the native frame B from
+// this frame's lattice samples U and the previous native frame A, with world positions Ap -> Bp.
+// A pixel that is a sample this frame takes U. Any other pixel takes whichever is nearer in world
+// space: the nearest current sample (separable per-axis search) or its reprojected history sample;
+// ties go to the new sample, and invalid history (first frame, reprojected outside the image,
+// never written) is infinitely far. Values are copied, never blended: a static view converges to the
+// native render bit for bit. Host prepends shared_types.h.
+
+__kernel void reconstruct(__global const ulong* u, __global const ulong* a, __global const float2* ap,
+                          __global const ReconParams* params, __global ulong* b, __global float2* bp) {
+  const ReconParams p = params[0];
+  const Lattice lat = p.lat;
+  const int W = lat.native_w, H = lat.native_h;
+  const int i = (int)get_global_id(0);
+  if (i >= W * H) return;
+  const int x = i % W, y = i / W;
+  const float2 w = (float2)(((float)x + 0.5f) * p.world_sx + p.world_ox, ((float)y + 0.5f) * p.world_sy + p.world_oy);
+  const int cx = at_nearest_sample(x, lat.stride_x, lat.phase_x, W);
+  const int cy = at_nearest_sample(y, lat.stride_y, lat.phase_y, H);
+  float dc = INFINITY;
+  ulong uc = 0;
+  float2 wc = (float2)(INFINITY, INFINITY);
+  if (cx >= 0 && cy >= 0) {
+    uc = u[((cy - lat.phase_y) / lat.stride_y) * lat.low_w + (cx - lat.phase_x) / lat.stride_x];
+    if (cx == x && cy == y) {
+      b[i] = uc;
+      bp[i] = w;
+      return;
+    }
+    wc = (float2)(((float)cx + 0.5f) * p.world_sx + p.world_ox, ((float)cy + 0.5f) * p.world_sy + p.world_oy);
+    const float ex = wc.x - w.x, ey = wc.y - w.y;
+    dc = ex * ex + ey * ey;
+  }
+  float dh = INFINITY;
+  int h = -1;
+  if (p.history) {
+    const float qx = ((float)x + 0.5f) * p.prev_sx + p.prev_ox;
+    const float qy = ((float)y + 0.5f) * p.prev_sy + p.prev_oy;
+    if (qx >= 0.0f && qy >= 0.0f && qx < (float)W && qy < (float)H) {
+      h = (int)qy * W + (int)qx;
+      const float2 wh = ap[h];
+      const float ex = wh.x - w.x, ey = wh.y - w.y;
+      dh = ex * ex + ey * ey;   // infinite for a pixel never written
+      if (!(dh < INFINITY)) dh = INFINITY;
+    }
+  }
+  if (dc <= dh) {
+    b[i] = uc;
+    bp[i] = wc;
+  } else {
+    b[i] = a[h];
+    bp[i] = ap[h];
+  }
+}
