@@ -50,8 +50,12 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
     sy = floor_mod(sy + std::llround(camera.off_y), shape.ay);
   }
   const Lattice lat = frame_lattice(width_, height_, shape, sx, sy);
-  const Scene scene = scenes_.build(camera);
-  const cl::Buffer& u = raster_.render_device(table_, scene, lat);
+  if (!have_scene_ || !(scene_camera_ == camera)) {
+    scene_ = scenes_.build(camera);
+    scene_camera_ = camera;
+    have_scene_ = true;
+  }
+  const cl::Buffer& u = raster_.render_device(table_, scene_, lat);
   rt_.queue().finish();
   const double render_ms = ms_since(t0);
 

@@ -59,6 +59,9 @@ class Amortizer {
   int last_level_ = 0;
   Mode last_mode_ = Mode::Isotropic;
   std::vector<std::pair<int, int>> sequence_;
+  Scene scene_;
+  Camera scene_camera_;
+  bool have_scene_ = false;
 };
 
 }  // namespace amortile

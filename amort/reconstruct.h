@@ -28,7 +28,9 @@ class ReconstructPass {
  private:
   Runtime& rt_;
   cl::Kernel kernel_;
-  cl::Buffer params_;
+  cl::Buffer params_, near_x_, near_y_;
+  int table_w_ = -1, table_h_ = -1;
+  Lattice table_lat_{};
 };
 
 }  // namespace amortile

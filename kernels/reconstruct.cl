@@ -6,22 +6,25 @@
 // never written) is infinitely far. Values are copied, never blended: a static view converges to the
 // native render bit for bit. Host prepends shared_types.h.
 
+// near_x[x] = (the nearest lattice column to x, its lattice index), near_y likewise for rows: the
+// separable search, tabulated on the host by at_nearest_sample (-1: none).
 __kernel void reconstruct(__global const ulong* u, __global const ulong* a, __global const float2* ap,
-                          __global const ReconParams* params, __global ulong* b, __global float2* bp) {
+                          __global const ReconParams* params, __global const int2* near_x,
+                          __global const int2* near_y, __global ulong* b, __global float2* bp) {
   const ReconParams p = params[0];
   const Lattice lat = p.lat;
   const int W = lat.native_w, H = lat.native_h;
-  const int i = (int)get_global_id(0);
-  if (i >= W * H) return;
-  const int x = i % W, y = i / W;
+  const int x = (int)get_global_id(0), y = (int)get_global_id(1);
+  if (x >= W || y >= H) return;
+  const int i = y * W + x;
   const float2 w = (float2)(((float)x + 0.5f) * p.world_sx + p.world_ox, ((float)y + 0.5f) * p.world_sy + p.world_oy);
-  const int cx = at_nearest_sample(x, lat.stride_x, lat.phase_x, W);
-  const int cy = at_nearest_sample(y, lat.stride_y, lat.phase_y, H);
+  const int2 nx = near_x[x], ny = near_y[y];
+  const int cx = nx.x, cy = ny.x;
   float dc = INFINITY;
   ulong uc = 0;
   float2 wc = (float2)(INFINITY, INFINITY);
   if (cx >= 0 && cy >= 0) {
-    uc = u[((cy - lat.phase_y) / lat.stride_y) * lat.low_w + (cx - lat.phase_x) / lat.stride_x];
+    uc = u[ny.y * lat.low_w + nx.y];
     if (cx == x && cy == y) {
       b[i] = uc;
       bp[i] = w;

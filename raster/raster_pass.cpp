@@ -88,12 +88,22 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
       u_ = cl::Buffer(rt_.context(), CL_MEM_READ_WRITE, n * sizeof(std::uint64_t));
       u_bytes_ = n * sizeof(std::uint64_t);
     }
-    rt_.queue().finish();   // the small buffers below may still be in use by the last frame
     const bool points = scene.primitive == Scene::Primitive::Points;
-    upload(rt_, maps_, scene.maps);
-    upload(rt_, edges_, scene.edges);
-    if (points) upload(rt_, items_, scene.panels);
-    else upload(rt_, items_, scene.axes);
+    // The scene's small arrays go up only when they change (a static or panned view re-renders the
+    // same arrays frame after frame, up to pix0).
+    auto bytes_of = [](const auto& v) {
+      return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(v[0]));
+    };
+    std::string key = bytes_of(scene.maps) + '|' + bytes_of(scene.edges) + '|' +
+                      (points ? bytes_of(scene.panels) : bytes_of(scene.axes));
+    if (key != scene_key_) {
+      rt_.queue().finish();   // the old buffers may still be in use by the last frame
+      upload(rt_, maps_, scene.maps);
+      upload(rt_, edges_, scene.edges);
+      if (points) upload(rt_, items_, scene.panels);
+      else upload(rt_, items_, scene.axes);
+      scene_key_ = std::move(key);
+    }
 
     RasterParams p{};
     p.lat = lat;
@@ -131,6 +141,7 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
       p.row_end = (at_uint)std::min(table.rows, r0 + chunk);
       launches.push_back(p);
     }
+    rt_.queue().finish();   // params_ may still be read by the last frame's launches
     upload(rt_, params_, launches);
     k.setArg(params_arg, params_);
     bool first = true;

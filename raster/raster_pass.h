@@ -3,6 +3,7 @@
 // accumulation U (low_w x low_h, 64-bit fixed point) out.
 #include <cstdint>
 #include <functional>
+#include <string>
 #include <vector>
 
 #include "host/cl_runtime.h"
@@ -63,6 +64,7 @@ class RasterPass {
   cl::Buffer images_, u_;
   std::size_t images_bytes_ = 0, u_bytes_ = 0;
   cl::Buffer maps_, edges_, items_, params_;
+  std::string scene_key_;
 };
 
 // Accumulation -> float units of full coverage (1.0 = one 1-pixel point).

@@ -1,0 +1,314 @@
+// Amortization: sampling sequences, the reconstruction kernel against its twin, exact convergence to
+// the native render, pans with the world- and screen-anchored phase, zoom, level changes, refresh.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+#include <set>
+
+#include "amort/amortizer.h"
+#include "amort/camera_path.h"
+#include "amort/reconstruct.h"
+#include "amort/sampling.h"
+#include "host/error.h"
+#include "raster/shade.h"
+
+using namespace amortile;
+
+namespace {
+
+Runtime& rt() { return Runtime::shared(); }
+
+const Table& flights_rows(std::size_t rows) {
+  static std::map<std::size_t, std::unique_ptr<Table>> cache;
+  auto& t = cache[rows];
+  if (!t) {
+    t = std::make_unique<Table>(load_table(AMORTILE_SOURCE_DIR "/data/flights-100k.csv"));
+    t->rows = rows;
+    for (auto& c : t->columns) c.values.resize(rows);
+    // A few NaN holes break polylines and drop points.
+    for (std::size_t r = 5; r < rows; r += 101) t->columns[2].values[r] = std::nanf("");
+  }
+  return *t;
+}
+
+struct Fixture {
+  const Table& table;
+  DeviceTable dt;
+  RasterPass pass;
+  SceneBuilder scenes;
+  Fixture(const Table& t, PlotSpec spec)
+      : table(t), dt(upload_table(rt(), t)), pass(rt()), scenes(t, std::move(spec)) {}
+  std::vector<std::uint64_t> native(const Camera& c = {}) {
+    const PlotSpec& s = scenes.spec();
+    return pass.render(dt, scenes.build(c), native_lattice(s.width, s.height));
+  }
+};
+
+PlotSpec spec_of(const std::string& kind, int W, int H, float size) {
+  PlotSpec s;
+  s.kind = parse_plot(kind);
+  s.width = W;
+  s.height = H;
+  if (kind == "scatter") s.columns = {"distance", "delay"};
+  else if (kind == "splom") s.columns = {"day", "hour", "delay"};
+  else s.columns = {"day", "hour", "delay", "distance"};
+  if (kind == "pcp") s.line_width = size; else s.point_size = size;
+  return s;
+}
+
+std::size_t count_diff(const std::vector<std::uint64_t>& a, const std::vector<std::uint64_t>& b) {
+  if (a.size() != b.size()) return ~std::size_t(0);
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) n += a[i] != b[i];
+  return n;
+}
+
+}  // namespace
+
+TEST(SamplingSequence, MatchesTheDesignNotes) {
+  using V = std::vector<std::pair<int, int>>;
+  EXPECT_EQ(sampling_sequence(2, 2), (V{{0, 0}, {1, 1}, {0, 1}, {1, 0}}));
+  EXPECT_EQ(sampling_sequence(3, 3), (V{{0, 0}, {2, 2}, {0, 2}, {2, 0}, {1, 1}, {0, 1}, {2, 1}, {1, 0}, {1, 2}}));
+  EXPECT_EQ(sampling_sequence(4, 1), (V{{0, 0}, {2, 0}, {1, 0}, {3, 0}}));
+  EXPECT_EQ(sampling_sequence(5, 1), (V{{0, 0}, {4, 0}, {2, 0}, {1, 0}, {3, 0}}));
+  EXPECT_EQ(sampling_sequence(1, 4), (V{{0, 0}, {0, 2}, {0, 1}, {0, 3}}));
+  EXPECT_EQ(sampling_sequence(1, 1), (V{{0, 0}}));
+}
+
+TEST(SamplingSequence, EveryPhaseExactlyOncePerCycle) {
+  for (int a = 1; a <= 16; ++a)
+    for (Mode m : {Mode::Isotropic, Mode::Horizontal, Mode::Vertical}) {
+      LevelShape s = level_shape(a, m);
+      auto seq = sampling_sequence(s.ax, s.ay);
+      std::set<std::pair<int, int>> seen(seq.begin(), seq.end());
+      EXPECT_EQ(seq.size(), (std::size_t)s.ax * s.ay) << a << " " << mode_name(m);
+      EXPECT_EQ(seen.size(), seq.size()) << a << " " << mode_name(m);
+      for (auto [x, y] : seq) {
+        EXPECT_LT(x, s.ax);
+        EXPECT_LT(y, s.ay);
+      }
+    }
+  EXPECT_THROW(level_shape(0, Mode::Isotropic), InputError);
+}
+
+TEST(Reconstruct, KernelEqualsTwinOnRandomInputs) {
+  std::mt19937 rng(20261214);
+  ReconstructPass pass(rt());
+  const float inf = std::numeric_limits<float>::infinity();
+  for (int trial = 0; trial < 12; ++trial) {
+    int W = 17 + rng() % 90, H = 9 + rng() % 70;
+    int ax = 1 + rng() % 7, ay = 1 + rng() % 7;
+    Lattice lat = frame_lattice(W, H, {ax, ay}, rng() % ax, rng() % ay);
+    std::size_t n = (std::size_t)W * H, nl = (std::size_t)lat.low_w * lat.low_h;
+    std::vector<std::uint64_t> u(nl), a(n);
+    std::vector<WorldPos> ap(n);
+    for (auto& v : u) v = rng() % 5000;
+    for (auto& v : a) v = 10000 + rng() % 5000;   // history values are told apart from U's
+    ReconParams p{};
+    p.lat = lat;
+    float z = trial % 3 == 0 ? 1.0f : 0.8f + 0.05f * (rng() % 8);
+    p.world_sx = p.world_sy = 1.0f / z;
+    p.world_ox = -(float)(rng() % 7);
+    p.world_oy = (float)(rng() % 5);
+    p.prev_sx = p.prev_sy = trial % 3 == 0 ? 1.0f : 0.97f;
+    const bool still = trial % 2 == 0;   // a static camera: the history sample of pixel i is pixel i
+    p.prev_ox = still ? 0.0f : (float)(rng() % 9) - 4.0f;
+    p.prev_oy = still ? 0.0f : (float)(rng() % 9) - 4.0f;
+    if (still) p.prev_sx = p.prev_sy = 1.0f;
+    p.history = trial % 4 != 0;
+    // History positions: missing, NaN, far off, or near the world position of the pixel they were
+    // taken at (then history wins against a farther current sample).
+    std::uniform_real_distribution<float> pos(-5.0f, (float)W + 5.0f), jitter(-0.3f, 0.3f);
+    for (std::size_t i = 0; i < n; ++i) {
+      int kind = rng() % 10;
+      float wx = ((float)(i % W) + 0.5f) * p.world_sx + p.world_ox, wy = ((float)(i / W) + 0.5f) * p.world_sy + p.world_oy;
+      ap[i] = kind == 0 ? WorldPos{inf, inf} : kind == 1 ? WorldPos{std::nanf(""), 0.0f}
+            : kind < 4 ? WorldPos{pos(rng), pos(rng)} : WorldPos{wx + jitter(rng), wy + jitter(rng)};
+    }
+    std::vector<std::uint64_t> b_cpu;
+    std::vector<WorldPos> bp_cpu;
+    reconstruct_cpu(u, a, ap, p, b_cpu, bp_cpu);
+    cl::Buffer U(rt().context(), CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, nl * 8, u.data());
+    cl::Buffer A(rt().context(), CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, n * 8, a.data());
+    cl::Buffer AP(rt().context(), CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, n * 8, ap.data());
+    cl::Buffer B(rt().context(), CL_MEM_READ_WRITE, n * 8), BP(rt().context(), CL_MEM_READ_WRITE, n * 8);
+    pass.run(U, A, AP, p, B, BP);
+    std::vector<std::uint64_t> b(n);
+    std::vector<WorldPos> bp(n);
+    rt().queue().enqueueReadBuffer(B, CL_TRUE, 0, n * 8, b.data());
+    rt().queue().enqueueReadBuffer(BP, CL_TRUE, 0, n * 8, bp.data());
+    EXPECT_EQ(count_diff(b, b_cpu), 0u) << "trial " << trial;
+    std::size_t pos_diff = 0, first = n;
+    for (std::size_t i = 0; i < n; ++i)
+      if (std::memcmp(&bp[i], &bp_cpu[i], 8) != 0) { ++pos_diff; if (first == n) first = i; }
+    EXPECT_EQ(pos_diff, 0u) << "trial " << trial << " first at " << first << ": " << (first < n ? bp[first].x : 0) << ","
+                            << (first < n ? bp[first].y : 0) << " vs " << (first < n ? bp_cpu[first].x : 0) << ","
+                            << (first < n ? bp_cpu[first].y : 0);
+    std::size_t from_history = 0;
+    for (std::size_t i = 0; i < n; ++i) from_history += b[i] >= 10000;
+    if (p.history && still && ax * ay > 1) EXPECT_GT(from_history, n / 10) << "trial " << trial;
+    if (!p.history) EXPECT_EQ(from_history, 0u);
+  }
+}
+
+TEST(Amortizer, FirstFrameIsNearestNeighbourUpscalingOfTheLattice) {
+  Fixture f(flights_rows(20000), spec_of("pcp", 203, 117, 0.0f));
+  for (int a : {2, 3, 5}) {
+    Amortizer am(rt(), f.pass, f.dt, f.scenes);
+    FrameInfo info = am.render({}, a, Mode::Isotropic);
+    auto out = am.accumulation();
+    Lattice lat = frame_lattice(203, 117, {a, a}, info.phase_x, info.phase_y);
+    auto u = f.pass.render(f.dt, f.scenes.build({}), lat);
+    // Nearest lattice pixel per axis, computed here by brute force: ties to the lower one.
+    auto nearest = [&](int x, int phase, int n) {
+      int best = -1;
+      for (int c = phase; c < n; c += a)
+        if (best < 0 || std::abs(c - x) < std::abs(best - x)) best = c;
+      return best;
+    };
+    std::size_t bad = 0;
+    for (int y = 0; y < 117; ++y)
+      for (int x = 0; x < 203; ++x) {
+        int cx = nearest(x, info.phase_x, 203), cy = nearest(y, info.phase_y, 117);
+        std::uint64_t want = u[((cy - info.phase_y) / a) * lat.low_w + (cx - info.phase_x) / a];
+        bad += out[y * 203 + x] != want;
+      }
+    EXPECT_EQ(bad, 0u) << "a = " << a;
+  }
+}
+
+TEST(Amortizer, StaticViewConvergesExactlyToTheNativeRender) {
+  const Table& t = flights_rows(4000);
+  struct Scene { const char* kind; float size; };
+  const std::vector<Scene> scenes = {{"scatter", 1}, {"scatter", 3}, {"splom", 1}, {"splom", 3}, {"pcp", 0}, {"pcp", 1.5f}};
+  std::size_t cases = 0;
+  for (auto [W, H] : std::vector<std::pair<int, int>>{{1001, 601}, {853, 480}})
+    for (auto sc : scenes) {
+      Fixture f(t, spec_of(sc.kind, W, H, sc.size));
+      const auto native = f.native();
+      ShadeOptions so;
+      const RgbaImage native_img = shade(to_coverage(native), W, H, so);
+      for (int a : {1, 2, 3, 4, 5, 6, 7, 8, 16})
+        for (Mode m : {Mode::Isotropic, Mode::Horizontal, Mode::Vertical}) {
+          if (a == 1 && m != Mode::Isotropic) continue;
+          if (a > 4 && m != Mode::Isotropic && W == 853) continue;   // keep the suite fast
+          Amortizer am(rt(), f.pass, f.dt, f.scenes);
+          const int frames = m == Mode::Isotropic ? a * a : a;
+          for (int k = 0; k < frames; ++k) am.render({}, a, m);
+          auto out = am.accumulation();
+          ASSERT_EQ(count_diff(out, native), 0u) << sc.kind << " " << sc.size << " " << W << "x" << H << " a=" << a
+                                                  << " " << mode_name(m);
+          EXPECT_TRUE(shade(to_coverage(out), W, H, so).pixels == native_img.pixels);
+          ++cases;
+        }
+    }
+  EXPECT_GT(cases, 200u);
+}
+
+namespace {
+// Frames during which world column/row of screen pixel x at frame t has been on screen, pan d/frame.
+int frames_in_view(int x, int t, int d, int n) {
+  int c = 0;
+  for (int s = 0; s <= t; ++s) {
+    int xs = x - d * (t - s);
+    c += xs >= 0 && xs < n;
+  }
+  return c;
+}
+}  // namespace
+
+TEST(Amortizer, PanWithWorldAnchoredPhaseIsExactWhereverSeenLongEnough) {
+  Fixture f(flights_rows(20000), spec_of("pcp", 240, 150, 0.0f));
+  for (auto [a, dx, dy] : std::vector<std::tuple<int, int, int>>{{2, 1, 0}, {2, 2, 1}, {3, 1, 0}, {4, 3, -2}}) {
+    Amortizer world(rt(), f.pass, f.dt, f.scenes, PhaseAnchor::World);
+    Camera cam;
+    std::size_t checked = 0, bad = 0;
+    for (int t = 0; t < 3 * a * a; ++t) {
+      cam.pan(dx, dy);
+      world.render(cam, a, Mode::Isotropic);
+      auto out = world.accumulation();
+      auto native = f.native(cam);
+      for (int y = 0; y < 150; ++y)
+        for (int x = 0; x < 240; ++x) {
+          if (std::min(frames_in_view(x, t, dx, 240), frames_in_view(y, t, dy, 150)) < a * a) continue;
+          ++checked;
+          bad += out[y * 240 + x] != native[y * 240 + x];
+        }
+    }
+    EXPECT_GT(checked, 10000u);
+    EXPECT_EQ(bad, 0u) << "a=" << a << " pan " << dx << "," << dy;
+  }
+}
+
+TEST(Amortizer, PanWithScreenAnchoredPhaseNeverSamplesSomeColumns) {
+  // The paper's phase, fixed to the screen: at a = 2 and 1 px per frame, the sampled world columns
+  // are x - t with x = i(t), so one parity of world columns is never sampled while the pan lasts.
+  Fixture f(flights_rows(20000), spec_of("pcp", 240, 150, 0.0f));
+  Amortizer screen(rt(), f.pass, f.dt, f.scenes, PhaseAnchor::Screen);
+  Camera cam;
+  std::size_t bad = 0;
+  for (int t = 0; t < 24; ++t) {
+    cam.pan(1, 0);
+    screen.render(cam, 2, Mode::Isotropic);
+    if (t < 20) continue;
+    auto out = screen.accumulation();
+    auto native = f.native(cam);
+    bad += count_diff(out, native);
+  }
+  EXPECT_GT(bad, 1000u);
+}
+
+TEST(Amortizer, ZoomStaysFiniteAndConvergesAfterTheCameraStops) {
+  Fixture f(flights_rows(20000), spec_of("splom", 300, 200, 1.0f));
+  Amortizer am(rt(), f.pass, f.dt, f.scenes);
+  Camera cam;
+  const int a = 3;
+  for (int t = 0; t < 12; ++t) {
+    cam.zoom_about(1.03, 120, 80);
+    am.render(cam, a, Mode::Isotropic);
+    auto out = am.accumulation();
+    auto native = f.native(cam);
+    double so = 0, sn = 0;
+    for (std::size_t i = 0; i < out.size(); ++i) { so += (double)out[i]; sn += (double)native[i]; }
+    EXPECT_NEAR(so / sn, 1.0, 0.35) << "frame " << t;   // the same image in kind: mass close to native
+    for (auto p : am.world_positions()) ASSERT_TRUE(std::isfinite(p.x) && std::isfinite(p.y));
+  }
+  for (int t = 0; t < a * a; ++t) am.render(cam, a, Mode::Isotropic);
+  EXPECT_EQ(count_diff(am.accumulation(), f.native(cam)), 0u);
+}
+
+TEST(Amortizer, LevelChangeKeepsHistoryAndRefreshDropsIt) {
+  Fixture f(flights_rows(20000), spec_of("pcp", 200, 120, 0.0f));
+  const auto native = f.native();
+  Amortizer am(rt(), f.pass, f.dt, f.scenes);
+  for (int t = 0; t < 16; ++t) am.render({}, 4, Mode::Isotropic);
+  ASSERT_EQ(count_diff(am.accumulation(), native), 0u);
+  am.render({}, 2, Mode::Horizontal);   // a new level: the converged history stays
+  EXPECT_EQ(count_diff(am.accumulation(), native), 0u);
+  am.refresh();
+  am.render({}, 4, Mode::Isotropic);
+  EXPECT_GT(count_diff(am.accumulation(), native), 1000u);
+}
+
+TEST(CameraPath, ParsesStepsAndRefusesNonsense) {
+  auto steps = parse_camera_path(R"([{"frames": 2}, {"frames": 3, "pan_px": [4, 0]}, {"frames": 1, "zoom": 2, "about_px": [10, 20]}])", "p.json", 100, 80);
+  auto cams = camera_frames(steps);
+  ASSERT_EQ(cams.size(), 6u);
+  EXPECT_EQ(cams[1], Camera{});
+  EXPECT_EQ(cams[4].off_x, 12.0);
+  // zoom 2 about (10, 20): off' = 2 (off - p) + p.
+  EXPECT_EQ(cams[5].zoom, 2.0);
+  EXPECT_EQ(cams[5].off_x, 2 * (12.0 - 10) + 10);
+  EXPECT_EQ(cams[5].off_y, 2 * (0.0 - 20) + 20);
+  for (std::string bad : {"[{\"frames\": 2", "{\"frames\": 2}", "[{\"frames\": -1}]", "[{\"frames\": 2, \"zoom\": 0}]",
+                          "[{\"frames\": 2, \"zoom\": \"x\"}]", "[{\"frames\": 2, \"pan_px\": [1]}]",
+                          "[{\"frames\": 1000000}]", "[{\"frames\": 2, \"spin\": 1}]", "[{\"frames\": 1.5}]"}) {
+    try {
+      parse_camera_path(bad, "p.json", 100, 80);
+      ADD_FAILURE() << "accepted " << bad;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("p.json"), std::string::npos) << e.what();
+    }
+  }
+}
