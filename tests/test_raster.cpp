@@ -199,7 +199,7 @@ Scene hand_pcp(int W, int H, std::vector<int> xs, double lo = 0, double hi = 1, 
 Table rows_table(std::vector<std::vector<float>> cols) {
   Table t;
   t.rows = cols[0].size();
-  for (std::size_t k = 0; k < cols.size(); ++k) t.columns.push_back(Column{"c" + std::to_string(k), cols[k], {}});
+  for (std::size_t k = 0; k < cols.size(); ++k) t.columns.push_back(Column{std::string("c").append(std::to_string(k)), cols[k], {}});
   return t;
 }
 }  // namespace

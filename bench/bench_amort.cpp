@@ -1,0 +1,93 @@
+// Amortization benchmark: acceleration alpha = t_native / t_amortized, the mean amortized frame time
+// over full cycles (the paper's protocol uses 4 cycles: --cycles 4), native frames timed in the same
+// process right before each amortized run, and the reconstruction time on its own.
+//   bench_amort [--data PATH] [--plots pcp,splom] [--sizes 1920x1080] [--levels 2,4,8]
+//               [--modes isotropic,horizontal,vertical] [--cycles N] [--out bench_amort.json]
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "amort/amortizer.h"
+#include "host/table.h"
+
+using namespace amortile;
+using Clock = std::chrono::steady_clock;
+
+static std::vector<std::string> split(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string x;
+  while (std::getline(ss, x, ',')) out.push_back(x);
+  return out;
+}
+
+int main(int argc, char** argv) {
+  std::string data = AMORTILE_SOURCE_DIR "/data/flights-3m.csv.gz", out = "bench_amort.json";
+  std::string plots = "pcp,splom", sizes = "1920x1080", levels = "2,4,8", modes = "isotropic";
+  int cycles = 4;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    std::string k = argv[i], v = argv[i + 1];
+    if (k == "--data") data = v;
+    else if (k == "--plots") plots = v;
+    else if (k == "--sizes") sizes = v;
+    else if (k == "--levels") levels = v;
+    else if (k == "--modes") modes = v;
+    else if (k == "--cycles") cycles = std::stoi(v);
+    else if (k == "--out") out = v;
+    else { std::cerr << "unknown option " << k << "\n"; return 1; }
+  }
+  Table table = load_table(data);
+  Runtime rt;
+  DeviceTable dt = upload_table(rt, table);
+  RasterPass pass(rt);
+  std::cerr << "device: " << rt.device_label() << "\n";
+  nlohmann::json results = nlohmann::json::array();
+  for (auto& sz : split(sizes)) {
+    int W = std::stoi(sz.substr(0, sz.find('x'))), H = std::stoi(sz.substr(sz.find('x') + 1));
+    for (auto& plot : split(plots)) {
+      PlotSpec spec;
+      spec.kind = parse_plot(plot);
+      spec.columns = {"day", "hour", "delay", "distance"};
+      spec.width = W;
+      spec.height = H;
+      spec.margin = 0;
+      SceneBuilder scenes(table, spec);
+      const Scene scene = scenes.build({});
+      for (auto& ls : split(levels))
+        for (auto& ms : split(modes)) {
+          const int a = std::stoi(ls);
+          const Mode mode = parse_mode(ms);
+          auto t0 = Clock::now();
+          pass.render(dt, scene, native_lattice(W, H));
+          const double native_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+          Amortizer am(rt, pass, dt, scenes);
+          const int per_cycle = mode == Mode::Isotropic ? a * a : a;
+          double total = 0, recon = 0;
+          const int frames = cycles * per_cycle;
+          for (int f = 0; f < frames; ++f) {
+            FrameInfo info = am.render({}, a, mode);
+            total += info.total_ms;
+            recon += info.reconstruct_ms;
+          }
+          const double mean = total / frames;
+          nlohmann::json j = {{"device", rt.device_label()}, {"plot", plot}, {"width", W}, {"height", H},
+                              {"level", a}, {"mode", ms}, {"frames", frames}, {"native_ms", native_ms},
+                              {"amortized_mean_ms", mean}, {"reconstruct_mean_ms", recon / frames},
+                              {"alpha", native_ms / mean}};
+          results.push_back(j);
+          std::printf("%-6s %-10s a=%d %-10s native %8.1f ms  amortized %8.1f ms  alpha %5.2f  reconstruct %6.2f ms (%.1f%% of native)\n",
+                      plot.c_str(), sz.c_str(), a, ms.c_str(), native_ms, mean, native_ms / mean, recon / frames,
+                      100.0 * recon / frames / native_ms);
+          std::fflush(stdout);
+        }
+    }
+  }
+  std::ofstream(out) << nlohmann::json({{"device", rt.device_label()}, {"data", data}, {"cycles", cycles},
+                                        {"results", results}}).dump(2)
+                     << "\n";
+  return 0;
+}
