@@ -103,19 +103,30 @@ static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, in
       if (r >= den) { r -= den; ++k; }
     }
   } else {
+    // A strided frame: test the minor coordinate against the lattice without a division per step,
+    // tracking (b - pb) mod sb as k advances by Q or Q + 1.
+    const int mb = transposed ? 1 : lat.low_w, ma = transposed ? lat.low_w : 1;
+    int b = b0 + ib * k;
+    int m = ((b - pb) % sb + sb) % sb;
+    const int dQ = ((ib * Q) % sb + sb) % sb;
+    const int dC = ib > 0 ? 1 % sb : sb - 1;
+    const int db = ib * Q;
     int sidx_a = ls_a;
     for (; n <= nhi; n += sa) {
-      int b = b0 + ib * k;
-      int rb = b - pb;
-      if (b >= 0 && b < Hb && rb >= 0 && rb % sb == 0) {
-        int tb = rb / sb;
-        int i = transposed ? (sidx_a * lat.low_w + tb) : tb * lat.low_w + sidx_a;
-        AT_ADD(img, i, AT_WEIGHT_ONE);
-      }
+      if (m == 0 && b >= 0 && b < Hb) AT_ADD(img, ((b - pb) / sb) * mb + sidx_a * ma, AT_WEIGHT_ONE);
       sidx_a += ia;
-      k += Q; r += R;
-      if (r >= den) { r -= den; ++k; }
+      b += db;
+      m += dQ;
+      if (m >= sb) m -= sb;
+      r += R;
+      if (r >= den) {
+        r -= den;
+        b += ib;
+        m += dC;
+        if (m >= sb) m -= sb;
+      }
     }
+    (void)k;
   }
 }
 
