@@ -233,3 +233,33 @@ TEST(CliColorBy, PixelsOfOneCategoryTakeItsColour) {
   EXPECT_GT(checked, 20);
   EXPECT_EQ(img.pixels[3], 0);   // the top-left corner is empty: transparent
 }
+
+TEST(CliAmortized, FramesLogAndLastFrameEqualNative) {
+  fs::create_directories(scratch() / "fr");
+  const std::string base = "render --data " + kData + "flights-100k.csv --plot pcp --columns day,hour,delay --size 97x61 --quiet";
+  CliRun r = run_cli_bin(base + " --amort 2 --frame-out 'fr/f%02d.png' --log am.csv --aggregate am.npy");
+  ASSERT_EQ(r.code, 0) << r.err;
+  CliRun n = run_cli_bin(base + " --aggregate nat.npy");
+  ASSERT_EQ(n.code, 0) << n.err;
+  EXPECT_TRUE(slurp(scratch() / "am.npy") == slurp(scratch() / "nat.npy"));   // a² = 4 frames: exact
+  for (int f = 0; f < 4; ++f) EXPECT_TRUE(fs::exists(scratch() / "fr" / ("f0" + std::to_string(f) + ".png"))) << f;
+  EXPECT_FALSE(fs::exists(scratch() / "fr" / "f04.png"));
+  std::istringstream log(slurp(scratch() / "am.csv"));
+  std::string line;
+  std::getline(log, line);
+  EXPECT_EQ(line, "frame,level,mode,phase_x,phase_y,render_ms,reconstruct_ms,total_ms");
+  const char* phases[] = {"0,0", "1,1", "0,1", "1,0"};
+  for (int f = 0; f < 4; ++f) {
+    ASSERT_TRUE(std::getline(log, line));
+    EXPECT_EQ(line.rfind(std::to_string(f) + ",2,isotropic," + phases[f] + ",", 0), 0u) << line;
+  }
+  EXPECT_FALSE(std::getline(log, line));
+  std::ofstream(scratch() / "bad-path.json") << R"([{"frames": 3, "zoom": 0}])";
+  CliRun bad = run_cli_bin(base + " --amort 2 --camera-path bad-path.json --out badpath.png");
+  EXPECT_EQ(bad.code, 1);
+  EXPECT_NE(bad.err.find("bad-path.json"), std::string::npos) << bad.err;
+  EXPECT_FALSE(fs::exists(scratch() / "badpath.png"));
+  CliRun badpat = run_cli_bin(base + " --amort 2 --frame-out 'fr/f.png'");
+  EXPECT_EQ(badpat.code, 1);
+  EXPECT_NE(badpat.err.find("--frame-out"), std::string::npos) << badpat.err;
+}
