@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "amort/point_buckets.h"
 #include "amort/reconstruct.h"
 #include "amort/sampling.h"
 #include "raster/layout.h"
@@ -27,8 +28,10 @@ struct FrameInfo {
 
 class Amortizer {
  public:
+  // bucket_points: draw 1-pixel points from per-lattice-class buckets (built once per zoom and level
+  // shape) instead of reading every point each frame.
   Amortizer(Runtime& rt, RasterPass& raster, const DeviceTable& table, const SceneBuilder& scenes,
-            PhaseAnchor anchor = PhaseAnchor::World);
+            PhaseAnchor anchor = PhaseAnchor::World, bool bucket_points = true);
 
   // Renders the next frame at `level` / `mode` for `camera`. A level or mode change keeps the
   // history (its world positions stay valid); the sequence restarts at its first phase.
@@ -62,6 +65,8 @@ class Amortizer {
   Scene scene_;
   Camera scene_camera_;
   bool have_scene_ = false;
+  bool bucket_points_;
+  PointBuckets buckets_;
 };
 
 }  // namespace amortile

@@ -51,6 +51,7 @@ RasterPass::RasterPass(Runtime& rt, RasterConfig config) : rt_(rt), config_(conf
   std::string defines = owner_ == Owner::Atomic ? "-DAT_OWNER_ATOMIC=1" : "-DAT_OWNER_ATOMIC=0";
   points_ = rt.kernel("raster_points.cl", "raster_points", defines);
   lines_ = rt.kernel("raster_lines.cl", "raster_lines", defines);
+  bucket_ = rt.kernel("point_buckets.cl", "raster_bucket", defines);
   clear_ = rt.kernel("reduce.cl", "clear_images");
   reduce_ = rt.kernel("reduce.cl", "reduce_images");
 }
@@ -62,32 +63,81 @@ static void upload(Runtime& rt, cl::Buffer& buf, const std::vector<T>& v) {
   if (!v.empty()) rt.queue().enqueueWriteBuffer(buf, CL_TRUE, 0, v.size() * sizeof(T), v.data());
 }
 
+void RasterPass::ensure_images(std::size_t n) {
+  const std::size_t images = image_count();
+  // Images live as long as this pass and are reused frame to frame.
+  std::size_t need = n * images * sizeof(std::uint32_t);
+  if (need > rt_.max_alloc())
+    throw DeviceError("the frame's " + std::to_string(images) + " accumulation images need " +
+                      std::to_string(need >> 20) + " MiB in one buffer, more than " + rt_.device_label() +
+                      " allows (" + std::to_string(rt_.max_alloc() >> 20) + " MiB); use a smaller --size");
+  if (images_bytes_ < need) {
+    rt_.queue().finish();
+    images_ = cl::Buffer(rt_.context(), CL_MEM_READ_WRITE, need);
+    images_bytes_ = need;
+    // Zeroed once; reduce_images zeroes them after every launch.
+    clear_.setArg(0, images_);
+    clear_.setArg(1, (cl_ulong)(need / sizeof(std::uint32_t)));
+    rt_.queue().enqueueNDRangeKernel(clear_, cl::NullRange, cl::NDRange(round_up(need / 4, 256)), cl::NDRange(256));
+  }
+  if (u_bytes_ < n * sizeof(std::uint64_t)) {
+    rt_.queue().finish();
+    u_ = cl::Buffer(rt_.context(), CL_MEM_READ_WRITE, n * sizeof(std::uint64_t));
+    u_bytes_ = n * sizeof(std::uint64_t);
+  }
+}
+
+const cl::Buffer& RasterPass::render_entries(const cl::Buffer& entries, std::size_t begin, std::size_t end, int dx,
+                                             int dy, int bias, const Lattice& lat) {
+  const std::size_t n = (std::size_t)lat.low_w * lat.low_h;
+  try {
+    ensure_images(n);
+    // Each entry adds AT_WEIGHT_ONE to one pixel: bound a launch so no 32-bit pixel overflows.
+    const std::size_t chunk = std::min<std::size_t>(0xFFFFFFFFull / AT_WEIGHT_ONE, std::max<std::size_t>(1, config_.chunk_rows));
+    std::vector<RasterParams> launches;
+    for (std::size_t e0 = begin; e0 < end || launches.empty(); e0 += chunk) {
+      RasterParams p{};
+      p.lat = lat;
+      p.row_begin = (at_uint)e0;
+      p.row_end = (at_uint)std::min(end, e0 + chunk);
+      launches.push_back(p);
+    }
+    rt_.queue().finish();
+    upload(rt_, params_, launches);
+    bucket_.setArg(0, entries);
+    bucket_.setArg(1, params_);
+    bucket_.setArg(3, (cl_int)dx);
+    bucket_.setArg(4, (cl_int)dy);
+    bucket_.setArg(5, (cl_int)bias);
+    bucket_.setArg(6, images_);
+    reduce_.setArg(0, images_);
+    reduce_.setArg(1, (cl_uint)image_count());
+    reduce_.setArg(2, (cl_ulong)n);
+    reduce_.setArg(4, u_);
+    for (std::size_t li = 0; li < launches.size(); ++li) {
+      const std::size_t count = launches[li].row_end - launches[li].row_begin;
+      bucket_.setArg(2, (cl_uint)li);
+      if (count > 0) {
+        std::size_t local = owner_ == Owner::Atomic ? 64 : config_.local_size;
+        std::size_t global = owner_ == Owner::Atomic ? round_up(count, 64) : workers_;
+        rt_.queue().enqueueNDRangeKernel(bucket_, cl::NullRange, cl::NDRange(global), cl::NDRange(local));
+      }
+      reduce_.setArg(3, (cl_uint)(li == 0 ? 0 : 1));
+      rt_.queue().enqueueNDRangeKernel(reduce_, cl::NullRange, cl::NDRange(round_up(n, 256)), cl::NDRange(256));
+    }
+  } catch (const cl::Error& e) {
+    rethrow_cl_error(e, "rendering bucketed points on " + rt_.device_label());
+  }
+  return u_;
+}
+
 const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scene& scene, const Lattice& lat,
                                             int cat_column, float cat_code, const Progress& progress) {
   const std::size_t n = (std::size_t)lat.low_w * lat.low_h;
   const std::size_t images = image_count();
   if (n == 0) throw InputError("internal: an empty lattice");
   try {
-    // Images live as long as this pass and are reused frame to frame.
-    std::size_t need = n * images * sizeof(std::uint32_t);
-    if (need > rt_.max_alloc())
-      throw DeviceError("the frame's " + std::to_string(images) + " accumulation images need " +
-                        std::to_string(need >> 20) + " MiB in one buffer, more than " + rt_.device_label() +
-                        " allows (" + std::to_string(rt_.max_alloc() >> 20) + " MiB); use a smaller --size");
-    if (images_bytes_ < need) {
-      rt_.queue().finish();
-      images_ = cl::Buffer(rt_.context(), CL_MEM_READ_WRITE, need);
-      images_bytes_ = need;
-      // Zeroed once; reduce_images zeroes them after every launch.
-      clear_.setArg(0, images_);
-      clear_.setArg(1, (cl_ulong)(need / sizeof(std::uint32_t)));
-      rt_.queue().enqueueNDRangeKernel(clear_, cl::NullRange, cl::NDRange(round_up(need / 4, 256)), cl::NDRange(256));
-    }
-    if (u_bytes_ < n * sizeof(std::uint64_t)) {
-      rt_.queue().finish();
-      u_ = cl::Buffer(rt_.context(), CL_MEM_READ_WRITE, n * sizeof(std::uint64_t));
-      u_bytes_ = n * sizeof(std::uint64_t);
-    }
+    ensure_images(n);
     const bool points = scene.primitive == Scene::Primitive::Points;
     // The scene's small arrays go up only when they change (a static or panned view re-renders the
     // same arrays frame after frame, up to pix0).

@@ -50,6 +50,11 @@ class RasterPass {
   std::vector<std::uint64_t> render(const DeviceTable& table, const Scene& scene, const Lattice& lat,
                                     int cat_column = -1, float cat_code = 0.0f, const Progress& progress = {});
 
+  // Draws pre-binned 1-pixel points (kernels/point_buckets.cl entries [begin, end), shifted by whole
+  // pixels) onto `lat`; returns U on the device like render_device.
+  const cl::Buffer& render_entries(const cl::Buffer& entries, std::size_t begin, std::size_t end, int dx, int dy,
+                                   int bias, const Lattice& lat);
+
   Owner owner() const { return owner_; }
   std::size_t image_count() const { return owner_ == Owner::Atomic ? 1 : workers_; }
   // Device bytes this pass holds for images (private images + U).
@@ -60,7 +65,8 @@ class RasterPass {
   RasterConfig config_;
   Owner owner_;
   std::size_t workers_;
-  cl::Kernel points_, lines_, clear_, reduce_;
+  cl::Kernel points_, lines_, clear_, reduce_, bucket_;
+  void ensure_images(std::size_t n);
   cl::Buffer images_, u_;
   std::size_t images_bytes_ = 0, u_bytes_ = 0;
   cl::Buffer maps_, edges_, items_, params_;

@@ -147,8 +147,12 @@ TEST(Reconstruct, KernelEqualsTwinOnRandomInputs) {
                             << (first < n ? bp_cpu[first].y : 0);
     std::size_t from_history = 0;
     for (std::size_t i = 0; i < n; ++i) from_history += b[i] >= 10000;
-    if (p.history && still && ax * ay > 1) EXPECT_GT(from_history, n / 10) << "trial " << trial;
-    if (!p.history) EXPECT_EQ(from_history, 0u);
+    if (p.history && still && ax * ay > 1) {
+      EXPECT_GT(from_history, n / 10) << "trial " << trial;
+    }
+    if (!p.history) {
+      EXPECT_EQ(from_history, 0u);
+    }
   }
 }
 
@@ -219,7 +223,9 @@ int frames_in_view(int x, int t, int d, int n) {
 }  // namespace
 
 TEST(Amortizer, PanWithWorldAnchoredPhaseIsExactWhereverSeenLongEnough) {
-  Fixture f(flights_rows(20000), spec_of("pcp", 240, 150, 0.0f));
+  // Lines, and 1-pixel points (drawn from per-class buckets shifted by the pan).
+  for (const char* kind : {"pcp", "splom"}) {
+  Fixture f(flights_rows(20000), spec_of(kind, 240, 150, std::string(kind) == "pcp" ? 0.0f : 1.0f));
   for (auto [a, dx, dy] : std::vector<std::tuple<int, int, int>>{{2, 1, 0}, {2, 2, 1}, {3, 1, 0}, {4, 3, -2}}) {
     Amortizer world(rt(), f.pass, f.dt, f.scenes, PhaseAnchor::World);
     Camera cam;
@@ -237,7 +243,33 @@ TEST(Amortizer, PanWithWorldAnchoredPhaseIsExactWhereverSeenLongEnough) {
         }
     }
     EXPECT_GT(checked, 10000u);
-    EXPECT_EQ(bad, 0u) << "a=" << a << " pan " << dx << "," << dy;
+    EXPECT_EQ(bad, 0u) << kind << " a=" << a << " pan " << dx << "," << dy;
+  }
+  }
+}
+
+TEST(Amortizer, PointBucketsDrawExactlyTheLatticeFrame) {
+  Fixture f(flights_rows(20000), spec_of("splom", 211, 143, 1.0f));
+  PointBuckets buckets(rt());
+  for (auto [a, m] : std::vector<std::pair<int, Mode>>{{2, Mode::Isotropic}, {3, Mode::Horizontal}, {5, Mode::Vertical}}) {
+    LevelShape shape = level_shape(a, m);
+    Camera built;
+    built.pan(3, -2);
+    ASSERT_TRUE(buckets.build(f.dt, f.scenes.build(built), built, shape));
+    EXPECT_GT(buckets.entries(), 50000u);
+    for (Camera cam : {built, [&] { Camera c = built; c.pan(-7, 5); return c; }()}) {
+      ASSERT_TRUE(buckets.serves(cam, shape));
+      for (auto [px, py] : sampling_sequence(shape.ax, shape.ay)) {
+        Lattice lat = frame_lattice(211, 143, shape, px, py);
+        const cl::Buffer& u = buckets.render(f.pass, cam, lat);
+        std::vector<std::uint64_t> got((std::size_t)lat.low_w * lat.low_h);
+        rt().queue().enqueueReadBuffer(u, CL_TRUE, 0, got.size() * 8, got.data());
+        EXPECT_EQ(count_diff(got, f.pass.render(f.dt, f.scenes.build(cam), lat)), 0u) << a << " " << px << "," << py;
+      }
+    }
+    Camera zoomed = built;
+    zoomed.zoom_about(1.1, 50, 50);
+    EXPECT_FALSE(buckets.serves(zoomed, shape));
   }
 }
 

@@ -1,0 +1,96 @@
+#include "amort/point_buckets.h"
+
+#include <cmath>
+
+namespace amortile {
+
+namespace {
+constexpr int kBias = 32768;
+
+// Host copy of kernels/point_buckets.cl's BucketParams.
+struct BucketParams {
+  RasterParams raster;
+  at_int bias, pad0, pad1, pad2;
+};
+static_assert(sizeof(BucketParams) == 80, "BucketParams layout");
+
+bool whole(double v) { return v == std::floor(v); }
+
+int floor_mod(long long v, int m) {
+  long long r = v % m;
+  return (int)(r < 0 ? r + m : r);
+}
+}  // namespace
+
+PointBuckets::PointBuckets(Runtime& rt)
+    : rt_(rt), count_(rt.kernel("point_buckets.cl", "bucket_count")), fill_(rt.kernel("point_buckets.cl", "bucket_fill")) {}
+
+bool PointBuckets::serves(const Camera& c, LevelShape shape) const {
+  return valid_ && shape.ax == shape_.ax && shape.ay == shape_.ay && c.zoom == camera_.zoom &&
+         whole(c.off_x - camera_.off_x) && whole(c.off_y - camera_.off_y) &&
+         std::abs(c.off_x - camera_.off_x) < kBias / 2 && std::abs(c.off_y - camera_.off_y) < kBias / 2;
+}
+
+bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Camera& camera, LevelShape shape) {
+  valid_ = false;
+  if (scene.primitive != Scene::Primitive::Points || scene.size != 1.0f || table.rows == 0) return false;
+  const int classes = shape.ax * shape.ay;
+  try {
+    rt_.queue().finish();
+    auto up = [&](cl::Buffer& b, const void* data, std::size_t bytes) {
+      b = cl::Buffer(rt_.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, std::max<std::size_t>(bytes, 4),
+                     const_cast<void*>(data));
+    };
+    up(maps_, scene.maps.data(), scene.maps.size() * sizeof(AxisMap));
+    up(edges_, scene.edges.data(), scene.edges.size() * sizeof(float));
+    up(panels_, scene.panels.data(), scene.panels.size() * sizeof(PanelDesc));
+    BucketParams bp{};
+    bp.raster.nrows = (at_uint)table.rows;
+    bp.raster.nitems = (at_int)scene.panels.size();
+    bp.raster.lat.stride_x = shape.ax;
+    bp.raster.lat.stride_y = shape.ay;
+    bp.raster.row_begin = 0;
+    bp.raster.row_end = (at_uint)table.rows;
+    bp.bias = kBias;
+    up(params_, &bp, sizeof bp);
+    std::vector<std::uint32_t> counts(classes + 1, 0);
+    cl::Buffer cbuf(rt_.context(), CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, counts.size() * 4, counts.data());
+    const cl::NDRange global(round_up(table.rows, 64)), local(64);   // one work-item per row
+    for (cl::Kernel* k : {&count_, &fill_}) {
+      k->setArg(0, table.data);
+      k->setArg(1, maps_);
+      k->setArg(2, edges_);
+      k->setArg(3, panels_);
+      k->setArg(4, params_);
+    }
+    count_.setArg(5, cbuf);
+    rt_.queue().enqueueNDRangeKernel(count_, cl::NullRange, global, local);
+    rt_.queue().enqueueReadBuffer(cbuf, CL_TRUE, 0, counts.size() * 4, counts.data());
+    if (counts[classes] != 0) return false;   // a point beyond the 16-bit entry range
+    offsets_.assign(classes + 1, 0);
+    for (int c = 0; c < classes; ++c) offsets_[c + 1] = offsets_[c] + counts[c];
+    std::vector<std::uint32_t> cursors(offsets_.begin(), offsets_.end() - 1);
+    cl::Buffer cur(rt_.context(), CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, cursors.size() * 4, cursors.data());
+    entries_ = cl::Buffer(rt_.context(), CL_MEM_READ_WRITE, std::max<std::size_t>(4, (std::size_t)offsets_.back() * 4));
+    fill_.setArg(5, cur);
+    fill_.setArg(6, entries_);
+    rt_.queue().enqueueNDRangeKernel(fill_, cl::NullRange, global, local);
+    rt_.queue().finish();
+  } catch (const cl::Error& e) {
+    rethrow_cl_error(e, "bucketing points on " + rt_.device_label());
+  }
+  camera_ = camera;
+  shape_ = shape;
+  valid_ = true;
+  return true;
+}
+
+const cl::Buffer& PointBuckets::render(RasterPass& raster, const Camera& camera, const Lattice& lat) {
+  // A pan by whole pixels moves every bucketed pixel by (dx, dy): the frame's class in bucket terms.
+  const int dx = (int)(camera.off_x - camera_.off_x), dy = (int)(camera.off_y - camera_.off_y);
+  const int cx = floor_mod((long long)lat.phase_x - dx, shape_.ax), cy = floor_mod((long long)lat.phase_y - dy, shape_.ay);
+  const int c = cx + shape_.ax * cy;
+  return raster.render_entries(entries_, offsets_[c], offsets_[c + 1], dx, dy, kBias, lat);
+}
+
+}  // namespace amortile

@@ -1,0 +1,38 @@
+#pragma once
+// 1-pixel points sorted by lattice class once per (zoom, level shape), so that an amortized frame
+// reads only the points of its own class (1/a² of them) instead of every point.
+#include <cstdint>
+#include <vector>
+
+#include "amort/sampling.h"
+#include "raster/layout.h"
+#include "raster/raster_pass.h"
+
+namespace amortile {
+
+class PointBuckets {
+ public:
+  explicit PointBuckets(Runtime& rt);
+
+  // True when the buckets built for `built_camera` serve `camera` (same zoom and level shape, offsets
+  // apart by whole pixels).
+  bool serves(const Camera& camera, LevelShape shape) const;
+  // Sorts the scene's points by class. Returns false (and builds nothing) when the scene is not
+  // 1-pixel points or a point lies beyond the 16-bit entry range.
+  bool build(const DeviceTable& table, const Scene& scene, const Camera& camera, LevelShape shape);
+  // Draws the class that frame lattice `lat` samples, for `camera`, through `raster`.
+  const cl::Buffer& render(RasterPass& raster, const Camera& camera, const Lattice& lat);
+
+  std::size_t entries() const { return offsets_.empty() ? 0 : offsets_.back(); }
+
+ private:
+  Runtime& rt_;
+  cl::Kernel count_, fill_;
+  cl::Buffer entries_, maps_, edges_, panels_, params_;
+  std::vector<std::uint32_t> offsets_;   // class c holds entries [offsets_[c], offsets_[c + 1])
+  Camera camera_;
+  LevelShape shape_{0, 0};
+  bool valid_ = false;
+};
+
+}  // namespace amortile

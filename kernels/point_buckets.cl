@@ -1,0 +1,72 @@
+// Point buckets: a 1-pixel point lands in exactly one lattice class (x mod ax, y mod ay of its native
+// pixel), and a whole-pixel pan moves every point by the same whole pixels, so an amortized frame
+// needs only the points of its own class. bucket_count / bucket_fill sort the points of a scene by
+// class once (counting sort; one work-item per row, integer atomics: the order inside a class may
+// vary, the sums do not); raster_bucket then draws one class. Entries are the pixel at bucketing
+// time, x and y biased by 32768 into 16 bits each. Host prepends shared_types.h and accumulate.h.
+
+typedef struct {
+  RasterParams raster;   // rows, panels, lattice strides (phase unused)
+  int bias;              // 32768
+  int pad0, pad1, pad2;
+} BucketParams;
+
+static inline int at_floor_mod(int v, int m) {
+  int r = v % m;
+  return r < 0 ? r + m : r;
+}
+
+// Calls BODY(x, y) for the pixel of each (panel, row) of this work-item's row.
+#define AT_FOR_POINT_PIXELS(bp, ...)                                                     \
+  const RasterParams p = (bp).raster;                                                    \
+  const uint r = p.row_begin + (uint)get_global_id(0);                                   \
+  if (r < p.row_end) {                                                                   \
+    for (int k = 0; k < p.nitems; ++k) {                                                 \
+      const AxisMap mx = maps[panels[k].xmap];                                           \
+      const AxisMap my = maps[panels[k].ymap];                                           \
+      int cx = at_cell(mx, edges, table[(ulong)mx.column * p.nrows + r]);                \
+      if (cx < 0) continue;                                                              \
+      int cy = at_cell(my, edges, table[(ulong)my.column * p.nrows + r]);                \
+      if (cy < 0) continue;                                                              \
+      int x = at_cell_pixel(mx, cx), y = at_cell_pixel(my, cy);                          \
+      __VA_ARGS__                                                                        \
+    }                                                                                    \
+  }
+
+__kernel void bucket_count(__global const float* table, __global const AxisMap* maps, __global const float* edges,
+                           __global const PanelDesc* panels, __global const BucketParams* params,
+                           __global uint* counts) {
+  const BucketParams bp = params[0];
+  AT_FOR_POINT_PIXELS(bp, {
+    if (x < -bp.bias || y < -bp.bias || x >= bp.bias || y >= bp.bias) { atomic_inc(&counts[p.lat.stride_x * p.lat.stride_y]); continue; }
+    int c = at_floor_mod(x, p.lat.stride_x) + p.lat.stride_x * at_floor_mod(y, p.lat.stride_y);
+    atomic_inc(&counts[c]);
+  })
+}
+
+__kernel void bucket_fill(__global const float* table, __global const AxisMap* maps, __global const float* edges,
+                          __global const PanelDesc* panels, __global const BucketParams* params,
+                          __global uint* cursors, __global uint* entries) {
+  const BucketParams bp = params[0];
+  AT_FOR_POINT_PIXELS(bp, {
+    if (x < -bp.bias || y < -bp.bias || x >= bp.bias || y >= bp.bias) continue;
+    int c = at_floor_mod(x, p.lat.stride_x) + p.lat.stride_x * at_floor_mod(y, p.lat.stride_y);
+    uint slot = atomic_inc(&cursors[c]);
+    entries[slot] = ((uint)(y + bp.bias) << 16) | (uint)(x + bp.bias);
+  })
+}
+
+// Draws entries [begin, end) shifted by (dx, dy) whole pixels onto this frame's lattice.
+__kernel void raster_bucket(__global const uint* entries, __global const RasterParams* params, uint launch,
+                            int dx, int dy, int bias, __global uint* images) {
+  const RasterParams p = params[launch];
+  const Lattice lat = p.lat;
+  __global uint* img = AT_IMAGE(images, lat.low_w * lat.low_h);
+  AT_ROW_SLICE(p, first, last);
+  for (uint e = first; e < last; ++e) {
+    uint v = entries[e];
+    int x = (int)(v & 0xFFFFu) - bias + dx, y = (int)(v >> 16) - bias + dy;
+    int i = at_lattice_index(lat, x, y);
+    if (i >= 0) AT_ADD(img, i, AT_WEIGHT_ONE);
+  }
+}
