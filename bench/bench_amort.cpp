@@ -11,19 +11,15 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "bench/bench_util.h"
+
 #include "amort/amortizer.h"
 #include "host/table.h"
 
 using namespace amortile;
 using Clock = std::chrono::steady_clock;
 
-static std::vector<std::string> split(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream ss(s);
-  std::string x;
-  while (std::getline(ss, x, ',')) out.push_back(x);
-  return out;
-}
+using bench::split;
 
 int main(int argc, char** argv) {
   std::string data = AMORTILE_SOURCE_DIR "/data/flights-3m.csv.gz", out = "bench_amort.json";
@@ -47,7 +43,7 @@ int main(int argc, char** argv) {
   std::cerr << "device: " << rt.device_label() << "\n";
   nlohmann::json results = nlohmann::json::array();
   for (auto& sz : split(sizes)) {
-    int W = std::stoi(sz.substr(0, sz.find('x'))), H = std::stoi(sz.substr(sz.find('x') + 1));
+    auto [W, H] = bench::size_of(sz);
     for (auto& plot : split(plots)) {
       PlotSpec spec;
       spec.kind = parse_plot(plot);
