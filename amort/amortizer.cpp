@@ -77,10 +77,18 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   p.prev_ox = (float)(prev_camera_.off_x - r * camera.off_x);
   p.prev_oy = (float)(prev_camera_.off_y - r * camera.off_y);
   p.history = history_ ? 1 : 0;
-  const int next = 1 - cur_;
-  reconstruct_.run(u, acc_[cur_], pos_[cur_], p, acc_[next], pos_[next]);
-  rt_.queue().finish();
-  cur_ = next;
+  if (history_ && camera == prev_camera_) {
+    // M_t is the identity: update in place, writing only what changes.
+    p.prev_sx = p.prev_sy = 1.0f;
+    p.prev_ox = p.prev_oy = 0.0f;
+    reconstruct_.run_still(u, acc_[cur_], pos_[cur_], p);
+    rt_.queue().finish();
+  } else {
+    const int next = 1 - cur_;
+    reconstruct_.run(u, acc_[cur_], pos_[cur_], p, acc_[next], pos_[next]);
+    rt_.queue().finish();
+    cur_ = next;
+  }
   history_ = true;
   prev_camera_ = camera;
 

@@ -59,7 +59,8 @@ void reconstruct_cpu(const std::vector<std::uint64_t>& u, const std::vector<std:
   }
 }
 
-ReconstructPass::ReconstructPass(Runtime& rt) : rt_(rt), kernel_(rt.kernel("reconstruct.cl", "reconstruct")) {
+ReconstructPass::ReconstructPass(Runtime& rt)
+    : rt_(rt), kernel_(rt.kernel("reconstruct.cl", "reconstruct")), still_(rt.kernel("reconstruct.cl", "reconstruct_still")) {
   params_ = cl::Buffer(rt.context(), CL_MEM_READ_ONLY, sizeof(ReconParams));
 }
 
@@ -73,22 +74,26 @@ static std::vector<cl_int2> nearest_table(int n, int stride, int phase) {
   return t;
 }
 
+void ReconstructPass::prepare(const ReconParams& p) {
+  const Lattice& l = p.lat;
+  if (!(l.native_w == table_w_ && l.native_h == table_h_ && l.stride_x == table_lat_.stride_x &&
+        l.stride_y == table_lat_.stride_y && l.phase_x == table_lat_.phase_x && l.phase_y == table_lat_.phase_y)) {
+    auto tx = nearest_table(l.native_w, l.stride_x, l.phase_x);
+    auto ty = nearest_table(l.native_h, l.stride_y, l.phase_y);
+    rt_.queue().finish();
+    near_x_ = cl::Buffer(rt_.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, tx.size() * sizeof(cl_int2), tx.data());
+    near_y_ = cl::Buffer(rt_.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, ty.size() * sizeof(cl_int2), ty.data());
+    table_w_ = l.native_w;
+    table_h_ = l.native_h;
+    table_lat_ = l;
+  }
+  rt_.queue().enqueueWriteBuffer(params_, CL_TRUE, 0, sizeof(ReconParams), &p);
+}
+
 void ReconstructPass::run(const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap, const ReconParams& p,
                           cl::Buffer& b, cl::Buffer& bp) {
   try {
-    const Lattice& l = p.lat;
-    if (!(l.native_w == table_w_ && l.native_h == table_h_ && l.stride_x == table_lat_.stride_x &&
-          l.stride_y == table_lat_.stride_y && l.phase_x == table_lat_.phase_x && l.phase_y == table_lat_.phase_y)) {
-      auto tx = nearest_table(l.native_w, l.stride_x, l.phase_x);
-      auto ty = nearest_table(l.native_h, l.stride_y, l.phase_y);
-      rt_.queue().finish();
-      near_x_ = cl::Buffer(rt_.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, tx.size() * sizeof(cl_int2), tx.data());
-      near_y_ = cl::Buffer(rt_.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, ty.size() * sizeof(cl_int2), ty.data());
-      table_w_ = l.native_w;
-      table_h_ = l.native_h;
-      table_lat_ = l;
-    }
-    rt_.queue().enqueueWriteBuffer(params_, CL_TRUE, 0, sizeof(ReconParams), &p);
+    prepare(p);
     kernel_.setArg(0, u);
     kernel_.setArg(1, a);
     kernel_.setArg(2, ap);
@@ -97,7 +102,23 @@ void ReconstructPass::run(const cl::Buffer& u, const cl::Buffer& a, const cl::Bu
     kernel_.setArg(5, near_y_);
     kernel_.setArg(6, b);
     kernel_.setArg(7, bp);
-    rt_.queue().enqueueNDRangeKernel(kernel_, cl::NullRange, cl::NDRange(round_up(l.native_w, 64), l.native_h),
+    rt_.queue().enqueueNDRangeKernel(kernel_, cl::NullRange, cl::NDRange(round_up(p.lat.native_w, 64), p.lat.native_h),
+                                     cl::NDRange(64, 1));
+  } catch (const cl::Error& e) {
+    rethrow_cl_error(e, "reconstructing a frame on " + rt_.device_label());
+  }
+}
+
+void ReconstructPass::run_still(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, const ReconParams& p) {
+  try {
+    prepare(p);
+    still_.setArg(0, u);
+    still_.setArg(1, a);
+    still_.setArg(2, ap);
+    still_.setArg(3, params_);
+    still_.setArg(4, near_x_);
+    still_.setArg(5, near_y_);
+    rt_.queue().enqueueNDRangeKernel(still_, cl::NullRange, cl::NDRange(round_up(p.lat.native_w, 64), p.lat.native_h),
                                      cl::NDRange(64, 1));
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "reconstructing a frame on " + rt_.device_label());

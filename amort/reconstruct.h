@@ -24,10 +24,14 @@ class ReconstructPass {
   // B, Bp <- reconstruct(U, A, Ap). Buffers are sized by the caller (native W*H; U low_w*low_h).
   void run(const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap, const ReconParams& p, cl::Buffer& b,
            cl::Buffer& bp);
+  // The same for a camera that did not move (p.prev_* the identity, p.history set): updates A, Ap in
+  // place, writing only the pixels that change. Equal to run() for such parameters (tested).
+  void run_still(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, const ReconParams& p);
 
  private:
   Runtime& rt_;
-  cl::Kernel kernel_;
+  cl::Kernel kernel_, still_;
+  void prepare(const ReconParams& p);
   cl::Buffer params_, near_x_, near_y_;
   int table_w_ = -1, table_h_ = -1;
   Lattice table_lat_{};

@@ -55,3 +55,38 @@ __kernel void reconstruct(__global const ulong* u, __global const ulong* a, __gl
     bp[i] = ap[h];
   }
 }
+
+// The same rule for a camera that did not move (M_t is the identity): pixel i's history is pixel i,
+// so B can overwrite A in place, and a pixel that keeps its history is not written at all. After the
+// first cycle that is most pixels: the frame costs a read of the positions, not a copy of everything.
+__kernel void reconstruct_still(__global const ulong* u, __global ulong* acc, __global float2* pos,
+                                __global const ReconParams* params, __global const int2* near_x,
+                                __global const int2* near_y) {
+  const ReconParams p = params[0];
+  const Lattice lat = p.lat;
+  const int W = lat.native_w, H = lat.native_h;
+  const int x = (int)get_global_id(0), y = (int)get_global_id(1);
+  if (x >= W || y >= H) return;
+  const int i = y * W + x;
+  const float2 w = (float2)(((float)x + 0.5f) * p.world_sx + p.world_ox, ((float)y + 0.5f) * p.world_sy + p.world_oy);
+  const int2 nx = near_x[x], ny = near_y[y];
+  const int cx = nx.x, cy = ny.x;
+  if (cx < 0 || cy < 0) return;   // no current sample: the history (or nothing) stays
+  const ulong uc = u[ny.y * lat.low_w + nx.y];
+  if (cx == x && cy == y) {
+    acc[i] = uc;
+    pos[i] = w;
+    return;
+  }
+  const float2 wc = (float2)(((float)cx + 0.5f) * p.world_sx + p.world_ox, ((float)cy + 0.5f) * p.world_sy + p.world_oy);
+  const float ex = wc.x - w.x, ey = wc.y - w.y;
+  const float dc = ex * ex + ey * ey;
+  const float2 wh = pos[i];
+  const float hx = wh.x - w.x, hy = wh.y - w.y;
+  float dh = hx * hx + hy * hy;
+  if (!(dh < INFINITY)) dh = INFINITY;
+  if (dc <= dh) {
+    acc[i] = uc;
+    pos[i] = wc;
+  }
+}

@@ -156,6 +156,55 @@ TEST(Reconstruct, KernelEqualsTwinOnRandomInputs) {
   }
 }
 
+TEST(Reconstruct, InPlaceStillCameraEqualsTheTwin) {
+  // For a camera that did not move, the in-place kernel writes only changed pixels; the result must
+  // equal the ping-pong twin. (Invariant kept by the amortizer: a pixel whose position is infinite
+  // holds 0.)
+  std::mt19937 rng(7);
+  ReconstructPass pass(rt());
+  const float inf = std::numeric_limits<float>::infinity();
+  for (int trial = 0; trial < 8; ++trial) {
+    int W = 13 + rng() % 80, H = 7 + rng() % 60, ax = 1 + rng() % 6, ay = 1 + rng() % 6;
+    Lattice lat = frame_lattice(W, H, {ax, ay}, rng() % ax, rng() % ay);
+    std::size_t n = (std::size_t)W * H, nl = (std::size_t)lat.low_w * lat.low_h;
+    std::vector<std::uint64_t> u(nl), a(n);
+    std::vector<WorldPos> ap(n);
+    for (auto& v : u) v = rng() % 5000;
+    ReconParams p{};
+    p.lat = lat;
+    p.world_sx = p.world_sy = 1.0f;
+    p.world_ox = -(float)(rng() % 5);
+    p.world_oy = (float)(rng() % 5);
+    p.prev_sx = p.prev_sy = 1.0f;
+    p.history = 1;
+    std::uniform_real_distribution<float> jitter(-1.5f, 1.5f);
+    for (std::size_t i = 0; i < n; ++i) {
+      float wx = ((float)(i % W) + 0.5f) + p.world_ox, wy = ((float)(i / W) + 0.5f) + p.world_oy;
+      bool missing = rng() % 5 == 0;
+      ap[i] = missing ? WorldPos{inf, inf} : WorldPos{wx + jitter(rng), wy + jitter(rng)};
+      a[i] = missing ? 0 : 10000 + rng() % 5000;
+    }
+    std::vector<std::uint64_t> b_cpu;
+    std::vector<WorldPos> bp_cpu;
+    reconstruct_cpu(u, a, ap, p, b_cpu, bp_cpu);
+    cl::Buffer U(rt().context(), CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, nl * 8, u.data());
+    cl::Buffer A(rt().context(), CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, n * 8, a.data());
+    cl::Buffer AP(rt().context(), CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, n * 8, ap.data());
+    pass.run_still(U, A, AP, p);
+    std::vector<std::uint64_t> b(n);
+    std::vector<WorldPos> bp(n);
+    rt().queue().enqueueReadBuffer(A, CL_TRUE, 0, n * 8, b.data());
+    rt().queue().enqueueReadBuffer(AP, CL_TRUE, 0, n * 8, bp.data());
+    EXPECT_EQ(count_diff(b, b_cpu), 0u) << "trial " << trial;
+    EXPECT_EQ(std::memcmp(bp.data(), bp_cpu.data(), n * 8), 0) << "trial " << trial;
+    std::size_t kept = 0;
+    for (auto v : b) kept += v >= 10000;
+    if (ax * ay > 1) {
+      EXPECT_GT(kept, n / 20) << "trial " << trial;
+    }
+  }
+}
+
 TEST(Amortizer, FirstFrameIsNearestNeighbourUpscalingOfTheLattice) {
   Fixture f(flights_rows(20000), spec_of("pcp", 203, 117, 0.0f));
   for (int a : {2, 3, 5}) {
