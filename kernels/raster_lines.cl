@@ -82,13 +82,28 @@ static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, in
 #undef AT_CHAIN_STEP
     return;
   }
-  const long den = 2 * (long)A;
-  const long num = 2 * (long)B * n + A - (ia > 0 ? 0 : 1);
-  int k = (int)(num / den);
-  long r = num % den;
-  const long dnum = 2 * (long)B * sa;
-  const int Q = (int)(dnum / den);
-  const long R = dnum % den;
+  // The error term's start and step. 32-bit divisions when everything fits (images up to 16383 px
+  // a side): per-segment divisions are most of a strided frame's cost once its walk is short.
+  int k, Q;
+  long r, R, den;
+  if (A < 16384 && B < 16384 && sa < 16384) {
+    const int den32 = 2 * A;
+    const int num32 = 2 * B * n + A - (ia > 0 ? 0 : 1);
+    k = num32 / den32;
+    r = num32 - k * den32;
+    const int dnum32 = 2 * B * sa;
+    Q = dnum32 / den32;
+    R = dnum32 - Q * den32;
+    den = den32;
+  } else {
+    den = 2 * (long)A;
+    const long num = 2 * (long)B * n + A - (ia > 0 ? 0 : 1);
+    k = (int)(num / den);
+    r = num - (long)k * den;
+    const long dnum = 2 * (long)B * sa;
+    Q = (int)(dnum / den);
+    R = dnum - (long)Q * den;
+  }
   const int ls_a = (a - pa) / sa;                         // lattice coordinate along a
   if (sb == 1) {
     int sidx_a = ls_a;
