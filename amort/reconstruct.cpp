@@ -90,39 +90,33 @@ void ReconstructPass::prepare(const ReconParams& p) {
   rt_.queue().enqueueWriteBuffer(params_, CL_TRUE, 0, sizeof(ReconParams), &p);
 }
 
-void ReconstructPass::run(const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap, const ReconParams& p,
-                          cl::Buffer& b, cl::Buffer& bp) {
+void ReconstructPass::launch(cl::Kernel& k, const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap,
+                             const ReconParams& p, const cl::Buffer* b, const cl::Buffer* bp) {
   try {
     prepare(p);
-    kernel_.setArg(0, u);
-    kernel_.setArg(1, a);
-    kernel_.setArg(2, ap);
-    kernel_.setArg(3, params_);
-    kernel_.setArg(4, near_x_);
-    kernel_.setArg(5, near_y_);
-    kernel_.setArg(6, b);
-    kernel_.setArg(7, bp);
-    rt_.queue().enqueueNDRangeKernel(kernel_, cl::NullRange, cl::NDRange(round_up(p.lat.native_w, 64), p.lat.native_h),
+    // Both kernels take (u, a, ap, params, near_x, near_y) first; the ping-pong one also (b, bp).
+    k.setArg(0, u);
+    k.setArg(1, a);
+    k.setArg(2, ap);
+    k.setArg(3, params_);
+    k.setArg(4, near_x_);
+    k.setArg(5, near_y_);
+    if (b) k.setArg(6, *b);
+    if (bp) k.setArg(7, *bp);
+    rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(round_up(p.lat.native_w, 64), p.lat.native_h),
                                      cl::NDRange(64, 1));
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "reconstructing a frame on " + rt_.device_label());
   }
 }
 
+void ReconstructPass::run(const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap, const ReconParams& p,
+                          cl::Buffer& b, cl::Buffer& bp) {
+  launch(kernel_, u, a, ap, p, &b, &bp);
+}
+
 void ReconstructPass::run_still(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, const ReconParams& p) {
-  try {
-    prepare(p);
-    still_.setArg(0, u);
-    still_.setArg(1, a);
-    still_.setArg(2, ap);
-    still_.setArg(3, params_);
-    still_.setArg(4, near_x_);
-    still_.setArg(5, near_y_);
-    rt_.queue().enqueueNDRangeKernel(still_, cl::NullRange, cl::NDRange(round_up(p.lat.native_w, 64), p.lat.native_h),
-                                     cl::NDRange(64, 1));
-  } catch (const cl::Error& e) {
-    rethrow_cl_error(e, "reconstructing a frame on " + rt_.device_label());
-  }
+  launch(still_, u, a, ap, p, nullptr, nullptr);
 }
 
 }  // namespace amortile

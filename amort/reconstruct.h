@@ -32,6 +32,8 @@ class ReconstructPass {
   Runtime& rt_;
   cl::Kernel kernel_, still_;
   void prepare(const ReconParams& p);
+  void launch(cl::Kernel& k, const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap, const ReconParams& p,
+              const cl::Buffer* b, const cl::Buffer* bp);
   cl::Buffer params_, near_x_, near_y_;
   int table_w_ = -1, table_h_ = -1;
   Lattice table_lat_{};

@@ -8,31 +8,59 @@
 
 // near_x[x] = (the nearest lattice column to x, its lattice index), near_y likewise for rows: the
 // separable search, tabulated on the host by at_nearest_sample (-1: none).
+
+// Pixel (x, y)'s world position w and this frame's nearest sample: its value uc, world position wc
+// and squared distance dc (infinite when the lattice has none); is_sample when it is the pixel itself.
+typedef struct {
+  float2 w, wc;
+  ulong uc;
+  float dc;
+  int is_sample;
+} AtCurrent;
+
+static inline float2 at_world(const ReconParams p, int x, int y) {
+  return (float2)(((float)x + 0.5f) * p.world_sx + p.world_ox, ((float)y + 0.5f) * p.world_sy + p.world_oy);
+}
+
+static inline AtCurrent at_current(const ReconParams p, __global const ulong* u, __global const int2* near_x,
+                                   __global const int2* near_y, int x, int y) {
+  AtCurrent c;
+  c.w = at_world(p, x, y);
+  c.wc = (float2)(INFINITY, INFINITY);
+  c.uc = 0;
+  c.dc = INFINITY;
+  c.is_sample = 0;
+  const int2 nx = near_x[x], ny = near_y[y];
+  if (nx.x >= 0 && ny.x >= 0) {
+    c.uc = u[ny.y * p.lat.low_w + nx.y];
+    c.is_sample = nx.x == x && ny.x == y;
+    c.wc = at_world(p, nx.x, ny.x);
+    const float ex = c.wc.x - c.w.x, ey = c.wc.y - c.w.y;
+    c.dc = ex * ex + ey * ey;
+  }
+  return c;
+}
+
+// Squared world distance to a history position; infinite for a pixel never written (or NaN).
+static inline float at_history_distance(float2 wh, float2 w) {
+  const float ex = wh.x - w.x, ey = wh.y - w.y;
+  const float d = ex * ex + ey * ey;
+  return d < INFINITY ? d : INFINITY;
+}
+
 __kernel void reconstruct(__global const ulong* u, __global const ulong* a, __global const float2* ap,
                           __global const ReconParams* params, __global const int2* near_x,
                           __global const int2* near_y, __global ulong* b, __global float2* bp) {
   const ReconParams p = params[0];
-  const Lattice lat = p.lat;
-  const int W = lat.native_w, H = lat.native_h;
+  const int W = p.lat.native_w, H = p.lat.native_h;
   const int x = (int)get_global_id(0), y = (int)get_global_id(1);
   if (x >= W || y >= H) return;
   const int i = y * W + x;
-  const float2 w = (float2)(((float)x + 0.5f) * p.world_sx + p.world_ox, ((float)y + 0.5f) * p.world_sy + p.world_oy);
-  const int2 nx = near_x[x], ny = near_y[y];
-  const int cx = nx.x, cy = ny.x;
-  float dc = INFINITY;
-  ulong uc = 0;
-  float2 wc = (float2)(INFINITY, INFINITY);
-  if (cx >= 0 && cy >= 0) {
-    uc = u[ny.y * lat.low_w + nx.y];
-    if (cx == x && cy == y) {
-      b[i] = uc;
-      bp[i] = w;
-      return;
-    }
-    wc = (float2)(((float)cx + 0.5f) * p.world_sx + p.world_ox, ((float)cy + 0.5f) * p.world_sy + p.world_oy);
-    const float ex = wc.x - w.x, ey = wc.y - w.y;
-    dc = ex * ex + ey * ey;
+  const AtCurrent c = at_current(p, u, near_x, near_y, x, y);
+  if (c.is_sample) {
+    b[i] = c.uc;
+    bp[i] = c.w;
+    return;
   }
   float dh = INFINITY;
   int h = -1;
@@ -41,15 +69,12 @@ __kernel void reconstruct(__global const ulong* u, __global const ulong* a, __gl
     const float qy = ((float)y + 0.5f) * p.prev_sy + p.prev_oy;
     if (qx >= 0.0f && qy >= 0.0f && qx < (float)W && qy < (float)H) {
       h = (int)qy * W + (int)qx;
-      const float2 wh = ap[h];
-      const float ex = wh.x - w.x, ey = wh.y - w.y;
-      dh = ex * ex + ey * ey;   // infinite for a pixel never written
-      if (!(dh < INFINITY)) dh = INFINITY;
+      dh = at_history_distance(ap[h], c.w);
     }
   }
-  if (dc <= dh) {
-    b[i] = uc;
-    bp[i] = wc;
+  if (c.dc <= dh) {
+    b[i] = c.uc;
+    bp[i] = c.wc;
   } else {
     b[i] = a[h];
     bp[i] = ap[h];
@@ -59,34 +84,21 @@ __kernel void reconstruct(__global const ulong* u, __global const ulong* a, __gl
 // The same rule for a camera that did not move (M_t is the identity): pixel i's history is pixel i,
 // so B can overwrite A in place, and a pixel that keeps its history is not written at all. After the
 // first cycle that is most pixels: the frame costs a read of the positions, not a copy of everything.
+// (A pixel without a current sample keeps its history; with none, it already holds 0 at infinity.)
 __kernel void reconstruct_still(__global const ulong* u, __global ulong* acc, __global float2* pos,
                                 __global const ReconParams* params, __global const int2* near_x,
                                 __global const int2* near_y) {
   const ReconParams p = params[0];
-  const Lattice lat = p.lat;
-  const int W = lat.native_w, H = lat.native_h;
+  const int W = p.lat.native_w, H = p.lat.native_h;
   const int x = (int)get_global_id(0), y = (int)get_global_id(1);
   if (x >= W || y >= H) return;
   const int i = y * W + x;
-  const float2 w = (float2)(((float)x + 0.5f) * p.world_sx + p.world_ox, ((float)y + 0.5f) * p.world_sy + p.world_oy);
-  const int2 nx = near_x[x], ny = near_y[y];
-  const int cx = nx.x, cy = ny.x;
-  if (cx < 0 || cy < 0) return;   // no current sample: the history (or nothing) stays
-  const ulong uc = u[ny.y * lat.low_w + nx.y];
-  if (cx == x && cy == y) {
-    acc[i] = uc;
-    pos[i] = w;
-    return;
-  }
-  const float2 wc = (float2)(((float)cx + 0.5f) * p.world_sx + p.world_ox, ((float)cy + 0.5f) * p.world_sy + p.world_oy);
-  const float ex = wc.x - w.x, ey = wc.y - w.y;
-  const float dc = ex * ex + ey * ey;
-  const float2 wh = pos[i];
-  const float hx = wh.x - w.x, hy = wh.y - w.y;
-  float dh = hx * hx + hy * hy;
-  if (!(dh < INFINITY)) dh = INFINITY;
-  if (dc <= dh) {
-    acc[i] = uc;
-    pos[i] = wc;
+  const AtCurrent c = at_current(p, u, near_x, near_y, x, y);
+  if (c.is_sample) {
+    acc[i] = c.uc;
+    pos[i] = c.w;
+  } else if (c.dc < INFINITY && c.dc <= at_history_distance(pos[i], c.w)) {
+    acc[i] = c.uc;
+    pos[i] = c.wc;
   }
 }

@@ -125,6 +125,11 @@ TEST(Reconstruct, KernelEqualsTwinOnRandomInputs) {
       float wx = ((float)(i % W) + 0.5f) * p.world_sx + p.world_ox, wy = ((float)(i / W) + 0.5f) * p.world_sy + p.world_oy;
       ap[i] = kind == 0 ? WorldPos{inf, inf} : kind == 1 ? WorldPos{std::nanf(""), 0.0f}
             : kind < 4 ? WorldPos{pos(rng), pos(rng)} : WorldPos{wx + jitter(rng), wy + jitter(rng)};
+      // Ties: the history sample stands exactly where the nearest current sample does.
+      int cx = at_nearest_sample((int)(i % W), lat.stride_x, lat.phase_x, W);
+      int cy = at_nearest_sample((int)(i / W), lat.stride_y, lat.phase_y, H);
+      if (kind == 4 && still && cx >= 0 && cy >= 0)
+        ap[i] = WorldPos{((float)cx + 0.5f) * p.world_sx + p.world_ox, ((float)cy + 0.5f) * p.world_sy + p.world_oy};
     }
     std::vector<std::uint64_t> b_cpu;
     std::vector<WorldPos> bp_cpu;
@@ -147,6 +152,20 @@ TEST(Reconstruct, KernelEqualsTwinOnRandomInputs) {
                             << (first < n ? bp_cpu[first].y : 0);
     std::size_t from_history = 0;
     for (std::size_t i = 0; i < n; ++i) from_history += b[i] >= 10000;
+    std::size_t ties = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      int cx = at_nearest_sample((int)(i % W), lat.stride_x, lat.phase_x, W);
+      int cy = at_nearest_sample((int)(i / W), lat.stride_y, lat.phase_y, H);
+      if (!p.history || !still || cx < 0 || cy < 0 || (cx == (int)(i % W) && cy == (int)(i / W))) continue;
+      float wx = ((float)cx + 0.5f) * p.world_sx + p.world_ox, wy = ((float)cy + 0.5f) * p.world_sy + p.world_oy;
+      if (ap[i].x == wx && ap[i].y == wy) {
+        ++ties;
+        EXPECT_LT(b[i], 10000u) << "a tie must go to the new sample";
+      }
+    }
+    if (p.history && still && ax * ay > 1) {
+      EXPECT_GT(ties, 0u) << "trial " << trial;
+    }
     if (p.history && still && ax * ay > 1) {
       EXPECT_GT(from_history, n / 10) << "trial " << trial;
     }
