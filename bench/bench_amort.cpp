@@ -1,6 +1,7 @@
 // Amortization benchmark: acceleration alpha = t_native / t_amortized, the mean amortized frame time
-// over full cycles (the paper's protocol uses 4 cycles: --cycles 4), native frames timed in the same
-// process right before each amortized run, and the reconstruction time on its own.
+// over full cycles (the paper's protocol uses 4 cycles: --cycles 4), against the median of three native
+// frames timed in the same run (before, half-way through and after the amortized frames), and the
+// reconstruction time on its own.
 //   bench_amort [--data PATH] [--plots pcp,splom] [--sizes 1920x1080] [--levels 2,4,8]
 //               [--modes isotropic,horizontal,vertical] [--cycles N] [--out bench_amort.json]
 #include <algorithm>
@@ -57,18 +58,25 @@ int main(int argc, char** argv) {
         for (auto& ms : split(modes)) {
           const int a = std::stoi(ls);
           const Mode mode = parse_mode(ms);
-          auto t0 = Clock::now();
-          pass.render(dt, scene, native_lattice(W, H));
-          const double native_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+          // Native frames interleaved with the amortized ones: before, half-way and after; their median.
+          auto native_frame = [&] {
+            auto t0 = Clock::now();
+            pass.render(dt, scene, native_lattice(W, H));
+            return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+          };
+          std::vector<double> natives = {native_frame()};
           Amortizer am(rt, pass, dt, scenes);
           const int per_cycle = mode == Mode::Isotropic ? a * a : a;
           double total = 0, recon = 0;
           const int frames = cycles * per_cycle;
           for (int f = 0; f < frames; ++f) {
+            if (f == frames / 2) natives.push_back(native_frame());
             FrameInfo info = am.render({}, a, mode);
             total += info.total_ms;
             recon += info.reconstruct_ms;
           }
+          natives.push_back(native_frame());
+          const double native_ms = bench::median(natives);
           const double mean = total / frames;
           nlohmann::json j = {{"device", rt.device_label()}, {"plot", plot}, {"width", W}, {"height", H},
                               {"level", a}, {"mode", ms}, {"frames", frames}, {"native_ms", native_ms},

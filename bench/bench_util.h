@@ -1,5 +1,6 @@
 #pragma once
 // Small helpers shared by the benchmarks.
+#include <algorithm>
 #include <sstream>
 #include <string>
 #include <utility>
@@ -18,6 +19,13 @@ inline std::vector<std::string> split(const std::string& s) {
 // "1920x1080" -> {1920, 1080}
 inline std::pair<int, int> size_of(const std::string& s) {
   return {std::stoi(s.substr(0, s.find('x'))), std::stoi(s.substr(s.find('x') + 1))};
+}
+
+inline double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
 }  // namespace amortile::bench

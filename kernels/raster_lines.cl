@@ -4,6 +4,15 @@
 // Width > 0: anti-aliased coverage (at_line_weight). Only this frame's lattice samples are visited.
 // Host prepends shared_types.h and accumulate.h.
 
+// The next hit (at_return_kind, with selects: the kind depends on the data, a branch would mispredict).
+#define AT_WALK_NEXT(L, n, x, idx)                                          \
+  {                                                                         \
+    const int lt1 = (x) < (L).w - (L).e1, lt2 = (x) < (L).e2;               \
+    x += lt1 ? (L).e1 : (lt2 ? (L).e1 - (L).e2 : -(L).e2);                \
+    n += lt1 ? (L).n1 : (lt2 ? (L).n1 + (L).n2 : (L).n2);                 \
+    idx += lt1 ? (L).i1 : (lt2 ? (L).i1 + (L).i2 : (L).i2);               \
+  }
+
 // Bresenham from (a0, b0) along the major axis a to a0 + ia * A, the minor axis b stepping by ib.
 // Step n lands on b0 + ib * round(B n / A), ties rounding away from b0 when the major step ia > 0
 // and towards b0 otherwise (the classic error-term loop with Datashader's tie rule, in closed form so that a frame
@@ -118,10 +127,35 @@ static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, in
       if (r >= den) { r -= den; ++k; }
     }
   } else {
-    // A strided frame: test the minor coordinate against the lattice without a division per step,
-    // tracking (b - pb) mod sb as k advances by Q or Q + 1.
+    // A strided minor axis: jump from hit to hit with the three-distance return map (at_return_map)
+    // where 32 bits suffice, else test every step (always with -DAT_LINES_STEP, for the benchmark).
     const int mb = transposed ? 1 : lat.low_w, ma = transposed ? lat.low_w : 1;
     int b = b0 + ib * k;
+    if (ib == 0 && ((b0 - pb) % sb + sb) % sb != 0) return;   // a flat line off the lattice rows
+#ifndef AT_LINES_STEP
+    if (A < 16384 && B < 16384 && sa <= 64 && sb <= 64) {
+      const AtReturnMap rm = at_return_map(A, B, sa, sb);
+      const int rho = ib == 0 ? 0 : (((ib * (pb - b0)) % sb) + sb) % sb;
+      int num = (int)(r + (long)k * den);               // 2 B n + A - t, k = num / 2A
+      int x = at_walk_position(rm, num, rho);
+      const int n_hit = at_walk_enter(rm, 2 * B * sa, sa, n, nhi, &x, &num);
+      if (n_hit < 0) return;
+      int la = ls_a + ia * ((n_hit - n) / sa);
+      n = n_hit;
+      k = num / rm.w;
+      b = b0 + ib * k;
+      int idx = ((b - pb) / sb) * mb + la * ma;
+      const AtLineWalk L = at_line_walk(rm, A, ia, ib, sa, sb, ma, mb);
+      const int b1 = ib * rm.dk1, b2 = ib * rm.dk2;
+      for (; n <= nhi;) {
+        if (b >= 0 && b < Hb) AT_ADD(img, idx, AT_WEIGHT_ONE);
+        b += x < L.w - L.e1 ? b1 : (x < L.e2 ? b1 + b2 : b2);
+        AT_WALK_NEXT(L, n, x, idx)
+      }
+      return;
+    }
+#endif
+    // Every step: track (b - pb) mod sb as k advances by Q or Q + 1, without a division per step.
     int m = ((b - pb) % sb + sb) % sb;
     const int dQ = ((ib * Q) % sb + sb) % sb;
     const int dC = ib > 0 ? 1 % sb : sb - 1;
@@ -141,7 +175,6 @@ static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, in
         if (m >= sb) m -= sb;
       }
     }
-    (void)k;
   }
 }
 
@@ -181,7 +214,8 @@ static inline void at_aa_segment(float ua, float va, float ub, float vb, float w
 
 __kernel void raster_lines(__global const float* table, __global const PcpAxis* axes,
                            __global const float* edges, __global const RasterParams* params, uint launch,
-                            __global uint* images) {
+                           __global const AtLineWalk* walks, __global const AtLineEntry* entries,
+                           __global uint* images) {
   // Parameters come from a buffer, one entry per launch: struct kernel arguments are read wrongly
   // inside control flow by some implementations (Mesa's Rusticl warns and does).
   const RasterParams p = params[launch];
@@ -189,6 +223,10 @@ __kernel void raster_lines(__global const float* table, __global const PcpAxis* 
   __global uint* img = AT_IMAGE(images, lat.low_w * lat.low_h);
   AT_ROW_SLICE(p, first, last);
   __global const float* cat = p.cat_column >= 0 ? table + (ulong)p.cat_column * p.nrows : table;
+  // Tabled segments walk two at a time (this one and a pending one), interleaved: one walk is a
+  // serial chain of dependent steps, two fill the pipeline. The survivor stays pending.
+  AtLineWalk PL = walks[0];
+  int pn = 0, px = 0, pidx = 0, pending = 0;
   for (int k = 0; k + 1 < p.nitems; ++k) {
     const PcpAxis A0 = axes[k], A1 = axes[k + 1];
     __global const float* c0 = table + (ulong)A0.y.column * p.nrows;
@@ -206,6 +244,32 @@ __kernel void raster_lines(__global const float* table, __global const PcpAxis* 
       if (p.size == 0.0f) {
         int y0 = at_cell_pixel(A0.y, e0), y1 = at_cell_pixel(A1.y, e1);
         int dx = A1.x_pix - A0.x_pix, dy = y1 - y0;
+        if (p.walk_span > 0 && y0 >= 0 && y0 < lat.native_h && y1 >= 0 && y1 < lat.native_h) {
+          const int li = k * p.walk_span + dy + lat.native_h - 1;
+          const AtLineWalk L = walks[li];
+          if (L.w > 0) {
+            const int q = y0 / lat.stride_y;
+            const AtLineEntry E = entries[li * lat.stride_y + (y0 - q * lat.stride_y)];
+            int n = E.n, x = E.x, idx = E.t + q * lat.low_w;
+            if (n < 0) continue;
+            if (skip && n == 0) AT_WALK_NEXT(L, n, x, idx)   // the shared vertex: the previous segment's
+            if (n > L.nend) continue;
+            if (pending) {
+              for (;;) {
+                AT_ADD(img, idx, AT_WEIGHT_ONE);
+                AT_ADD(img, pidx, AT_WEIGHT_ONE);
+                AT_WALK_NEXT(L, n, x, idx)
+                AT_WALK_NEXT(PL, pn, px, pidx)
+                if (n > L.nend || pn > PL.nend) break;
+              }
+              if (n <= L.nend) { PL = L; pn = n; px = x; pidx = idx; }
+              else pending = pn <= PL.nend;
+            } else {
+              PL = L; pn = n; px = x; pidx = idx; pending = 1;
+            }
+            continue;
+          }
+        }
         int ix = (dx > 0) - (dx < 0), iy = (dy > 0) - (dy < 0);
         int ax = abs(dx), ay = abs(dy);
         if (ax >= ay) at_bresenham(A0.x_pix, y0, ax, ay, ix, iy, skip, 0, lat, img);
@@ -226,5 +290,9 @@ __kernel void raster_lines(__global const float* table, __global const PcpAxis* 
                       lat, img);
       }
     }
+  }
+  for (; pending && pn <= PL.nend;) {
+    AT_ADD(img, pidx, AT_WEIGHT_ONE);
+    AT_WALK_NEXT(PL, pn, px, pidx)
   }
 }

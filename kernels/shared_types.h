@@ -81,7 +81,7 @@ typedef struct {
   at_float size;                // point diameter / line width in native pixels
   at_int cat_column;            // -1: every row; else only rows whose cat_column value is cat_code
   at_float cat_code;
-  at_int pad0;
+  at_int walk_span;              // lines: dy entries per axis pair in the walk table (0: none)
 } RasterParams;
 
 // One reconstruction (paper eq. 6) at native resolution. Pixel coordinates are continuous image
@@ -196,6 +196,128 @@ AT_INLINE at_int at_lattice_index(Lattice l, at_int x, at_int y) {
   return t * l.low_w + s;
 }
 
+
+// ---- lattice walks of digital lines ------------------------------------------------------------
+// A Bresenham line steps its major axis by sa (one lattice column in sa) and needs its minor offset
+// k(n) = floor(num(n) / 2A) to be rho mod sb. Along the steps, x = (num - 2A rho) mod M with
+// M = 2A sb moves by D = 2B sa mod M (a rotation of the circle of length M), and a step is a hit when
+// x lies in the window [0, w), w = 2A. By the three-distance theorem the return time from a hit to the
+// next is k1 (x moves by +e1), k2 (x moves by -e2) or k1 + k2: k1 is the first step count whose
+// displacement lies in [0, w), k2 the first whose lies in (M - w, M). Both come out of Euclid's
+// algorithm on (D, M - D) with quotients; between two hits the minor offset k advances by dk1 or dk2.
+// A frame then visits its L/(sa sb) samples instead of L/sa steps. An absent k (the orbit is periodic
+// with one residue in the window) has k = AT_NEVER and e = w, so that it is never taken.
+#define AT_NEVER (1 << 30)
+typedef struct {
+  at_int k1, e1, dk1;
+  at_int k2, e2, dk2;
+  at_int M, D, w;
+} AtReturnMap;
+
+// Needs 2 * A * sb and 2 * B * sa * AT_NEVER-free products to fit 32 bits: A, B < 16384, sa, sb <= 64.
+AT_INLINE AtReturnMap at_return_map(at_int A, at_int B, at_int sa, at_int sb) {
+  AtReturnMap r;
+  r.w = 2 * A;
+  r.M = r.w * sb;
+  const at_int dfull = 2 * B * sa;
+  const at_int q = dfull / r.M;
+  r.D = dfull - q * r.M;
+  at_int P = r.D, kP = 1, cP = q * sb;               // after kP steps x moves by +P, k by cP
+  at_int N = r.M - r.D, kN = 1, cN = (q + 1) * sb;   // after kN steps x moves by -N, k by cN
+  at_int f1 = P < r.w, f2 = N < r.w;
+  r.k1 = f1 ? kP : AT_NEVER; r.e1 = f1 ? P : r.w; r.dk1 = f1 ? cP : 0;
+  r.k2 = f2 ? kN : AT_NEVER; r.e2 = f2 ? N : r.w; r.dk2 = f2 ? cN : 0;
+  while (!(f1 && f2) && P > 0 && N > 0) {
+    if (P >= N) {
+      at_int t = P / N;
+      if (!f1) {
+        at_int need = (P - r.w) / N + 1;             // the first t with P - t N < w
+        if (need <= t) {
+          t = need;
+          f1 = 1;
+          r.k1 = kP + t * kN; r.e1 = P - t * N; r.dk1 = cP + t * cN;
+        }
+      }
+      P -= t * N; kP += t * kN; cP += t * cN;
+    } else {
+      at_int t = N / P;
+      if (!f2) {
+        at_int need = (N - r.w) / P + 1;
+        if (need <= t) {
+          t = need;
+          f2 = 1;
+          r.k2 = kN + t * kP; r.e2 = N - t * P; r.dk2 = cN + t * cP;
+        }
+      }
+      N -= t * P; kN += t * kP; cN += t * cP;
+    }
+  }
+  return r;
+}
+
+// The steps from a hit at window position x to the next hit: 1 for k1, 2 for k2, 3 for k1 + k2.
+// e1 + e2 >= w (the theorem; tested), so [0, w - e1) and [e2, w) do not overlap.
+AT_INLINE at_int at_return_kind(AtReturnMap r, at_int x) {
+  if (x + r.e1 < r.w) return 1;
+  return x >= r.e2 ? 2 : 3;
+}
+
+// Window position of lattice step n of a line whose minor offset must be rho mod sb, where
+// num = 2 B n + A - t (t = 1 when the major step is negative: Bresenham's tie rule).
+AT_INLINE at_int at_walk_position(AtReturnMap rm, at_int num, at_int rho) {
+  return ((num - rm.w * rho) % rm.M + rm.M) % rm.M;
+}
+
+// From lattice step n (window position *x, *num as above) to the first hit at or after it, one
+// lattice step (sa major steps) at a time: returns its step, or -1 when none comes by step nhi. The
+// first hit comes within k1 + k2 steps, or never (a periodic orbit that misses the window).
+AT_INLINE at_int at_walk_enter(AtReturnMap rm, at_int dfull, at_int sa, at_int n, at_int nhi, at_int* x,
+                               at_int* num) {
+  const at_int limit = rm.k1 == AT_NEVER ? rm.k2 : (rm.k2 == AT_NEVER ? rm.k1 : rm.k1 + rm.k2);
+  for (at_int i = 0; *x >= rm.w; ++i) {
+    if (i >= limit) return -1;
+    n += sa;
+    if (n > nhi) return -1;
+    *x += rm.D;
+    if (*x >= rm.M) *x -= rm.M;
+    *num += dfull;
+  }
+  return n > nhi ? -1 : n;
+}
+
+// The hit-to-hit steps of a width-0 segment on a frame's lattice (ma, mb: U index steps of one
+// lattice step along the major and minor axes), and one line of a frame's walk table
+// (raster/line_walk.h) for PCP axis pair p and dy = y1 - y0 of an unclipped segment. w = 0: not tabulated
+// (a minor stride of 1, or too large for 32 bits): the kernel walks it itself.
+typedef struct {
+  at_int nend;            // the last major step (the segment's major length)
+  at_int w, e1, e2;       // window width and the displacements of at_return_map
+  at_int n1, n2;          // major steps of a k1 / k2 return
+  at_int i1, i2;          // U index advance of a k1 / k2 return
+  at_int pad0, pad1;
+} AtLineWalk;
+
+AT_INLINE AtLineWalk at_line_walk(AtReturnMap rm, at_int A, at_int ia, at_int ib, at_int sa, at_int sb, at_int ma,
+                                  at_int mb) {
+  AtLineWalk L;
+  L.nend = A;
+  L.w = rm.w;
+  L.e1 = rm.e1;
+  L.e2 = rm.e2;
+  L.n1 = rm.k1 == AT_NEVER ? 0 : sa * rm.k1;
+  L.n2 = rm.k2 == AT_NEVER ? 0 : sa * rm.k2;
+  L.i1 = rm.k1 == AT_NEVER ? 0 : ia * rm.k1 * ma + ib * (rm.dk1 / sb) * mb;
+  L.i2 = rm.k2 == AT_NEVER ? 0 : ia * rm.k2 * ma + ib * (rm.dk2 / sb) * mb;
+  L.pad0 = L.pad1 = 0;
+  return L;
+}
+
+// The first hit of such a segment starting at y0 = q sy + r, entry [pair][dy][r]: its major step n
+// (-1: no hit), window position x and U index t + q * low_w.
+typedef struct {
+  at_int n, x, t, pad0;
+} AtLineEntry;
+
 #ifndef __OPENCL_VERSION__
 static_assert(sizeof(AxisMap) == 32, "AxisMap layout must match kernels/shared_types.h in OpenCL C");
 static_assert(sizeof(PanelDesc) == 8, "PanelDesc layout");
@@ -203,6 +325,8 @@ static_assert(sizeof(PcpAxis) == 48, "PcpAxis layout");
 static_assert(sizeof(Lattice) == 32, "Lattice layout");
 static_assert(sizeof(RasterParams) == 64, "RasterParams layout");
 static_assert(sizeof(ReconParams) == 80, "ReconParams layout");
+static_assert(sizeof(AtLineWalk) == 40, "AtLineWalk layout");
+static_assert(sizeof(AtLineEntry) == 16, "AtLineEntry layout");
 #endif
 
 #endif  // AMORTILE_SHARED_TYPES_H

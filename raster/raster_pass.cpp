@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "host/error.h"
+#include "raster/line_walk.h"
 
 namespace amortile {
 
@@ -49,6 +50,7 @@ RasterPass::RasterPass(Runtime& rt, RasterConfig config) : rt_(rt), config_(conf
     throw InputError("--workers " + std::to_string(workers_) + " is not a multiple of the work-group size " +
                      std::to_string(config_.local_size));
   std::string defines = owner_ == Owner::Atomic ? "-DAT_OWNER_ATOMIC=1" : "-DAT_OWNER_ATOMIC=0";
+  if (!config_.defines.empty()) defines += " " + config_.defines;
   points_ = rt.kernel("raster_points.cl", "raster_points", defines);
   lines_ = rt.kernel("raster_lines.cl", "raster_lines", defines);
   bucket_ = rt.kernel("point_buckets.cl", "raster_bucket", defines);
@@ -175,6 +177,23 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
     }
     const int params_arg = a++;
     const int launch_arg = a++;
+    if (!points) {
+      // The frame's walk table (width-0 lines on a strided lattice): built when the lattice or the
+      // axes' columns change, which a still camera never does between frames of one phase.
+      std::string wkey = std::string(reinterpret_cast<const char*>(&lat), sizeof lat) + bytes_of(scene.axes) +
+                         std::to_string(scene.size);
+      if (wkey != walk_key_) {
+        LineWalkTable wt = build_line_walks(scene, lat, config_.jump_min_stride);
+        walk_span_ = wt.span;
+        rt_.queue().finish();
+        upload(rt_, walks_, wt.walks);
+        upload(rt_, walk_entries_, wt.entries);
+        walk_key_ = std::move(wkey);
+      }
+      p.walk_span = walk_span_;
+      k.setArg(a++, walks_);
+      k.setArg(a++, walk_entries_);
+    }
     k.setArg(a++, images_);
     // A row adds at most AT_WEIGHT_ONE per panel / segment to one pixel: bound the rows of a launch
     // so that no 32-bit image pixel can overflow before reduce_images empties it.

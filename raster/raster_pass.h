@@ -31,6 +31,10 @@ struct RasterConfig {
   std::size_t workers = 0;        // private images; 0 = the device's compute units
   std::size_t local_size = 1;     // work-group size (must divide workers for Owner::Private)
   std::size_t chunk_rows = 1u << 20;   // rows per launch (progress, and bounded launches)
+  // Width-0 lines on a strided lattice: jump from hit to hit (a walk table) where the minor stride is
+  // at least this, else step every lattice column. 0: never jump.
+  int jump_min_stride = 3;
+  std::string defines;                 // extra kernel build options (benchmarks of kernel variants)
 };
 
 // The lattice of a native render (stride 1, phase 0).
@@ -71,6 +75,9 @@ class RasterPass {
   std::size_t images_bytes_ = 0, u_bytes_ = 0;
   cl::Buffer maps_, edges_, items_, params_;
   std::string scene_key_;
+  cl::Buffer walks_, walk_entries_;
+  int walk_span_ = 0;
+  std::string walk_key_;
 };
 
 // Accumulation -> float units of full coverage (1.0 = one 1-pixel point).

@@ -11,6 +11,7 @@
 #include "amort/reconstruct.h"
 #include "amort/sampling.h"
 #include "host/error.h"
+#include "raster/raster_cpu.h"
 #include "raster/shade.h"
 
 using namespace amortile;
@@ -222,6 +223,81 @@ TEST(Reconstruct, InPlaceStillCameraEqualsTheTwin) {
       EXPECT_GT(kept, n / 20) << "trial " << trial;
     }
   }
+}
+
+TEST(LatticeWalk, ReturnMapGivesTheFirstReturnByBruteForce) {
+  // at_return_map against stepping the rotation x -> x + D mod M one step at a time: from every
+  // window position tried, the next hit comes after exactly the steps the map says, with the
+  // displacement and minor-offset advance it says.
+  std::mt19937 rng(7);
+  std::size_t checked = 0;
+  for (int trial = 0; trial < 6000; ++trial) {
+    const int A = trial < 3000 ? 1 + (int)(rng() % 40) : 1 + (int)(rng() % 3000);
+    const int B = (int)(rng() % (A + 1));
+    const int sa = 1 + (int)(rng() % 16), sb = 2 + (int)(rng() % 15);
+    const AtReturnMap rm = at_return_map(A, B, sa, sb);
+    ASSERT_EQ(rm.w, 2 * A);
+    ASSERT_EQ(rm.M, 2 * A * sb);
+    ASSERT_EQ(rm.D, (2 * B * sa) % rm.M);
+    ASSERT_GE(rm.e1 + rm.e2, rm.w);   // the three-distance theorem: the return intervals do not overlap
+    for (int probe = 0; probe < 8; ++probe) {
+      const long x0 = rng() % rm.w;
+      const long num0 = x0 + (long)(rng() % 1000) * rm.M;   // any num with this window position, rho = 0
+      long x = x0, num = num0, steps = 0;
+      do {
+        x = (x + rm.D) % rm.M;
+        num += 2L * B * sa;
+        ++steps;
+      } while (x >= rm.w && steps <= 2L * rm.M);
+      const int kind = at_return_kind(rm, (int)x0);
+      long want_steps = kind == 1 ? rm.k1 : kind == 2 ? rm.k2 : (long)rm.k1 + rm.k2;
+      long want_dx = kind == 1 ? rm.e1 : kind == 2 ? -rm.e2 : (long)rm.e1 - rm.e2;
+      long want_dk = kind == 1 ? rm.dk1 : kind == 2 ? rm.dk2 : (long)rm.dk1 + rm.dk2;
+      ASSERT_LT(x, rm.w) << "A=" << A << " B=" << B << " sa=" << sa << " sb=" << sb;
+      ASSERT_EQ(steps, want_steps) << "A=" << A << " B=" << B << " sa=" << sa << " sb=" << sb << " x0=" << x0;
+      ASSERT_EQ(x - x0, want_dx);
+      ASSERT_EQ(num / (2 * A) - num0 / (2 * A), want_dk);
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 48000u);
+}
+
+TEST(LatticeWalk, LatticeFramesOfLinesEqualTheTwinJumpingOrStepping) {
+  // Width-0 PCP lines on lattice frames of every phase: the walk table (unclipped segments; the
+  // kernel's own jumps for the segments a zoomed, panned camera clips), the kernel's jumps alone, and
+  // plain stepping all give the twin's bits. Strides 2..7 on either axis, the shapes of all three modes.
+  const Table& t = flights_rows(3000);
+  PlotSpec spec = spec_of("pcp", 301, 173, 0.0f);
+  SceneBuilder scenes(t, spec);
+  DeviceTable dt = upload_table(rt(), t);
+  RasterConfig table_cfg, jump_cfg, step_cfg;
+  table_cfg.jump_min_stride = 2;
+  jump_cfg.jump_min_stride = 0;
+  step_cfg.jump_min_stride = 0;
+  step_cfg.defines = "-DAT_LINES_STEP";
+  RasterPass table(rt(), table_cfg), jump(rt(), jump_cfg), step(rt(), step_cfg);
+  Camera zoomed;
+  zoomed.zoom_about(1.7, 100, 60);
+  zoomed.pan(-37, 11);
+  std::size_t frames = 0;
+  for (const Camera& cam : {Camera{}, zoomed}) {
+    const Scene scene = scenes.build(cam);
+    for (LevelShape shape : {LevelShape{3, 3}, LevelShape{4, 4}, LevelShape{7, 7}, LevelShape{2, 2}, LevelShape{5, 1},
+                             LevelShape{1, 6}, LevelShape{3, 2}})
+      for (auto [px, py] : sampling_sequence(shape.ax, shape.ay)) {
+        const Lattice lat = frame_lattice(301, 173, shape, px, py);
+        const auto twin = raster_cpu(t, scene, lat);
+        ASSERT_EQ(count_diff(table.render(dt, scene, lat), twin), 0u)
+            << "table " << shape.ax << "x" << shape.ay << " phase " << px << "," << py;
+        ASSERT_EQ(count_diff(jump.render(dt, scene, lat), twin), 0u)
+            << "jump " << shape.ax << "x" << shape.ay << " phase " << px << "," << py;
+        ASSERT_EQ(count_diff(step.render(dt, scene, lat), twin), 0u)
+            << "step " << shape.ax << "x" << shape.ay << " phase " << px << "," << py;
+        ++frames;
+      }
+  }
+  EXPECT_EQ(frames, 2u * (9 + 16 + 49 + 4 + 5 + 6 + 6));
 }
 
 TEST(Amortizer, FirstFrameIsNearestNeighbourUpscalingOfTheLattice) {

@@ -50,14 +50,28 @@ const Table& flights_head() {
 
 Runtime& rt() { return Runtime::shared(); }
 
+// Tables uploaded once per process, looked up by content: tests' local tables reuse stack addresses.
 struct Uploaded {
-  const Table* table;
+  std::size_t rows;
+  std::vector<std::vector<float>> columns;
   DeviceTable dt;
 };
 const DeviceTable& on_device(const Table& t) {
   static std::vector<std::unique_ptr<Uploaded>> cache;
-  for (auto& u : cache) if (u->table == &t) return u->dt;
-  cache.push_back(std::make_unique<Uploaded>(Uploaded{&t, upload_table(rt(), t)}));
+  auto same = [&](const Uploaded& u) {
+    if (u.rows != t.rows || u.columns.size() != t.columns.size()) return false;
+    for (std::size_t c = 0; c < t.columns.size(); ++c)
+      if (!std::equal(u.columns[c].begin(), u.columns[c].end(), t.columns[c].values.begin(), t.columns[c].values.end(),
+                      [](float a, float b) { return a == b || (a != a && b != b); }))
+        return false;
+    return true;
+  };
+  for (auto& u : cache) if (same(*u)) return u->dt;
+  auto u = std::make_unique<Uploaded>();
+  u->rows = t.rows;
+  for (auto& c : t.columns) u->columns.push_back(c.values);
+  u->dt = upload_table(rt(), t);
+  cache.push_back(std::move(u));
   return cache.back()->dt;
 }
 
