@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <iomanip>
 #include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -16,6 +17,7 @@
 
 #include "amort/amortizer.h"
 #include "amort/camera_path.h"
+#include "amort/controller.h"
 #include "host/cl_runtime.h"
 #include "host/error.h"
 #include "host/image_io.h"
@@ -59,12 +61,16 @@ const std::vector<OptionSpec>& render_options() {
       {"workers", "N", "private images / work-items of the raster pass (default: compute units)"},
       {"local-size", "N", "work-group size of the raster pass (default 1)"},
       {"chunk-rows", "N", "rows per raster launch (default 1048576; smaller on devices that need it)"},
-      {"amort", "A", "amortize: render each frame at 1/A of the native resolution and reconstruct (1..64)"},
+      {"amort", "A|auto", "amortize at level A (1..64: frames at 1/A resolution, reconstructed), or auto"},
+      {"target-fps", "F", "with --amort auto: the frame rate to hold (frame time = raster + reconstruction)"},
+      {"controller", "model|paper", "with --amort auto: fitted fixed + per-pixel model (default) or the paper's"},
+      {"min-level", "N", "with --amort auto: lowest level (default 1)"},
+      {"max-level", "N", "with --amort auto: highest level (default 16)"},
       {"mode", "isotropic|horizontal|vertical", "amortization mode (default isotropic: A x A phases)"},
       {"frames", "N", "frames to render (default: the camera path's, else A*A isotropic / A otherwise)"},
       {"frame-out", "PATTERN", "write every frame, e.g. 'frames/f%04d.png' (one printf integer)"},
       {"camera-path", "PATH.json", "[{\"frames\": N, \"pan_px\": [dx, dy], \"zoom\": f, \"about_px\": [x, y]}, ...]"},
-      {"log", "FRAMES.csv", "one row per frame: frame,level,mode,phase_x,phase_y,render_ms,reconstruct_ms,total_ms"},
+      {"log", "FRAMES.csv", "per frame: frame,level,mode,phase_x,phase_y,{render,reconstruct,total,controller}_ms,next_level"},
       {"phase-anchor", "world|screen", "amortization phase fixed to the world (default) or the screen (the paper)"},
       {"quiet", nullptr, "no progress on stderr"},
       {"timings", nullptr, "print the time of each stage (load, device, render, shade, write) on stderr"},
@@ -237,7 +243,12 @@ struct RenderJob {
   long frames = 0;
   std::string frame_out, camera_path, log;
   PhaseAnchor anchor = PhaseAnchor::World;
-  bool sequence() const { return level > 0 || frames > 0 || !camera_path.empty() || !frame_out.empty() || !log.empty(); }
+  bool auto_level = false;         // --amort auto
+  std::string controller = "model";
+  ControllerParams control;
+  bool sequence() const {
+    return level > 0 || auto_level || frames > 0 || !camera_path.empty() || !frame_out.empty() || !log.empty();
+  }
 };
 
 // A printf pattern with exactly one integer conversion (%d, %04d, ...) and no other %.
@@ -327,8 +338,26 @@ RenderJob validate_render(const OptionMap& o) {
   if (o.count("chunk-rows")) j.raster.chunk_rows = parse_int("chunk-rows", get("chunk-rows"), 1, 1 << 30);
   j.quiet = o.count("quiet") > 0;
   j.timings = o.count("timings") > 0;
-  if (o.count("amort")) j.level = parse_int("amort", get("amort"), 1, 64);
+  if (o.count("amort") && get("amort") == "auto") j.auto_level = true;
+  else if (o.count("amort")) j.level = parse_int("amort", get("amort"), 1, 64);
   if (o.count("mode")) j.mode = parse_mode(get("mode"));
+  for (const char* opt : {"target-fps", "controller", "min-level", "max-level"})
+    if (o.count(opt) && !j.auto_level) throw InputError(std::string("--") + opt + " needs --amort auto");
+  if (j.auto_level) {
+    if (!o.count("target-fps")) throw InputError("--amort auto needs --target-fps F (frames per second)");
+    const double fps = parse_number("target-fps", get("target-fps"));
+    if (!(fps > 0.0) || fps > 1e6) throw InputError("--target-fps " + get("target-fps") + " must be above 0 (and at most 1e6)");
+    j.control.target_ms = 1000.0 / fps;
+    j.control.mode = j.mode;
+    if (o.count("min-level")) j.control.min_level = parse_int("min-level", get("min-level"), 1, 64);
+    if (o.count("max-level")) j.control.max_level = parse_int("max-level", get("max-level"), 1, 64);
+    if (j.control.min_level > j.control.max_level)
+      throw InputError("--min-level " + std::to_string(j.control.min_level) + " is above --max-level " +
+                       std::to_string(j.control.max_level));
+    j.control.start_level = j.control.min_level;
+    j.controller = get("controller", "model");
+    make_controller(j.controller, j.control);   // throws on an unknown name
+  }
   if (o.count("frames")) j.frames = parse_int("frames", get("frames"), 1, (int)kMaxFrames);
   j.frame_out = get("frame-out");
   if (!j.frame_out.empty()) {
@@ -366,22 +395,31 @@ void run_sequence(const RenderJob& j, const Table& table, const DeviceTable& dt,
                   Progress& progress, std::ostream& err) {
   (void)err;
   const int W = j.spec.width, H = j.spec.height;
-  const int level = j.level > 0 ? j.level : 1;
+  int level = j.level > 0 ? j.level : 1;
+  std::unique_ptr<LevelController> controller;
+  if (j.auto_level) {
+    controller = make_controller(j.controller, j.control);
+    level = controller->level();
+  }
   std::vector<Camera> cameras;
   if (!j.camera_path.empty()) cameras = camera_frames(load_camera_path(j.camera_path, W, H));
   long frames = j.frames;
+  if (frames == 0 && j.auto_level && cameras.empty()) frames = 100;
   if (frames == 0) frames = cameras.empty() ? (j.mode == Mode::Isotropic ? (long)level * level : level) : (long)cameras.size();
   while ((long)cameras.size() < frames) cameras.push_back(cameras.empty() ? Camera{} : cameras.back());
   SceneBuilder scenes(table, j.spec);
   for (long f = 0; f < frames; ++f) scenes.build(cameras[f]);   // a camera that goes too far fails now
   Amortizer amortizer(rt, pass, dt, scenes, j.anchor);
   std::ostringstream log;
-  log << "frame,level,mode,phase_x,phase_y,render_ms,reconstruct_ms,total_ms\n";
+  log << "frame,level,mode,phase_x,phase_y,render_ms,reconstruct_ms,total_ms,controller_ms,next_level\n";
   std::vector<std::uint64_t> acc;
   for (long f = 0; f < frames; ++f) {
     FrameInfo info = amortizer.render(cameras[f], level, j.mode);
+    // The controller is fed the whole frame (raster + reconstruction) and picks the next level.
+    if (controller) level = controller->feed(info.total_ms);
     log << info.frame << "," << info.level << "," << mode_name(info.mode) << "," << info.phase_x << ","
-        << info.phase_y << "," << info.render_ms << "," << info.reconstruct_ms << "," << info.total_ms << "\n";
+        << info.phase_y << "," << info.render_ms << "," << info.reconstruct_ms << "," << info.total_ms << ","
+        << std::setprecision(17) << info.total_ms << std::setprecision(6) << "," << level << "\n";   // exact: replayable
     const bool last = f + 1 == frames;
     if (!j.frame_out.empty() || last) acc = amortizer.accumulation();
     if (!j.frame_out.empty())

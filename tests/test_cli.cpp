@@ -10,6 +10,7 @@
 #include <sstream>
 #include <unistd.h>
 
+#include "amort/controller.h"
 #include "host/cl_runtime.h"
 #include "host/image_io.h"
 #include "host/table.h"
@@ -247,7 +248,7 @@ TEST(CliAmortized, FramesLogAndLastFrameEqualNative) {
   std::istringstream log(slurp(scratch() / "am.csv"));
   std::string line;
   std::getline(log, line);
-  EXPECT_EQ(line, "frame,level,mode,phase_x,phase_y,render_ms,reconstruct_ms,total_ms");
+  EXPECT_EQ(line, "frame,level,mode,phase_x,phase_y,render_ms,reconstruct_ms,total_ms,controller_ms,next_level");
   const char* phases[] = {"0,0", "1,1", "0,1", "1,0"};
   for (int f = 0; f < 4; ++f) {
     ASSERT_TRUE(std::getline(log, line));
@@ -262,4 +263,56 @@ TEST(CliAmortized, FramesLogAndLastFrameEqualNative) {
   CliRun badpat = run_cli_bin(base + " --amort 2 --frame-out 'fr/f.png'");
   EXPECT_EQ(badpat.code, 1);
   EXPECT_NE(badpat.err.find("--frame-out"), std::string::npos) << badpat.err;
+}
+
+TEST(CliAmortized, AutoLevelLogsWhatTheControllerWasFedAndReplays) {
+  // --amort auto: each row says the time fed to the controller and the level it chose; the next row
+  // runs at that level, and feeding the logged times to a fresh controller repeats every choice.
+  const std::string base = "render --data " + kData + "flights-100k.csv --plot pcp --columns day,hour,delay --size 160x90 --quiet";
+  for (const char* name : {"paper", "model"}) {
+    CliRun r = run_cli_bin(base + " --amort auto --target-fps 200 --controller " + name +
+                           " --min-level 2 --max-level 9 --frames 30 --log auto.csv --out auto.png");
+    ASSERT_EQ(r.code, 0) << r.err;
+    std::istringstream log(slurp(scratch() / "auto.csv"));
+    std::string line;
+    std::getline(log, line);
+    amortile::ControllerParams p;
+    p.target_ms = 1000.0 / 200;
+    p.min_level = 2;
+    p.max_level = 9;
+    p.start_level = 2;
+    auto replay = amortile::make_controller(name, p);
+    int rows = 0, prev_next = 2;
+    std::set<int> levels;
+    while (std::getline(log, line)) {
+      std::vector<std::string> f;
+      std::stringstream ss(line);
+      for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+      ASSERT_EQ(f.size(), 10u) << line;
+      const int level = std::stoi(f[1]), next = std::stoi(f[9]);
+      EXPECT_EQ(level, prev_next) << line;
+      EXPECT_EQ(replay->level(), level);
+      EXPECT_EQ(replay->feed(std::stod(f[8])), next) << name << " " << line;
+      EXPECT_GE(next, 2);
+      EXPECT_LE(next, 9);
+      levels.insert(level);
+      prev_next = next;
+      ++rows;
+    }
+    EXPECT_EQ(rows, 30);
+    EXPECT_GT(levels.size(), 1u) << name << ": level 2 cannot hold 200 fps here, the controller must move";
+  }
+  for (auto [args, needle] : std::vector<std::pair<std::string, std::string>>{
+           {" --target-fps 5 --out x.png", "--target-fps needs --amort auto"},
+           {" --amort auto --out x.png", "--target-fps"},
+           {" --amort auto --target-fps 5 --controller pid --out x.png", "--controller 'pid'"},
+           {" --amort auto --target-fps 0 --out x.png", "--target-fps 0"},
+           {" --amort auto --target-fps fast --out x.png", "--target-fps 'fast'"},
+           {" --amort auto --target-fps 5 --min-level 6 --max-level 3 --out x.png", "--min-level 6"},
+           {" --amort 3 --max-level 4 --out x.png", "--max-level needs --amort auto"}}) {
+    CliRun bad = run_cli_bin(base + args);
+    EXPECT_EQ(bad.code, 1) << args;
+    EXPECT_NE(bad.err.find(needle), std::string::npos) << args << ": " << bad.err;
+    EXPECT_FALSE(fs::exists(scratch() / "x.png")) << args;
+  }
 }
