@@ -25,18 +25,11 @@ using bench::split;
 int main(int argc, char** argv) {
   std::string data = AMORTILE_SOURCE_DIR "/data/flights-3m.csv.gz", out = "bench_amort.json";
   std::string plots = "pcp,splom", sizes = "1920x1080", levels = "2,4,8", modes = "isotropic";
-  int cycles = 4;
-  for (int i = 1; i + 1 < argc; i += 2) {
-    std::string k = argv[i], v = argv[i + 1];
-    if (k == "--data") data = v;
-    else if (k == "--plots") plots = v;
-    else if (k == "--sizes") sizes = v;
-    else if (k == "--levels") levels = v;
-    else if (k == "--modes") modes = v;
-    else if (k == "--cycles") cycles = std::stoi(v);
-    else if (k == "--out") out = v;
-    else { std::cerr << "unknown option " << k << "\n"; return 1; }
-  }
+  std::string cycles_s = "4";
+  if (!bench::parse_options(argc, argv, {{"--data", &data}, {"--plots", &plots}, {"--sizes", &sizes}, {"--levels", &levels},
+                                         {"--modes", &modes}, {"--cycles", &cycles_s}, {"--out", &out}}))
+    return 1;
+  const int cycles = std::stoi(cycles_s);
   Table table = load_table(data);
   Runtime rt;
   DeviceTable dt = upload_table(rt, table);

@@ -4,7 +4,7 @@
 //   jump  - from hit to hit with the three-distance return map (L / (sa sb) hits), the map and the
 //           first hit found per segment (Euclid's algorithm and a short walk);
 //   table - the same hits, the map and first hit looked up in the frame's walk table, two segments'
-//           walks interleaved (the default from a minor stride of 3).
+//           walks interleaved (the default).
 // Each round renders every variant on the same isotropic phases; medians per variant and level.
 //   bench_lines [--data PATH] [--size 1920x1080] [--levels 2,3,4,6,8] [--rounds 3] [--phases 4]
 //               [--out bench_lines.json]
@@ -28,17 +28,11 @@ using Clock = std::chrono::steady_clock;
 int main(int argc, char** argv) {
   std::string data = AMORTILE_SOURCE_DIR "/data/flights-3m.csv.gz", size = "1920x1080", levels = "2,3,4,6,8";
   std::string out = "bench_lines.json";
-  int rounds = 3, phases = 4;
-  for (int i = 1; i + 1 < argc; i += 2) {
-    std::string k = argv[i], v = argv[i + 1];
-    if (k == "--data") data = v;
-    else if (k == "--size") size = v;
-    else if (k == "--levels") levels = v;
-    else if (k == "--rounds") rounds = std::stoi(v);
-    else if (k == "--phases") phases = std::stoi(v);
-    else if (k == "--out") out = v;
-    else { std::cerr << "unknown option " << k << "\n"; return 1; }
-  }
+  std::string rounds_s = "3", phases_s = "4";
+  if (!bench::parse_options(argc, argv, {{"--data", &data}, {"--size", &size}, {"--levels", &levels},
+                                         {"--rounds", &rounds_s}, {"--phases", &phases_s}, {"--out", &out}}))
+    return 1;
+  const int rounds = std::stoi(rounds_s), phases = std::stoi(phases_s);
   Table table = load_table(data);
   Runtime rt;
   DeviceTable dt = upload_table(rt, table);

@@ -26,17 +26,11 @@ using bench::split;
 int main(int argc, char** argv) {
   std::string data = AMORTILE_SOURCE_DIR "/data/flights-3m.csv.gz", out = "bench_native.json";
   std::string sizes = "1920x1080,3840x2160", owners = "private,atomic", plots = "pcp,splom";
-  int reps = 3;
-  for (int i = 1; i + 1 < argc; i += 2) {
-    std::string k = argv[i], v = argv[i + 1];
-    if (k == "--data") data = v;
-    else if (k == "--sizes") sizes = v;
-    else if (k == "--reps") reps = std::stoi(v);
-    else if (k == "--owners") owners = v;
-    else if (k == "--plots") plots = v;
-    else if (k == "--out") out = v;
-    else { std::cerr << "unknown option " << k << "\n"; return 1; }
-  }
+  std::string reps_s = "3";
+  if (!bench::parse_options(argc, argv, {{"--data", &data}, {"--sizes", &sizes}, {"--reps", &reps_s}, {"--owners", &owners},
+                                         {"--plots", &plots}, {"--out", &out}}))
+    return 1;
+  const int reps = std::stoi(reps_s);
   auto t0 = Clock::now();
   Table table = load_table(data);
   double load_s = std::chrono::duration<double>(Clock::now() - t0).count();

@@ -1,6 +1,8 @@
 #pragma once
 // Small helpers shared by the benchmarks.
 #include <algorithm>
+#include <iostream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <utility>
@@ -19,6 +21,19 @@ inline std::vector<std::string> split(const std::string& s) {
 // "1920x1080" -> {1920, 1080}
 inline std::pair<int, int> size_of(const std::string& s) {
   return {std::stoi(s.substr(0, s.find('x'))), std::stoi(s.substr(s.find('x') + 1))};
+}
+
+// `--key value` pairs into the named string options; false (with a message) on an unknown key.
+inline bool parse_options(int argc, char** argv, const std::map<std::string, std::string*>& options) {
+  for (int i = 1; i + 1 < argc; i += 2) {
+    auto it = options.find(argv[i]);
+    if (it == options.end()) {
+      std::cerr << "unknown option " << argv[i] << "\n";
+      return false;
+    }
+    *it->second = argv[i + 1];
+  }
+  return true;
 }
 
 inline double median(std::vector<double> v) {

@@ -19,6 +19,6 @@ struct LineWalkTable {
 
 // Entries only where the minor stride is at least min_stride (>= 2; 0: none). Empty (span 0) for a
 // full-rate lattice, where the native walk is already one step per pixel.
-LineWalkTable build_line_walks(const Scene& scene, const Lattice& lat, int min_stride = 3);
+LineWalkTable build_line_walks(const Scene& scene, const Lattice& lat, int min_stride = 2);
 
 }  // namespace amortile

@@ -31,9 +31,10 @@ struct RasterConfig {
   std::size_t workers = 0;        // private images; 0 = the device's compute units
   std::size_t local_size = 1;     // work-group size (must divide workers for Owner::Private)
   std::size_t chunk_rows = 1u << 20;   // rows per launch (progress, and bounded launches)
-  // Width-0 lines on a strided lattice: jump from hit to hit (a walk table) where the minor stride is
-  // at least this, else step every lattice column. 0: never jump.
-  int jump_min_stride = 3;
+  // Width-0 lines on a strided lattice jump from hit to hit. Unclipped PCP segments look their steps
+  // up in the frame's walk table where the minor stride is at least this; 0: no table (each segment
+  // finds its return map itself, as clipped segments always do).
+  int jump_min_stride = 2;
   std::string defines;                 // extra kernel build options (benchmarks of kernel variants)
 };
 
