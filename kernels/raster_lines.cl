@@ -40,29 +40,31 @@ static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, in
     if (i >= 0) AT_ADD(img, i, AT_WEIGHT_ONE);
     return;
   }
-  // Fast path: a full-rate frame (stride 1) with the whole segment inside the image. The minor
+  // Fast path: every lattice column is a sample (minor stride 1: a native frame, or a 1-D mode's
+  // segments along its strided axis) and the whole segment lies inside the image. The minor
   // coordinate stays in range, so the walk is pointer arithmetic with a branch-free error term, split
-  // into four independent chains (steps n, n+1, n+2, n+3 mod 4): the serial error chain, not memory,
-  // limits a single walk on a CPU.
+  // into four independent chains (lattice steps m, m+1, m+2, m+3 mod 4): the serial error chain, not
+  // memory, limits a single walk on a CPU.
   const int b_end = b0 + ib * B;
-  if (sa == 1 && sb == 1 && nlo == n_first && nhi == A && b0 >= 0 && b0 < Hb && b_end >= 0 && b_end < Hb) {
+  if (sb == 1 && nlo == n_first && nhi == A && b0 >= 0 && b0 < Hb && b_end >= 0 && b_end < Hb && A < 16384 &&
+      sa <= 64) {
     const int den1 = 2 * A;
     const int bias = A - (ia > 0 ? 0 : 1);
-    const int dq_a = transposed ? lat.low_w * ia : ia;
+    const int dq_a = transposed ? lat.low_w * ia : ia;     // one lattice step along a
     const int dq_b = transposed ? ib : ib * lat.low_w;
-    const int Q4 = (8 * B) / den1, R4 = (8 * B) % den1;
+    const int Q4 = (8 * B * sa) / den1, R4 = (8 * B * sa) % den1;
     const int dq4 = 4 * dq_a + Q4 * dq_b;
-    const int count = nhi - n + 1;
+    const int count = (nhi - n) / sa + 1;
 #define AT_CHAIN_START(c, q, r)                                                              \
     int r = 0;                                                                               \
     __global uint* q = img;                                                                  \
     {                                                                                        \
-      int nc = n + (c);                                                                      \
+      int nc = n + (c) * sa;                                                                 \
       int num = 2 * B * nc + bias;                                                           \
       int kc = num / den1;                                                                   \
       r = num % den1;                                                                        \
-      int ac = a0 + ia * nc, bc = b0 + ib * kc;                                              \
-      q = img + (transposed ? (ac * lat.low_w + bc) : (bc * lat.low_w + ac));                \
+      int lc = (a0 + ia * nc - pa) / sa, bc = b0 + ib * kc;                                  \
+      q = img + (transposed ? (lc * lat.low_w + bc) : (bc * lat.low_w + lc));                \
     }
 #define AT_CHAIN_STEP(q, r)                                                                  \
     {                                                                                        \
