@@ -39,13 +39,7 @@ int main(int argc, char** argv) {
   for (auto& sz : split(sizes)) {
     auto [W, H] = bench::size_of(sz);
     for (auto& plot : split(plots)) {
-      PlotSpec spec;
-      spec.kind = parse_plot(plot);
-      spec.columns = {"day", "hour", "delay", "distance"};
-      spec.width = W;
-      spec.height = H;
-      spec.margin = 0;
-      SceneBuilder scenes(table, spec);
+      SceneBuilder scenes(table, bench::flights_spec(parse_plot(plot), W, H));
       const Scene scene = scenes.build({});
       for (auto& ls : split(levels))
         for (auto& ms : split(modes)) {

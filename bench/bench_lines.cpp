@@ -37,13 +37,7 @@ int main(int argc, char** argv) {
   Runtime rt;
   DeviceTable dt = upload_table(rt, table);
   auto [W, H] = bench::size_of(size);
-  PlotSpec spec;
-  spec.kind = PlotKind::Pcp;
-  spec.columns = {"day", "hour", "delay", "distance"};
-  spec.width = W;
-  spec.height = H;
-  spec.margin = 0;
-  SceneBuilder scenes(table, spec);
+  SceneBuilder scenes(table, bench::flights_spec(PlotKind::Pcp, W, H));
   const Scene scene = scenes.build({});
   struct Variant { const char* name; int min_stride; const char* defines; };   // defines: kernel variants
   const std::vector<Variant> variants = {{"step", 0, "-DAT_LINES_STEP"}, {"jump", 0, ""}, {"table", 2, ""}};

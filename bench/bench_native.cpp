@@ -37,7 +37,6 @@ int main(int argc, char** argv) {
   Runtime rt;
   DeviceTable dt = upload_table(rt, table);
   std::cerr << "device: " << rt.device_label() << "\nloaded " << table.rows << " rows in " << load_s << " s\n";
-  const std::vector<std::string> cols = {"day", "hour", "delay", "distance"};
   nlohmann::json results = nlohmann::json::array();
   std::map<std::string, std::unique_ptr<RasterPass>> passes;
   for (auto& o : split(owners)) {
@@ -49,12 +48,7 @@ int main(int argc, char** argv) {
   for (auto& sz : split(sizes)) {
     auto [W, H] = bench::size_of(sz);
     for (auto& plot : split(plots)) {
-      PlotSpec spec;
-      spec.kind = parse_plot(plot);
-      spec.columns = cols;
-      spec.width = W;
-      spec.height = H;
-      spec.margin = 0;
+      const PlotSpec spec = bench::flights_spec(parse_plot(plot), W, H);
       Scene scene = build_scene(table, spec);
       std::map<std::string, std::vector<double>> times;
       std::map<std::string, double> fragments;

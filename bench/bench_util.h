@@ -8,6 +8,8 @@
 #include <utility>
 #include <vector>
 
+#include "raster/layout.h"
+
 namespace amortile::bench {
 
 inline std::vector<std::string> split(const std::string& s) {
@@ -34,6 +36,17 @@ inline bool parse_options(int argc, char** argv, const std::map<std::string, std
     *it->second = argv[i + 1];
   }
   return true;
+}
+
+// The benchmarks' scene: flights-3m's day, hour, delay, distance at W x H, no margin.
+inline PlotSpec flights_spec(PlotKind kind, int width, int height) {
+  PlotSpec spec;
+  spec.kind = kind;
+  spec.columns = {"day", "hour", "delay", "distance"};
+  spec.width = width;
+  spec.height = height;
+  spec.margin = 0;
+  return spec;
 }
 
 inline double median(std::vector<double> v) {
