@@ -48,15 +48,19 @@ static inline float at_history_distance(float2 wh, float2 w) {
   return d < INFINITY ? d : INFINITY;
 }
 
+// Both kernels' start: this work-item's native pixel (x, y), index i, and its current sample c.
+#define AT_RECON_PIXEL(p, W, H, x, y, i, c)                                  \
+  const ReconParams p = params[0];                                           \
+  const int W = p.lat.native_w, H = p.lat.native_h;                          \
+  const int x = (int)get_global_id(0), y = (int)get_global_id(1);            \
+  if (x >= W || y >= H) return;                                              \
+  const int i = y * W + x;                                                   \
+  const AtCurrent c = at_current(p, u, near_x, near_y, x, y);
+
 __kernel void reconstruct(__global const ulong* u, __global const ulong* a, __global const float2* ap,
                           __global const ReconParams* params, __global const int2* near_x,
                           __global const int2* near_y, __global ulong* b, __global float2* bp) {
-  const ReconParams p = params[0];
-  const int W = p.lat.native_w, H = p.lat.native_h;
-  const int x = (int)get_global_id(0), y = (int)get_global_id(1);
-  if (x >= W || y >= H) return;
-  const int i = y * W + x;
-  const AtCurrent c = at_current(p, u, near_x, near_y, x, y);
+  AT_RECON_PIXEL(p, W, H, x, y, i, c)
   if (c.is_sample) {
     b[i] = c.uc;
     bp[i] = c.w;
@@ -88,12 +92,7 @@ __kernel void reconstruct(__global const ulong* u, __global const ulong* a, __gl
 __kernel void reconstruct_still(__global const ulong* u, __global ulong* acc, __global float2* pos,
                                 __global const ReconParams* params, __global const int2* near_x,
                                 __global const int2* near_y) {
-  const ReconParams p = params[0];
-  const int W = p.lat.native_w, H = p.lat.native_h;
-  const int x = (int)get_global_id(0), y = (int)get_global_id(1);
-  if (x >= W || y >= H) return;
-  const int i = y * W + x;
-  const AtCurrent c = at_current(p, u, near_x, near_y, x, y);
+  AT_RECON_PIXEL(p, W, H, x, y, i, c)
   if (c.is_sample) {
     acc[i] = c.uc;
     pos[i] = c.w;

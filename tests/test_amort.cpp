@@ -65,6 +65,12 @@ std::size_t count_diff(const std::vector<std::uint64_t>& a, const std::vector<st
   return n;
 }
 
+// A device copy of a host vector (read-write).
+template <class T>
+cl::Buffer on_device(std::vector<T>& v) {
+  return cl::Buffer(rt().context(), CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, v.size() * sizeof(T), v.data());
+}
+
 }  // namespace
 
 TEST(SamplingSequence, MatchesTheDesignNotes) {
@@ -135,9 +141,7 @@ TEST(Reconstruct, KernelEqualsTwinOnRandomInputs) {
     std::vector<std::uint64_t> b_cpu;
     std::vector<WorldPos> bp_cpu;
     reconstruct_cpu(u, a, ap, p, b_cpu, bp_cpu);
-    cl::Buffer U(rt().context(), CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, nl * 8, u.data());
-    cl::Buffer A(rt().context(), CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, n * 8, a.data());
-    cl::Buffer AP(rt().context(), CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, n * 8, ap.data());
+    cl::Buffer U = on_device(u), A = on_device(a), AP = on_device(ap);
     cl::Buffer B(rt().context(), CL_MEM_READ_WRITE, n * 8), BP(rt().context(), CL_MEM_READ_WRITE, n * 8);
     pass.run(U, A, AP, p, B, BP);
     std::vector<std::uint64_t> b(n);
@@ -207,9 +211,7 @@ TEST(Reconstruct, InPlaceStillCameraEqualsTheTwin) {
     std::vector<std::uint64_t> b_cpu;
     std::vector<WorldPos> bp_cpu;
     reconstruct_cpu(u, a, ap, p, b_cpu, bp_cpu);
-    cl::Buffer U(rt().context(), CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, nl * 8, u.data());
-    cl::Buffer A(rt().context(), CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, n * 8, a.data());
-    cl::Buffer AP(rt().context(), CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, n * 8, ap.data());
+    cl::Buffer U = on_device(u), A = on_device(a), AP = on_device(ap);
     pass.run_still(U, A, AP, p);
     std::vector<std::uint64_t> b(n);
     std::vector<WorldPos> bp(n);

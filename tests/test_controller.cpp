@@ -26,7 +26,11 @@ TEST(PaperController, MatchesAHandComputationOfEquations7To12) {
   //  f6 a=3 t=90: t_avg = 90 (frames 4..6), no p update, same decision: stay.
   //  f7 a=3 t=40: t_avg = 77.5, t_exp = 77.5 * 165 / 90 = 142.083: t'_tgt = 100 + 0.1 * 64.583 = 106.458;
   //     |142.083 - 106.458| = 35.63 > |77.5 - 106.458| = 28.96 -> stay.
-  //  f8 a=3 t=10: t_avg = 64, t_exp = 117.333: t'_tgt = 105.333; |12| < |41.33| -> a = 2.
+  //  f8 a=3 t=10: t_avg = 64, t_exp = 117.333: t'_tgt = 105.333; |12| < |41.33| -> a = 2; t_avg_last = 64.
+  //  f9 a=2 t=86: cooldown.
+  //  f10 a=2 t=86: t_avg = 86, a < a_last: p' = 64 / 86 = 0.744186; t_exp = 86 / p = 115.5625 > 100:
+  //     t'_tgt = 100 - 0.1 (86 - 115.5625) = 102.95625; |12.61| < |16.96| -> a = 1 (with the leeway's
+  //     sign flipped, t'_tgt = 97.04 and it would stay).
   ControllerParams p;
   p.target_ms = 100;
   p.cooldown = 2;
@@ -44,6 +48,9 @@ TEST(PaperController, MatchesAHandComputationOfEquations7To12) {
   EXPECT_EQ(c.feed(40), 3);
   EXPECT_EQ(c.feed(10), 2);
   EXPECT_DOUBLE_EQ(c.average(), 64.0);
+  EXPECT_EQ(c.feed(86), 2);
+  EXPECT_EQ(c.feed(86), 1);
+  EXPECT_NEAR(c.prediction(), 64.0 / 86.0, 1e-12);
 }
 
 TEST(PaperController, ClampsPAndLevels) {
