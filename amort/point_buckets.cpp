@@ -44,27 +44,36 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
     up(maps_, scene.maps.data(), scene.maps.size() * sizeof(AxisMap));
     up(edges_, scene.edges.data(), scene.edges.size() * sizeof(float));
     up(panels_, scene.panels.data(), scene.panels.size() * sizeof(PanelDesc));
-    BucketParams bp{};
-    bp.raster.nrows = (at_uint)table.rows;
-    bp.raster.nitems = (at_int)scene.panels.size();
-    bp.raster.lat.stride_x = shape.ax;
-    bp.raster.lat.stride_y = shape.ay;
-    bp.raster.row_begin = 0;
-    bp.raster.row_end = (at_uint)table.rows;
-    bp.bias = kBias;
-    up(params_, &bp, sizeof bp);
+    // One params buffer per table chunk (rows are the chunk's).
+    std::vector<cl::Buffer> params(table.chunk_count());
+    for (std::size_t ci = 0; ci < params.size(); ++ci) {
+      const std::size_t c0 = ci * table.chunk_rows;
+      BucketParams bp{};
+      bp.raster.nrows = (at_uint)std::min(table.chunk_rows, table.rows - c0);
+      bp.raster.nitems = (at_int)scene.panels.size();
+      bp.raster.lat.stride_x = shape.ax;
+      bp.raster.lat.stride_y = shape.ay;
+      bp.raster.row_begin = 0;
+      bp.raster.row_end = bp.raster.nrows;
+      bp.bias = kBias;
+      up(params[ci], &bp, sizeof bp);
+    }
+    // Runs `k` over every row, chunk by chunk.
+    auto over_rows = [&](cl::Kernel& k) {
+      for (std::size_t ci = 0; ci < params.size(); ++ci) {
+        TableChunk c = table.chunk(rt_, ci);
+        k.setArg(0, c.data);
+        k.setArg(1, maps_);
+        k.setArg(2, edges_);
+        k.setArg(3, panels_);
+        k.setArg(4, params[ci]);
+        if (c.rows) rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(round_up(c.rows, 64)), cl::NDRange(64));
+      }
+    };
     std::vector<std::uint32_t> counts(classes + 1, 0);
     cl::Buffer cbuf(rt_.context(), CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, counts.size() * 4, counts.data());
-    const cl::NDRange global(round_up(table.rows, 64)), local(64);   // one work-item per row
-    for (cl::Kernel* k : {&count_, &fill_}) {
-      k->setArg(0, table.data);
-      k->setArg(1, maps_);
-      k->setArg(2, edges_);
-      k->setArg(3, panels_);
-      k->setArg(4, params_);
-    }
     count_.setArg(5, cbuf);
-    rt_.queue().enqueueNDRangeKernel(count_, cl::NullRange, global, local);
+    over_rows(count_);   // one work-item per row
     rt_.queue().enqueueReadBuffer(cbuf, CL_TRUE, 0, counts.size() * 4, counts.data());
     if (counts[classes] != 0) return false;   // a point beyond the 16-bit entry range
     offsets_.assign(classes + 1, 0);
@@ -74,7 +83,7 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
     entries_ = cl::Buffer(rt_.context(), CL_MEM_READ_WRITE, std::max<std::size_t>(4, (std::size_t)offsets_.back() * 4));
     fill_.setArg(5, cur);
     fill_.setArg(6, entries_);
-    rt_.queue().enqueueNDRangeKernel(fill_, cl::NullRange, global, local);
+    over_rows(fill_);
     rt_.queue().finish();
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "bucketing points on " + rt_.device_label());

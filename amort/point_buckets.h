@@ -28,7 +28,7 @@ class PointBuckets {
  private:
   Runtime& rt_;
   cl::Kernel count_, fill_;
-  cl::Buffer entries_, maps_, edges_, panels_, params_;
+  cl::Buffer entries_, maps_, edges_, panels_;
   std::vector<std::uint32_t> offsets_;   // class c holds entries [offsets_[c], offsets_[c + 1])
   Camera camera_;
   LevelShape shape_{0, 0};

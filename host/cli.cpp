@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iomanip>
+#include <limits>
 #include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -60,6 +61,8 @@ const std::vector<OptionSpec>& render_options() {
       {"owner", "auto|private|atomic", "raster kernel shape (default auto: private images on CPUs)"},
       {"workers", "N", "private images / work-items of the raster pass (default: compute units)"},
       {"local-size", "N", "work-group size of the raster pass (default 1)"},
+      {"max-buffer", "BYTES", "largest table buffer (K, M, G suffixes; default: the device's largest allocation)"},
+      {"max-resident", "BYTES", "table bytes kept on the device; a larger table streams through in chunks every frame (default: half the device's memory; 0: always stream)"},
       {"chunk-rows", "N", "rows per raster launch (default 1048576; smaller on devices that need it)"},
       {"amort", "A|auto", "amortize at level A (1..64: frames at 1/A resolution, reconstructed), or auto"},
       {"target-fps", "F", "with --amort auto: the frame rate to hold (frame time = raster + reconstruction)"},
@@ -160,6 +163,26 @@ std::pair<double, double> parse_range(const std::string& opt, const std::string&
   return {lo, hi};
 }
 
+// A byte count: digits with an optional K, M or G (powers of 1024).
+std::size_t parse_bytes(const std::string& opt, const std::string& text) {
+  std::string digits = text;
+  unsigned shift = 0;
+  if (!digits.empty()) {
+    const char u = (char)std::toupper((unsigned char)digits.back());
+    if (u == 'K' || u == 'M' || u == 'G') {
+      shift = u == 'K' ? 10 : u == 'M' ? 20 : 30;
+      digits.pop_back();
+    }
+  }
+  unsigned long long v = 0;
+  auto res = std::from_chars(digits.data(), digits.data() + digits.size(), v);
+  if (digits.empty() || res.ec != std::errc() || res.ptr != digits.data() + digits.size())
+    throw InputError("--" + opt + " '" + text + "' is not a byte count such as 65536, 64K, 512M or 2G");
+  if (v > (std::numeric_limits<std::size_t>::max() >> 31 >> shift))
+    throw InputError("--" + opt + " " + text + " is too large");
+  return (std::size_t)v << shift;
+}
+
 constexpr long long kMaxPixels = 1ll << 28;   // 16384 x 16384
 
 std::pair<int, int> parse_size(const std::string& text) {
@@ -234,6 +257,7 @@ struct RenderJob {
   ShadeOptions shade;
   std::string out, aggregate;
   RasterConfig raster;
+  TableLimits limits;
   std::string owner_name = "auto";
   bool quiet = false;
   bool timings = false;
@@ -335,6 +359,11 @@ RenderJob validate_render(const OptionMap& o) {
   else throw InputError("--owner '" + j.owner_name + "': use auto, private or atomic");
   if (o.count("workers")) j.raster.workers = parse_int("workers", get("workers"), 1, 4096);
   if (o.count("local-size")) j.raster.local_size = parse_int("local-size", get("local-size"), 1, 1024);
+  if (o.count("max-buffer")) {
+    j.limits.max_buffer = parse_bytes("max-buffer", get("max-buffer"));
+    if (j.limits.max_buffer == 0) throw InputError("--max-buffer 0: give at least one row's bytes");
+  }
+  if (o.count("max-resident")) j.limits.max_resident = parse_bytes("max-resident", get("max-resident"));
   if (o.count("chunk-rows")) j.raster.chunk_rows = parse_int("chunk-rows", get("chunk-rows"), 1, 1 << 30);
   j.quiet = o.count("quiet") > 0;
   j.timings = o.count("timings") > 0;
@@ -461,11 +490,13 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err) {
   timer.mark("layout");
   Runtime& rt = session.rt();
   timer.mark("device");
-  std::shared_ptr<DeviceTable> dt = session.device_tables[key];
+  const std::string dkey = key + "#" + std::to_string(j.limits.max_buffer) + "#" + std::to_string(j.limits.max_resident);
+  std::shared_ptr<DeviceTable> dt = session.device_tables[dkey];
   if (!dt) {
     progress.show("uploading " + j.data + " ...");
-    dt = std::make_shared<DeviceTable>(upload_table(rt, *table));
-    session.device_tables[key] = dt;
+    // The Session keeps `table` alive as long as `dt` (a streamed table reads it every frame).
+    dt = std::make_shared<DeviceTable>(upload_table(rt, *table, j.limits));
+    session.device_tables[dkey] = dt;
   }
   std::string pass_key = j.owner_name + "/" + std::to_string(j.raster.workers) + "/" + std::to_string(j.raster.local_size) + "/" + std::to_string(j.raster.chunk_rows);
   auto& pass = session.passes[pass_key];

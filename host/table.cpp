@@ -10,6 +10,9 @@
 //     parses completely as a float32 (std::from_chars, plus an optional leading '+'; "nan", "inf",
 //     "-inf", "infinity" in any case are accepted). Otherwise it is a string column: its values
 //     become codes into the sorted list of its distinct non-empty strings.
+//   * Text is UTF-8. A field or header name with invalid UTF-8, or with a control byte other than
+//     tab, CR and LF (NUL, for one: a binary file read as CSV), is a bad row: an error naming file,
+//     line and column, or skipped with --bad-rows skip (a bad header is always an error).
 //   * A numeric value beyond float32's range is an error (naming file, line and column); one too
 //     small to be represented becomes a signed zero.
 // Line numbers in messages are 1-based, the header being line 1, and name the line where the
@@ -124,6 +127,50 @@ NumResult parse_number(std::string_view s, float& out) {
 }
 
 // ---------------------------------------------------------------------------------------------
+// Bytes
+
+// True when every byte is printable ASCII, tab, CR or LF: nothing further to check (the usual case,
+// found in one fast scan).
+bool plain_ascii(const char* p, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i) {
+    const unsigned char c = (unsigned char)p[i];
+    if (c >= 0x7f || (c < 0x20 && c != '\t' && c != '\n' && c != '\r')) return false;
+  }
+  return true;
+}
+
+// What is wrong with the bytes of a field, or "" when it is valid UTF-8 without control bytes
+// (tab, CR and LF allowed). UTF-8 as RFC 3629: no overlong forms, no surrogates, at most U+10FFFF.
+std::string bad_bytes(std::string_view s) {
+  auto hex = [](unsigned char c) {
+    const char* d = "0123456789abcdef";
+    return std::string("0x") + d[c >> 4] + d[c & 15];
+  };
+  for (std::size_t i = 0; i < s.size();) {
+    const unsigned char c = (unsigned char)s[i];
+    if (c < 0x80) {
+      if ((c < 0x20 && c != '\t' && c != '\n' && c != '\r') || c == 0x7f)
+        return "stray control byte " + hex(c) + " at byte " + std::to_string(i + 1) + " of the field";
+      ++i;
+      continue;
+    }
+    std::size_t len = c >= 0xc2 && c <= 0xdf ? 2 : c >= 0xe0 && c <= 0xef ? 3 : c >= 0xf0 && c <= 0xf4 ? 4 : 0;
+    bool ok = len > 0 && i + len <= s.size();
+    for (std::size_t k = 1; ok && k < len; ++k) ok = ((unsigned char)s[i + k] & 0xc0) == 0x80;
+    if (ok && len >= 3) {
+      const unsigned char d = (unsigned char)s[i + 1];
+      if (c == 0xe0 && d < 0xa0) ok = false;        // overlong
+      if (c == 0xed && d >= 0xa0) ok = false;       // UTF-16 surrogate
+      if (c == 0xf0 && d < 0x90) ok = false;        // overlong
+      if (c == 0xf4 && d >= 0x90) ok = false;       // beyond U+10FFFF
+    }
+    if (!ok) return "invalid UTF-8 (byte " + hex(c) + " at byte " + std::to_string(i + 1) + " of the field)";
+    i += len;
+  }
+  return "";
+}
+
+// ---------------------------------------------------------------------------------------------
 // CSV records
 
 struct CsvError {
@@ -171,13 +218,20 @@ class RecordReader {
     return false;
   }
 
-  // Reads one record into `fields` (views valid until the next call). Call after
-  // skip_blank_lines() returned true. Returns the line the record started on.
-  std::size_t read(std::vector<std::string_view>& fields) {
+  // Reads one record into `fields` (views valid until the next call), keeping at most `keep`
+  // fields (a record of millions of fields costs no memory); fields_read() says how many it had.
+  // Call after skip_blank_lines() returned true. Returns the line the record started on.
+  std::size_t read(std::vector<std::string_view>& fields, std::size_t keep = SIZE_MAX) {
     const std::size_t start_line = line_;
     raw_.clear();
     scratch_.clear();
+    count_ = 0;
     for (;;) {
+      if (raw_.size() > keep) {
+        if (!raw_.back().ptr) scratch_.resize(raw_.back().offset);
+        raw_.pop_back();
+      }
+      ++count_;
       // Leading blanks.
       const char* q = p_;
       while (q < end_ && is_blank(*q)) ++q;
@@ -202,11 +256,13 @@ class RecordReader {
       ++line_;
       break;
     }
+    if (raw_.size() > keep) raw_.pop_back();
     fields.clear();
     for (const RawField& r : raw_)
       fields.emplace_back(r.ptr ? r.ptr : scratch_.data() + r.offset, r.len);
     return start_line;
   }
+  std::size_t fields_read() const { return count_; }
 
  private:
   // `q` is just past the opening quote. Leaves p_ at the character after the field.
@@ -239,8 +295,12 @@ class RecordReader {
     }
     while (q < end_ && is_blank(*q)) ++q;
     if (q < end_ && *q != ',' && *q != '\n' && *q != '\r') {
-      throw CsvError{line_, std::string("unexpected character '") + *q +
-                                "' after a closing quote (a quote inside a quoted field is written \"\")"};
+      const unsigned char u = (unsigned char)*q;
+      const char* d = "0123456789abcdef";
+      throw CsvError{line_, "unexpected character " +
+                                (u >= 0x20 && u < 0x7f ? "'" + std::string(1, *q) + "'"
+                                                       : std::string("0x") + d[u >> 4] + d[u & 15]) +
+                                " after a closing quote (a quote inside a quoted field is written \"\")"};
     }
     p_ = q;
   }
@@ -248,12 +308,15 @@ class RecordReader {
   const char* p_;
   const char* end_;
   std::size_t line_ = 1;
+  std::size_t count_ = 0;
   std::vector<RawField> raw_;
   std::string scratch_;
 };
 
 // ---------------------------------------------------------------------------------------------
 // CSV columns
+
+constexpr std::size_t kMaxColumns = std::size_t(1) << 20;
 
 constexpr std::uint32_t kNoCode = std::numeric_limits<std::uint32_t>::max();
 constexpr std::size_t kMaxCategories = std::size_t(1) << 24;  // codes stay exact in float32
@@ -282,7 +345,7 @@ std::string column_label(const std::string& name, std::size_t index) {
 // updated, and the pass must be repeated.
 bool csv_pass(const char* data, std::size_t size, const RecordReader& body, const std::string& source,
               const LoadOptions& options, const std::vector<std::string>& names, std::vector<bool>& string_cols,
-              std::size_t row_hint, Table& table) {
+              std::size_t row_hint, bool check_bytes, Table& table) {
   const std::size_t ncols = names.size();
   std::vector<ColumnState> cols(ncols);
   std::deque<std::string> owned;  // string values unescaped from quoted fields
@@ -303,18 +366,34 @@ bool csv_pass(const char* data, std::size_t size, const RecordReader& body, cons
   while (reader.skip_blank_lines()) {
     std::size_t line;
     try {
-      line = reader.read(fields);
+      line = reader.read(fields, ncols);
     } catch (CsvError& e) {
       throw InputError(csv_where(source, e.line) + e.what);
     }
-    if (fields.size() != ncols) {
+    if (reader.fields_read() != ncols) {
       if (options.bad_rows == BadRows::Skip) {
         ++skipped;
         continue;
       }
       throw InputError(csv_where(source, line) + "expected " + std::to_string(ncols) + " fields, found " +
-                       std::to_string(fields.size()) +
+                       std::to_string(reader.fields_read()) +
                        " (use the option to skip bad rows to drop such rows)");
+    }
+    if (check_bytes) {
+      std::string bad;
+      std::size_t bad_col = 0;
+      for (std::size_t c = 0; c < ncols && bad.empty(); ++c) {
+        bad = bad_bytes(fields[c]);
+        bad_col = c;
+      }
+      if (!bad.empty()) {
+        if (options.bad_rows == BadRows::Skip) {
+          ++skipped;
+          continue;
+        }
+        throw InputError(csv_where(source, line) + column_label(names[bad_col], bad_col) + ": " + bad +
+                         " (use the option to skip bad rows to drop such rows)");
+      }
     }
     for (std::size_t c = 0; c < ncols; ++c) {
       ColumnState& col = cols[c];
@@ -722,13 +801,22 @@ Table parse_csv(const char* data, std::size_t size, const std::string& source, c
   std::vector<std::string_view> header_fields;
   std::size_t header_line;
   try {
-    header_line = header_reader.read(header_fields);
+    header_line = header_reader.read(header_fields, kMaxColumns);
   } catch (CsvError& e) {
     throw InputError(csv_where(source, e.line) + e.what);
   }
+  if (header_reader.fields_read() > kMaxColumns)
+    throw InputError(csv_where(source, header_line) + "the header has " + std::to_string(header_reader.fields_read()) +
+                     " fields, more than the " + std::to_string(kMaxColumns) + " columns a table may have");
+  const bool check_bytes = !plain_ascii(data + start, size - start);
   std::vector<std::string> names;
   names.reserve(header_fields.size());
   for (std::size_t i = 0; i < header_fields.size(); ++i) {
+    if (check_bytes) {
+      std::string bad = bad_bytes(header_fields[i]);
+      if (!bad.empty())
+        throw InputError(csv_where(source, header_line) + "header field " + std::to_string(i + 1) + ": " + bad);
+    }
     if (header_fields[i].empty())
       names.push_back("column_" + std::to_string(i + 1));
     else
@@ -751,7 +839,7 @@ Table parse_csv(const char* data, std::size_t size, const std::string& source, c
   const std::size_t row_hint =
       std::size_t(std::count(data + start, data + size, '\n')) + 1;
   std::vector<bool> string_cols(names.size(), false);
-  while (!csv_pass(data, size, header_reader, source, options, names, string_cols, row_hint, table)) {
+  while (!csv_pass(data, size, header_reader, source, options, names, string_cols, row_hint, check_bytes, table)) {
   }
   return table;
 }

@@ -15,23 +15,75 @@ Lattice native_lattice(int width, int height) {
   return l;
 }
 
-DeviceTable upload_table(Runtime& rt, const Table& table) {
+namespace {
+// Writes rows [row0, row0 + rows) of every column into `buf` (column-major within the chunk).
+void write_rows(Runtime& rt, const cl::Buffer& buf, const Table& table, std::size_t row0, std::size_t rows) {
+  for (std::size_t c = 0; c < table.columns.size(); ++c)
+    if (rows)
+      rt.queue().enqueueWriteBuffer(buf, CL_FALSE, c * rows * sizeof(float), rows * sizeof(float),
+                                    table.columns[c].values.data() + row0);
+}
+
+bool out_of_memory(cl_int code) {
+  return code == CL_MEM_OBJECT_ALLOCATION_FAILURE || code == CL_OUT_OF_RESOURCES || code == CL_OUT_OF_HOST_MEMORY ||
+         code == CL_INVALID_BUFFER_SIZE;
+}
+}  // namespace
+
+TableChunk DeviceTable::chunk(Runtime& rt, std::size_t i) const {
+  if (!streamed) return chunks.at(i);
+  TableChunk c = chunks.at(0);
+  c.row0 = i * chunk_rows;
+  c.rows = std::min(chunk_rows, rows - c.row0);
+  write_rows(rt, c.data, *host, c.row0, c.rows);
+  return c;
+}
+
+DeviceTable upload_table(Runtime& rt, const Table& table, const TableLimits& limits) {
   DeviceTable t;
   t.rows = table.rows;
   t.columns = table.columns.size();
-  std::size_t bytes = std::max<std::size_t>(1, t.rows * t.columns) * sizeof(float);
-  if (bytes > rt.max_alloc())
-    throw DeviceError("the table (" + std::to_string(bytes >> 20) + " MiB) exceeds the largest buffer " +
-                      rt.device_label() + " allows (" + std::to_string(rt.max_alloc() >> 20) +
-                      " MiB); use fewer rows or another --device");
+  t.host = &table;
+  const std::size_t row_bytes = std::max<std::size_t>(1, t.columns) * sizeof(float);
+  const std::size_t max_buffer = limits.max_buffer ? std::min(limits.max_buffer, rt.max_alloc()) : rt.max_alloc();
+  if (max_buffer < row_bytes)
+    throw InputError("--max-buffer: a table buffer of " + std::to_string(max_buffer) + " bytes cannot hold one row of " +
+                     std::to_string(t.columns) + " columns (" + std::to_string(row_bytes) + " bytes)");
+  t.chunk_rows = std::max<std::size_t>(1, std::min(t.rows, max_buffer / row_bytes));
+  const std::size_t total = std::max<std::size_t>(1, t.rows) * row_bytes;
+  const std::size_t resident = limits.max_resident == SIZE_MAX ? rt.global_mem() / 2 : limits.max_resident;
+  auto make_chunk = [&](std::size_t row0, std::size_t rows) {
+    TableChunk c;
+    c.row0 = row0;
+    c.rows = rows;
+    c.data = cl::Buffer(rt.context(), CL_MEM_READ_ONLY, std::max<std::size_t>(1, rows) * row_bytes);
+    return c;
+  };
   try {
-    t.data = cl::Buffer(rt.context(), CL_MEM_READ_ONLY, bytes);
-    for (std::size_t c = 0; c < t.columns; ++c)
-      if (t.rows)
-        rt.queue().enqueueWriteBuffer(t.data, CL_FALSE, c * t.rows * sizeof(float), t.rows * sizeof(float),
-                                      table.columns[c].values.data());
+    if (total <= resident) {
+      try {
+        for (std::size_t i = 0; i < t.chunk_count(); ++i) {
+          const std::size_t row0 = i * t.chunk_rows;
+          t.chunks.push_back(make_chunk(row0, std::min(t.chunk_rows, t.rows - std::min(t.rows, row0))));
+          write_rows(rt, t.chunks.back().data, table, row0, t.chunks.back().rows);
+        }
+        rt.queue().finish();
+        return t;
+      } catch (const cl::Error& e) {
+        if (!out_of_memory(e.err())) throw;
+        // The device cannot hold the whole table after all: stream it.
+        t.chunks.clear();
+        rt.queue().finish();
+      }
+    }
+    t.streamed = true;
+    t.chunks.push_back(make_chunk(0, t.chunk_rows));
     rt.queue().finish();
   } catch (const cl::Error& e) {
+    if (out_of_memory(e.err()))
+      throw DeviceError(rt.device_label() + " is out of memory for even one table chunk of " +
+                        std::to_string(t.chunk_rows * row_bytes >> 20) +
+                        " MiB; give a smaller --max-buffer or use another --device");
     rethrow_cl_error(e, "uploading the table to " + rt.device_label());
   }
   return t;
@@ -159,14 +211,12 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
 
     RasterParams p{};
     p.lat = lat;
-    p.nrows = (at_uint)table.rows;
     p.nitems = points ? (at_int)scene.panels.size() : (at_int)scene.axes.size();
     p.size = scene.size;
     p.cat_column = cat_column;
     p.cat_code = cat_code;
     cl::Kernel& k = points ? points_ : lines_;
-    int a = 0;
-    k.setArg(a++, table.data);
+    int a = 1;   // 0: the table chunk, set per launch below
     if (points) {
       k.setArg(a++, maps_);
       k.setArg(a++, edges_);
@@ -204,18 +254,30 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
     reduce_.setArg(1, (cl_uint)images);
     reduce_.setArg(2, (cl_ulong)n);
     reduce_.setArg(4, u_);
+    // Launches never straddle a table chunk; row_begin / row_end / nrows are the chunk's.
     std::vector<RasterParams> launches;
-    for (std::size_t r0 = 0; r0 < table.rows || launches.empty(); r0 += chunk) {
-      p.row_begin = (at_uint)r0;
-      p.row_end = (at_uint)std::min(table.rows, r0 + chunk);
-      launches.push_back(p);
+    std::vector<std::size_t> launch_chunk;
+    for (std::size_t ci = 0; ci < table.chunk_count(); ++ci) {
+      const std::size_t c0 = ci * table.chunk_rows, crows = std::min(table.chunk_rows, table.rows - std::min(table.rows, c0));
+      p.nrows = (at_uint)crows;
+      for (std::size_t r0 = 0; r0 < crows || r0 == 0; r0 += chunk) {
+        p.row_begin = (at_uint)r0;
+        p.row_end = (at_uint)std::min(crows, r0 + chunk);
+        launches.push_back(p);
+        launch_chunk.push_back(ci);
+        if (crows == 0) break;
+      }
     }
     rt_.queue().finish();   // params_ may still be read by the last frame's launches
     upload(rt_, params_, launches);
     k.setArg(params_arg, params_);
-    bool first = true;
+    TableChunk current;
     for (std::size_t li = 0; li < launches.size(); ++li) {
       const std::size_t r0 = launches[li].row_begin, r1 = launches[li].row_end;
+      if (li == 0 || launch_chunk[li] != launch_chunk[li - 1]) {
+        current = table.chunk(rt_, launch_chunk[li]);
+        k.setArg(0, current.data);
+      }
       k.setArg(launch_arg, (cl_uint)li);
       std::size_t global, local;
       if (owner_ == Owner::Atomic) {
@@ -226,12 +288,11 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
         global = workers_;
       }
       if (r1 > r0) rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(global), cl::NDRange(local));
-      reduce_.setArg(3, (cl_uint)(first ? 0 : 1));
+      reduce_.setArg(3, (cl_uint)(li == 0 ? 0 : 1));
       rt_.queue().enqueueNDRangeKernel(reduce_, cl::NullRange, cl::NDRange(round_up(n, 256)), cl::NDRange(256));
-      first = false;
       if (progress && table.rows) {
         rt_.queue().finish();
-        progress(double(r1) / double(table.rows));
+        progress(double(current.row0 + r1) / double(table.rows));
       }
     }
   } catch (const cl::Error& e) {

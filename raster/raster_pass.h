@@ -2,6 +2,7 @@
 // The device raster pass: table columns on the device, a scene and a lattice in, the lattice
 // accumulation U (low_w x low_h, 64-bit fixed point) out.
 #include <cstdint>
+#include <cstddef>
 #include <functional>
 #include <string>
 #include <vector>
@@ -13,12 +14,33 @@
 
 namespace amortile {
 
-// The table's columns on the device, column c at offset c * rows (float32).
-struct DeviceTable {
-  cl::Buffer data;
-  std::size_t rows = 0, columns = 0;
+// How much of a table may live on the device at once. A table goes up in chunks of whole rows, each
+// chunk one buffer no larger than max_buffer; when the whole table is larger than max_resident (or
+// the device refuses to hold it), only one chunk's buffer exists and every render streams the
+// chunks through it. Accumulation is integer and additive, so the result is the same bits either way.
+struct TableLimits {
+  std::size_t max_buffer = 0;                // bytes per chunk; 0 = the device's largest allocation
+  std::size_t max_resident = SIZE_MAX;       // bytes kept on the device; SIZE_MAX = half its memory
 };
-DeviceTable upload_table(Runtime& rt, const Table& table);
+
+// One chunk: rows [row0, row0 + rows) of every column, column c at offset c * rows (float32).
+struct TableChunk {
+  cl::Buffer data;
+  std::size_t row0 = 0, rows = 0;
+};
+
+struct DeviceTable {
+  std::size_t rows = 0, columns = 0;
+  std::size_t chunk_rows = 0;        // rows per chunk (the last may hold fewer)
+  bool streamed = false;             // one staging buffer, refilled by each render
+  const Table* host = nullptr;       // streamed tables read their chunks from here (must outlive this)
+  std::vector<TableChunk> chunks;    // resident: every chunk; streamed: the staging buffer
+  std::size_t chunk_count() const { return rows == 0 ? 1 : (rows + chunk_rows - 1) / chunk_rows; }
+  // Chunk i on the device. Streamed, its rows are written into the staging buffer first, on rt's
+  // in-order queue: the kernels enqueued before have read the last chunk, those after read this one.
+  TableChunk chunk(Runtime& rt, std::size_t i) const;
+};
+DeviceTable upload_table(Runtime& rt, const Table& table, const TableLimits& limits = {});
 
 enum class Owner {
   Auto,      // per device type: private images on a CPU, atomics on a GPU with 64-bit atomics

@@ -396,13 +396,18 @@ TEST(Amortizer, PanWithWorldAnchoredPhaseIsExactWhereverSeenLongEnough) {
 
 TEST(Amortizer, PointBucketsDrawExactlyTheLatticeFrame) {
   Fixture f(flights_rows(20000), spec_of("splom", 211, 143, 1.0f));
-  PointBuckets buckets(rt());
+  PointBuckets buckets(rt()), streamed_buckets(rt());
+  // The same table streamed through the device in chunks of 3000 rows buckets the same points.
+  DeviceTable streamed = upload_table(rt(), f.table, {3000 * f.table.columns.size() * sizeof(float), 0});
+  ASSERT_TRUE(streamed.streamed);
   for (auto [a, m] : std::vector<std::pair<int, Mode>>{{2, Mode::Isotropic}, {3, Mode::Horizontal}, {5, Mode::Vertical}}) {
     LevelShape shape = level_shape(a, m);
     Camera built;
     built.pan(3, -2);
     ASSERT_TRUE(buckets.build(f.dt, f.scenes.build(built), built, shape));
+    ASSERT_TRUE(streamed_buckets.build(streamed, f.scenes.build(built), built, shape));
     EXPECT_GT(buckets.entries(), 50000u);
+    EXPECT_EQ(streamed_buckets.entries(), buckets.entries());
     for (Camera cam : {built, [&] { Camera c = built; c.pan(-7, 5); return c; }()}) {
       ASSERT_TRUE(buckets.serves(cam, shape));
       for (auto [px, py] : sampling_sequence(shape.ax, shape.ay)) {
@@ -410,7 +415,11 @@ TEST(Amortizer, PointBucketsDrawExactlyTheLatticeFrame) {
         const cl::Buffer& u = buckets.render(f.pass, cam, lat);
         std::vector<std::uint64_t> got((std::size_t)lat.low_w * lat.low_h);
         rt().queue().enqueueReadBuffer(u, CL_TRUE, 0, got.size() * 8, got.data());
-        EXPECT_EQ(count_diff(got, f.pass.render(f.dt, f.scenes.build(cam), lat)), 0u) << a << " " << px << "," << py;
+        const auto want = f.pass.render(f.dt, f.scenes.build(cam), lat);
+        EXPECT_EQ(count_diff(got, want), 0u) << a << " " << px << "," << py;
+        const cl::Buffer& us = streamed_buckets.render(f.pass, cam, lat);
+        rt().queue().enqueueReadBuffer(us, CL_TRUE, 0, got.size() * 8, got.data());
+        EXPECT_EQ(count_diff(got, want), 0u) << "streamed " << a << " " << px << "," << py;
       }
     }
     Camera zoomed = built;

@@ -107,6 +107,11 @@ TEST(CliErrors, EveryBadInputNamesTheProblemExitsNonZeroAndWritesNothing) {
       {"render " + iris + " --size 640", "", 1, {"--size", "WIDTHxHEIGHT"}},
       {"render " + iris + " --size 100000x100000", "", 1, {"--size", "pixels"}},
       {"render " + iris + " --how sqrt", "", 1, {"sqrt"}},
+      {"render " + iris + " --max-buffer 0", "", 1, {"--max-buffer 0"}},
+      {"render " + iris + " --max-buffer 12Q", "", 1, {"--max-buffer '12Q'", "byte count"}},
+      {"render " + iris + " --max-buffer 99999999999G", "", 1, {"--max-buffer", "too large"}},
+      {"render " + iris + " --max-buffer 19", "", 1, {"--max-buffer", "one row"}},
+      {"render " + iris + " --max-resident -1", "", 1, {"--max-resident '-1'"}},
       {"render " + iris + " --cmap rainbowz", "", 1, {"rainbowz"}},
       {"render " + iris + " --background purplish", "", 1, {"purplish"}},
       {"render --data " + kData + "iris.csv --plot hexbin --columns a,b", "", 1, {"hexbin", "scatter, splom or pcp"}},
@@ -243,6 +248,14 @@ TEST(CliAmortized, FramesLogAndLastFrameEqualNative) {
   CliRun n = run_cli_bin(base + " --aggregate nat.npy");
   ASSERT_EQ(n.code, 0) << n.err;
   EXPECT_TRUE(slurp(scratch() / "am.npy") == slurp(scratch() / "nat.npy"));   // a² = 4 frames: exact
+  // The table in 64 KiB chunks streamed through the device every frame: the same bits, native and
+  // amortized.
+  for (const char* amort : {"", " --amort 2"}) {
+    fs::remove(scratch() / "st.npy");
+    CliRun st = run_cli_bin(base + amort + " --max-buffer 64K --max-resident 0 --aggregate st.npy");
+    ASSERT_EQ(st.code, 0) << st.err;
+    EXPECT_TRUE(slurp(scratch() / "st.npy") == slurp(scratch() / "nat.npy")) << amort;
+  }
   for (int f = 0; f < 4; ++f) EXPECT_TRUE(fs::exists(scratch() / "fr" / ("f0" + std::to_string(f) + ".png"))) << f;
   EXPECT_FALSE(fs::exists(scratch() / "fr" / "f04.png"));
   std::istringstream log(slurp(scratch() / "am.csv"));

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 
+#include "host/error.h"
 #include "host/cl_runtime.h"
 #include "host/table.h"
 #include "raster/layout.h"
@@ -355,4 +356,76 @@ TEST(Overflow, EighteenMillionPointsInOnePixel) {
   EXPECT_EQ(u[0 * 2 + 1], (std::uint64_t)n * AT_WEIGHT_ONE);
   EXPECT_EQ(to_coverage(u)[1], 18000000.0f);
   EXPECT_EQ(u[0] + u[2] + u[3], 0u);
+}
+
+// A table larger than a buffer goes up in chunks; one larger than the resident budget streams
+// through one staging buffer every render. Both give the unchunked bits, which are the CPU twin's.
+TEST(ChunkedTable, ChunksAndStreamingGiveTheUnchunkedBits) {
+  const Table& t = flights_with_nan();
+  const std::size_t row_bytes = t.columns.size() * sizeof(float);
+  struct Limits { std::size_t buffer, resident; bool streamed; std::size_t chunks; };
+  // 7777 rows per chunk (13 chunks, the last short), a chunk of one row's bytes more than 40000
+  // rows (3 chunks), and the same two streamed.
+  const std::vector<Limits> limits = {
+      {7777 * row_bytes + row_bytes - 1, SIZE_MAX, false, (t.rows + 7776) / 7777},
+      {40000 * row_bytes, SIZE_MAX, false, 3},
+      {7777 * row_bytes, 0, true, (t.rows + 7776) / 7777},
+      {40000 * row_bytes, t.rows * row_bytes - 1, true, 3},
+  };
+  std::vector<PlotSpec> specs;
+  for (PlotKind kind : {PlotKind::Scatter, PlotKind::Splom, PlotKind::Pcp})
+    for (float size : {0.0f, 1.0f, 2.5f}) {
+      // Discs on a scatter, 1-pixel points on a SPLOM, aliased and anti-aliased lines.
+      if (kind == PlotKind::Scatter && size != 2.5f) continue;
+      if (kind == PlotKind::Splom && size != 1.0f) continue;
+      if (kind == PlotKind::Pcp && size > 1.0f) continue;
+      PlotSpec spec;
+      spec.kind = kind;
+      spec.columns = kind == PlotKind::Scatter ? std::vector<std::string>{"distance", "delay"}
+                                               : std::vector<std::string>{"day", "hour", "delay", "distance"};
+      spec.width = 211;
+      spec.height = 97;
+      if (kind == PlotKind::Pcp) {
+        spec.line_width = size;
+      } else {
+        spec.point_size = size;
+      }
+      specs.push_back(spec);
+    }
+  RasterConfig cfg;
+  cfg.chunk_rows = 5000;   // launches inside chunks too
+  RasterPass pass(rt(), cfg);
+  std::vector<std::vector<std::uint64_t>> wholes;
+  for (const PlotSpec& spec : specs) {
+    Scene s = build_scene(t, spec);
+    const Lattice lat = native_lattice(spec.width, spec.height);
+    wholes.push_back(pass.render(on_device(t), s, lat));
+    std::uint64_t sum = 0;
+    for (auto v : wholes.back()) sum += v;
+    EXPECT_GT(sum, 0u);
+    // The anti-aliased PCP twin is slow on 100k rows; the unchunked render equals it elsewhere.
+    if (!(spec.kind == PlotKind::Pcp && spec.line_width > 0)) {
+      EXPECT_EQ(count_diff(wholes.back(), raster_cpu(t, s, lat)), 0u) << (int)spec.kind;
+    }
+  }
+  for (const Limits& l : limits) {
+    DeviceTable dt = upload_table(rt(), t, {l.buffer, l.resident});
+    EXPECT_EQ(dt.streamed, l.streamed);
+    EXPECT_EQ(dt.chunk_count(), l.chunks);
+    EXPECT_EQ(dt.chunks.size(), l.streamed ? 1u : l.chunks);
+    for (std::size_t i = 0; i < specs.size(); ++i) {
+      const PlotSpec& spec = specs[i];
+      Scene s = build_scene(t, spec);
+      const Lattice lat = native_lattice(spec.width, spec.height);
+      EXPECT_EQ(count_diff(pass.render(dt, s, lat), wholes[i]), 0u)
+          << "kind " << (int)spec.kind << " size " << spec.point_size << "/" << spec.line_width << " buffer "
+          << l.buffer << " resident " << l.resident;
+      // Twice in a row: a streamed table refills its staging buffer.
+      if (dt.streamed) {
+        EXPECT_EQ(count_diff(pass.render(dt, s, lat), wholes[i]), 0u);
+      }
+    }
+  }
+  // A buffer too small for one row is refused up front.
+  EXPECT_THROW(upload_table(rt(), t, {row_bytes - 1, SIZE_MAX}), InputError);
 }

@@ -307,6 +307,114 @@ TEST(TableCsv, OutOfRangeNumber) {
   EXPECT_EQ(t.column("a").categories, (std::vector<std::string>{"1e50", "foo"}));
 }
 
+TEST(TableCsv, Utf8IsCheckedAndStrayBytesAreBadRows) {
+  // Valid UTF-8 of every length is text: two-, three- and four-byte sequences.
+  Table ok = csv("a,b\n1,caf\xc3\xa9\n2,\xe6\x97\xa5\n3,\xf0\x9f\x98\x80\n4,tab\there\n");
+  EXPECT_EQ(ok.column("b").categories,
+            (std::vector<std::string>{"caf\xc3\xa9", "tab\there", "\xe6\x97\xa5", "\xf0\x9f\x98\x80"}));
+  struct Case { std::string field, says; };
+  const std::vector<Case> cases = {
+      {"x\xff", "invalid UTF-8 (byte 0xff at byte 2"},
+      {"\xc0\xaf", "invalid UTF-8 (byte 0xc0"},             // overlong '/'
+      {"\xe0\x80\xaf", "invalid UTF-8 (byte 0xe0"},         // overlong, three bytes
+      {"\xed\xa0\x80", "invalid UTF-8 (byte 0xed"},         // a UTF-16 surrogate
+      {"\xf4\x90\x80\x80", "invalid UTF-8 (byte 0xf4"},     // above U+10FFFF
+      {"ab\xe2\x82", "invalid UTF-8 (byte 0xe2 at byte 3"}, // cut short
+      {"\x80", "invalid UTF-8 (byte 0x80 at byte 1"},       // a lone continuation byte
+      {std::string("1\0" "2", 3), "stray control byte 0x00 at byte 2"},
+      {"\x1b[31m", "stray control byte 0x1b"},
+      {"x\x7f", "stray control byte 0x7f"},
+  };
+  for (const Case& c : cases) {
+    const std::string text = "a,b\n1,fine\n2," + c.field + "\n3,also\n";
+    expect_input_error([&] { csv(text); }, {"t.csv:3: column 'b' (2): " + c.says});
+    // Skipped whole: no column holds a value of the bad row.
+    LoadOptions skip;
+    skip.bad_rows = BadRows::Skip;
+    Table t = csv(text, "t.csv", skip);
+    EXPECT_EQ(t.rows, 2u) << c.says;
+    EXPECT_EQ(t.skipped_rows, 1u);
+    EXPECT_EQ(t.column("a").values, (std::vector<float>{1, 3}));
+    EXPECT_EQ(t.column("b").categories, (std::vector<std::string>{"also", "fine"}));
+  }
+  // In a column that is otherwise numeric, too; and in the header, always an error.
+  expect_input_error([] { csv("a,b\n1,2\n3,4\xff\n"); }, {"t.csv:3: column 'b' (2): invalid UTF-8"});
+  expect_input_error([] { csv("a,b\xfe\n1,2\n"); }, {"t.csv:1: header field 2: invalid UTF-8 (byte 0xfe"});
+  // After a closing quote, an unprintable byte is shown in hex.
+  expect_input_error([] { csv("a\n\"x\"\x01\n"); }, {"t.csv:2: unexpected character 0x01 after a closing quote"});
+  // Bytes of a binary file: a clear error, never a crash (the fuzzer covers the rest).
+  std::string binary;
+  std::uint32_t x = 12345;
+  for (int i = 0; i < 4096; ++i) {
+    x = x * 1664525u + 1013904223u;
+    binary += (char)(x >> 24);
+  }
+  const std::string msg = csv_error("a,b\n" + binary);
+  EXPECT_EQ(msg.rfind("t.csv:", 0), 0u) << msg;
+}
+
+TEST(TableCsv, TenThousandColumns) {
+  const int n = 10000;
+  std::string text;
+  for (int c = 0; c < n; ++c) {
+    text += c ? ",c" : "c";
+    text += std::to_string(c);
+  }
+  text += "\n";
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < n; ++c) {
+      if (c) text += ",";
+      text += std::to_string(c * 10 + r);
+    }
+    text += "\n";
+  }
+  Table t = csv(text);
+  ASSERT_EQ(t.columns.size(), (std::size_t)n);
+  EXPECT_EQ(t.rows, 3u);
+  EXPECT_EQ(t.column("c0").values, (std::vector<float>{0, 1, 2}));
+  EXPECT_EQ(t.column("c9999").values, (std::vector<float>{99990, 99991, 99992}));
+  EXPECT_EQ(t.column_index("c5000"), 5000u);
+  // One field short in the last row, at the end of 10,000.
+  text.erase(text.rfind(','));
+  text += "\n";
+  expect_input_error([&] { csv(text); }, {"t.csv:4: expected 10000 fields, found 9999"});
+}
+
+TEST(TableCsv, HundredMegabyteLines) {
+  const std::size_t big = std::size_t(100) << 20;
+  // One quoted field of 100 MB (with a comma inside) is one string.
+  {
+    std::string text = "a,b\n\"";
+    text.append(big, 'x');
+    text[text.size() - big / 2] = ',';
+    text += "\",1\n\"y\",2\n";
+    Table t = csv(text);
+    EXPECT_EQ(t.rows, 2u);
+    ASSERT_EQ(t.column("a").categories.size(), 2u);
+    EXPECT_EQ(t.column("a").categories[0].size(), big);
+    EXPECT_EQ(t.column("b").values, (std::vector<float>{1, 2}));
+  }
+  // A line of 50 million fields in a 2-column table: counted, not kept, and named in the error.
+  {
+    std::string text = "a,b\n1,2\n";
+    text.reserve(text.size() + big + 2);
+    for (std::size_t i = 0; i < big / 2; ++i) text += "1,";
+    text += "1\n";
+    expect_input_error([&] { csv(text); }, {"t.csv:3: expected 2 fields, found 52428801"});
+    LoadOptions skip;
+    skip.bad_rows = BadRows::Skip;
+    Table t = csv(text, "t.csv", skip);
+    EXPECT_EQ(t.rows, 1u);
+    EXPECT_EQ(t.skipped_rows, 1u);
+  }
+  // A 100 MB header of empty names: more columns than a table may have.
+  {
+    std::string text(big, ',');
+    text += "\n";
+    expect_input_error([&] { csv(text); }, {"t.csv:1: the header has 104857601 fields, more than the 1048576"});
+  }
+}
+
 TEST(TableCsv, UnknownColumn) {
   Table t = csv("a,b\n1,2\n", "cols.csv");
   expect_input_error([&] { t.column_index("z"); }, {"unknown column 'z' in cols.csv; it has: a, b"});
