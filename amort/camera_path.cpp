@@ -13,13 +13,14 @@ std::vector<CameraStep> parse_camera_path(const std::string& text, const std::st
   nlohmann::json doc;
   try {
     doc = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {   // parse errors, and numbers beyond a double
     throw InputError("camera path '" + source + "' is not valid JSON: " + e.what());
   }
   if (!doc.is_array())
     throw InputError("camera path '" + source + "' must be a list of steps like [{\"frames\": 16, \"pan_px\": [4, 0]}]");
   std::vector<CameraStep> steps;
   long total = 0;
+  double log_zoom = 0;   // the camera's zoom after the steps so far, as a natural log
   for (std::size_t i = 0; i < doc.size(); ++i) {
     const auto& s = doc[i];
     const std::string where = "camera path '" + source + "', step " + std::to_string(i);
@@ -54,6 +55,12 @@ std::vector<CameraStep> parse_camera_path(const std::string& text, const std::st
     total += c.frames;
     if (total > kMaxFrames)
       throw InputError("camera path '" + source + "' has more than " + std::to_string(kMaxFrames) + " frames");
+    // The zoom compounds frame by frame: bound it where the layout's coordinates stay meaningful.
+    log_zoom += (double)c.frames * std::log(c.zoom);
+    if (std::abs(log_zoom) > std::log(kMaxTotalZoom))
+      throw InputError(where + ": by its last frame (frame " + std::to_string(total - 1) + ") the camera has zoomed " +
+                       (log_zoom > 0 ? "in" : "out") + " beyond " + std::to_string((long)kMaxTotalZoom) +
+                       "x; use fewer frames or a zoom nearer 1");
     steps.push_back(c);
   }
   return steps;

@@ -17,6 +17,7 @@ struct CameraStep {
 };
 
 constexpr long kMaxFrames = 100000;
+constexpr double kMaxTotalZoom = 1e6;   // the camera's zoom stays within [1e-6, 1e6]
 
 // Throws InputError naming `source`, the step and the field.
 std::vector<CameraStep> parse_camera_path(const std::string& json_text, const std::string& source, int width,

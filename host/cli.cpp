@@ -214,6 +214,11 @@ void check_output_path(const std::string& opt, const std::string& path, const st
   std::error_code ec;
   if (!std::filesystem::is_directory(dir, ec))
     throw InputError("--" + opt + " '" + path + "': folder '" + dir.string() + "' does not exist; create it first");
+  try {
+    check_writable(path);
+  } catch (const InputError& e) {
+    throw InputError("--" + opt + ": " + e.what());
+  }
 }
 
 // ---- the render command ----------------------------------------------------------------------
@@ -575,7 +580,7 @@ int run_batch(const std::string& path, const OptionMap& global, std::ostream& er
   nlohmann::json doc;
   try {
     doc = nlohmann::json::parse(f);
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {
     throw InputError("batch file '" + path + "' is not valid JSON: " + e.what());
   }
   if (doc.is_object() && doc.contains("jobs")) doc = doc["jobs"];

@@ -54,8 +54,10 @@ class AtomicFile {
     if (!fs::is_directory(st))
       throw InputError("cannot write " + in_quotes(target) + ": " + in_quotes(dir_shown) + " is not a folder");
     static std::atomic<unsigned> counter{0};
-    const std::string name = "." + t.stem().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
-                             std::to_string(counter++) + t.extension().string();
+    std::string name = ".";   // appended piece by piece: GCC 12 warns (-Wrestrict, wrongly) on "." + string
+    name += t.stem().string();
+    name += ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(counter++);
+    name += t.extension().string();
     temp_ = (dir / name).string();
   }
   AtomicFile(const AtomicFile&) = delete;
@@ -299,6 +301,11 @@ void write_npy_f32(const std::string& path, const float* data, int height, int w
   }
   file.commit();
 }
+
+void check_writable(const std::string& path) {
+  AtomicFile probe(path);
+  probe.create_empty();
+}   // the probe removes its temporary
 
 void write_file_atomic(const std::string& path, const std::string& bytes) {
   AtomicFile file(path);

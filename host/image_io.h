@@ -20,6 +20,10 @@ RgbaImage read_image(const std::string& path);
 // float32 array of shape (height, width), C order, row 0 = top.
 void write_npy_f32(const std::string& path, const float* data, int height, int width);
 
+// Throws InputError unless a file can be created beside `path` (creates its temporary and removes it
+// again; `path` itself is not touched): checked before a long render, not after it.
+void check_writable(const std::string& path);
+
 // Writes `bytes` to `path` atomically (temporary file + rename).
 void write_file_atomic(const std::string& path, const std::string& bytes);
 

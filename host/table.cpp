@@ -949,24 +949,31 @@ Table parse_npy(const char* data, std::size_t size, const std::string& source) {
   return t;
 }
 
-Table load_table(const std::string& path, const LoadOptions& options) {
-  enum { Csv, Gz, Npy, NpyGz } kind;
-  if (ends_with_nocase(path, ".npy.gz"))
-    kind = NpyGz;
-  else if (ends_with_nocase(path, ".gz"))
-    kind = Gz;
-  else if (ends_with_nocase(path, ".csv"))
-    kind = Csv;
-  else if (ends_with_nocase(path, ".npy"))
-    kind = Npy;
-  else
-    throw InputError("cannot load '" + path + "': unknown file extension; supported: .csv, .csv.gz (or .gz), .npy");
+namespace {
+enum class Kind { Csv, Gz, Npy, NpyGz };
+Kind kind_of(const std::string& path) {
+  if (ends_with_nocase(path, ".npy.gz")) return Kind::NpyGz;
+  if (ends_with_nocase(path, ".gz")) return Kind::Gz;
+  if (ends_with_nocase(path, ".csv")) return Kind::Csv;
+  if (ends_with_nocase(path, ".npy")) return Kind::Npy;
+  throw InputError("cannot load '" + path + "': unknown file extension; supported: .csv, .csv.gz (or .gz), .npy");
+}
 
-  std::vector<char> bytes = read_file(path);
-  if (kind == Gz || kind == NpyGz) bytes = gunzip(bytes, path);
-  Table t = (kind == Npy || kind == NpyGz) ? parse_npy(bytes.data(), bytes.size(), path)
-                                           : parse_csv(bytes.data(), bytes.size(), path, options);
-  return t;
+Table parse_kind(Kind kind, std::vector<char> bytes, const std::string& source, const LoadOptions& options) {
+  if (kind == Kind::Gz || kind == Kind::NpyGz) bytes = gunzip(bytes, source);
+  return (kind == Kind::Npy || kind == Kind::NpyGz) ? parse_npy(bytes.data(), bytes.size(), source)
+                                                   : parse_csv(bytes.data(), bytes.size(), source, options);
+}
+}  // namespace
+
+Table parse_table(const char* data, std::size_t size, const std::string& source, const LoadOptions& options) {
+  const Kind kind = kind_of(source);
+  return parse_kind(kind, std::vector<char>(data, data + size), source, options);
+}
+
+Table load_table(const std::string& path, const LoadOptions& options) {
+  const Kind kind = kind_of(path);   // before reading: an unknown extension reads nothing
+  return parse_kind(kind, read_file(path), path, options);
 }
 
 }  // namespace amortile

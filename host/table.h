@@ -37,5 +37,7 @@ Table load_table(const std::string& path, const LoadOptions& options = {});
 // The parsers, on bytes already in memory (`source` names them in messages).
 Table parse_csv(const char* data, std::size_t size, const std::string& source, const LoadOptions& options = {});
 Table parse_npy(const char* data, std::size_t size, const std::string& source);
+// Bytes of a file named `source`, read by its extension as load_table reads the file.
+Table parse_table(const char* data, std::size_t size, const std::string& source, const LoadOptions& options = {});
 
 }  // namespace amortile

@@ -490,12 +490,26 @@ TEST(CameraPath, ParsesStepsAndRefusesNonsense) {
   EXPECT_EQ(cams[5].off_y, 2 * (0.0 - 20) + 20);
   for (std::string bad : {"[{\"frames\": 2", "{\"frames\": 2}", "[{\"frames\": -1}]", "[{\"frames\": 2, \"zoom\": 0}]",
                           "[{\"frames\": 2, \"zoom\": \"x\"}]", "[{\"frames\": 2, \"pan_px\": [1]}]",
-                          "[{\"frames\": 1000000}]", "[{\"frames\": 2, \"spin\": 1}]", "[{\"frames\": 1.5}]"}) {
+                          "[{\"frames\": 1000000}]", "[{\"frames\": 2, \"spin\": 1}]", "[{\"frames\": 1.5}]",
+                          "[{\"frames\": 2, \"zoom\": NaN}]", "[{\"frames\": 2, \"zoom\": 1e400}]",
+                          "[{\"frames\": 2, \"pan_px\": [1e300, 0]}]", "[{\"frames\": 2, \"about_px\": [0, -1e7]}]",
+                          "[{\"frames\": 60000, \"zoom\": 1.001}]", "[{\"frames\": 9, \"zoom\": 0.2}]",
+                          "[{\"frames\": 99999}, {\"frames\": 2}]"}) {
     try {
       parse_camera_path(bad, "p.json", 100, 80);
       ADD_FAILURE() << "accepted " << bad;
     } catch (const InputError& e) {
       EXPECT_NE(std::string(e.what()).find("p.json"), std::string::npos) << e.what();
     }
+  }
+  // The zoom compounds: 2.8^13 = 6.6e5 stays within 1e6, 2.8^14 does not; the step and frame are named.
+  EXPECT_NEAR(camera_frames(parse_camera_path(R"([{"frames": 13, "zoom": 2.8}])", "p.json", 100, 80)).back().zoom,
+              std::pow(2.8, 13), 1e-6 * std::pow(2.8, 13));
+  try {
+    parse_camera_path(R"([{"frames": 3}, {"frames": 14, "zoom": 2.8}])", "p.json", 100, 80);
+    ADD_FAILURE() << "accepted a zoom of 2.8^14";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("step 1: by its last frame (frame 16) the camera has zoomed in beyond 1000000x"),
+              std::string::npos) << e.what();
   }
 }

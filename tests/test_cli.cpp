@@ -94,6 +94,13 @@ TEST(CliErrors, EveryBadInputNamesTheProblemExitsNonZeroAndWritesNothing) {
   {
     std::ofstream(scratch() / "bad" / "malformed.csv") << "a,b\n1,2\n3\n4,5\n";
     std::ofstream(scratch() / "bad" / "jobs-bad.json") << "[{\"data\": \"x.csv\",]";
+    std::ofstream(scratch() / "bad" / "jobs-overflow.json") << "[{\"data\": \"x.csv\", \"margin\": 1e400}]";
+    std::ofstream(scratch() / "bad" / "path-notjson.json") << "[{frames: 3}]";
+    std::ofstream(scratch() / "bad" / "path-zoom0.json") << "[{\"frames\": 3, \"zoom\": 0}]";
+    std::ofstream(scratch() / "bad" / "path-nan.json") << "[{\"frames\": 3, \"pan_px\": [NaN, 0]}]";
+    std::ofstream(scratch() / "bad" / "path-million.json") << "[{\"frames\": 1000000}]";
+    std::ofstream(scratch() / "bad" / "path-far.json") << "[{\"frames\": 1000, \"zoom\": 1.5}]";
+    std::ofstream(scratch() / "bad" / "path-huge.json") << "[{\"frames\": 3, \"zoom\": 1e999}]";
   }
   const std::string iris = "--data " + kData + "iris.csv --plot scatter --x sepal_length --y sepal_width";
   struct Case { std::string args, env; int code; std::vector<std::string> says; };
@@ -127,6 +134,29 @@ TEST(CliErrors, EveryBadInputNamesTheProblemExitsNonZeroAndWritesNothing) {
       {"render " + iris + " --out x.bmp", "", 1, {".bmp"}},
       {"render " + iris, "OCL_ICD_VENDORS=/nonexistent OCL_ICD_FILENAMES=", 2, {"no OpenCL platform", "pocl-opencl-icd"}},
       {"batch bad/jobs-bad.json", "", 1, {"jobs-bad.json", "not valid JSON"}},
+      {"batch bad/jobs-overflow.json", "", 1, {"jobs-overflow.json", "not valid JSON", "1e400"}},
+      {"render " + iris + " --amort 2 --camera-path bad/path-notjson.json", "", 1, {"path-notjson.json", "not valid JSON"}},
+      {"render " + iris + " --amort 2 --camera-path bad/path-zoom0.json", "", 1, {"path-zoom0.json", "step 0", "zoom"}},
+      {"render " + iris + " --amort 2 --camera-path bad/path-nan.json", "", 1, {"path-nan.json", "not valid JSON"}},
+      {"render " + iris + " --amort 2 --camera-path bad/path-million.json", "", 1, {"path-million.json", "more than 100000 frames"}},
+      {"render " + iris + " --amort 2 --camera-path bad/path-far.json", "", 1, {"path-far.json", "zoomed in beyond"}},
+      {"render " + iris + " --amort 2 --camera-path bad/path-huge.json", "", 1, {"path-huge.json", "1e999"}},
+      {"render " + iris + " --amort 2 --camera-path bad/nope.json", "", 1, {"nope.json", "cannot open"}},
+      {"render " + iris + " --amort 0", "", 1, {"--amort 0", "1..64"}},
+      {"render " + iris + " --amort -3", "", 1, {"--amort -3", "1..64"}},
+      {"render " + iris + " --amort 100000000000", "", 1, {"--amort 100000000000", "1..64"}},
+      {"render " + iris + " --amort fast", "", 1, {"--amort 'fast'"}},
+      {"render " + iris + " --amort 2 --mode diagonal", "", 1, {"diagonal", "isotropic"}},
+      {"render " + iris + " --amort 2 --frames 0", "", 1, {"--frames 0"}},
+      {"render " + iris + " --amort 2 --frames 1000000", "", 1, {"--frames 1000000"}},
+      {"render " + iris + " --amort 2 --phase-anchor moon", "", 1, {"--phase-anchor 'moon'"}},
+      {"render " + iris + " --amort auto --target-fps 0", "", 1, {"--target-fps 0"}},
+      {"render " + iris + " --amort auto --target-fps nan", "", 1, {"--target-fps 'nan'"}},
+      {"render " + iris + " --out /proc/amortile-cannot/x.png", "", 1, {"/proc/amortile-cannot", "does not exist"}},
+      {"render " + iris + " --out /proc/x.png", "", 1, {"--out: cannot write \"/proc/x.png\""}},
+      {"render " + iris + " --aggregate /proc/x.npy --out out.png", "", 1, {"--aggregate: cannot write"}},
+      {"render " + iris + " --amort 2 --log /proc/x.csv", "", 1, {"--log: cannot write"}},
+      {"render " + iris + " --amort 2 --frame-out /proc/f%03d.png", "", 1, {"--frame-out: cannot write"}},
       {"batch nope.json", "", 1, {"nope.json"}},
       {"frobnicate", "", 1, {"unknown command"}},
   };
