@@ -18,8 +18,8 @@ Amortizer::Amortizer(Runtime& rt, RasterPass& raster, const DeviceTable& table, 
   const std::size_t n = (std::size_t)width_ * height_;
   try {
     for (int k = 0; k < 2; ++k) {
-      acc_[k] = cl::Buffer(rt.context(), CL_MEM_READ_WRITE, n * sizeof(std::uint64_t));
-      pos_[k] = cl::Buffer(rt.context(), CL_MEM_READ_WRITE, n * sizeof(WorldPos));
+      acc_[k] = rt.buffer(CL_MEM_READ_WRITE, n * sizeof(std::uint64_t));
+      pos_[k] = rt.buffer(CL_MEM_READ_WRITE, n * sizeof(WorldPos));
     }
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "allocating the amortization buffers");

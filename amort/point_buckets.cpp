@@ -38,8 +38,7 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
   try {
     rt_.queue().finish();
     auto up = [&](cl::Buffer& b, const void* data, std::size_t bytes) {
-      b = cl::Buffer(rt_.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, std::max<std::size_t>(bytes, 4),
-                     const_cast<void*>(data));
+      b = rt_.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, std::max<std::size_t>(bytes, 4), data);
     };
     up(maps_, scene.maps.data(), scene.maps.size() * sizeof(AxisMap));
     up(edges_, scene.edges.data(), scene.edges.size() * sizeof(float));
@@ -71,7 +70,7 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
       }
     };
     std::vector<std::uint32_t> counts(classes + 1, 0);
-    cl::Buffer cbuf(rt_.context(), CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, counts.size() * 4, counts.data());
+    cl::Buffer cbuf = rt_.buffer(CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, counts.size() * 4, counts.data());
     count_.setArg(5, cbuf);
     over_rows(count_);   // one work-item per row
     rt_.queue().enqueueReadBuffer(cbuf, CL_TRUE, 0, counts.size() * 4, counts.data());
@@ -79,8 +78,8 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
     offsets_.assign(classes + 1, 0);
     for (int c = 0; c < classes; ++c) offsets_[c + 1] = offsets_[c] + counts[c];
     std::vector<std::uint32_t> cursors(offsets_.begin(), offsets_.end() - 1);
-    cl::Buffer cur(rt_.context(), CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, cursors.size() * 4, cursors.data());
-    entries_ = cl::Buffer(rt_.context(), CL_MEM_READ_WRITE, std::max<std::size_t>(4, (std::size_t)offsets_.back() * 4));
+    cl::Buffer cur = rt_.buffer(CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, cursors.size() * 4, cursors.data());
+    entries_ = rt_.buffer(CL_MEM_READ_WRITE, std::max<std::size_t>(4, (std::size_t)offsets_.back() * 4));
     fill_.setArg(5, cur);
     fill_.setArg(6, entries_);
     over_rows(fill_);

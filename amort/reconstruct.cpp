@@ -61,7 +61,7 @@ void reconstruct_cpu(const std::vector<std::uint64_t>& u, const std::vector<std:
 
 ReconstructPass::ReconstructPass(Runtime& rt)
     : rt_(rt), kernel_(rt.kernel("reconstruct.cl", "reconstruct")), still_(rt.kernel("reconstruct.cl", "reconstruct_still")) {
-  params_ = cl::Buffer(rt.context(), CL_MEM_READ_ONLY, sizeof(ReconParams));
+  params_ = rt.buffer(CL_MEM_READ_ONLY, sizeof(ReconParams));
 }
 
 // The separable nearest-sample search along one axis, as (coordinate, lattice index) per pixel.
@@ -81,8 +81,8 @@ void ReconstructPass::prepare(const ReconParams& p) {
     auto tx = nearest_table(l.native_w, l.stride_x, l.phase_x);
     auto ty = nearest_table(l.native_h, l.stride_y, l.phase_y);
     rt_.queue().finish();
-    near_x_ = cl::Buffer(rt_.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, tx.size() * sizeof(cl_int2), tx.data());
-    near_y_ = cl::Buffer(rt_.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, ty.size() * sizeof(cl_int2), ty.data());
+    near_x_ = rt_.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, tx.size() * sizeof(cl_int2), tx.data());
+    near_y_ = rt_.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, ty.size() * sizeof(cl_int2), ty.data());
     table_w_ = l.native_w;
     table_h_ = l.native_h;
     table_lat_ = l;

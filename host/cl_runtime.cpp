@@ -1,5 +1,7 @@
 #include "host/cl_runtime.h"
 
+#include "host/parse.h"
+
 #include <algorithm>
 #include <cctype>
 #include <cstdlib>
@@ -122,6 +124,12 @@ Runtime::Runtime(const std::string& selector) : entry_(select_device(selector)) 
     compute_units_ = entry_.cl_device.getInfo<CL_DEVICE_MAX_COMPUTE_UNITS>();
     max_alloc_ = entry_.cl_device.getInfo<CL_DEVICE_MAX_MEM_ALLOC_SIZE>();
     global_mem_ = entry_.cl_device.getInfo<CL_DEVICE_GLOBAL_MEM_SIZE>();
+    if (const char* m = std::getenv("AMORTILE_DEVICE_MEMORY"); m && *m) {
+      memory_limit_ = parse_bytes("AMORTILE_DEVICE_MEMORY", m);
+      if (memory_limit_ == 0) throw InputError("AMORTILE_DEVICE_MEMORY 0: give a byte count above 0, or unset it");
+      global_mem_ = std::min(global_mem_, memory_limit_);
+      max_alloc_ = std::min(max_alloc_, memory_limit_);
+    }
     std::string ext = entry_.cl_device.getInfo<CL_DEVICE_EXTENSIONS>();
     int64_atomics_ = ext.find("cl_khr_int64_base_atomics") != std::string::npos;
     cl_device_fp_config fp = entry_.cl_device.getInfo<CL_DEVICE_SINGLE_FP_CONFIG>();
@@ -136,6 +144,39 @@ Runtime& Runtime::shared() {
   return *rt;
 }
 
+namespace {
+struct FreedNote {
+  std::shared_ptr<void> live;   // keeps the counters alive
+  std::atomic<long>* buffers;
+  std::atomic<std::size_t>* bytes;
+  std::size_t size;
+};
+void CL_CALLBACK buffer_freed(cl_mem, void* data) {
+  auto* note = static_cast<FreedNote*>(data);
+  --*note->buffers;
+  *note->bytes -= note->size;
+  delete note;
+}
+}  // namespace
+
+cl::Buffer Runtime::buffer(cl_mem_flags flags, std::size_t bytes, const void* host) {
+  bytes = std::max<std::size_t>(1, bytes);
+  if (memory_limit_ && live_->bytes.load() + bytes > memory_limit_)
+    throw cl::Error(CL_MEM_OBJECT_ALLOCATION_FAILURE, "clCreateBuffer (beyond $AMORTILE_DEVICE_MEMORY)");
+  cl::Buffer b(context_, flags, bytes, const_cast<void*>(host));
+  auto* note = new FreedNote{live_, &live_->buffers, &live_->bytes, bytes};
+  ++live_->buffers;
+  live_->bytes += bytes;
+  const cl_int err = clSetMemObjectDestructorCallback(b(), buffer_freed, note);
+  if (err != CL_SUCCESS) {
+    --live_->buffers;
+    live_->bytes -= bytes;
+    delete note;
+    throw cl::Error(err, "clSetMemObjectDestructorCallback");
+  }
+  return b;
+}
+
 cl::Kernel Runtime::kernel(const std::string& file, const std::string& name, const std::string& defines) {
   auto key = std::make_pair(file, defines);
   auto it = programs_.find(key);
@@ -146,13 +187,17 @@ cl::Kernel Runtime::kernel(const std::string& file, const std::string& name, con
     std::string source = files.at("shared_types.h") + "\n" + files.at("accumulate.h") + "\n" + f->second;
     // Divide and sqrt must round correctly for the kernels to match their CPU twins bit for bit.
     std::string options = "-cl-std=CL1.2 " + defines;
-    if (correctly_rounded_sqrt_ && !std::getenv("AMORTILE_X")) options += " -cl-fp32-correctly-rounded-divide-sqrt";
+    if (correctly_rounded_sqrt_) options += " -cl-fp32-correctly-rounded-divide-sqrt";
     cl::Program program(context_, source);
     try {
       program.build(std::vector<cl::Device>{entry_.cl_device}, options.c_str());
     } catch (const cl::Error& e) {
       std::string log;
       try { log = program.getBuildInfo<CL_PROGRAM_BUILD_LOG>(entry_.cl_device); } catch (...) {}
+      // The first errors say what is wrong; a cascade of thousands says no more.
+      constexpr std::size_t kMaxLog = 8000;
+      if (log.size() > kMaxLog)
+        log = log.substr(0, kMaxLog) + "\n... (" + std::to_string(log.size() - kMaxLog) + " more bytes of build log)";
       throw DeviceError("kernel file kernels/" + file + " failed to build on " + entry_.label() +
                         " with options '" + options + "'; build log:\n" + log);
     }

@@ -4,7 +4,9 @@
 #include <CL/opencl.hpp>
 
 #include <cstddef>
+#include <atomic>
 #include <map>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -49,6 +51,18 @@ class Runtime {
   std::size_t global_mem() const { return global_mem_; }
   bool has_int64_atomics() const { return int64_atomics_; }
 
+  // A device buffer of `bytes` (at least 1), counted in live_buffers() until OpenCL frees it. Every
+  // buffer of the project comes from here, so a leak shows as a count that keeps growing.
+  // $AMORTILE_DEVICE_MEMORY (a byte count, e.g. 64M) makes the device look that small: global_mem()
+  // and max_alloc() report no more, and a buffer that would take the live bytes beyond it fails as
+  // an exhausted device does (CL_MEM_OBJECT_ALLOCATION_FAILURE).
+  cl::Buffer buffer(cl_mem_flags flags, std::size_t bytes, const void* host = nullptr);
+  // Buffers made by buffer() that OpenCL has not freed yet (it frees one once it is released and
+  // no enqueued command uses it: call after queue().finish()).
+  long live_buffers() const { return live_->buffers.load(); }
+  std::size_t live_bytes() const { return live_->bytes.load(); }
+  std::size_t program_count() const { return programs_.size(); }
+
   // A kernel from kernels/<file>, built with `defines` (e.g. "-DAT_OWNER_ATOMIC=1"). The source is
   // shared_types.h + accumulate.h + the file. A build failure throws DeviceError with the build log.
   cl::Kernel kernel(const std::string& file, const std::string& name, const std::string& defines = "");
@@ -61,6 +75,14 @@ class Runtime {
   bool int64_atomics_ = false;
   bool correctly_rounded_sqrt_ = false;
   std::map<std::pair<std::string, std::string>, cl::Program> programs_;
+  // Shared with the destructor callbacks, which may run after the Runtime is gone: each callback
+  // holds its own reference.
+  struct Live {
+    std::atomic<long> buffers{0};
+    std::atomic<std::size_t> bytes{0};
+  };
+  std::shared_ptr<Live> live_ = std::make_shared<Live>();
+  std::size_t memory_limit_ = 0;   // $AMORTILE_DEVICE_MEMORY (0: none)
 };
 
 // Turns a cl::Error into a DeviceError with the failing call and the code's name.

@@ -22,6 +22,7 @@
 #include "host/cl_runtime.h"
 #include "host/error.h"
 #include "host/image_io.h"
+#include "host/parse.h"
 #include "host/table.h"
 #include "raster/layout.h"
 #include "raster/raster_pass.h"
@@ -103,7 +104,11 @@ std::string render_help() {
     o << left << std::string(left.size() < 34 ? 34 - left.size() : 1, ' ') << s.help << "\n";
   }
   o << "\nexit codes: 0 success, 1 bad input, 2 device or runtime error. Outputs are written to a\n"
-       "temporary file and renamed, so a failure never leaves a partial file.\n";
+       "temporary file and renamed, so a failure never leaves a partial file.\n"
+       "\nenvironment:\n"
+       "  AMORTILE_DEVICE          default --device\n"
+       "  AMORTILE_DEVICE_MEMORY   make the device look this small (e.g. 256M): tables stream, and\n"
+       "                           allocations beyond it fail as on a full device (for testing)\n";
   return o.str();
 }
 
@@ -161,26 +166,6 @@ std::pair<double, double> parse_range(const std::string& opt, const std::string&
   double lo = parse_number(opt, parts[0]), hi = parse_number(opt, parts[1]);
   if (!(lo < hi)) throw InputError("--" + opt + " " + text + ": MIN must be less than MAX");
   return {lo, hi};
-}
-
-// A byte count: digits with an optional K, M or G (powers of 1024).
-std::size_t parse_bytes(const std::string& opt, const std::string& text) {
-  std::string digits = text;
-  unsigned shift = 0;
-  if (!digits.empty()) {
-    const char u = (char)std::toupper((unsigned char)digits.back());
-    if (u == 'K' || u == 'M' || u == 'G') {
-      shift = u == 'K' ? 10 : u == 'M' ? 20 : 30;
-      digits.pop_back();
-    }
-  }
-  unsigned long long v = 0;
-  auto res = std::from_chars(digits.data(), digits.data() + digits.size(), v);
-  if (digits.empty() || res.ec != std::errc() || res.ptr != digits.data() + digits.size())
-    throw InputError("--" + opt + " '" + text + "' is not a byte count such as 65536, 64K, 512M or 2G");
-  if (v > (std::numeric_limits<std::size_t>::max() >> 31 >> shift))
-    throw InputError("--" + opt + " " + text + " is too large");
-  return (std::size_t)v << shift;
 }
 
 constexpr long long kMaxPixels = 1ll << 28;   // 16384 x 16384
@@ -365,10 +350,10 @@ RenderJob validate_render(const OptionMap& o) {
   if (o.count("workers")) j.raster.workers = parse_int("workers", get("workers"), 1, 4096);
   if (o.count("local-size")) j.raster.local_size = parse_int("local-size", get("local-size"), 1, 1024);
   if (o.count("max-buffer")) {
-    j.limits.max_buffer = parse_bytes("max-buffer", get("max-buffer"));
+    j.limits.max_buffer = parse_bytes("--max-buffer", get("max-buffer"));
     if (j.limits.max_buffer == 0) throw InputError("--max-buffer 0: give at least one row's bytes");
   }
-  if (o.count("max-resident")) j.limits.max_resident = parse_bytes("max-resident", get("max-resident"));
+  if (o.count("max-resident")) j.limits.max_resident = parse_bytes("--max-resident", get("max-resident"));
   if (o.count("chunk-rows")) j.raster.chunk_rows = parse_int("chunk-rows", get("chunk-rows"), 1, 1 << 30);
   j.quiet = o.count("quiet") > 0;
   j.timings = o.count("timings") > 0;

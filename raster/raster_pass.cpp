@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "host/error.h"
+#include "host/parse.h"
 #include "raster/line_walk.h"
 
 namespace amortile {
@@ -52,11 +53,17 @@ DeviceTable upload_table(Runtime& rt, const Table& table, const TableLimits& lim
   t.chunk_rows = std::max<std::size_t>(1, std::min(t.rows, max_buffer / row_bytes));
   const std::size_t total = std::max<std::size_t>(1, t.rows) * row_bytes;
   const std::size_t resident = limits.max_resident == SIZE_MAX ? rt.global_mem() / 2 : limits.max_resident;
+  // A streamed table's one buffer leaves the device room for the frame's images: by default an
+  // eighth of its memory (or what --max-buffer says).
+  auto stream_rows = [&] {
+    const std::size_t bytes = limits.max_buffer ? max_buffer : std::min(max_buffer, rt.global_mem() / 8);
+    return std::max<std::size_t>(1, std::min(t.rows, bytes / row_bytes));
+  };
   auto make_chunk = [&](std::size_t row0, std::size_t rows) {
     TableChunk c;
     c.row0 = row0;
     c.rows = rows;
-    c.data = cl::Buffer(rt.context(), CL_MEM_READ_ONLY, std::max<std::size_t>(1, rows) * row_bytes);
+    c.data = rt.buffer(CL_MEM_READ_ONLY, std::max<std::size_t>(1, rows) * row_bytes);
     return c;
   };
   try {
@@ -77,13 +84,13 @@ DeviceTable upload_table(Runtime& rt, const Table& table, const TableLimits& lim
       }
     }
     t.streamed = true;
+    t.chunk_rows = stream_rows();
     t.chunks.push_back(make_chunk(0, t.chunk_rows));
     rt.queue().finish();
   } catch (const cl::Error& e) {
     if (out_of_memory(e.err()))
       throw DeviceError(rt.device_label() + " is out of memory for even one table chunk of " +
-                        std::to_string(t.chunk_rows * row_bytes >> 20) +
-                        " MiB; give a smaller --max-buffer or use another --device");
+                        format_bytes(t.chunk_rows * row_bytes) + "; give a smaller --max-buffer or use another --device");
     rethrow_cl_error(e, "uploading the table to " + rt.device_label());
   }
   return t;
@@ -113,7 +120,7 @@ RasterPass::RasterPass(Runtime& rt, RasterConfig config) : rt_(rt), config_(conf
 template <class T>
 static void upload(Runtime& rt, cl::Buffer& buf, const std::vector<T>& v) {
   std::size_t bytes = std::max<std::size_t>(1, v.size()) * sizeof(T);
-  buf = cl::Buffer(rt.context(), CL_MEM_READ_ONLY, bytes);
+  buf = rt.buffer(CL_MEM_READ_ONLY, bytes);
   if (!v.empty()) rt.queue().enqueueWriteBuffer(buf, CL_TRUE, 0, v.size() * sizeof(T), v.data());
 }
 
@@ -123,11 +130,11 @@ void RasterPass::ensure_images(std::size_t n) {
   std::size_t need = n * images * sizeof(std::uint32_t);
   if (need > rt_.max_alloc())
     throw DeviceError("the frame's " + std::to_string(images) + " accumulation images need " +
-                      std::to_string(need >> 20) + " MiB in one buffer, more than " + rt_.device_label() +
-                      " allows (" + std::to_string(rt_.max_alloc() >> 20) + " MiB); use a smaller --size");
+                      format_bytes(need) + " in one buffer, more than " + rt_.device_label() +
+                      " allows (" + format_bytes(rt_.max_alloc()) + "); use a smaller --size");
   if (images_bytes_ < need) {
     rt_.queue().finish();
-    images_ = cl::Buffer(rt_.context(), CL_MEM_READ_WRITE, need);
+    images_ = rt_.buffer(CL_MEM_READ_WRITE, need);
     images_bytes_ = need;
     // Zeroed once; reduce_images zeroes them after every launch.
     clear_.setArg(0, images_);
@@ -136,7 +143,7 @@ void RasterPass::ensure_images(std::size_t n) {
   }
   if (u_bytes_ < n * sizeof(std::uint64_t)) {
     rt_.queue().finish();
-    u_ = cl::Buffer(rt_.context(), CL_MEM_READ_WRITE, n * sizeof(std::uint64_t));
+    u_ = rt_.buffer(CL_MEM_READ_WRITE, n * sizeof(std::uint64_t));
     u_bytes_ = n * sizeof(std::uint64_t);
   }
 }

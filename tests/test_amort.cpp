@@ -2,7 +2,11 @@
 // the native render, pans with the world- and screen-anchored phase, zoom, level changes, refresh.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cmath>
+#include <cstdio>
+#include <fstream>
 #include <random>
 #include <set>
 
@@ -512,4 +516,84 @@ TEST(CameraPath, ParsesStepsAndRefusesNonsense) {
     EXPECT_NE(std::string(e.what()).find("step 1: by its last frame (frame 16) the camera has zoomed in beyond 1000000x"),
               std::string::npos) << e.what();
   }
+}
+
+namespace {
+std::size_t resident_bytes() {
+  std::ifstream statm("/proc/self/statm");
+  std::size_t pages = 0, resident = 0;
+  statm >> pages >> resident;
+  return resident * (std::size_t)sysconf(_SC_PAGESIZE);
+}
+}  // namespace
+
+TEST(Soak, BufferCountFollowsCreationAndRelease) {
+  rt().queue().finish();
+  const long before = rt().live_buffers();
+  {
+    cl::Buffer a = rt().buffer(CL_MEM_READ_WRITE, 1024), b = rt().buffer(CL_MEM_READ_ONLY, 16);
+    EXPECT_EQ(rt().live_buffers(), before + 2);
+    cl::Buffer c = a;   // a second reference is not a second buffer
+    EXPECT_EQ(rt().live_buffers(), before + 2);
+  }
+  rt().queue().finish();
+  EXPECT_EQ(rt().live_buffers(), before);
+}
+
+// 10,000 amortized frames: a PCP and a SPLOM (point buckets) taking turns every 500 frames, the
+// camera panning by whole and fractional pixels and zooming in and out, the level changing every
+// 37 frames (1..6) and the mode every 101, a refresh now and then. After a warm-up of 1,000 frames
+// the process's resident memory stays within 1% and no more buffers are alive than during the
+// warm-up; once the amortizers are gone, exactly the buffers alive before remain.
+TEST(Soak, TenThousandFramesKeepMemoryAndBuffersFlat) {
+  rt().queue().finish();
+  const long buffers_before = rt().live_buffers();
+  {
+    Fixture pcp(flights_rows(3000), spec_of("pcp", 96, 64, 0.0f));
+    Fixture splom(flights_rows(3000), spec_of("splom", 96, 64, 1.0f));
+    Amortizer a_pcp(rt(), pcp.pass, pcp.dt, pcp.scenes), a_splom(rt(), splom.pass, splom.dt, splom.scenes);
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> frac(-1.5, 1.5);
+    Camera cam;
+    int level = 2;
+    Mode mode = Mode::Isotropic;
+    long warm_buffers = 0;
+    std::size_t rss0 = 0, rss_max = 0, programs_warm = 0;
+    const int frames = 10000, warm = 1000;
+    for (int f = 0; f < frames; ++f) {
+      if (f % 37 == 0) level = 1 + (int)(rng() % 6);
+      if (f % 101 == 0) mode = (Mode)(rng() % 3);
+      const int phase = f % 200;   // pan, pan by fractions, zoom in, zoom out, still
+      if (phase < 40) cam.pan((int)(rng() % 5) - 2, (int)(rng() % 3) - 1);
+      else if (phase < 80) cam.pan(frac(rng), frac(rng));
+      else if (phase < 110) cam.zoom_about(1.02, 48, 32);
+      else if (phase < 140) cam.zoom_about(1 / 1.02, 40, 30);
+      Amortizer& a = (f / 500) % 2 == 0 ? a_pcp : a_splom;
+      if (f % 977 == 0) a.refresh();
+      a.render(cam, level, mode);
+      if (f % 100 == 99) {
+        rt().queue().finish();
+        const long live = rt().live_buffers();
+        const std::size_t rss = resident_bytes();
+        if (f < warm) {
+          warm_buffers = std::max(warm_buffers, live);
+          programs_warm = rt().program_count();
+        } else {
+          EXPECT_LE(live, warm_buffers) << "frame " << f;
+          if (rss0 == 0) rss0 = rss;
+          rss_max = std::max(rss_max, rss);
+        }
+      }
+    }
+    EXPECT_GT(rss0, 0u);
+    std::printf("soak: resident %.1f MiB after warm-up, at most %.1f MiB after (+%.2f%%); %ld buffers live\n",
+                rss0 / 1048576.0, rss_max / 1048576.0, 100.0 * ((double)rss_max / rss0 - 1), warm_buffers);
+#if !defined(__SANITIZE_ADDRESS__)
+    // (AddressSanitizer holds freed memory in quarantine; there LeakSanitizer checks the heap.)
+    EXPECT_LE((double)rss_max, 1.01 * rss0);
+#endif
+    EXPECT_EQ(rt().program_count(), programs_warm) << "no program is built after the warm-up";
+  }
+  rt().queue().finish();
+  EXPECT_EQ(rt().live_buffers(), buffers_before);
 }

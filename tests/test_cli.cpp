@@ -207,6 +207,47 @@ TEST(CliAggregate, RowZeroIsTheTopAndOnePointIsOne) {
   EXPECT_EQ(v, expect);
 }
 
+// Reads a float32 .npy written by --aggregate (the header checked above).
+std::vector<float> read_aggregate(const fs::path& p) {
+  std::string npy = slurp(p);
+  std::size_t hl = (unsigned char)npy[8] | ((unsigned char)npy[9] << 8);
+  std::vector<float> v((npy.size() - 10 - hl) / 4);
+  std::memcpy(v.data(), npy.data() + 10 + hl, v.size() * 4);
+  return v;
+}
+
+TEST(CliAggregate, ASingleRowDrawsOnePointOrOnePolyline) {
+  // One row: each column's range is min == max, widened to [v - 1, v + 1], so the point sits in the
+  // middle: x = 1 in [0, 2] -> column 20 of 40; y = 2 in [1, 3] -> cell 15 from the bottom of 30,
+  // image row 14. A row of empty fields draws nothing, and is no error.
+  std::ofstream(scratch() / "one.csv") << "x,y\n1,2\n";
+  std::ofstream(scratch() / "empty-row.csv") << "x,y\n,\n";
+  CliRun r = run_cli_bin("render --data one.csv --x x --y y --size 40x30 --aggregate one.npy --quiet");
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::vector<float> v = read_aggregate(scratch() / "one.npy");
+  ASSERT_EQ(v.size(), 1200u);
+  std::vector<float> expect(1200, 0.0f);
+  expect[14 * 40 + 20] = 1;
+  EXPECT_EQ(v, expect);
+  // As a PCP, one horizontal line at mid-height between two axes.
+  r = run_cli_bin("render --data one.csv --plot pcp --columns x,y --size 40x30 --margin 0 --aggregate one-pcp.npy --quiet");
+  ASSERT_EQ(r.code, 0) << r.err;
+  v = read_aggregate(scratch() / "one-pcp.npy");
+  double sum = 0;
+  int rows_hit = 0;
+  for (int y = 0; y < 30; ++y) {
+    double row = 0;
+    for (int x = 0; x < 40; ++x) row += v[y * 40 + x];
+    rows_hit += row > 0;
+    sum += row;
+  }
+  EXPECT_EQ(rows_hit, 1);
+  EXPECT_EQ(sum, 40.0);
+  r = run_cli_bin("render --data empty-row.csv --x x --y y --size 40x30 --aggregate none.npy --quiet");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(read_aggregate(scratch() / "none.npy"), std::vector<float>(1200, 0.0f));
+}
+
 TEST(CliBatch, JobsShareOneProcessAndMatchSingleRenders) {
   {
     std::ofstream f(scratch() / "jobs.json");
@@ -286,6 +327,26 @@ TEST(CliAmortized, FramesLogAndLastFrameEqualNative) {
     ASSERT_EQ(st.code, 0) << st.err;
     EXPECT_TRUE(slurp(scratch() / "st.npy") == slurp(scratch() / "nat.npy")) << amort;
   }
+  // A device of 400 KiB (simulated) holds no 2.3 MiB table: it streams by default; told to keep the
+  // table resident, the allocation fails and it streams all the same. Too small for the images: a
+  // device error, exit 2, nothing written.
+  for (const char* extra : {"", " --max-resident 1G", " --amort 2"}) {
+    fs::remove(scratch() / "st.npy");
+    CliRun st = run_cli_bin(base + extra + " --aggregate st.npy", "AMORTILE_DEVICE_MEMORY=400K");
+    ASSERT_EQ(st.code, 0) << extra << st.err;
+    EXPECT_TRUE(slurp(scratch() / "st.npy") == slurp(scratch() / "nat.npy")) << extra;
+  }
+  for (const char* mem : {"64K", "1K"}) {
+    fs::remove(scratch() / "st.npy");
+    CliRun oom = run_cli_bin(base + " --aggregate st.npy", std::string("AMORTILE_DEVICE_MEMORY=") + mem);
+    EXPECT_EQ(oom.code, 2) << mem << oom.err;
+    EXPECT_TRUE(oom.err.find("out of memory") != std::string::npos || oom.err.find("use a smaller --size") != std::string::npos)
+        << oom.err;
+    EXPECT_FALSE(fs::exists(scratch() / "st.npy"));
+  }
+  CliRun badmem = run_cli_bin(base + " --aggregate st.npy", "AMORTILE_DEVICE_MEMORY=lots");
+  EXPECT_EQ(badmem.code, 1);
+  EXPECT_NE(badmem.err.find("AMORTILE_DEVICE_MEMORY 'lots'"), std::string::npos) << badmem.err;
   for (int f = 0; f < 4; ++f) EXPECT_TRUE(fs::exists(scratch() / "fr" / ("f0" + std::to_string(f) + ".png"))) << f;
   EXPECT_FALSE(fs::exists(scratch() / "fr" / "f04.png"));
   std::istringstream log(slurp(scratch() / "am.csv"));

@@ -429,3 +429,23 @@ TEST(ChunkedTable, ChunksAndStreamingGiveTheUnchunkedBits) {
   // A buffer too small for one row is refused up front.
   EXPECT_THROW(upload_table(rt(), t, {row_bytes - 1, SIZE_MAX}), InputError);
 }
+
+TEST(Runtime, AKernelThatFailsToBuildShowsTheBuildLog) {
+  // A define that turns a type the kernel uses into an unknown name: the compiler's own message
+  // about it must reach the user, with the file and the options.
+  RasterConfig cfg;
+  cfg.defines = "-Dfloat=amortile_no_such_type";
+  try {
+    RasterPass pass(rt(), cfg);
+    ADD_FAILURE() << "the kernels built";
+  } catch (const DeviceError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("kernels/raster_points.cl failed to build on " + rt().device_label()), std::string::npos) << msg;
+    EXPECT_NE(msg.find("-Dfloat=amortile_no_such_type"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("build log:\n"), std::string::npos) << msg;
+    // The log itself: the compiler names the unknown type somewhere after the header line.
+    EXPECT_NE(msg.find("amortile_no_such_type", msg.find("build log:")), std::string::npos) << msg;
+  }
+  // The runtime stays usable.
+  EXPECT_NO_THROW(RasterPass{rt()});
+}
