@@ -19,6 +19,7 @@
 #include "amort/amortizer.h"
 #include "amort/camera_path.h"
 #include "amort/controller.h"
+#include "amort/metrics.h"
 #include "host/cl_runtime.h"
 #include "host/error.h"
 #include "host/image_io.h"
@@ -88,6 +89,7 @@ const char* kTopHelp =
     "usage: amortile COMMAND [OPTIONS]\n"
     "  render   draw one image of a table (scatter, splom or pcp)\n"
     "  batch    run many renders from a JSON file in one process\n"
+    "  compare  image quality of one image against another: SSIM, CIELAB Delta E\n"
     "  devices  list the OpenCL platforms and devices\n"
     "\n"
     "`amortile COMMAND --help` describes a command.\n"
@@ -124,6 +126,20 @@ const char* kBatchHelp =
     "Relative paths are relative to the folder of JOBS.json. All jobs are checked before the first runs;\n"
     "a job that fails stops the batch with its index in the message.\n"
     "exit codes: 0 success, 1 bad input, 2 device or runtime error\n";
+
+const char* kCompareHelp =
+    "usage: amortile compare REFERENCE.png TEST.png [--diff CLASSES.png] [--background COLOR]\n\n"
+    "Prints, as key=value lines, how far TEST is from REFERENCE (same size, at least 11x11):\n"
+    "  ssim=            SSIM: 11x11 Gaussian window (sigma 1.5), population statistics, valid windows\n"
+    "                   only, mean of R, G, B (scikit-image structural_similarity with\n"
+    "                   gaussian_weights=True, sigma=1.5, use_sample_covariance=False, data_range=255)\n"
+    "  delta_e76_mean=  mean CIELAB Delta E*ab (CIE76), sRGB D65\n"
+    "  delta_e00_mean=  mean CIEDE2000\n"
+    "  share_de76_ge2=  fraction of pixels with Delta E*ab >= 2 (just noticeable is about 2.3)\n"
+    "  share_de76_ge4=  fraction with Delta E*ab >= 4\n"
+    "--diff writes the classification image: identical pixels transparent, Delta E*ab < 2 blue,\n"
+    "< 4 orange, >= 4 red. Images with alpha are composited over --background first (default white).\n"
+    "exit codes: 0 success, 1 bad input\n";
 
 const char* kDevicesHelp =
     "usage: amortile devices\n\nLists every OpenCL device as INDEX: PLATFORM: DEVICE (TYPE, VERSION). Pass the\n"
@@ -618,8 +634,11 @@ int run_batch(const std::string& path, const OptionMap& global, std::ostream& er
 OptionMap parse_options(const std::string& command, const std::vector<std::string>& args) {
   std::map<std::string, const OptionSpec*> specs;
   static const OptionSpec batch_specs[] = {{"device", "INDEX|NAME", ""}, {"quiet", nullptr, ""}};
+  static const OptionSpec compare_specs[] = {{"diff", "FILE.png", ""}, {"background", "COLOR", ""}};
   if (command == "batch") {
     for (auto& s : batch_specs) specs[s.name] = &s;
+  } else if (command == "compare") {
+    for (auto& s : compare_specs) specs[s.name] = &s;
   } else {
     for (auto& s : render_options()) specs[s.name] = &s;
   }
@@ -653,6 +672,36 @@ OptionMap parse_options(const std::string& command, const std::vector<std::strin
   return out;
 }
 
+int run_compare(const std::vector<std::string>& rest, std::ostream& out) {
+  std::vector<std::string> files;
+  std::size_t i = 0;
+  for (; i < rest.size() && rest[i].rfind("--", 0) != 0; ++i) files.push_back(rest[i]);
+  if (files.size() != 2) throw InputError("compare needs two images: amortile compare REFERENCE.png TEST.png (see --help)");
+  OptionMap o = parse_options("compare", std::vector<std::string>(rest.begin() + (long)i, rest.end()));
+  const std::string diff = o.count("diff") ? o["diff"] : "";
+  if (!diff.empty()) check_output_path("diff", diff, {".png", ".tif", ".tiff", ".exr"});
+  std::uint8_t background[3] = {255, 255, 255};
+  if (o.count("background")) {
+    auto c = parse_color(o["background"]);
+    if (c.a != 255) throw InputError("--background '" + o["background"] + "': give an opaque colour to composite over");
+    background[0] = c.r;
+    background[1] = c.g;
+    background[2] = c.b;
+  }
+  const RgbaImage a = read_image(files[0]), b = read_image(files[1]);
+  ImageComparison r;
+  try {
+    r = compare_images(a, b, background);
+  } catch (const InputError& e) {
+    throw InputError(files[0] + " vs " + files[1] + ": " + e.what());
+  }
+  if (!diff.empty()) write_image(diff, delta_e_classes(r.delta_e76, r.width, r.height));
+  out << std::setprecision(10) << "ssim=" << r.ssim << "\ndelta_e76_mean=" << r.delta_e76_mean
+      << "\ndelta_e00_mean=" << r.delta_e00_mean << "\nshare_de76_ge2=" << r.share_de76_ge2
+      << "\nshare_de76_ge4=" << r.share_de76_ge4 << "\n";
+  return kExitOk;
+}
+
 int run_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
   std::vector<std::string> args(argv + 1, argv + argc);
   try {
@@ -681,12 +730,16 @@ int run_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
       OptionMap global = parse_options("batch", std::vector<std::string>(rest.begin() + 1, rest.end()));
       return run_batch(path, global, err);
     }
+    if (command == "compare") {
+      if (help) { out << kCompareHelp; return kExitOk; }
+      return run_compare(rest, out);
+    }
     if (command == "devices") {
       if (help) { out << kDevicesHelp; return kExitOk; }
       if (!rest.empty()) throw InputError("devices takes no arguments");
       return run_devices(out);
     }
-    throw InputError("unknown command '" + command + "'; use render, batch or devices (see amortile --help)");
+    throw InputError("unknown command '" + command + "'; use render, batch, compare or devices (see amortile --help)");
   } catch (const InputError& e) {
     err << "amortile: error: " << e.what() << "\n";
     return kExitBadInput;
