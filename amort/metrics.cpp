@@ -140,24 +140,45 @@ double ssim_rgb(const std::vector<std::uint8_t>& a, const std::vector<std::uint8
   return total / 3;
 }
 
-ImageComparison compare_images(const RgbaImage& a, const RgbaImage& b, const std::uint8_t background[3]) {
-  if (a.width != b.width || a.height != b.height)
-    throw InputError("the images differ in size: " + std::to_string(a.width) + "x" + std::to_string(a.height) +
-                     " and " + std::to_string(b.width) + "x" + std::to_string(b.height));
-  static const std::uint8_t white[3] = {255, 255, 255};
-  if (!background) background = white;
+namespace {
+const std::uint8_t kWhite[3] = {255, 255, 255};
+
+// Lab of every pixel of an RGB8 image.
+std::vector<Lab> to_lab(const std::vector<std::uint8_t>& rgb) {
+  std::vector<Lab> out(rgb.size() / 3);
+  for (std::size_t i = 0; i < out.size(); ++i) out[i] = srgb8_to_lab(rgb[i * 3], rgb[i * 3 + 1], rgb[i * 3 + 2]);
+  return out;
+}
+}  // namespace
+
+ReferenceImage::ReferenceImage(const RgbaImage& reference, const std::uint8_t background[3])
+    : width_(reference.width), height_(reference.height) {
+  if (!background) background = kWhite;
+  std::copy(background, background + 3, background_);
+  rgb_ = composite_rgb(reference, background_);
+  lab_ = to_lab(rgb_);
+}
+
+ImageComparison ReferenceImage::compare(const RgbaImage& test) const {
+  if (test.width != width_ || test.height != height_)
+    throw InputError("the images differ in size: " + std::to_string(width_) + "x" + std::to_string(height_) +
+                     " and " + std::to_string(test.width) + "x" + std::to_string(test.height));
   ImageComparison r;
-  r.width = a.width;
-  r.height = a.height;
-  const auto ra = composite_rgb(a, background), rb = composite_rgb(b, background);
-  r.ssim = ssim_rgb(ra, rb, a.width, a.height);
-  const std::size_t n = (std::size_t)a.width * a.height;
+  r.width = width_;
+  r.height = height_;
+  const auto rgb = composite_rgb(test, background_);
+  r.ssim = ssim_rgb(rgb_, rgb, width_, height_);
+  const std::size_t n = (std::size_t)width_ * height_;
   r.delta_e76.resize(n);
   double s76 = 0, s00 = 0;
   std::size_t ge2 = 0, ge4 = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    const Lab x = srgb8_to_lab(ra[i * 3], ra[i * 3 + 1], ra[i * 3 + 2]);
-    const Lab y = srgb8_to_lab(rb[i * 3], rb[i * 3 + 1], rb[i * 3 + 2]);
+    const Lab& x = lab_[i];
+    if (rgb[i * 3] == rgb_[i * 3] && rgb[i * 3 + 1] == rgb_[i * 3 + 1] && rgb[i * 3 + 2] == rgb_[i * 3 + 2]) {
+      r.delta_e76[i] = 0;   // identical pixels: both differences are exactly 0
+      continue;
+    }
+    const Lab y = srgb8_to_lab(rgb[i * 3], rgb[i * 3 + 1], rgb[i * 3 + 2]);
     const double d76 = delta_e76(x, y);
     r.delta_e76[i] = (float)d76;
     s76 += d76;
@@ -170,6 +191,13 @@ ImageComparison compare_images(const RgbaImage& a, const RgbaImage& b, const std
   r.share_de76_ge2 = (double)ge2 / n;
   r.share_de76_ge4 = (double)ge4 / n;
   return r;
+}
+
+ImageComparison compare_images(const RgbaImage& a, const RgbaImage& b, const std::uint8_t background[3]) {
+  if (a.width != b.width || a.height != b.height)
+    throw InputError("the images differ in size: " + std::to_string(a.width) + "x" + std::to_string(a.height) +
+                     " and " + std::to_string(b.width) + "x" + std::to_string(b.height));
+  return ReferenceImage(a, background).compare(b);
 }
 
 RgbaImage delta_e_classes(const std::vector<float>& de, int width, int height) {

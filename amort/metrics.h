@@ -33,6 +33,21 @@ struct ImageComparison {
   std::vector<float> delta_e76;                     // per pixel, row 0 = top
 };
 
+// A reference image prepared once (composited, in Lab) for comparing many test images against it.
+class ReferenceImage {
+ public:
+  explicit ReferenceImage(const RgbaImage& reference, const std::uint8_t background[3] = nullptr);
+  ImageComparison compare(const RgbaImage& test) const;   // as compare_images(reference, test)
+  int width() const { return width_; }
+  int height() const { return height_; }
+
+ private:
+  int width_, height_;
+  std::uint8_t background_[3];
+  std::vector<std::uint8_t> rgb_;
+  std::vector<Lab> lab_;
+};
+
 // Both images composited over `background` (default white) first. Throws InputError when the
 // sizes differ or an image is smaller than the SSIM window.
 ImageComparison compare_images(const RgbaImage& a, const RgbaImage& b, const std::uint8_t background[3] = nullptr);

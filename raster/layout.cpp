@@ -30,10 +30,14 @@ std::pair<double, double> data_range(const Column& column) {
   return {lo, hi};
 }
 
-// The predicate of the Datashader rule, exact in long double for float v: is v at or past edge c,
-// i.e. (v - lo) * n >= c * (hi - lo)?
-static bool at_or_past(float v, long double lo, long double hi, int n, int c) {
-  return ((long double)v - lo) * n >= (long double)c * (hi - lo);
+// Datashader's cell of v in [lo, hi] (Canvas.points; glyphs/points.py, core.py), its arithmetic
+// exactly: in double, s = n / (hi - lo), t = -lo * s, cell = int(v * s + t), and a cell past the
+// last (v == hi) is the last. Monotone in v, so per-cell float edges reproduce it bit for bit.
+static bool at_or_past(float v, double s, double t, int n, int c) {
+  const double x = (double)v * s + t;
+  long long cell = x < 0 ? 0 : (long long)x;   // int() truncates; -0.x is cell 0
+  if (cell > n - 1) cell = n - 1;
+  return cell >= c;
 }
 
 AxisMap make_axis(double lo, double hi, int pix0, int ncells, bool flip, int column, std::vector<float>& edges) {
@@ -54,13 +58,13 @@ AxisMap make_axis(double lo, double hi, int pix0, int ncells, bool flip, int col
   m.flip = flip ? 1 : 0;
   m.edge_offset = (at_uint)edges.size();
   m.column = column;
-  const long double L = lo, H = hi;
+  const double S = ncells / (hi - lo), T = -lo * S;
   edges.push_back(flo);
   for (int c = 1; c < ncells; ++c) {
     float e = (float)(lo + (hi - lo) * c / ncells);
     const float down = -std::numeric_limits<float>::infinity(), up = -down;
-    while (!at_or_past(e, L, H, ncells, c)) e = std::nextafter(e, up);
-    while (at_or_past(std::nextafter(e, down), L, H, ncells, c)) e = std::nextafter(e, down);
+    while (!at_or_past(e, S, T, ncells, c)) e = std::nextafter(e, up);
+    while (at_or_past(std::nextafter(e, down), S, T, ncells, c)) e = std::nextafter(e, down);
     edges.push_back(e);
   }
   edges.push_back(fhi);

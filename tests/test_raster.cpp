@@ -81,11 +81,14 @@ std::vector<std::uint64_t> device_render(const Table& t, const Scene& s, RasterC
   return pass.render(on_device(t), s, native_lattice(s.width, s.height));
 }
 
-// Datashader's point rule, computed in double, independently of the raster code.
+// Datashader's point rule as its source computes it (datashader 0.19, core.py
+// compute_scale_and_translate and glyphs/points.py _perform_extend_points), independently of the
+// raster code: s = n / (hi - lo), t = -lo * s, xx = int(v * s + t) in double, xx >= n -> n - 1.
 int ds_bin(double v, double lo, double hi, int n) {
   if (!(v >= lo && v <= hi)) return -1;
-  if (v == hi) return n - 1;
-  return (int)std::floor((v - lo) * n / (hi - lo));
+  const double s = n / (hi - lo), t = -lo * s;
+  int xx = (int)(v * s + t);
+  return xx >= n ? n - 1 : xx;
 }
 
 std::vector<std::uint64_t> ds_histogram(const Table& t, const std::string& xc, const std::string& yc,
@@ -117,7 +120,11 @@ TEST(PointsRaster, MatchesDatashaderHistogramWithNanAndOutOfRange) {
   // values fall exactly on cell edges (day 0..180 on 360 cells: every value is an edge).
   for (Case c : {Case{"distance", "delay", 200, 3000, -30, 200, 301, 157},
                  Case{"day", "hour", 0, 180, 0, 24, 360, 96},
-                 Case{"day", "delay", 10.5, 170.25, -60, 60, 1000, 7}}) {
+                 Case{"day", "delay", 10.5, 170.25, -60, 60, 1000, 7},
+                 // flights' own ranges at 960x540: delay 530 is on an edge in exact arithmetic
+                 // ((530 + 70) * 540 / 1500 = 216) but Datashader's double arithmetic gives
+                 // 530 * 0.36 + 25.2 = 215.99999999999997, cell 215.
+                 Case{"distance", "delay", 31, 4962, -70, 1430, 960, 540}}) {
     PlotSpec spec;
     spec.kind = PlotKind::Scatter;
     spec.columns = {c.x, c.y};
@@ -141,6 +148,25 @@ TEST(PointsRaster, MatchesDatashaderHistogramWithNanAndOutOfRange) {
     for (auto& v : cpu) v /= AT_WEIGHT_ONE;
     EXPECT_EQ(count_diff(cpu, expect), 0u) << c.x << " x " << c.y;
   }
+}
+
+TEST(PointsRaster, CellsFollowDatashadersDoubleArithmeticNotExactArithmetic) {
+  // One point at y = 530 on the range [-70, 1430] over 540 rows: cell 215 as Datashader computes it
+  // (see above), where exact arithmetic would say 216. x = 0 on [0, 1] is cell 0.
+  Table t;
+  t.rows = 1;
+  t.columns = {Column{"x", {0.0f}, {}}, Column{"y", {530.0f}, {}}};
+  PlotSpec spec;
+  spec.columns = {"x", "y"};
+  spec.x_range = {{0.0, 1.0}};
+  spec.y_range = {{-70.0, 1430.0}};
+  spec.width = 1;
+  spec.height = 540;
+  Scene s = build_scene(t, spec);
+  auto dev = device_render(t, s);
+  ASSERT_EQ(dev.size(), 540u);
+  EXPECT_EQ(dev[539 - 215], (std::uint64_t)AT_WEIGHT_ONE);
+  EXPECT_EQ(ds_bin(530.0, -70, 1430, 540), 215);
 }
 
 TEST(PointsRaster, DefaultRangeIsDataMinMaxBothEndsInclusive) {
