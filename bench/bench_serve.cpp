@@ -4,13 +4,17 @@
 //   bench_serve --data PATH --size WxH [--x distance --y delay] [--columns day,hour,delay,distance]
 // Commands:
 //   PLOT LEVEL [AGG.npy]   PLOT: scatter, splom or pcp. LEVEL 1: one native image; LEVEL a > 1: one
-//                          full cycle (a^2 frames) of a fresh amortizer on a still camera. Each frame is
-//                          raster (+ reconstruction) and eq_hist shading to RGBA, i.e. an image.
+//                          full cycle (a^2 frames) of the plot's amortizer on a still camera (kept
+//                          between commands, as in an interactive session: the first command of a
+//                          plot and level also builds its point buckets and fills its history). Each
+//                          frame is raster (+ reconstruction) and eq_hist shading to RGBA: an image.
 //                          Replies "ms=<mean per image> raster_ms=<mean raster part>"; AGG.npy gets
 //                          the native accumulation (float32, row 0 = top) when given.
 //   quit
 #include <chrono>
 #include <iostream>
+#include <map>
+#include <memory>
 #include <sstream>
 
 #include "bench/bench_util.h"
@@ -48,6 +52,7 @@ int main(int argc, char** argv) {
       return s;
     };
     std::cout << "ready device=" << rt.device_label() << " rows=" << table.rows << std::endl;
+    std::map<std::string, std::pair<std::unique_ptr<SceneBuilder>, std::unique_ptr<Amortizer>>> amortizers;
     std::string line;
     while (std::getline(std::cin, line)) {
       std::istringstream in(line);
@@ -70,7 +75,12 @@ int main(int argc, char** argv) {
         total = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
         if (!agg.empty()) write_npy_f32(agg, cov.data(), H, W);
       } else {
-        Amortizer am(rt, pass, dt, scenes);
+        auto& slot = amortizers[plot + "/" + std::to_string(level)];
+        if (!slot.first) {
+          slot.first = std::make_unique<SceneBuilder>(table, spec_of(plot));
+          slot.second = std::make_unique<Amortizer>(rt, pass, dt, *slot.first);
+        }
+        Amortizer& am = *slot.second;
         frames = level * level;
         for (int f = 0; f < frames; ++f) {
           auto t0 = Clock::now();

@@ -12,7 +12,9 @@
 //
 //   bench_study --preset quick|full [--out DIR] [--renderers pcp,splom] [--data iris,flights-100k,...]
 //               [--sizes 853x480,...] [--modes off,isotropic,horizontal,vertical] [--levels 2,3,...]
-//               [--cycles 4] [--native-frames 25]
+//               [--cycles 4] [--native-frames 25] [--compare cycle|ends] [--baselines yes|no]
+// --compare ends compares only the first frame, the first converged one (a^2 - 1) and the last:
+// for timing sweeps at large sizes, where comparing every frame of a cycle costs more than the frames.
 // Writes DIR/study.json (everything, with the device, the commit and the settings), DIR/study.csv
 // (one row per configuration) and DIR/frames.csv (one row per timed or compared frame).
 #include <chrono>
@@ -137,8 +139,14 @@ RgbaImage shade_acc(const std::vector<std::uint64_t>& acc, int W, int H) { retur
 
 // Frames compared with the native image: the whole first cycle (up to 64 frames, then every
 // other, then every fourth ...), and the last frame.
-std::vector<int> compared_frames(int per_cycle, int frames) {
+std::vector<int> compared_frames(int per_cycle, int frames, bool ends_only) {
   std::vector<int> f;
+  if (ends_only) {
+    f = {0};
+    if (per_cycle - 1 > 0) f.push_back(per_cycle - 1);
+    if (f.back() != frames - 1) f.push_back(frames - 1);
+    return f;
+  }
   int step = 1;
   for (int i = 0; i <= per_cycle && i < frames; i += step) {
     f.push_back(i);
@@ -152,10 +160,11 @@ std::vector<int> compared_frames(int per_cycle, int frames) {
 
 int main(int argc, char** argv) {
   std::string preset_name = "quick", out_dir = ".", renderers, data, sizes, modes, levels, cycles_s, native_s;
+  std::string compare = "cycle", baselines = "yes";
   if (!bench::parse_options(argc, argv,
                             {{"--preset", &preset_name}, {"--out", &out_dir}, {"--renderers", &renderers}, {"--data", &data},
                              {"--sizes", &sizes}, {"--modes", &modes}, {"--levels", &levels}, {"--cycles", &cycles_s},
-                             {"--native-frames", &native_s}}))
+                             {"--native-frames", &native_s}, {"--compare", &compare}, {"--baselines", &baselines}}))
     return 1;
   try {
     Preset p = preset(preset_name);
@@ -178,7 +187,7 @@ int main(int argc, char** argv) {
     doc["preset"] = preset_name;
     doc["settings"] = {{"renderers", p.renderers}, {"data", p.data}, {"sizes", p.sizes}, {"modes", p.modes},
                        {"levels", p.levels}, {"cycles", p.cycles}, {"native_frames", p.native_frames},
-                       {"shading", "eq_hist, fire, on black"}, {"ssim", "11x11 Gaussian sigma 1.5, valid windows, RGB mean"}};
+                       {"shading", "eq_hist, fire, on black"}, {"compare", compare}, {"baselines", baselines}, {"ssim", "11x11 Gaussian sigma 1.5, valid windows, RGB mean"}};
     nlohmann::json configs = nlohmann::json::array();
     std::ofstream csv(out_dir + "/study.csv"), frames_csv(out_dir + "/frames.csv");
     csv << "renderer,data,rows,width,height,method,mode,level,frames,native_ms,frame_ms,alpha,first_ssim,"
@@ -236,7 +245,7 @@ int main(int argc, char** argv) {
               const LevelShape shape = level_shape(a, mode);
               const int per_cycle = shape.ax * shape.ay;
               const int frames = p.cycles * per_cycle;
-              const std::vector<int> compare_at = compared_frames(per_cycle, frames);
+              const std::vector<int> compare_at = compared_frames(per_cycle, frames, compare == "ends");
               // The native frame interleaved before this configuration.
               const double native_now = native_frame();
               Amortizer am(rt, pass, dt, scenes);
@@ -302,6 +311,7 @@ int main(int argc, char** argv) {
               SceneBuilder low_scenes(*d.table, spec_for(d, renderer, lw, lh));
               const Scene low_scene = low_scenes.build({});
               for (Upscaler u : {Upscaler::Nearest, Upscaler::Bilinear, Upscaler::Fsr}) {
+                if (baselines != "yes") break;
                 std::vector<double> bt;
                 RgbaImage up;
                 const int reps = std::max(3, std::min(per_cycle, 9));

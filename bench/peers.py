@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Amortile, Datashader and matplotlib side by side: the same data, view and size, interleaved in one
 run. Per round and scene: one Datashader image (aggregate + eq_hist shade), one Amortile native image
-and one amortized cycle (a = 4, per-frame mean) through bench_serve, and (every --mpl-every rounds)
-one matplotlib Agg image. Medians and ratios; the aggregates compared with ours.
+and one amortized cycle (a = 4, per-frame mean, the amortizer warmed up first) through bench_serve,
+and (every --mpl-every rounds) one matplotlib Agg image. Medians and ratios; the aggregates compared with ours.
 
     python bench/peers.py --serve build/bench_serve [--data data/flights-3m.csv.gz] [--size 1920x1080]
                           [--rounds 3] [--scenes scatter,splom,pcp] [--out bench/results/peers]
@@ -139,6 +139,7 @@ def main():
     ap.add_argument("--level", type=int, default=4)
     ap.add_argument("--mpl-every", type=int, default=1, help="matplotlib every N rounds (it is slow)")
     ap.add_argument("--no-mpl", action="store_true")
+    ap.add_argument("--mpl-scenes", default=None, help="scenes drawn by matplotlib (default all)")
     ap.add_argument("--out", default="bench/results/peers")
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
@@ -159,9 +160,11 @@ def main():
     scenes = args.scenes.split(",")
     times = {s: {"datashader": [], "datashader_agg": [], "amortile": [], "amortile_raster": [],
                  "amortile_amortized": [], "matplotlib": []} for s in scenes}
-    # Warm-up: numba compiles Datashader's kernels on first use; Amortile builds its kernels.
+    # Warm-up: numba compiles Datashader's kernels on first use; Amortile builds its kernels, and its
+    # amortizers their point buckets and history (kept, as in an interactive session).
     for s in scenes:
         serve.run(s, 1)
+        serve.run(s, args.level)
         if s == "scatter":
             ds_scatter(df, ranges, W, H, "distance", "delay")
         elif s == "splom":
@@ -189,7 +192,8 @@ def main():
             times[s]["amortile_raster"].append(raster_ms)
             ms, _ = serve.run(s, args.level)
             times[s]["amortile_amortized"].append(ms)
-            if not args.no_mpl and r % args.mpl_every == 0:
+            mpl_scenes = args.mpl_scenes.split(",") if args.mpl_scenes else scenes
+            if not args.no_mpl and s in mpl_scenes and r % args.mpl_every == 0:
                 t = time.perf_counter()
                 mpl_image(s, df, ranges, dfn, W, H)
                 times[s]["matplotlib"].append((time.perf_counter() - t) * 1000)
