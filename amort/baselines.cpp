@@ -362,45 +362,20 @@ RgbaImage UpscalePass::run(const RgbaImage& low, int out_w, int out_h, Upscaler 
     const cl::NDRange local(64, 1);
     switch (u) {
       case Upscaler::Nearest:
-        nearest_.setArg(0, in_);
-        nearest_.setArg(1, c.in_w);
-        nearest_.setArg(2, c.in_h);
-        nearest_.setArg(3, c.out_w);
-        nearest_.setArg(4, c.out_h);
-        nearest_.setArg(5, out_);
+        set_args(nearest_, in_, c.in_w, c.in_h, c.out_w, c.out_h, out_);
         q.enqueueNDRangeKernel(nearest_, cl::NullRange, global, local);
         break;
       case Upscaler::Bilinear:
-        bilinear_.setArg(0, in_);
-        bilinear_.setArg(1, c.in_w);
-        bilinear_.setArg(2, c.in_h);
-        bilinear_.setArg(3, c.out_w);
-        bilinear_.setArg(4, c.out_h);
-        bilinear_.setArg(5, c.bx);
-        bilinear_.setArg(6, c.by);
-        bilinear_.setArg(7, out_);
+        set_args(bilinear_, in_, c.in_w, c.in_h, c.out_w, c.out_h, c.bx, c.by, out_);
         q.enqueueNDRangeKernel(bilinear_, cl::NullRange, global, local);
         break;
       case Upscaler::Fsr:
-        easu_.setArg(0, in_);
-        easu_.setArg(1, c.in_w);
-        easu_.setArg(2, c.in_h);
-        easu_.setArg(3, c.out_w);
-        easu_.setArg(4, c.out_h);
-        easu_.setArg(5, c.ex);
-        easu_.setArg(6, c.ey);
-        easu_.setArg(7, c.eox);
-        easu_.setArg(8, c.eoy);
-        easu_.setArg(9, cl_int(use_mid ? 0 : 1));
-        easu_.setArg(10, out_);
-        easu_.setArg(11, use_mid ? mid_ : out_);   // the one not written may be any buffer
+        // The buffer not written (mid when RCAS follows, else out) may be any buffer.
+        set_args(easu_, in_, c.in_w, c.in_h, c.out_w, c.out_h, c.ex, c.ey, c.eox, c.eoy, cl_int(use_mid ? 0 : 1), out_,
+                 use_mid ? mid_ : out_);
         q.enqueueNDRangeKernel(easu_, cl::NullRange, global, local);
         if (use_mid) {
-          rcas_.setArg(0, mid_);
-          rcas_.setArg(1, c.out_w);
-          rcas_.setArg(2, c.out_h);
-          rcas_.setArg(3, c.sharp);
-          rcas_.setArg(4, out_);
+          set_args(rcas_, mid_, c.out_w, c.out_h, c.sharp, out_);
           q.enqueueNDRangeKernel(rcas_, cl::NullRange, global, local);
         }
         break;

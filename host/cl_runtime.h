@@ -89,6 +89,13 @@ class Runtime {
 [[noreturn]] void rethrow_cl_error(const cl::Error& e, const std::string& what);
 const char* cl_error_name(cl_int code);
 
+// Sets a kernel's arguments 0, 1, 2, ... in order.
+template <class... Args>
+void set_args(cl::Kernel& k, const Args&... args) {
+  cl_uint i = 0;
+  (k.setArg(i++, args), ...);
+}
+
 // Pads n up to a multiple of m.
 inline std::size_t round_up(std::size_t n, std::size_t m) { return (n + m - 1) / m * m; }
 
