@@ -279,3 +279,22 @@ TEST(Metrics, ClassificationImageFollowsTheThresholds) {
   EXPECT_EQ(px(5), red);
   EXPECT_EQ(px(6), red);
 }
+
+#include "bench/synthetic.h"
+
+TEST(Synthetic, TheStudysTableIsTheSameOnEveryRun) {
+  // SplitMix64's first output for seed 0 is 0xe220a8397b1dcdaf (Vigna's reference generator).
+  EXPECT_EQ(amortile::bench::splitmix64(0), 0xe220a8397b1dcdafull);
+  Table a = amortile::bench::synthetic_table(5000, 3), b = amortile::bench::synthetic_table(5000, 3);
+  ASSERT_EQ(a.columns.size(), 4u);
+  for (std::size_t c = 0; c < 4; ++c) {
+    EXPECT_EQ(a.columns[c].values, b.columns[c].values);
+    for (float v : a.columns[c].values) ASSERT_TRUE(std::isfinite(v));
+  }
+  // Eight clusters in c0: centres 0..7 with offsets within +-1.2.
+  for (float v : a.columns[0].values) {
+    EXPECT_GE(v, -1.2f);
+    EXPECT_LE(v, 8.2f);
+  }
+  EXPECT_NE(amortile::bench::synthetic_table(10, 4).columns[0].values, amortile::bench::synthetic_table(10, 3).columns[0].values);
+}
