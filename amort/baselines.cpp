@@ -160,22 +160,19 @@ inline F3 rgb01(Px p) {
 }
 inline float luma2(Px c) { return static_cast<float>(int{c.r} + 2 * int{c.g} + int{c.b}) / 510.0f; }
 
+// One axis of a gradient: lo, mid, hi are the lumas before, at and after the centre texel.
+inline void easu_axis(float& dir, float& len, float w, float lo, float mid, float hi) {
+  const float m = std::fmax(std::fabs(hi - mid), std::fabs(mid - lo));
+  const float d = hi - lo;
+  dir += d * w;
+  float l = m > 0.0f ? std::fmin(std::fabs(d) / m, 1.0f) : 0.0f;
+  l *= l;
+  len += l * w;
+}
 inline void easu_set(float& dir_x, float& dir_y, float& len, float w, float lA, float lB, float lC, float lD,
                      float lE) {
-  const float dc = lD - lC, cb = lC - lB;
-  const float mx = std::fmax(std::fabs(dc), std::fabs(cb));
-  const float dirX = lD - lB;
-  dir_x += dirX * w;
-  float lenX = mx > 0.0f ? std::fmin(std::fabs(dirX) / mx, 1.0f) : 0.0f;
-  lenX *= lenX;
-  len += lenX * w;
-  const float ec = lE - lC, ca = lC - lA;
-  const float my = std::fmax(std::fabs(ec), std::fabs(ca));
-  const float dirY = lE - lA;
-  dir_y += dirY * w;
-  float lenY = my > 0.0f ? std::fmin(std::fabs(dirY) / my, 1.0f) : 0.0f;
-  lenY *= lenY;
-  len += lenY * w;
+  easu_axis(dir_x, len, w, lB, lC, lD);
+  easu_axis(dir_y, len, w, lA, lC, lE);
 }
 
 inline void easu_tap(F3& acc, float& acc_w, float ox, float oy, float dir_x, float dir_y, float len_x, float len_y,
@@ -304,20 +301,13 @@ void fsr_cpu(const RgbaImage& in, RgbaImage& out, const Consts& c, bool rcas) {
     }
 }
 
-RgbaImage blank(int w, int h) {
-  RgbaImage im;
-  im.width = w;
-  im.height = h;
-  im.pixels.assign(static_cast<std::size_t>(w) * h * 4, 0);
-  return im;
-}
 
 }  // namespace
 
 RgbaImage upscale_cpu(const RgbaImage& low, int out_w, int out_h, Upscaler u, const FsrOptions& fsr) {
   check_args(low, out_w, out_h, u, fsr);
   const Consts c = consts(low, out_w, out_h, fsr);
-  RgbaImage out = blank(out_w, out_h);
+  RgbaImage out = blank_image(out_w, out_h);
   switch (u) {
     case Upscaler::Nearest: nearest_cpu(low, out, c); break;
     case Upscaler::Bilinear: bilinear_cpu(low, out, c); break;
@@ -342,7 +332,7 @@ RgbaImage UpscalePass::run(const RgbaImage& low, int out_w, int out_h, Upscaler 
   const std::size_t in_bytes = low.pixels.size();
   const std::size_t out_bytes = static_cast<std::size_t>(out_w) * out_h * 4;
   const std::size_t mid_bytes = static_cast<std::size_t>(out_w) * out_h * 4 * sizeof(cl_float);
-  RgbaImage out = blank(out_w, out_h);
+  RgbaImage out = blank_image(out_w, out_h);
   try {
     cl::CommandQueue& q = rt_.queue();
     // A buffer is replaced only when its size changes, and only once the queue no longer uses it.

@@ -201,10 +201,7 @@ ImageComparison compare_images(const RgbaImage& a, const RgbaImage& b, const std
 }
 
 RgbaImage delta_e_classes(const std::vector<float>& de, int width, int height) {
-  RgbaImage img;
-  img.width = width;
-  img.height = height;
-  img.pixels.assign((std::size_t)width * height * 4, 0);
+  RgbaImage img = blank_image(width, height);
   for (std::size_t i = 0; i < de.size(); ++i) {
     if (!(de[i] > 0)) continue;   // identical: transparent
     static const std::uint8_t blue[4] = {0x1f, 0x77, 0xb4, 255}, orange[4] = {0xff, 0x7f, 0x0e, 255},

@@ -168,11 +168,22 @@ int main(int argc, char** argv) {
     return 1;
   try {
     Preset p = preset(preset_name);
-    if (!renderers.empty()) p.renderers = renderers;
-    if (!data.empty()) p.data = data, p.sizes_for.clear(), p.levels_for.clear(), p.modes_for.clear();
-    if (!sizes.empty()) p.sizes = sizes, p.sizes_for.clear();
-    if (!modes.empty()) p.modes = modes, p.modes_for.clear();
-    if (!levels.empty()) p.levels = levels, p.levels_for.clear();
+    // An option given on the command line replaces the preset's value and its per-data exceptions.
+    auto override = [](std::string& field, const std::string& given, std::map<std::string, std::string>* per_data) {
+      if (given.empty()) return;
+      field = given;
+      if (per_data) per_data->clear();
+    };
+    override(p.renderers, renderers, nullptr);
+    override(p.sizes, sizes, &p.sizes_for);
+    override(p.modes, modes, &p.modes_for);
+    override(p.levels, levels, &p.levels_for);
+    if (!data.empty()) {   // other data sets: the preset's per-data exceptions no longer apply
+      p.data = data;
+      p.sizes_for.clear();
+      p.modes_for.clear();
+      p.levels_for.clear();
+    }
     if (!cycles_s.empty()) p.cycles = std::stoi(cycles_s);
     if (!native_s.empty()) p.native_frames = std::stoi(native_s);
 

@@ -12,6 +12,15 @@ struct RgbaImage {
   std::vector<std::uint8_t> pixels;   // RGBA8, row 0 = top, width*height*4 bytes
 };
 
+// A width x height image with every byte `fill` (0: transparent black).
+inline RgbaImage blank_image(int width, int height, std::uint8_t fill = 0) {
+  RgbaImage img;
+  img.width = width;
+  img.height = height;
+  img.pixels.assign((std::size_t)width * height * 4, fill);
+  return img;
+}
+
 // Format by extension (.png, .tif/.tiff, .exr). Throws InputError for an unknown extension or a path
 // that cannot be written.
 void write_image(const std::string& path, const RgbaImage& image);

@@ -103,22 +103,19 @@ static inline float at_luma2(uchar4 c) { return (float)((int)c.x + 2 * (int)c.y 
 
 // One of the four '+' gradients around the inner 2x2 (a above c, b left, d right, e below), added
 // to the direction and length with bilinear weight w.
+// One axis of a gradient: lo, mid, hi are the lumas before, at and after the centre texel.
+static inline void at_easu_axis(float* dir, float* len, float w, float lo, float mid, float hi) {
+  const float m = fmax(fabs(hi - mid), fabs(mid - lo));
+  const float d = hi - lo;
+  *dir += d * w;
+  float l = m > 0.0f ? fmin(fabs(d) / m, 1.0f) : 0.0f;
+  l *= l;
+  *len += l * w;
+}
 static inline void at_easu_set(float* dir_x, float* dir_y, float* len, float w, float lA, float lB, float lC,
                                float lD, float lE) {
-  const float dc = lD - lC, cb = lC - lB;
-  const float mx = fmax(fabs(dc), fabs(cb));
-  const float dirX = lD - lB;
-  *dir_x += dirX * w;
-  float lenX = mx > 0.0f ? fmin(fabs(dirX) / mx, 1.0f) : 0.0f;
-  lenX *= lenX;
-  *len += lenX * w;
-  const float ec = lE - lC, ca = lC - lA;
-  const float my = fmax(fabs(ec), fabs(ca));
-  const float dirY = lE - lA;
-  *dir_y += dirY * w;
-  float lenY = my > 0.0f ? fmin(fabs(dirY) / my, 1.0f) : 0.0f;
-  lenY *= lenY;
-  *len += lenY * w;
+  at_easu_axis(dir_x, len, w, lB, lC, lD);
+  at_easu_axis(dir_y, len, w, lA, lC, lE);
 }
 
 // One tap at offset (ox, oy) from the sample position: the rotated, stretched Lanczos-2-like weight.

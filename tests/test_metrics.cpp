@@ -65,13 +65,7 @@ std::vector<std::map<std::string, double>> skimage(const std::vector<std::pair<f
   return out;
 }
 
-RgbaImage image(int w, int h) {
-  RgbaImage img;
-  img.width = w;
-  img.height = h;
-  img.pixels.assign((std::size_t)w * h * 4, 255);
-  return img;
-}
+RgbaImage image(int w, int h) { return blank_image(w, h, 255); }   // opaque white
 
 std::uint8_t clamp8(double v) { return (std::uint8_t)std::lround(std::min(255.0, std::max(0.0, v))); }
 

@@ -28,13 +28,6 @@ UpscalePass& pass() {
 
 using Px = std::array<int, 4>;
 
-RgbaImage blank(int w, int h) {
-  RgbaImage im;
-  im.width = w;
-  im.height = h;
-  im.pixels.assign(static_cast<std::size_t>(w) * h * 4, 0);
-  return im;
-}
 void set(RgbaImage& im, int x, int y, Px p) {
   for (int c = 0; c < 4; ++c) im.pixels[(static_cast<std::size_t>(y) * im.width + x) * 4 + c] = (std::uint8_t)p[c];
 }
@@ -45,7 +38,7 @@ Px px(const RgbaImage& im, int x, int y) { return {at(im, x, y, 0), at(im, x, y,
 
 // A grey ramp of the given values, one row, opaque.
 RgbaImage row(const std::vector<int>& v) {
-  RgbaImage im = blank((int)v.size(), 1);
+  RgbaImage im = blank_image((int)v.size(), 1);
   for (int x = 0; x < (int)v.size(); ++x) set(im, x, 0, {v[x], v[x], v[x], 255});
   return im;
 }
@@ -55,7 +48,7 @@ RgbaImage random_image(int w, int h, unsigned seed, bool random_alpha) {
   std::mt19937 gen(seed);
   std::uniform_real_distribution<double> u01(0.0, 1.0);
   const double fx = 0.2 + 0.8 * u01(gen), fy = 0.2 + 0.8 * u01(gen);
-  RgbaImage im = blank(w, h);
+  RgbaImage im = blank_image(w, h);
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
       Px p;
@@ -92,7 +85,7 @@ TEST(UpscaleHand, Bilinear2x2To4x4) {
   //   out row 2 = 0.25 top + 0.75 bottom: 48, 91, 177, 220
   // All exact in binary (multiples of 1/16, no ties). G = 7 everywhere, B = 240 - R, A = 255 - R
   // (the weights sum to 1, so those channels come out as 240 - R', 255 - R').
-  RgbaImage in = blank(2, 2);
+  RgbaImage in = blank_image(2, 2);
   const int r[2][2] = {{0, 160}, {64, 240}};
   for (int y = 0; y < 2; ++y)
     for (int x = 0; x < 2; ++x) set(in, x, y, {r[y][x], 7, 240 - r[y][x], 255 - r[y][x]});
@@ -108,7 +101,7 @@ TEST(UpscaleHand, Bilinear2x2To4x4) {
 
 TEST(UpscaleHand, Nearest2x2To4x4) {
   // floor((ip + 0.5) * 2 / 4) = 0, 0, 1, 1: every texel becomes a 2x2 block, alpha included.
-  RgbaImage in = blank(2, 2);
+  RgbaImage in = blank_image(2, 2);
   const Px t[2][2] = {{Px{1, 2, 3, 4}, Px{50, 60, 70, 80}}, {Px{200, 0, 9, 255}, Px{13, 14, 15, 16}}};
   for (int y = 0; y < 2; ++y)
     for (int x = 0; x < 2; ++x) set(in, x, y, t[y][x]);
@@ -332,7 +325,7 @@ int unorm8(double v) { return (int)std::floor(std::clamp(v, 0.0, 1.0) * 255 + 0.
 
 RgbaImage ref_fsr(const RgbaImage& in, int W, int H, const FsrOptions& o) {
   const RefFsr e = ref_easu(in, W, H);
-  RgbaImage out = blank(W, H);
+  RgbaImage out = blank_image(W, H);
   auto E = [&](int x, int y) { return e.easu[(std::size_t)std::clamp(y, 0, H - 1) * W + std::clamp(x, 0, W - 1)]; };
   const double sharp = std::exp2(-(double)o.sharpness);
   for (int y = 0; y < H; ++y)
@@ -386,7 +379,7 @@ TEST(UpscaleFsr, MatchesDoublePrecisionReference) {
 TEST(UpscaleFsr, ConstantImageStaysConstant) {
   const Px colours[] = {{0, 0, 0, 255}, {255, 255, 255, 255}, {1, 128, 254, 255}, {77, 3, 200, 90}, {128, 128, 128, 0}};
   for (const Px& c : colours) {
-    RgbaImage in = blank(13, 7);
+    RgbaImage in = blank_image(13, 7);
     for (int y = 0; y < 7; ++y)
       for (int x = 0; x < 13; ++x) set(in, x, y, c);
     for (auto [ow, oh] : std::vector<std::pair<int, int>>{{26, 14}, {17, 9}, {22, 12}, {13, 7}, {52, 28}})
@@ -446,7 +439,7 @@ TEST(UpscaleFsr, EasuWithinInner2x2) {
 
 // A step between columns 7 and 8 of a 16x8 image (or rows 3 and 4 when vertical), upscaled 2x.
 RgbaImage step_image(bool vertical, int lo, int hi) {
-  RgbaImage in = blank(16, 8);
+  RgbaImage in = blank_image(16, 8);
   for (int y = 0; y < 8; ++y)
     for (int x = 0; x < 16; ++x) {
       const int v = (vertical ? y >= 4 : x >= 8) ? hi : lo;
