@@ -4,7 +4,11 @@
 //   jump  - from hit to hit with the three-distance return map (L / (sa sb) hits), the map and the
 //           first hit found per segment (Euclid's algorithm and a short walk);
 //   table - the same hits, the map and first hit looked up in the frame's walk table, two segments'
-//           walks interleaved (the default).
+//           walks interleaved;
+//   lists - no walk: the frame lists each (pair, dy, y0 mod stride) class's hits once, and a segment
+//           reads its list (the default).
+// Level 1 (the native lattice) compares the native walk (four interleaved chains, "step") with hit
+// lists ("lists"); the other variants equal "step" there.
 // Each round renders every variant on the same isotropic phases; medians per variant and level.
 //   bench_lines [--data PATH] [--size 1920x1080] [--levels 2,3,4,6,8] [--rounds 3] [--phases 4]
 //               [--out bench_lines.json]
@@ -39,13 +43,16 @@ int main(int argc, char** argv) {
   auto [W, H] = bench::size_of(size);
   SceneBuilder scenes(table, bench::flights_spec(PlotKind::Pcp, W, H));
   const Scene scene = scenes.build({});
-  struct Variant { const char* name; int min_stride; const char* defines; };   // defines: kernel variants
-  const std::vector<Variant> variants = {{"step", 0, "-DAT_LINES_STEP"}, {"jump", 0, ""}, {"table", 2, ""}};
+  struct Variant { const char* name; int min_stride; bool lists; const char* defines; };   // defines: kernel variants
+  const std::vector<Variant> variants = {
+      {"step", 0, false, "-DAT_LINES_STEP"}, {"jump", 0, false, ""}, {"table", 2, false, ""}, {"lists", 2, true, ""}};
   std::vector<std::unique_ptr<RasterPass>> passes;
   for (auto& v : variants) {
     RasterConfig c;
     c.jump_min_stride = v.min_stride;
     c.defines = v.defines;
+    c.hit_list_max = v.lists ? c.hit_list_max : 0;
+    c.hit_lists_native = v.lists;
     passes.push_back(std::make_unique<RasterPass>(rt, c));
   }
   std::cerr << "device: " << rt.device_label() << "\n";

@@ -4,15 +4,6 @@
 // Width > 0: anti-aliased coverage (at_line_weight). Only this frame's lattice samples are visited.
 // Host prepends shared_types.h and accumulate.h.
 
-// The next hit (at_return_kind, with selects: the kind depends on the data, a branch would mispredict).
-#define AT_WALK_NEXT(L, n, x, idx)                                          \
-  {                                                                         \
-    const int lt1 = (x) < (L).w - (L).e1, lt2 = (x) < (L).e2;               \
-    x += lt1 ? (L).e1 : (lt2 ? (L).e1 - (L).e2 : -(L).e2);                \
-    n += lt1 ? (L).n1 : (lt2 ? (L).n1 + (L).n2 : (L).n2);                 \
-    idx += lt1 ? (L).i1 : (lt2 ? (L).i1 + (L).i2 : (L).i2);               \
-  }
-
 // Bresenham from (a0, b0) along the major axis a to a0 + ia * A, the minor axis b stepping by ib.
 // Step n lands on b0 + ib * round(B n / A), ties rounding away from b0 when the major step ia > 0
 // and towards b0 otherwise (the classic error-term loop with Datashader's tie rule, in closed form so that a frame
@@ -217,7 +208,7 @@ static inline void at_aa_segment(float ua, float va, float ub, float vb, float w
 __kernel void raster_lines(__global const float* table, __global const PcpAxis* axes,
                            __global const float* edges, __global const RasterParams* params, uint launch,
                            __global const AtLineWalk* walks, __global const AtLineEntry* entries,
-                           __global uint* images) {
+                           __global const AtHitHead* heads, __global const int* hits, __global uint* images) {
   // Parameters come from a buffer, one entry per launch: struct kernel arguments are read wrongly
   // inside control flow by some implementations (Mesa's Rusticl warns and does).
   const RasterParams p = params[launch];
@@ -226,9 +217,14 @@ __kernel void raster_lines(__global const float* table, __global const PcpAxis* 
   AT_ROW_SLICE(p, first, last);
   __global const float* cat = p.cat_column >= 0 ? table + (ulong)p.cat_column * p.nrows : table;
   // Tabled segments walk two at a time (this one and a pending one), interleaved: one walk is a
-  // serial chain of dependent steps, two fill the pipeline. The survivor stays pending.
+  // serial chain of dependent steps, two fill the pipeline. The survivor stays pending. Axis pair by
+  // axis pair (not row by row: a pair's hit lists and image columns stay in cache; measured).
   AtLineWalk PL = walks[0];
   int pn = 0, px = 0, pidx = 0, pending = 0;
+  // y0 / stride_y by a multiply and a shift (a division per segment is a tenth of a strided frame):
+  // exact for 0 <= y0 < 2^21 / stride_y (checked: else the division).
+  const uint ydiv = ((1u << 21) + (uint)lat.stride_y - 1) / (uint)lat.stride_y;
+  const int ydiv_exact = lat.native_h * lat.stride_y < (1 << 21);
   for (int k = 0; k + 1 < p.nitems; ++k) {
     const PcpAxis A0 = axes[k], A1 = axes[k + 1];
     __global const float* c0 = table + (ulong)A0.y.column * p.nrows;
@@ -242,11 +238,24 @@ __kernel void raster_lines(__global const float* table, __global const PcpAxis* 
       if (e0 < 0) continue;
       int e1 = at_cell(A1.y, edges, v1);
       if (e1 < 0) continue;
-      int skip = k > 0 && at_cell(yprev, edges, cprev[r]) >= 0;
+      // The previous vertex is drawn when it is in range (at_cell's test; its cell is not needed).
+      const float vp = cprev[r];
+      int skip = k > 0 && vp >= yprev.lo && vp <= yprev.hi;
       if (p.size == 0.0f) {
         int y0 = at_cell_pixel(A0.y, e0), y1 = at_cell_pixel(A1.y, e1);
         int dx = A1.x_pix - A0.x_pix, dy = y1 - y0;
-        if (p.walk_span > 0 && y0 >= 0 && y0 < lat.native_h && y1 >= 0 && y1 < lat.native_h) {
+        if (p.hit_lists && y0 >= 0 && y0 < lat.native_h && y1 >= 0 && y1 < lat.native_h) {
+          // The frame's hit list: no walk at all, the U indices of the hits are read (independent adds).
+          const int q = ydiv_exact ? (int)(((uint)y0 * ydiv) >> 21) : y0 / lat.stride_y;
+          const AtHitHead h = heads[(k * p.walk_span + dy + lat.native_h - 1) * lat.stride_y + (y0 - q * lat.stride_y)];
+          if (h.info >= 0) {
+            __global uint* base = img + q * lat.low_w;
+            const uint end = h.begin + (uint)(h.info >> 1);
+            for (uint j = h.begin + (uint)(skip & h.info); j < end; ++j) AT_ADD(base, hits[j], AT_WEIGHT_ONE);
+            continue;
+          }
+        }
+        if (p.walk_span > 0 && !p.hit_lists && y0 >= 0 && y0 < lat.native_h && y1 >= 0 && y1 < lat.native_h) {
           const int li = k * p.walk_span + dy + lat.native_h - 1;
           const AtLineWalk L = walks[li];
           if (L.w > 0) {

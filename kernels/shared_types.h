@@ -82,6 +82,7 @@ typedef struct {
   at_int cat_column;            // -1: every row; else only rows whose cat_column value is cat_code
   at_float cat_code;
   at_int walk_span;              // lines: dy entries per axis pair in the walk table (0: none)
+  at_int hit_lists;              // lines: 1 when the frame's hit lists (raster/line_walk.h) are set
 } RasterParams;
 
 // One reconstruction (paper eq. 6) at native resolution. Pixel coordinates are continuous image
@@ -318,12 +319,33 @@ typedef struct {
   at_int n, x, t, pad0;
 } AtLineEntry;
 
+// The next hit of a walk (at_return_kind, with selects: the kind depends on the data, and a branch
+// would mispredict). Host and kernels share it.
+#define AT_WALK_NEXT(L, n, x, idx)                                          \
+  {                                                                         \
+    const at_int lt1 = (x) < (L).w - (L).e1, lt2 = (x) < (L).e2;            \
+    x += lt1 ? (L).e1 : (lt2 ? (L).e1 - (L).e2 : -(L).e2);                \
+    n += lt1 ? (L).n1 : (lt2 ? (L).n1 + (L).n2 : (L).n2);                 \
+    idx += lt1 ? (L).i1 : (lt2 ? (L).i1 + (L).i2 : (L).i2);               \
+  }
+
+// The hit list of an unclipped PCP segment on a frame's lattice, entry [pair][dy + H - 1][y0 mod
+// stride_y] of raster/line_walk.h: its hits are hits[begin .. begin + count), U indices for the
+// representative start y0 = r, to which a start y0 = q stride_y + r adds q * low_w. info = count * 2 +
+// (1 when the first hit is the start vertex, which a segment that shares it skips); -1: not listed
+// (the kernel walks the segment itself).
+typedef struct {
+  at_uint begin;
+  at_int info;
+} AtHitHead;
+
 #ifndef __OPENCL_VERSION__
 static_assert(sizeof(AxisMap) == 32, "AxisMap layout must match kernels/shared_types.h in OpenCL C");
 static_assert(sizeof(PanelDesc) == 8, "PanelDesc layout");
 static_assert(sizeof(PcpAxis) == 48, "PcpAxis layout");
 static_assert(sizeof(Lattice) == 32, "Lattice layout");
-static_assert(sizeof(RasterParams) == 64, "RasterParams layout");
+static_assert(sizeof(RasterParams) == 68, "RasterParams layout");
+static_assert(sizeof(AtHitHead) == 8, "AtHitHead layout");
 static_assert(sizeof(ReconParams) == 80, "ReconParams layout");
 static_assert(sizeof(AtLineWalk) == 40, "AtLineWalk layout");
 static_assert(sizeof(AtLineEntry) == 16, "AtLineEntry layout");

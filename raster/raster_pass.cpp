@@ -240,16 +240,26 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
       std::string wkey = std::string(reinterpret_cast<const char*>(&lat), sizeof lat) + bytes_of(scene.axes) +
                          std::to_string(scene.size);
       if (wkey != walk_key_) {
-        LineWalkTable wt = build_line_walks(scene, lat, config_.jump_min_stride);
+        LineWalkOptions wo;
+        wo.min_stride = config_.jump_min_stride;
+        wo.max_hits = std::min(config_.hit_list_max, rt_.max_alloc() / 4 / sizeof(at_int));
+        wo.full_rate = config_.hit_lists_native;
+        LineWalkTable wt = build_line_walks(scene, lat, wo);
         walk_span_ = wt.span;
+        hit_lists_ = !wt.heads.empty();
         rt_.queue().finish();
         upload(rt_, walks_, wt.walks);
         upload(rt_, walk_entries_, wt.entries);
+        upload(rt_, hit_heads_, wt.heads);
+        upload(rt_, hits_, wt.hits);
         walk_key_ = std::move(wkey);
       }
       p.walk_span = walk_span_;
+      p.hit_lists = hit_lists_ ? 1 : 0;
       k.setArg(a++, walks_);
       k.setArg(a++, walk_entries_);
+      k.setArg(a++, hit_heads_);
+      k.setArg(a++, hits_);
     }
     k.setArg(a++, images_);
     // A row adds at most AT_WEIGHT_ONE per panel / segment to one pixel: bound the rows of a launch

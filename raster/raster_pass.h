@@ -57,6 +57,11 @@ struct RasterConfig {
   // up in the frame's walk table where the minor stride is at least this; 0: no table (each segment
   // finds its return map itself, as clipped segments always do).
   int jump_min_stride = 2;
+  // Hit lists (raster/line_walk.h) for unclipped width-0 PCP segments when they hold at most this many
+  // entries (and a quarter of the device's largest buffer); 0: none. hit_lists_native: on a native
+  // lattice too (1.6x the four-chain walk for flights-3m at 1920x1080 on PoCL: bench_lines).
+  std::size_t hit_list_max = std::size_t(1) << 24;
+  bool hit_lists_native = true;
   std::string defines;                 // extra kernel build options (benchmarks of kernel variants)
 };
 
@@ -98,7 +103,8 @@ class RasterPass {
   std::size_t images_bytes_ = 0, u_bytes_ = 0;
   cl::Buffer maps_, edges_, items_, params_;
   std::string scene_key_;
-  cl::Buffer walks_, walk_entries_;
+  cl::Buffer walks_, walk_entries_, hit_heads_, hits_;
+  bool hit_lists_ = false;
   int walk_span_ = 0;
   std::string walk_key_;
 };

@@ -15,6 +15,7 @@
 #include "amort/reconstruct.h"
 #include "amort/sampling.h"
 #include "host/error.h"
+#include "raster/line_walk.h"
 #include "raster/raster_cpu.h"
 #include "raster/shade.h"
 
@@ -270,19 +271,25 @@ TEST(LatticeWalk, ReturnMapGivesTheFirstReturnByBruteForce) {
 }
 
 TEST(LatticeWalk, LatticeFramesOfLinesEqualTheTwinJumpingOrStepping) {
-  // Width-0 PCP lines on lattice frames of every phase: the walk table (unclipped segments; the
-  // kernel's own jumps for the segments a zoomed, panned camera clips), the kernel's jumps alone, and
-  // plain stepping all give the twin's bits. Strides 2..7 on either axis, the shapes of all three modes.
+  // Width-0 PCP lines on lattice frames of every phase: the hit lists (the default; the kernel's own
+  // walk for the segments a zoomed, panned camera clips), hit lists over their budget (which fall back
+  // to the walk table), the walk table, the kernel's jumps alone, and plain stepping all give the
+  // twin's bits. Strides 1..7 on either axis, the shapes of all three modes and the native lattice.
   const Table& t = flights_rows(3000);
   PlotSpec spec = spec_of("pcp", 301, 173, 0.0f);
   SceneBuilder scenes(t, spec);
   DeviceTable dt = upload_table(rt(), t);
-  RasterConfig table_cfg, jump_cfg, step_cfg;
+  RasterConfig lists_cfg, budget_cfg, table_cfg, jump_cfg, step_cfg;
+  budget_cfg.hit_list_max = 1000;
+  table_cfg.hit_list_max = jump_cfg.hit_list_max = step_cfg.hit_list_max = 0;
   table_cfg.jump_min_stride = 2;
   jump_cfg.jump_min_stride = 0;
   step_cfg.jump_min_stride = 0;
   step_cfg.defines = "-DAT_LINES_STEP";
-  RasterPass table(rt(), table_cfg), jump(rt(), jump_cfg), step(rt(), step_cfg);
+  struct Variant { const char* name; RasterPass pass; };
+  Variant variants[] = {{"lists", RasterPass(rt(), lists_cfg)}, {"lists over budget", RasterPass(rt(), budget_cfg)},
+                        {"table", RasterPass(rt(), table_cfg)}, {"jump", RasterPass(rt(), jump_cfg)},
+                        {"step", RasterPass(rt(), step_cfg)}};
   Camera zoomed;
   zoomed.zoom_about(1.7, 100, 60);
   zoomed.pan(-37, 11);
@@ -290,20 +297,66 @@ TEST(LatticeWalk, LatticeFramesOfLinesEqualTheTwinJumpingOrStepping) {
   for (const Camera& cam : {Camera{}, zoomed}) {
     const Scene scene = scenes.build(cam);
     for (LevelShape shape : {LevelShape{3, 3}, LevelShape{4, 4}, LevelShape{7, 7}, LevelShape{2, 2}, LevelShape{5, 1},
-                             LevelShape{1, 6}, LevelShape{3, 2}})
+                             LevelShape{1, 6}, LevelShape{3, 2}, LevelShape{1, 1}})
       for (auto [px, py] : sampling_sequence(shape.ax, shape.ay)) {
         const Lattice lat = frame_lattice(301, 173, shape, px, py);
         const auto twin = raster_cpu(t, scene, lat);
-        ASSERT_EQ(count_diff(table.render(dt, scene, lat), twin), 0u)
-            << "table " << shape.ax << "x" << shape.ay << " phase " << px << "," << py;
-        ASSERT_EQ(count_diff(jump.render(dt, scene, lat), twin), 0u)
-            << "jump " << shape.ax << "x" << shape.ay << " phase " << px << "," << py;
-        ASSERT_EQ(count_diff(step.render(dt, scene, lat), twin), 0u)
-            << "step " << shape.ax << "x" << shape.ay << " phase " << px << "," << py;
+        for (Variant& v : variants)
+          ASSERT_EQ(count_diff(v.pass.render(dt, scene, lat), twin), 0u)
+              << v.name << " " << shape.ax << "x" << shape.ay << " phase " << px << "," << py;
         ++frames;
       }
   }
-  EXPECT_EQ(frames, 2u * (9 + 16 + 49 + 4 + 5 + 6 + 6));
+  EXPECT_EQ(frames, 2u * (9 + 16 + 49 + 4 + 5 + 6 + 6 + 1));
+}
+
+TEST(LatticeWalk, HitListsHoldEveryHitOfTheirClassOnce) {
+  // Independent of the kernels: each listed class (pair, dy, y0 mod stride_y) against a brute-force
+  // Bresenham of its representative segment, filtered to the lattice. Isotropic, both 1-D shapes and
+  // the native lattice; the vertex flag says whether the first hit is the start pixel.
+  const Table& t = flights_rows(300);
+  SceneBuilder scenes(t, spec_of("pcp", 97, 61, 0.0f));
+  const Scene scene = scenes.build({});
+  std::size_t lists = 0;
+  for (LevelShape shape : {LevelShape{3, 3}, LevelShape{4, 1}, LevelShape{1, 5}, LevelShape{1, 1}}) {
+    const Lattice lat = frame_lattice(97, 61, shape, shape.ax - 1, shape.ay / 2);
+    LineWalkOptions o;
+    o.max_hits = 1u << 20;
+    o.full_rate = true;
+    const LineWalkTable wt = build_line_walks(scene, lat, o);
+    ASSERT_FALSE(wt.heads.empty());
+    const int H = lat.native_h, sy = lat.stride_y;
+    for (std::size_t k = 0; k + 1 < scene.axes.size(); ++k) {
+      const int x0 = scene.axes[k].x_pix, x1 = scene.axes[k + 1].x_pix;
+      for (int dy = -(H - 1); dy <= H - 1; ++dy)
+        for (int r = 0; r < sy; ++r) {
+          // Classic Bresenham from (x0, r) to (x1, r + dy) with Datashader's tie rule, as the twin does.
+          std::vector<int> want;
+          const int ax = x1 - x0, ay = std::abs(dy);
+          const bool ymaj = ay > ax;
+          const int A = ymaj ? ay : ax, B = ymaj ? ax : ay;
+          for (int n = 0; n <= A; ++n) {
+            const int ia = ymaj ? (dy > 0 ? 1 : -1) : 1, ib = ymaj ? 1 : (dy > 0) - (dy < 0);
+            const long num = 2L * B * n + A - (ia > 0 ? 0 : 1);
+            const int kk = (int)(num / (2L * A));
+            const int x = ymaj ? x0 + ib * kk : x0 + n, y = ymaj ? r + ia * n : r + ib * kk;
+            const int lx = x - lat.phase_x, ly = y - lat.phase_y;
+            auto fmod = [](int v, int m) { return ((v % m) + m) % m; };
+            if (fmod(lx, lat.stride_x) || fmod(ly, lat.stride_y)) continue;
+            const int s = lx / lat.stride_x, tt = (ly - fmod(ly, lat.stride_y)) / lat.stride_y;
+            want.push_back(tt * lat.low_w + s);
+            if (n == 0) want.push_back(-1);   // marks "the first hit is the vertex"
+          }
+          const AtHitHead h = wt.heads[(k * wt.span + dy + H - 1) * sy + r];
+          ASSERT_GE(h.info, 0) << "pair " << k << " dy " << dy << " r " << r;
+          std::vector<int> got(wt.hits.begin() + h.begin, wt.hits.begin() + h.begin + (h.info >> 1));
+          if (h.info & 1) got.insert(got.begin() + 1, -1);
+          ASSERT_EQ(got, want) << shape.ax << "x" << shape.ay << " pair " << k << " dy " << dy << " r " << r;
+          ++lists;
+        }
+    }
+  }
+  EXPECT_GT(lists, 1000u);
 }
 
 TEST(Amortizer, FirstFrameIsNearestNeighbourUpscalingOfTheLattice) {

@@ -374,14 +374,14 @@ TEST(CliAmortized, AutoLevelLogsWhatTheControllerWasFedAndReplays) {
   // runs at that level, and feeding the logged times to a fresh controller repeats every choice.
   const std::string base = "render --data " + kData + "flights-100k.csv --plot pcp --columns day,hour,delay --size 160x90 --quiet";
   for (const char* name : {"paper", "model"}) {
-    CliRun r = run_cli_bin(base + " --amort auto --target-fps 200 --controller " + name +
+    CliRun r = run_cli_bin(base + " --amort auto --target-fps 5000 --controller " + name +
                            " --min-level 2 --max-level 9 --frames 30 --log auto.csv --out auto.png");
     ASSERT_EQ(r.code, 0) << r.err;
     std::istringstream log(slurp(scratch() / "auto.csv"));
     std::string line;
     std::getline(log, line);
     amortile::ControllerParams p;
-    p.target_ms = 1000.0 / 200;
+    p.target_ms = 1000.0 / 5000;
     p.min_level = 2;
     p.max_level = 9;
     p.start_level = 2;
@@ -404,7 +404,7 @@ TEST(CliAmortized, AutoLevelLogsWhatTheControllerWasFedAndReplays) {
       ++rows;
     }
     EXPECT_EQ(rows, 30);
-    EXPECT_GT(levels.size(), 1u) << name << ": level 2 cannot hold 200 fps here, the controller must move";
+    EXPECT_GT(levels.size(), 1u) << name << ": level 2 cannot hold 5000 fps (0.2 ms) here, the controller must move";
   }
   for (auto [args, needle] : std::vector<std::pair<std::string, std::string>>{
            {" --target-fps 5 --out x.png", "--target-fps needs --amort auto"},
