@@ -14,7 +14,7 @@ static double ms_since(Clock::time_point t) {
 Amortizer::Amortizer(Runtime& rt, RasterPass& raster, const DeviceTable& table, const SceneBuilder& scenes,
                      PhaseAnchor anchor, bool bucket_points)
     : rt_(rt), raster_(raster), table_(table), scenes_(scenes), reconstruct_(rt), anchor_(anchor),
-      width_(scenes.spec().width), height_(scenes.spec().height), bucket_points_(bucket_points), buckets_(rt) {
+      width_(scenes.spec().width), height_(scenes.spec().height), bucket_points_(bucket_points), buckets_(rt), segments_(rt) {
   const std::size_t n = (std::size_t)width_ * height_;
   try {
     for (int k = 0; k < 2; ++k) {
@@ -59,7 +59,13 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   bool bucketed = false;
   if (bucket_points_ && shape.ax * shape.ay > 1 && scene_.primitive == Scene::Primitive::Points && scene_.size == 1.0f)
     bucketed = buckets_.serves(camera, shape) || buckets_.build(table_, scene_, camera, shape);
-  const cl::Buffer& u = bucketed ? buckets_.render(raster_, camera, lat) : raster_.render_device(table_, scene_, lat);
+  bool segs = false;
+  // Sorted segments pay at level 1 too (bench_amort: the native frame from them is the faster).
+  if (bucket_points_ && scene_.primitive == Scene::Primitive::Lines && scene_.size == 0.0f)
+    segs = segments_.serves(camera) || segments_.build(table_, scene_, camera);
+  const cl::Buffer& u = bucketed ? buckets_.render(raster_, camera, lat)
+                        : segs   ? segments_.render(raster_, scene_, camera, lat)
+                                 : raster_.render_device(table_, scene_, lat);
   rt_.queue().finish();
   const double render_ms = ms_since(t0);
 

@@ -6,6 +6,7 @@
 
 #include "amort/point_buckets.h"
 #include "amort/reconstruct.h"
+#include "amort/segment_buckets.h"
 #include "amort/sampling.h"
 #include "raster/layout.h"
 #include "raster/raster_pass.h"
@@ -29,7 +30,8 @@ struct FrameInfo {
 class Amortizer {
  public:
   // bucket_points: draw 1-pixel points from per-lattice-class buckets (built once per zoom and level
-  // shape) instead of reading every point each frame.
+  // shape) and width-0 PCP segments from (axis pair, dy) buckets (built once per zoom) instead of
+  // reading every row of the table each frame.
   Amortizer(Runtime& rt, RasterPass& raster, const DeviceTable& table, const SceneBuilder& scenes,
             PhaseAnchor anchor = PhaseAnchor::World, bool bucket_points = true);
 
@@ -67,6 +69,7 @@ class Amortizer {
   bool have_scene_ = false;
   bool bucket_points_;
   PointBuckets buckets_;
+  SegmentBuckets segments_;
 };
 
 }  // namespace amortile

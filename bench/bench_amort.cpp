@@ -15,6 +15,7 @@
 #include "bench/bench_util.h"
 
 #include "amort/amortizer.h"
+#include "amort/segment_buckets.h"
 #include "host/table.h"
 
 using namespace amortile;
@@ -46,10 +47,26 @@ int main(int argc, char** argv) {
           const int a = std::stoi(ls);
           const Mode mode = parse_mode(ms);
           // Native frames interleaved with the amortized ones: before, half-way and after; their median.
+          // Native is the faster of two paths: the table's rows (render), and for width-0 lines the
+          // segments sorted once per zoom (SegmentBuckets, built outside the timing, as a native
+          // renderer of an interactive view could keep them); both are timed each time.
+          SegmentBuckets segs(rt);
+          const auto tb = Clock::now();
+          const bool have_segs = segs.build(dt, scene, Camera{});
+          const double sort_ms = std::chrono::duration<double, std::milli>(Clock::now() - tb).count();
+          std::vector<double> rows_ms, segs_ms;
           auto native_frame = [&] {
             auto t0 = Clock::now();
             pass.render(dt, scene, native_lattice(W, H));
-            return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+            const double t_rows = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+            rows_ms.push_back(t_rows);
+            if (!have_segs) return t_rows;
+            t0 = Clock::now();
+            segs.render(pass, scene, Camera{}, native_lattice(W, H));
+            rt.queue().finish();
+            const double t_segs = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+            segs_ms.push_back(t_segs);
+            return std::min(t_rows, t_segs);
           };
           std::vector<double> natives = {native_frame()};
           Amortizer am(rt, pass, dt, scenes);
@@ -67,9 +84,15 @@ int main(int argc, char** argv) {
           const double mean = total / frames;
           nlohmann::json j = {{"device", rt.device_label()}, {"plot", plot}, {"width", W}, {"height", H},
                               {"level", a}, {"mode", ms}, {"frames", frames}, {"native_ms", native_ms},
+                              {"native_rows_ms", bench::median(rows_ms)},
+                              {"native_sorted_segments_ms", segs_ms.empty() ? 0.0 : bench::median(segs_ms)},
+                              {"segment_sort_ms", have_segs ? sort_ms : 0.0},
                               {"amortized_mean_ms", mean}, {"reconstruct_mean_ms", recon / frames},
                               {"alpha", native_ms / mean}};
           results.push_back(j);
+          if (!segs_ms.empty())
+            std::printf("       native from rows %8.1f ms, from sorted segments %8.1f ms (medians); sorting them %.1f ms\n",
+                        bench::median(rows_ms), bench::median(segs_ms), sort_ms);
           std::printf("%-6s %-10s a=%d %-10s native %8.1f ms  amortized %8.1f ms  alpha %5.2f  reconstruct %6.2f ms (%.1f%% of native)\n",
                       plot.c_str(), sz.c_str(), a, ms.c_str(), native_ms, mean, native_ms / mean, recon / frames,
                       100.0 * recon / frames / native_ms);

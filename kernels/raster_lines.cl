@@ -307,3 +307,101 @@ __kernel void raster_lines(__global const float* table, __global const PcpAxis* 
     AT_WALK_NEXT(PL, pn, px, pidx)
   }
 }
+
+// ---- segment buckets (amort/segment_buckets.h) ----------------------------------------------------
+// A width-0 segment's hits depend on its axis pair and dy = y1 - y0 (and y0 mod stride_y), none of
+// which a whole-pixel pan changes. seg_count / seg_fill sort the valid segments of a scene by (pair,
+// dy) once per zoom (counting sort; integer atomics: the order inside a bucket may vary, the sums do
+// not); raster_seg_buckets then draws them bucket by bucket, so a frame reads 4 bytes per segment and
+// its hit lists stay in cache. Entry: y0 + bias in bits 0-15, the shared-vertex flag in bit 16. The
+// key of (pair k, dy) is k * AT_SEG_KSPAN + dy + AT_SEG_DMAX.
+#define AT_SEG_DMAX 65535
+#define AT_SEG_KSPAN (2 * AT_SEG_DMAX + 1)
+
+// Calls BODY for each valid segment of this work-item's row, with k, y0, y1 and skip set.
+#define AT_FOR_ROW_SEGMENTS(...)                                                           \
+  const uint r = p.row_begin + (uint)get_global_id(0);                                     \
+  if (r < p.row_end) {                                                                     \
+    int em = -1, e0 = at_cell(axes[0].y, edges, table[(ulong)axes[0].y.column * p.nrows + r]); \
+    for (int k = 0; k + 1 < p.nitems; ++k) {                                               \
+      const AxisMap m0 = axes[k].y, m1 = axes[k + 1].y;                                    \
+      const int e1 = at_cell(m1, edges, table[(ulong)m1.column * p.nrows + r]);            \
+      if (e0 >= 0 && e1 >= 0) {                                                            \
+        const int y0 = at_cell_pixel(m0, e0), y1 = at_cell_pixel(m1, e1), skip = em >= 0;  \
+        __VA_ARGS__                                                                        \
+      }                                                                                    \
+      em = e0;                                                                             \
+      e0 = e1;                                                                             \
+    }                                                                                      \
+  }
+
+__kernel void seg_count(__global const float* table, __global const PcpAxis* axes, __global const float* edges,
+                        __global const RasterParams* params, int bias, __global uint* counts,
+                        __global uint* overflow) {
+  const RasterParams p = params[0];
+  AT_FOR_ROW_SEGMENTS({
+    if (y0 < -bias || y0 >= bias || y1 < -bias || y1 >= bias) atomic_inc(overflow);
+    else atomic_inc(&counts[k * AT_SEG_KSPAN + (y1 - y0) + AT_SEG_DMAX]);
+  })
+}
+
+__kernel void seg_fill(__global const float* table, __global const PcpAxis* axes, __global const float* edges,
+                       __global const RasterParams* params, int bias, __global uint* cursors,
+                       __global uint* entries) {
+  const RasterParams p = params[0];
+  AT_FOR_ROW_SEGMENTS({
+    if (!(y0 < -bias || y0 >= bias || y1 < -bias || y1 >= bias)) {
+      uint slot = atomic_inc(&cursors[k * AT_SEG_KSPAN + (y1 - y0) + AT_SEG_DMAX]);
+      entries[slot] = (uint)(y0 + bias) | ((uint)skip << 16);
+    }
+  })
+}
+
+// Draws entries [row_begin, row_end) of the buckets, moved down by pan_dy whole pixels, onto this
+// frame's lattice. groups[g] = (key, first entry) of the non-empty buckets, in key order, with a
+// sentinel (0, total) at groups[ngroups].
+__kernel void raster_seg_buckets(__global const uint* sentries, __global const int2* groups, int ngroups,
+                                 __global const PcpAxis* axes, __global const RasterParams* params, uint launch,
+                                 int pan_dy, int bias, __global const AtHitHead* heads, __global const int* hits,
+                                 __global uint* images) {
+  const RasterParams p = params[launch];
+  const Lattice lat = p.lat;
+  __global uint* img = AT_IMAGE(images, lat.low_w * lat.low_h);
+  AT_ROW_SLICE(p, first, last);
+  if (first >= last) return;
+  int lo = 0, hi = ngroups - 1;                 // the group holding entry `first`
+  while (lo < hi) {
+    int mid = (lo + hi + 1) / 2;
+    if ((uint)groups[mid].y <= first) lo = mid;
+    else hi = mid - 1;
+  }
+  const uint ydiv = ((1u << 21) + (uint)lat.stride_y - 1) / (uint)lat.stride_y;
+  const int ydiv_exact = lat.native_h * lat.stride_y < (1 << 21);
+  const int H = lat.native_h;
+  uint e = first;
+  for (int g = lo; g < ngroups && e < last; ++g) {
+    const int key = groups[g].x;
+    const uint gend = min(last, (uint)groups[g + 1].y);
+    const int k = key / AT_SEG_KSPAN, dy = key - k * AT_SEG_KSPAN - AT_SEG_DMAX;
+    const int x0 = axes[k].x_pix, dx = axes[k + 1].x_pix - x0;
+    const int listed = p.hit_lists && dy > -H && dy < H;
+    __global const AtHitHead* hb = heads + (listed ? (k * p.walk_span + dy + H - 1) * lat.stride_y : 0);
+    const int ix = (dx > 0) - (dx < 0), iy = (dy > 0) - (dy < 0), ax = abs(dx), ay = abs(dy);
+    for (; e < gend; ++e) {
+      const uint v = sentries[e];
+      const int y0 = (int)(v & 0xFFFFu) - bias + pan_dy, skip = (int)(v >> 16) & 1, y1 = y0 + dy;
+      if (listed && y0 >= 0 && y0 < H && y1 >= 0 && y1 < H) {
+        const int q = ydiv_exact ? (int)(((uint)y0 * ydiv) >> 21) : y0 / lat.stride_y;
+        const AtHitHead h = hb[y0 - q * lat.stride_y];
+        if (h.info >= 0) {
+          __global uint* base = img + q * lat.low_w;
+          const uint end = h.begin + (uint)(h.info >> 1);
+          for (uint j = h.begin + (uint)(skip & h.info); j < end; ++j) AT_ADD(base, hits[j], AT_WEIGHT_ONE);
+          continue;
+        }
+      }
+      if (ax >= ay) at_bresenham(x0, y0, ax, ay, ix, iy, skip, 0, lat, img);
+      else at_bresenham(y0, x0, ay, ax, iy, ix, skip, 1, lat, img);
+    }
+  }
+}

@@ -113,6 +113,7 @@ RasterPass::RasterPass(Runtime& rt, RasterConfig config) : rt_(rt), config_(conf
   points_ = rt.kernel("raster_points.cl", "raster_points", defines);
   lines_ = rt.kernel("raster_lines.cl", "raster_lines", defines);
   bucket_ = rt.kernel("point_buckets.cl", "raster_bucket", defines);
+  segs_ = rt.kernel("raster_lines.cl", "raster_seg_buckets", defines);
   clear_ = rt.kernel("reduce.cl", "clear_images");
   reduce_ = rt.kernel("reduce.cl", "reduce_images");
 }
@@ -146,6 +147,105 @@ void RasterPass::ensure_images(std::size_t n) {
     u_ = rt_.buffer(CL_MEM_READ_WRITE, n * sizeof(std::uint64_t));
     u_bytes_ = n * sizeof(std::uint64_t);
   }
+}
+
+template <class T>
+static std::string bytes_of(const std::vector<T>& v) {
+  return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(v[0]));
+}
+
+void RasterPass::upload_scene(const Scene& scene) {
+  // The scene's small arrays go up only when they change (a static or panned view re-renders the
+  // same arrays frame after frame, up to pix0).
+  const bool points = scene.primitive == Scene::Primitive::Points;
+  std::string key = bytes_of(scene.maps) + '|' + bytes_of(scene.edges) + '|' +
+                    (points ? bytes_of(scene.panels) : bytes_of(scene.axes));
+  if (key != scene_key_) {
+    rt_.queue().finish();   // the old buffers may still be in use by the last frame
+    upload(rt_, maps_, scene.maps);
+    upload(rt_, edges_, scene.edges);
+    if (points) upload(rt_, items_, scene.panels);
+    else upload(rt_, items_, scene.axes);
+    scene_key_ = std::move(key);
+  }
+}
+
+void RasterPass::upload_line_tables(const Scene& scene, const Lattice& lat, RasterParams& p) {
+  // The frame's walk table and hit lists (width-0 lines): built when the lattice or the axes'
+  // columns change, which a still camera never does between frames of one phase.
+  std::string wkey = std::string(reinterpret_cast<const char*>(&lat), sizeof lat) + bytes_of(scene.axes) +
+                     std::to_string(scene.size);
+  if (wkey != walk_key_) {
+    LineWalkOptions wo;
+    wo.min_stride = config_.jump_min_stride;
+    wo.max_hits = std::min(config_.hit_list_max, rt_.max_alloc() / 4 / sizeof(at_int));
+    wo.full_rate = config_.hit_lists_native;
+    LineWalkTable wt = build_line_walks(scene, lat, wo);
+    walk_span_ = wt.span;
+    hit_lists_ = !wt.heads.empty();
+    rt_.queue().finish();
+    upload(rt_, walks_, wt.walks);
+    upload(rt_, walk_entries_, wt.entries);
+    upload(rt_, hit_heads_, wt.heads);
+    upload(rt_, hits_, wt.hits);
+    walk_key_ = std::move(wkey);
+  }
+  p.walk_span = walk_span_;
+  p.hit_lists = hit_lists_ ? 1 : 0;
+}
+
+const cl::Buffer& RasterPass::render_segments(const cl::Buffer& entries, const cl::Buffer& groups, int ngroups,
+                                              std::size_t total, int pan_dy, int bias, const Scene& scene,
+                                              const Lattice& lat) {
+  const std::size_t n = (std::size_t)lat.low_w * lat.low_h;
+  try {
+    ensure_images(n);
+    upload_scene(scene);
+    RasterParams p{};
+    p.lat = lat;
+    p.nitems = (at_int)scene.axes.size();
+    upload_line_tables(scene, lat, p);
+    // Each entry adds at most AT_WEIGHT_ONE to a pixel: bound a launch so no 32-bit pixel overflows.
+    const std::size_t chunk = std::min<std::size_t>(0xFFFFFFFFull / AT_WEIGHT_ONE, std::max<std::size_t>(1, config_.chunk_rows));
+    std::vector<RasterParams> launches;
+    for (std::size_t e0 = 0; e0 < total || launches.empty(); e0 += chunk) {
+      p.row_begin = (at_uint)e0;
+      p.row_end = (at_uint)std::min(total, e0 + chunk);
+      launches.push_back(p);
+    }
+    rt_.queue().finish();
+    upload(rt_, params_, launches);
+    int a = 0;
+    segs_.setArg(a++, entries);
+    segs_.setArg(a++, groups);
+    segs_.setArg(a++, (cl_int)ngroups);
+    segs_.setArg(a++, items_);
+    segs_.setArg(a++, params_);
+    const int launch_arg = a++;
+    segs_.setArg(a++, (cl_int)pan_dy);
+    segs_.setArg(a++, (cl_int)bias);
+    segs_.setArg(a++, hit_heads_);
+    segs_.setArg(a++, hits_);
+    segs_.setArg(a++, images_);
+    reduce_.setArg(0, images_);
+    reduce_.setArg(1, (cl_uint)image_count());
+    reduce_.setArg(2, (cl_ulong)n);
+    reduce_.setArg(4, u_);
+    for (std::size_t li = 0; li < launches.size(); ++li) {
+      const std::size_t count = launches[li].row_end - launches[li].row_begin;
+      segs_.setArg(launch_arg, (cl_uint)li);
+      if (count > 0) {
+        std::size_t local = owner_ == Owner::Atomic ? 64 : config_.local_size;
+        std::size_t global = owner_ == Owner::Atomic ? round_up(count, 64) : workers_;
+        rt_.queue().enqueueNDRangeKernel(segs_, cl::NullRange, cl::NDRange(global), cl::NDRange(local));
+      }
+      reduce_.setArg(3, (cl_uint)(li == 0 ? 0 : 1));
+      rt_.queue().enqueueNDRangeKernel(reduce_, cl::NullRange, cl::NDRange(round_up(n, 256)), cl::NDRange(256));
+    }
+  } catch (const cl::Error& e) {
+    rethrow_cl_error(e, "rendering bucketed segments on " + rt_.device_label());
+  }
+  return u_;
 }
 
 const cl::Buffer& RasterPass::render_entries(const cl::Buffer& entries, std::size_t begin, std::size_t end, int dx,
@@ -200,22 +300,7 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
   try {
     ensure_images(n);
     const bool points = scene.primitive == Scene::Primitive::Points;
-    // The scene's small arrays go up only when they change (a static or panned view re-renders the
-    // same arrays frame after frame, up to pix0).
-    auto bytes_of = [](const auto& v) {
-      return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(v[0]));
-    };
-    std::string key = bytes_of(scene.maps) + '|' + bytes_of(scene.edges) + '|' +
-                      (points ? bytes_of(scene.panels) : bytes_of(scene.axes));
-    if (key != scene_key_) {
-      rt_.queue().finish();   // the old buffers may still be in use by the last frame
-      upload(rt_, maps_, scene.maps);
-      upload(rt_, edges_, scene.edges);
-      if (points) upload(rt_, items_, scene.panels);
-      else upload(rt_, items_, scene.axes);
-      scene_key_ = std::move(key);
-    }
-
+    upload_scene(scene);
     RasterParams p{};
     p.lat = lat;
     p.nitems = points ? (at_int)scene.panels.size() : (at_int)scene.axes.size();
@@ -235,27 +320,7 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
     const int params_arg = a++;
     const int launch_arg = a++;
     if (!points) {
-      // The frame's walk table (width-0 lines on a strided lattice): built when the lattice or the
-      // axes' columns change, which a still camera never does between frames of one phase.
-      std::string wkey = std::string(reinterpret_cast<const char*>(&lat), sizeof lat) + bytes_of(scene.axes) +
-                         std::to_string(scene.size);
-      if (wkey != walk_key_) {
-        LineWalkOptions wo;
-        wo.min_stride = config_.jump_min_stride;
-        wo.max_hits = std::min(config_.hit_list_max, rt_.max_alloc() / 4 / sizeof(at_int));
-        wo.full_rate = config_.hit_lists_native;
-        LineWalkTable wt = build_line_walks(scene, lat, wo);
-        walk_span_ = wt.span;
-        hit_lists_ = !wt.heads.empty();
-        rt_.queue().finish();
-        upload(rt_, walks_, wt.walks);
-        upload(rt_, walk_entries_, wt.entries);
-        upload(rt_, hit_heads_, wt.heads);
-        upload(rt_, hits_, wt.hits);
-        walk_key_ = std::move(wkey);
-      }
-      p.walk_span = walk_span_;
-      p.hit_lists = hit_lists_ ? 1 : 0;
+      upload_line_tables(scene, lat, p);
       k.setArg(a++, walks_);
       k.setArg(a++, walk_entries_);
       k.setArg(a++, hit_heads_);

@@ -87,6 +87,12 @@ class RasterPass {
   const cl::Buffer& render_entries(const cl::Buffer& entries, std::size_t begin, std::size_t end, int dx, int dy,
                                    int bias, const Lattice& lat);
 
+  // Draws width-0 PCP segments sorted by (axis pair, dy) (amort/segment_buckets.h: entries, the
+  // non-empty buckets' (key, first entry) with a sentinel, moved down by pan_dy whole pixels) onto
+  // `lat`, with the scene's axes; returns U on the device like render_device.
+  const cl::Buffer& render_segments(const cl::Buffer& entries, const cl::Buffer& groups, int ngroups,
+                                    std::size_t total, int pan_dy, int bias, const Scene& scene, const Lattice& lat);
+
   Owner owner() const { return owner_; }
   std::size_t image_count() const { return owner_ == Owner::Atomic ? 1 : workers_; }
   // Device bytes this pass holds for images (private images + U).
@@ -97,7 +103,9 @@ class RasterPass {
   RasterConfig config_;
   Owner owner_;
   std::size_t workers_;
-  cl::Kernel points_, lines_, clear_, reduce_, bucket_;
+  cl::Kernel points_, lines_, clear_, reduce_, bucket_, segs_;
+  void upload_scene(const Scene& scene);
+  void upload_line_tables(const Scene& scene, const Lattice& lat, RasterParams& p);
   void ensure_images(std::size_t n);
   cl::Buffer images_, u_;
   std::size_t images_bytes_ = 0, u_bytes_ = 0;

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <random>
 #include <set>
+#include <tuple>
 
 #include "amort/amortizer.h"
 #include "amort/camera_path.h"
@@ -483,6 +484,60 @@ TEST(Amortizer, PointBucketsDrawExactlyTheLatticeFrame) {
     zoomed.zoom_about(1.1, 50, 50);
     EXPECT_FALSE(buckets.serves(zoomed, shape));
   }
+}
+
+TEST(Amortizer, SegmentBucketsDrawExactlyTheLatticeFrame) {
+  // Width-0 PCP segments sorted by (pair, dy) at one camera draw, for whole-pixel pans of it, exactly
+  // the twin's lattice frame of the panned scene: every phase of four shapes (the native lattice
+  // included), pans that push segments over the image's edges (the clipped fallback) and the axes
+  // out of it, a zoomed camera, a streamed table, and a pass without hit lists.
+  Fixture f(flights_rows(20000), spec_of("pcp", 211, 143, 0.0f));
+  RasterConfig no_lists;
+  no_lists.hit_list_max = 0;
+  RasterPass plain(rt(), no_lists);
+  SegmentBuckets buckets(rt()), streamed_buckets(rt());
+  DeviceTable streamed = upload_table(rt(), f.table, {3000 * f.table.columns.size() * sizeof(float), 0});
+  ASSERT_TRUE(streamed.streamed);
+  Camera rest, zoomed;
+  rest.pan(3, -2);
+  zoomed.zoom_about(2.5, 100, 70);
+  std::size_t frames = 0;
+  for (const Camera& built : {rest, zoomed}) {
+    ASSERT_TRUE(buckets.build(f.dt, f.scenes.build(built), built));
+    ASSERT_TRUE(streamed_buckets.build(streamed, f.scenes.build(built), built));
+    EXPECT_GT(buckets.segments(), 50000u);
+    EXPECT_EQ(streamed_buckets.segments(), buckets.segments());
+    for (auto [dx, dy] : std::vector<std::pair<int, int>>{{0, 0}, {-7, 5}, {0, 60}, {11, -90}, {150, 0}}) {
+      Camera cam = built;
+      cam.pan(dx, dy);
+      ASSERT_TRUE(buckets.serves(cam));
+      const Scene scene = f.scenes.build(cam);
+      for (LevelShape shape : {LevelShape{3, 3}, LevelShape{4, 1}, LevelShape{1, 5}, LevelShape{1, 1}})
+        for (auto [px, py] : sampling_sequence(shape.ax, shape.ay)) {
+          const Lattice lat = frame_lattice(211, 143, shape, px, py);
+          const auto want = raster_cpu(f.table, scene, lat);
+          std::vector<std::uint64_t> got((std::size_t)lat.low_w * lat.low_h);
+          for (auto [b, pass, name] : {std::tuple{&buckets, &f.pass, "lists"}, std::tuple{&streamed_buckets, &f.pass, "streamed"},
+                                       std::tuple{&buckets, &plain, "no lists"}}) {
+            const cl::Buffer& u = b->render(*pass, scene, cam, lat);
+            rt().queue().enqueueReadBuffer(u, CL_TRUE, 0, got.size() * 8, got.data());
+            ASSERT_EQ(count_diff(got, want), 0u) << name << " zoom " << built.zoom << " pan " << dx << "," << dy << " "
+                                                 << shape.ax << "x" << shape.ay << " phase " << px << "," << py;
+          }
+          ++frames;
+        }
+    }
+    Camera other = built;
+    other.zoom_about(1.1, 50, 50);
+    EXPECT_FALSE(buckets.serves(other));
+    other = built;
+    other.pan(0.5, 0);
+    EXPECT_FALSE(buckets.serves(other));
+  }
+  EXPECT_EQ(frames, 2u * 5 * (9 + 4 + 5 + 1));
+  // Anti-aliased lines are not bucketed.
+  Fixture aa(flights_rows(2000), spec_of("pcp", 211, 143, 1.5f));
+  EXPECT_FALSE(buckets.build(aa.dt, aa.scenes.build({}), Camera{}));
 }
 
 TEST(Amortizer, PanWithScreenAnchoredPhaseNeverSamplesSomeColumns) {
