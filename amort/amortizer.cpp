@@ -39,6 +39,7 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   if (level != last_level_ || mode != last_mode_ || sequence_.empty()) {
     sequence_ = sampling_sequence(shape.ax, shape.ay);
     seq_index_ = 0;
+    still_phases_.clear();
     last_level_ = level;
     last_mode_ = mode;
   }
@@ -87,9 +88,11 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
     // M_t is the identity: update in place, writing only what changes.
     p.prev_sx = p.prev_sy = 1.0f;
     p.prev_ox = p.prev_oy = 0.0f;
-    reconstruct_.run_still(u, acc_[cur_], pos_[cur_], p);
+    if ((int)still_phases_.size() == shape.ax * shape.ay) reconstruct_.run_converged(u, acc_[cur_], pos_[cur_], p);
+    else reconstruct_.run_still(u, acc_[cur_], pos_[cur_], p);
     rt_.queue().finish();
   } else {
+    still_phases_.clear();
     const int next = 1 - cur_;
     reconstruct_.run(u, acc_[cur_], pos_[cur_], p, acc_[next], pos_[next]);
     rt_.queue().finish();
@@ -97,6 +100,7 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   }
   history_ = true;
   prev_camera_ = camera;
+  still_phases_.insert({lat.phase_x, lat.phase_y});
 
   FrameInfo info;
   info.frame = frame_++;

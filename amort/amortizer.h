@@ -2,6 +2,8 @@
 // The amortizer: one native frame per call for a given camera, rendered at 1/a of the native
 // resolution on a jittered lattice and reconstructed against the reprojected previous frame.
 #include <cstdint>
+#include <set>
+#include <utility>
 #include <vector>
 
 #include "amort/point_buckets.h"
@@ -59,6 +61,9 @@ class Amortizer {
   int cur_ = 0;
   bool history_ = false;
   Camera prev_camera_;
+  // The phases of the current level shape drawn since the camera last moved: once all are, every
+  // pixel holds its own sample and a still frame writes only its lattice.
+  std::set<std::pair<int, int>> still_phases_;
   long frame_ = 0;
   std::size_t seq_index_ = 0;
   int last_level_ = 0;

@@ -57,6 +57,8 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
       bp.bias = kBias;
       up(params[ci], &bp, sizeof bp);
     }
+    // Slices of rows, one per work-item: enough of them to keep a GPU busy, a few per core on a CPU.
+    const std::size_t slices = rt_.is_gpu() ? 4096 : 4 * std::max<std::size_t>(1, rt_.compute_units());
     // Runs `k` over every row, chunk by chunk.
     auto over_rows = [&](cl::Kernel& k) {
       for (std::size_t ci = 0; ci < params.size(); ++ci) {
@@ -66,20 +68,31 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
         k.setArg(2, edges_);
         k.setArg(3, panels_);
         k.setArg(4, params[ci]);
-        if (c.rows) rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(round_up(c.rows, 64)), cl::NDRange(64));
+        if (c.rows) rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(slices), cl::NDRange(1));
       }
     };
-    std::vector<std::uint32_t> counts(classes + 1, 0);
+    // counts[g][c]: slice g's points of class c (c = classes: beyond the entry range), summed over chunks.
+    std::vector<std::uint32_t> counts(slices * (classes + 1), 0);
     cl::Buffer cbuf = rt_.buffer(CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, counts.size() * 4, counts.data());
     count_.setArg(5, cbuf);
-    over_rows(count_);   // one work-item per row
+    over_rows(count_);
     rt_.queue().enqueueReadBuffer(cbuf, CL_TRUE, 0, counts.size() * 4, counts.data());
-    if (counts[classes] != 0) return false;   // a point beyond the 16-bit entry range
+    for (std::size_t g = 0; g < slices; ++g)
+      if (counts[g * (classes + 1) + classes] != 0) return false;   // a point beyond the 16-bit entry range
+    // Class by class, slice by slice: slice g's points of class c go to cursors[g][c] onwards.
     offsets_.assign(classes + 1, 0);
-    for (int c = 0; c < classes; ++c) offsets_[c + 1] = offsets_[c] + counts[c];
-    std::vector<std::uint32_t> cursors(offsets_.begin(), offsets_.end() - 1);
+    std::vector<std::uint32_t> cursors(slices * classes);
+    std::uint32_t total = 0;
+    for (int c = 0; c < classes; ++c) {
+      offsets_[c] = total;
+      for (std::size_t g = 0; g < slices; ++g) {
+        cursors[g * classes + c] = total;
+        total += counts[g * (classes + 1) + c];
+      }
+    }
+    offsets_[classes] = total;
     cl::Buffer cur = rt_.buffer(CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, cursors.size() * 4, cursors.data());
-    entries_ = rt_.buffer(CL_MEM_READ_WRITE, std::max<std::size_t>(4, (std::size_t)offsets_.back() * 4));
+    entries_ = rt_.buffer(CL_MEM_READ_WRITE, std::max<std::size_t>(4, (std::size_t)total * 4));
     fill_.setArg(5, cur);
     fill_.setArg(6, entries_);
     over_rows(fill_);

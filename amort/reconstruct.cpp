@@ -60,7 +60,8 @@ void reconstruct_cpu(const std::vector<std::uint64_t>& u, const std::vector<std:
 }
 
 ReconstructPass::ReconstructPass(Runtime& rt)
-    : rt_(rt), kernel_(rt.kernel("reconstruct.cl", "reconstruct")), still_(rt.kernel("reconstruct.cl", "reconstruct_still")) {
+    : rt_(rt), kernel_(rt.kernel("reconstruct.cl", "reconstruct")), still_(rt.kernel("reconstruct.cl", "reconstruct_still")),
+      converged_(rt.kernel("reconstruct.cl", "reconstruct_converged")) {
   params_ = rt.buffer(CL_MEM_READ_ONLY, sizeof(ReconParams));
 }
 
@@ -117,6 +118,20 @@ void ReconstructPass::run(const cl::Buffer& u, const cl::Buffer& a, const cl::Bu
 
 void ReconstructPass::run_still(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, const ReconParams& p) {
   launch(still_, u, a, ap, p, nullptr, nullptr);
+}
+
+void ReconstructPass::run_converged(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, const ReconParams& p) {
+  try {
+    prepare(p);
+    converged_.setArg(0, u);
+    converged_.setArg(1, a);
+    converged_.setArg(2, ap);
+    converged_.setArg(3, params_);
+    rt_.queue().enqueueNDRangeKernel(converged_, cl::NullRange, cl::NDRange(round_up(p.lat.low_w, 64), p.lat.low_h),
+                                     cl::NDRange(64, 1));
+  } catch (const cl::Error& e) {
+    rethrow_cl_error(e, "reconstructing a frame on " + rt_.device_label());
+  }
 }
 
 }  // namespace amortile

@@ -27,10 +27,13 @@ class ReconstructPass {
   // The same for a camera that did not move (p.prev_* the identity, p.history set): updates A, Ap in
   // place, writing only the pixels that change. Equal to run() for such parameters (tested).
   void run_still(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, const ReconParams& p);
+  // run_still once every pixel holds its own sample (Ap[i] is pixel i's world position under p):
+  // writes the lattice's pixels only. Equal to run_still in that state (tested).
+  void run_converged(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, const ReconParams& p);
 
  private:
   Runtime& rt_;
-  cl::Kernel kernel_, still_;
+  cl::Kernel kernel_, still_, converged_;
   void prepare(const ReconParams& p);
   void launch(cl::Kernel& k, const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap, const ReconParams& p,
               const cl::Buffer* b, const cl::Buffer* bp);

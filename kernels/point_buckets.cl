@@ -1,8 +1,8 @@
 // Point buckets: a 1-pixel point lands in exactly one lattice class (x mod ax, y mod ay of its native
 // pixel), and a whole-pixel pan moves every point by the same whole pixels, so an amortized frame
 // needs only the points of its own class. bucket_count / bucket_fill sort the points of a scene by
-// class once (counting sort; one work-item per row, integer atomics: the order inside a class may
-// vary, the sums do not); raster_bucket then draws one class. Entries are the pixel at bucketing
+// class once (a counting sort over slices of rows, without atomics); raster_bucket then draws one
+// class. Entries are the pixel at bucketing
 // time, x and y biased by 32768 into 16 bits each. Host prepends shared_types.h and accumulate.h.
 
 typedef struct {
@@ -16,11 +16,11 @@ static inline int at_floor_mod(int v, int m) {
   return r < 0 ? r + m : r;
 }
 
-// Calls BODY(x, y) for the pixel of each (panel, row) of this work-item's row.
+// Calls BODY(x, y) for the pixel of each (panel, row) of this work-item's slice of rows.
 #define AT_FOR_POINT_PIXELS(bp, ...)                                                     \
   const RasterParams p = (bp).raster;                                                    \
-  const uint r = p.row_begin + (uint)get_global_id(0);                                   \
-  if (r < p.row_end) {                                                                   \
+  AT_ROW_SLICE(p, first, last);                                                          \
+  for (uint r = first; r < last; ++r) {                                                  \
     for (int k = 0; k < p.nitems; ++k) {                                                 \
       const AxisMap mx = maps[panels[k].xmap];                                           \
       const AxisMap my = maps[panels[k].ymap];                                           \
@@ -33,26 +33,31 @@ static inline int at_floor_mod(int v, int m) {
     }                                                                                    \
   }
 
+// Work-item g counts its slice into its own row of counts (classes + 1 entries, the last for points
+// beyond the entry range) and fills from its own cursors: no atomics, and the same entry order on
+// every run (the host lays the cursors out class by class, work-item by work-item).
 __kernel void bucket_count(__global const float* table, __global const AxisMap* maps, __global const float* edges,
                            __global const PanelDesc* panels, __global const BucketParams* params,
-                           __global uint* counts) {
+                           __global uint* counts_arg) {
   const BucketParams bp = params[0];
+  const int classes = bp.raster.lat.stride_x * bp.raster.lat.stride_y;
+  __global uint* counts = counts_arg + (ulong)get_global_id(0) * (ulong)(classes + 1);
   AT_FOR_POINT_PIXELS(bp, {
-    if (x < -bp.bias || y < -bp.bias || x >= bp.bias || y >= bp.bias) { atomic_inc(&counts[p.lat.stride_x * p.lat.stride_y]); continue; }
-    int c = at_floor_mod(x, p.lat.stride_x) + p.lat.stride_x * at_floor_mod(y, p.lat.stride_y);
-    atomic_inc(&counts[c]);
+    if (x < -bp.bias || y < -bp.bias || x >= bp.bias || y >= bp.bias) { ++counts[classes]; continue; }
+    ++counts[at_floor_mod(x, p.lat.stride_x) + p.lat.stride_x * at_floor_mod(y, p.lat.stride_y)];
   })
 }
 
 __kernel void bucket_fill(__global const float* table, __global const AxisMap* maps, __global const float* edges,
                           __global const PanelDesc* panels, __global const BucketParams* params,
-                          __global uint* cursors, __global uint* entries) {
+                          __global uint* cursors_arg, __global uint* entries) {
   const BucketParams bp = params[0];
+  const int classes = bp.raster.lat.stride_x * bp.raster.lat.stride_y;
+  __global uint* cursors = cursors_arg + (ulong)get_global_id(0) * (ulong)classes;
   AT_FOR_POINT_PIXELS(bp, {
     if (x < -bp.bias || y < -bp.bias || x >= bp.bias || y >= bp.bias) continue;
-    int c = at_floor_mod(x, p.lat.stride_x) + p.lat.stride_x * at_floor_mod(y, p.lat.stride_y);
-    uint slot = atomic_inc(&cursors[c]);
-    entries[slot] = ((uint)(y + bp.bias) << 16) | (uint)(x + bp.bias);
+    const int c = at_floor_mod(x, p.lat.stride_x) + p.lat.stride_x * at_floor_mod(y, p.lat.stride_y);
+    entries[cursors[c]++] = ((uint)(y + bp.bias) << 16) | (uint)(x + bp.bias);
   })
 }
 

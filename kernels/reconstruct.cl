@@ -101,3 +101,20 @@ __kernel void reconstruct_still(__global const ulong* u, __global ulong* acc, __
     pos[i] = c.wc;
   }
 }
+
+// The same rule once every pixel holds its own sample (pos[i] is pixel i's world position: a still
+// camera after every phase of the level has been drawn since it stopped). A non-sample pixel's nearest
+// current sample is another pixel, farther than its own history at distance 0, so only the lattice's
+// pixels are written: one work-item per sample instead of one per native pixel. Equal to
+// reconstruct_still in that state (tested).
+__kernel void reconstruct_converged(__global const ulong* u, __global ulong* acc, __global float2* pos,
+                                    __global const ReconParams* params) {
+  const ReconParams p = params[0];
+  const int s = (int)get_global_id(0), t = (int)get_global_id(1);
+  if (s >= p.lat.low_w || t >= p.lat.low_h) return;
+  const int x = p.lat.phase_x + s * p.lat.stride_x, y = p.lat.phase_y + t * p.lat.stride_y;
+  if (x >= p.lat.native_w || y >= p.lat.native_h) return;
+  const int i = y * p.lat.native_w + x;
+  acc[i] = u[t * p.lat.low_w + s];
+  pos[i] = at_world(p, x, y);
+}

@@ -233,6 +233,53 @@ TEST(Reconstruct, InPlaceStillCameraEqualsTheTwin) {
   }
 }
 
+TEST(Reconstruct, ConvergedStillCameraEqualsInPlaceAndTwin) {
+  // Every pixel holding its own sample (Ap[i] = pixel i's world position, as the kernels compute it):
+  // the lattice-only kernel equals the in-place one and the ping-pong twin, at random sizes, strides,
+  // phases, zooms and offsets.
+  std::mt19937 rng(11);
+  ReconstructPass pass(rt());
+  for (int trial = 0; trial < 12; ++trial) {
+    int W = 13 + rng() % 80, H = 7 + rng() % 60, ax = 1 + rng() % 7, ay = 1 + rng() % 7;
+    Lattice lat = frame_lattice(W, H, {ax, ay}, rng() % ax, rng() % ay);
+    std::size_t n = (std::size_t)W * H, nl = (std::size_t)lat.low_w * lat.low_h;
+    ReconParams p{};
+    p.lat = lat;
+    p.world_sx = p.world_sy = std::ldexp(1.0f, (int)(rng() % 9) - 4) * (1.0f + (rng() % 100) / 137.0f);
+    p.world_ox = -(float)(rng() % 500) / 7.0f;
+    p.world_oy = (float)(rng() % 500) / 3.0f;
+    p.prev_sx = p.prev_sy = 1.0f;
+    p.history = 1;
+    std::vector<std::uint64_t> u(nl), a(n);
+    std::vector<WorldPos> ap(n);
+    for (auto& v : u) v = rng() % 5000;
+    for (std::size_t i = 0; i < n; ++i) {
+      const float x = (float)(i % W), y = (float)(i / W);
+      ap[i] = WorldPos{(x + 0.5f) * p.world_sx + p.world_ox, (y + 0.5f) * p.world_sy + p.world_oy};
+      a[i] = 10000 + rng() % 5000;
+    }
+    std::vector<std::uint64_t> b_cpu;
+    std::vector<WorldPos> bp_cpu;
+    reconstruct_cpu(u, a, ap, p, b_cpu, bp_cpu);
+    cl::Buffer U = on_device(u), A1 = on_device(a), AP1 = on_device(ap), A2 = on_device(a), AP2 = on_device(ap);
+    pass.run_still(U, A1, AP1, p);
+    pass.run_converged(U, A2, AP2, p);
+    std::vector<std::uint64_t> b1(n), b2(n);
+    std::vector<WorldPos> bp1(n), bp2(n);
+    rt().queue().enqueueReadBuffer(A1, CL_TRUE, 0, n * 8, b1.data());
+    rt().queue().enqueueReadBuffer(AP1, CL_TRUE, 0, n * 8, bp1.data());
+    rt().queue().enqueueReadBuffer(A2, CL_TRUE, 0, n * 8, b2.data());
+    rt().queue().enqueueReadBuffer(AP2, CL_TRUE, 0, n * 8, bp2.data());
+    EXPECT_EQ(count_diff(b2, b_cpu), 0u) << "trial " << trial;
+    EXPECT_EQ(count_diff(b1, b_cpu), 0u) << "trial " << trial;
+    EXPECT_EQ(std::memcmp(bp2.data(), bp_cpu.data(), n * 8), 0) << "trial " << trial;
+    EXPECT_EQ(std::memcmp(bp1.data(), bp_cpu.data(), n * 8), 0) << "trial " << trial;
+    std::size_t from_u = 0;
+    for (auto v : b2) from_u += v < 10000;
+    EXPECT_GE(from_u, nl / 2) << "trial " << trial;   // the samples did land (most lattice pixels are inside)
+  }
+}
+
 TEST(LatticeWalk, ReturnMapGivesTheFirstReturnByBruteForce) {
   // at_return_map against stepping the rotation x -> x + D mod M one step at a time: from every
   // window position tried, the next hit comes after exactly the steps the map says, with the
@@ -408,6 +455,11 @@ TEST(Amortizer, StaticViewConvergesExactlyToTheNativeRender) {
           ASSERT_EQ(count_diff(out, native), 0u) << sc.kind << " " << sc.size << " " << W << "x" << H << " a=" << a
                                                   << " " << mode_name(m);
           EXPECT_TRUE(shade(to_coverage(out), W, H, so).pixels == native_img.pixels);
+          if (W == 853 && a <= 4) {
+            // Another cycle and a frame: the still frames that write only their lattice stay exact.
+            for (int k = 0; k <= frames; ++k) am.render({}, a, m);
+            ASSERT_EQ(count_diff(am.accumulation(), native), 0u) << "converged " << sc.kind << " a=" << a << " " << mode_name(m);
+          }
           ++cases;
         }
     }
