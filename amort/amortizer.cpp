@@ -1,5 +1,6 @@
 #include "amort/amortizer.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -39,7 +40,8 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   if (level != last_level_ || mode != last_mode_ || sequence_.empty()) {
     sequence_ = sampling_sequence(shape.ax, shape.ay);
     seq_index_ = 0;
-    still_phases_.clear();
+    run_offsets_.clear();
+    run_length_ = 0;
     last_level_ = level;
     last_mode_ = mode;
   }
@@ -84,23 +86,64 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   p.prev_ox = (float)(prev_camera_.off_x - r * camera.off_x);
   p.prev_oy = (float)(prev_camera_.off_y - r * camera.off_y);
   p.history = history_ ? 1 : 0;
-  if (history_ && camera == prev_camera_) {
-    // M_t is the identity: update in place, writing only what changes.
+  p.ring_x = ring_x_;
+  p.ring_y = ring_y_;
+  const double pdx = camera.off_x - prev_camera_.off_x, pdy = camera.off_y - prev_camera_.off_y;
+  const bool whole = history_ && camera.zoom == prev_camera_.zoom && pdx == std::floor(pdx) && pdy == std::floor(pdy) &&
+                     std::abs(pdx) < width_ && std::abs(pdy) < height_;
+  if (!whole) {
+    run_offsets_.clear();
+    run_length_ = 0;
+  }
+  run_offsets_.emplace_back(camera.off_x, camera.off_y);
+  ++run_length_;
+  const std::size_t cycle = (std::size_t)shape.ax * shape.ay;
+  while (run_offsets_.size() > cycle) run_offsets_.pop_front();
+  if (whole) {
+    // M_t is a translation by whole pixels: move the ring and update in place, writing only what changes.
+    const int dx = (int)pdx, dy = (int)pdy;
+    ring_x_ = floor_mod((long long)ring_x_ + dx, width_);
+    ring_y_ = floor_mod((long long)ring_y_ + dy, height_);
+    p.ring_x = ring_x_;
+    p.ring_y = ring_y_;
+    p.shift_x = dx;
+    p.shift_y = dy;
     p.prev_sx = p.prev_sy = 1.0f;
-    p.prev_ox = p.prev_oy = 0.0f;
-    if ((int)still_phases_.size() == shape.ax * shape.ay) reconstruct_.run_converged(u, acc_[cur_], pos_[cur_], p);
-    else reconstruct_.run_still(u, acc_[cur_], pos_[cur_], p);
+    p.prev_ox = (float)-dx;
+    p.prev_oy = (float)-dy;
+    // The bands that came into view within the last cycle (left, right, top, bottom widths).
+    double l = 0, r = 0, t = 0, b = 0;
+    bool moved = false;
+    for (auto [ox, oy] : run_offsets_) {
+      l = std::max(l, camera.off_x - ox);
+      r = std::max(r, ox - camera.off_x);
+      t = std::max(t, camera.off_y - oy);
+      b = std::max(b, oy - camera.off_y);
+      moved = moved || ox != camera.off_x || oy != camera.off_y;
+    }
+    const int L = (int)l, R = (int)r, T = (int)t, B = (int)b;
+    const bool converged = run_length_ >= (long)cycle && (anchor_ == PhaseAnchor::World || !moved) &&
+                           L + R < width_ && T + B < height_;
+    if (converged) {
+      const int mid = width_ - L - R;
+      reconstruct_.run_still(u, acc_[cur_], pos_[cur_], p, 0, 0, L, height_);
+      reconstruct_.run_still(u, acc_[cur_], pos_[cur_], p, width_ - R, 0, R, height_);
+      reconstruct_.run_still(u, acc_[cur_], pos_[cur_], p, L, 0, mid, T);
+      reconstruct_.run_still(u, acc_[cur_], pos_[cur_], p, L, height_ - B, mid, B);
+      reconstruct_.run_converged(u, acc_[cur_], pos_[cur_], p);
+    } else {
+      reconstruct_.run_still(u, acc_[cur_], pos_[cur_], p);
+    }
     rt_.queue().finish();
   } else {
-    still_phases_.clear();
     const int next = 1 - cur_;
     reconstruct_.run(u, acc_[cur_], pos_[cur_], p, acc_[next], pos_[next]);
     rt_.queue().finish();
     cur_ = next;
+    ring_x_ = ring_y_ = 0;   // B is written unrotated
   }
   history_ = true;
   prev_camera_ = camera;
-  still_phases_.insert({lat.phase_x, lat.phase_y});
 
   FrameInfo info;
   info.frame = frame_++;
@@ -114,24 +157,29 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   return info;
 }
 
-std::vector<std::uint64_t> Amortizer::accumulation() {
-  std::vector<std::uint64_t> out((std::size_t)width_ * height_);
+template <class T>
+std::vector<T> Amortizer::read_unrotated(const cl::Buffer& buf, const char* what) {
+  const std::size_t n = (std::size_t)width_ * height_;
+  std::vector<T> cells(n);
   try {
-    rt_.queue().enqueueReadBuffer(acc_[cur_], CL_TRUE, 0, out.size() * sizeof(std::uint64_t), out.data());
+    rt_.queue().enqueueReadBuffer(buf, CL_TRUE, 0, n * sizeof(T), cells.data());
   } catch (const cl::Error& e) {
-    rethrow_cl_error(e, "reading the frame back");
+    rethrow_cl_error(e, std::string("reading the ") + what + " back");
+  }
+  if (ring_x_ == 0 && ring_y_ == 0) return cells;
+  // Screen pixel (x, y) lives in cell ((x - ring_x) mod W, (y - ring_y) mod H).
+  std::vector<T> out(n);
+  for (int y = 0; y < height_; ++y) {
+    const std::size_t cy = (std::size_t)floor_mod((long long)y - ring_y_, height_) * width_;
+    const int split = width_ - ring_x_;   // screen x in [ring_x, W) maps to cells [0, split)
+    std::copy(cells.begin() + cy, cells.begin() + cy + split, out.begin() + (std::size_t)y * width_ + ring_x_);
+    std::copy(cells.begin() + cy + split, cells.begin() + cy + width_, out.begin() + (std::size_t)y * width_);
   }
   return out;
 }
 
-std::vector<WorldPos> Amortizer::world_positions() {
-  std::vector<WorldPos> out((std::size_t)width_ * height_);
-  try {
-    rt_.queue().enqueueReadBuffer(pos_[cur_], CL_TRUE, 0, out.size() * sizeof(WorldPos), out.data());
-  } catch (const cl::Error& e) {
-    rethrow_cl_error(e, "reading the world positions back");
-  }
-  return out;
-}
+std::vector<std::uint64_t> Amortizer::accumulation() { return read_unrotated<std::uint64_t>(acc_[cur_], "frame"); }
+
+std::vector<WorldPos> Amortizer::world_positions() { return read_unrotated<WorldPos>(pos_[cur_], "world positions"); }
 
 }  // namespace amortile

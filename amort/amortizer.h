@@ -2,7 +2,7 @@
 // The amortizer: one native frame per call for a given camera, rendered at 1/a of the native
 // resolution on a jittered lattice and reconstructed against the reprojected previous frame.
 #include <cstdint>
-#include <set>
+#include <deque>
 #include <utility>
 #include <vector>
 
@@ -61,9 +61,17 @@ class Amortizer {
   int cur_ = 0;
   bool history_ = false;
   Camera prev_camera_;
-  // The phases of the current level shape drawn since the camera last moved: once all are, every
-  // pixel holds its own sample and a still frame writes only its lattice.
-  std::set<std::pair<int, int>> still_phases_;
+  // The ring offsets of acc_ / pos_ (ReconParams.ring_*): whole-pixel pans move them instead of the data.
+  int ring_x_ = 0, ring_y_ = 0;
+  // The camera offsets of the frames of the current stable run (same zoom and level shape, whole-pixel
+  // pans or none, since the last ping-pong reconstruction), the last cycle's worth; and the run's length.
+  // A pixel in view for a whole cycle of such frames holds its own sample (the world-anchored phase
+  // visits every world pixel's class once per cycle), so only the bands that came into view within
+  // the cycle need the full rule; elsewhere a frame writes its lattice only.
+  std::deque<std::pair<double, double>> run_offsets_;
+  long run_length_ = 0;
+  template <class T>
+  std::vector<T> read_unrotated(const cl::Buffer& buf, const char* what);
   long frame_ = 0;
   std::size_t seq_index_ = 0;
   int last_level_ = 0;

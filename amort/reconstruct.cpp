@@ -92,9 +92,18 @@ void ReconstructPass::prepare(const ReconParams& p) {
 }
 
 void ReconstructPass::launch(cl::Kernel& k, const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap,
-                             const ReconParams& p, const cl::Buffer* b, const cl::Buffer* bp) {
+                             const ReconParams& p, const cl::Buffer* b, const cl::Buffer* bp, int x0, int y0, int w,
+                             int h) {
+  if (w < 0) {
+    x0 = y0 = 0;
+    w = p.lat.native_w;
+    h = p.lat.native_h;
+  }
+  if (w <= 0 || h <= 0) return;
+  ReconParams q = p;
+  q.x_end = x0 + w;
   try {
-    prepare(p);
+    prepare(q);
     // Both kernels take (u, a, ap, params, near_x, near_y) first; the ping-pong one also (b, bp).
     k.setArg(0, u);
     k.setArg(1, a);
@@ -104,8 +113,7 @@ void ReconstructPass::launch(cl::Kernel& k, const cl::Buffer& u, const cl::Buffe
     k.setArg(5, near_y_);
     if (b) k.setArg(6, *b);
     if (bp) k.setArg(7, *bp);
-    rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(round_up(p.lat.native_w, 64), p.lat.native_h),
-                                     cl::NDRange(64, 1));
+    rt_.queue().enqueueNDRangeKernel(k, cl::NDRange(x0, y0), cl::NDRange(round_up(w, 64), h), cl::NDRange(64, 1));
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "reconstructing a frame on " + rt_.device_label());
   }
@@ -116,13 +124,16 @@ void ReconstructPass::run(const cl::Buffer& u, const cl::Buffer& a, const cl::Bu
   launch(kernel_, u, a, ap, p, &b, &bp);
 }
 
-void ReconstructPass::run_still(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, const ReconParams& p) {
-  launch(still_, u, a, ap, p, nullptr, nullptr);
+void ReconstructPass::run_still(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, const ReconParams& p, int x0,
+                                int y0, int w, int h) {
+  launch(still_, u, a, ap, p, nullptr, nullptr, x0, y0, w, h);
 }
 
 void ReconstructPass::run_converged(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, const ReconParams& p) {
   try {
-    prepare(p);
+    ReconParams q = p;
+    q.x_end = p.lat.native_w;
+    prepare(q);
     converged_.setArg(0, u);
     converged_.setArg(1, a);
     converged_.setArg(2, ap);

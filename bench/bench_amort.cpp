@@ -2,8 +2,12 @@
 // over full cycles (the paper's protocol uses 4 cycles: --cycles 4), against the median of three native
 // frames timed in the same run (before, half-way through and after the amortized frames), and the
 // reconstruction time on its own.
+// --pan DX,DY moves the camera by whole pixels every amortized frame (a pan; 0,0: a static view).
+// Each plot first warms up (kernel builds and PoCL's first launch per work-group size are one-time
+// costs of a process), untimed. Also reported: the one-time sort of a zoom level (segment buckets
+// for width-0 lines, point buckets per level shape for points), which a zoom pays again.
 //   bench_amort [--data PATH] [--plots pcp,splom] [--sizes 1920x1080] [--levels 2,4,8]
-//               [--modes isotropic,horizontal,vertical] [--cycles N] [--out bench_amort.json]
+//               [--modes isotropic,horizontal,vertical] [--cycles N] [--pan 0,0] [--out bench_amort.json]
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -26,11 +30,18 @@ using bench::split;
 int main(int argc, char** argv) {
   std::string data = AMORTILE_SOURCE_DIR "/data/flights-3m.csv.gz", out = "bench_amort.json";
   std::string plots = "pcp,splom", sizes = "1920x1080", levels = "2,4,8", modes = "isotropic";
-  std::string cycles_s = "4";
+  std::string cycles_s = "4", pan_s = "0,0";
   if (!bench::parse_options(argc, argv, {{"--data", &data}, {"--plots", &plots}, {"--sizes", &sizes}, {"--levels", &levels},
-                                         {"--modes", &modes}, {"--cycles", &cycles_s}, {"--out", &out}}))
+                                         {"--modes", &modes}, {"--cycles", &cycles_s}, {"--pan", &pan_s},
+                                         {"--out", &out}}))
     return 1;
   const int cycles = std::stoi(cycles_s);
+  const auto pan_v = split(pan_s);
+  if (pan_v.size() != 2) {
+    std::cerr << "--pan wants DX,DY (whole pixels per frame)\n";
+    return 1;
+  }
+  const int pan_x = std::stoi(pan_v[0]), pan_y = std::stoi(pan_v[1]);
   Table table = load_table(data);
   Runtime rt;
   DeviceTable dt = upload_table(rt, table);
@@ -42,6 +53,14 @@ int main(int argc, char** argv) {
     for (auto& plot : split(plots)) {
       SceneBuilder scenes(table, bench::flights_spec(parse_plot(plot), W, H));
       const Scene scene = scenes.build({});
+      {   // warm-up: every kernel and work-group size the timed frames use, untimed
+        pass.render(dt, scene, native_lattice(W, H));
+        Amortizer warm(rt, pass, dt, scenes);
+        Camera c;
+        for (int f = 0; f < 6; ++f) warm.render(c, 2, Mode::Isotropic);
+        c.pan(1, 1);
+        warm.render(c, 2, Mode::Isotropic);
+      }
       for (auto& ls : split(levels))
         for (auto& ms : split(modes)) {
           const int a = std::stoi(ls);
@@ -69,13 +88,22 @@ int main(int argc, char** argv) {
             return std::min(t_rows, t_segs);
           };
           std::vector<double> natives = {native_frame()};
+          double point_sort_ms = 0;
+          if (scene.primitive == Scene::Primitive::Points) {
+            PointBuckets pb(rt);
+            const auto t0 = Clock::now();
+            if (pb.build(dt, scene, Camera{}, level_shape(a, mode)))
+              point_sort_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+          }
           Amortizer am(rt, pass, dt, scenes);
           const int per_cycle = mode == Mode::Isotropic ? a * a : a;
           double total = 0, recon = 0;
           const int frames = cycles * per_cycle;
           for (int f = 0; f < frames; ++f) {
             if (f == frames / 2) natives.push_back(native_frame());
-            FrameInfo info = am.render({}, a, mode);
+            Camera cam;
+            cam.pan((double)pan_x * f, (double)pan_y * f);
+            FrameInfo info = am.render(cam, a, mode);
             total += info.total_ms;
             recon += info.reconstruct_ms;
           }
@@ -86,13 +114,15 @@ int main(int argc, char** argv) {
                               {"level", a}, {"mode", ms}, {"frames", frames}, {"native_ms", native_ms},
                               {"native_rows_ms", bench::median(rows_ms)},
                               {"native_sorted_segments_ms", segs_ms.empty() ? 0.0 : bench::median(segs_ms)},
-                              {"segment_sort_ms", have_segs ? sort_ms : 0.0},
+                              {"segment_sort_ms", have_segs ? sort_ms : 0.0}, {"point_sort_ms", point_sort_ms},
+                              {"pan_px", {pan_x, pan_y}},
                               {"amortized_mean_ms", mean}, {"reconstruct_mean_ms", recon / frames},
                               {"alpha", native_ms / mean}};
           results.push_back(j);
           if (!segs_ms.empty())
             std::printf("       native from rows %8.1f ms, from sorted segments %8.1f ms (medians); sorting them %.1f ms\n",
                         bench::median(rows_ms), bench::median(segs_ms), sort_ms);
+          if (point_sort_ms > 0) std::printf("       sorting the points by class once: %.1f ms\n", point_sort_ms);
           std::printf("%-6s %-10s a=%d %-10s native %8.1f ms  amortized %8.1f ms  alpha %5.2f  reconstruct %6.2f ms (%.1f%% of native)\n",
                       plot.c_str(), sz.c_str(), a, ms.c_str(), native_ms, mean, native_ms / mean, recon / frames,
                       100.0 * recon / frames / native_ms);

@@ -205,6 +205,42 @@ static inline void at_aa_segment(float ua, float va, float ub, float vb, float w
   }
 }
 
+// Draws a width-0 segment of axis pair k from row y0 to y0 + dy through the frame's hit lists
+// (raster/line_walk.h); returns 0 when the pair or dy is not listed and the caller must walk it.
+// Listed pairs lie inside the image, so a hit's column is always valid: a segment that crosses the
+// top or bottom edge reads its list and keeps the hits whose index lies in a lattice row inside the
+// image (U's last row can lie below it).
+// ydiv: y0 / stride_y by a multiply and a shift, exact for 0 <= y0 < 2^21 / stride_y (ydiv_exact).
+static inline int at_draw_listed(__global const AtHitHead* heads, __global const int* hits, int walk_span,
+                                 const Lattice lat, int k, int y0, int dy, int skip, uint ydiv, int ydiv_exact,
+                                 __global uint* img) {
+  const int H = lat.native_h, y1 = y0 + dy;
+  if (dy <= -H || dy >= H) return 0;
+  if ((y0 < 0 && y1 < 0) || (y0 >= H && y1 >= H)) return 1;      // entirely above or below
+  const int sy = lat.stride_y;
+  __global const AtHitHead* hb = heads + (k * walk_span + dy + H - 1) * sy;
+  if (y0 >= 0 && y0 < H && y1 >= 0 && y1 < H) {
+    const int q = ydiv_exact ? (int)(((uint)y0 * ydiv) >> 21) : y0 / sy;
+    const AtHitHead h = hb[y0 - q * sy];
+    if (h.info < 0) return 0;
+    __global uint* base = img + q * lat.low_w;
+    const uint end = h.begin + (uint)(h.info >> 1);
+    for (uint j = h.begin + (uint)(skip & h.info); j < end; ++j) AT_ADD(base, hits[j], AT_WEIGHT_ONE);
+    return 1;
+  }
+  const int q = y0 >= 0 ? y0 / sy : -((sy - 1 - y0) / sy);        // floor(y0 / sy)
+  const AtHitHead h = hb[y0 - q * sy];
+  if (h.info < 0) return 0;
+  const int base = q * lat.low_w;
+  const uint n = (uint)(lat.low_w * ((H - lat.phase_y + sy - 1) / sy));   // the lattice rows inside the image
+  const uint end = h.begin + (uint)(h.info >> 1);
+  for (uint j = h.begin + (uint)(skip & h.info); j < end; ++j) {
+    const uint i = (uint)(base + hits[j]);
+    if (i < n) AT_ADD(img, i, AT_WEIGHT_ONE);
+  }
+  return 1;
+}
+
 __kernel void raster_lines(__global const float* table, __global const PcpAxis* axes,
                            __global const float* edges, __global const RasterParams* params, uint launch,
                            __global const AtLineWalk* walks, __global const AtLineEntry* entries,
@@ -221,8 +257,7 @@ __kernel void raster_lines(__global const float* table, __global const PcpAxis* 
   // axis pair (not row by row: a pair's hit lists and image columns stay in cache; measured).
   AtLineWalk PL = walks[0];
   int pn = 0, px = 0, pidx = 0, pending = 0;
-  // y0 / stride_y by a multiply and a shift (a division per segment is a tenth of a strided frame):
-  // exact for 0 <= y0 < 2^21 / stride_y (checked: else the division).
+  // y0 / stride_y by a multiply and a shift (a division per segment is a tenth of a strided frame).
   const uint ydiv = ((1u << 21) + (uint)lat.stride_y - 1) / (uint)lat.stride_y;
   const int ydiv_exact = lat.native_h * lat.stride_y < (1 << 21);
   for (int k = 0; k + 1 < p.nitems; ++k) {
@@ -244,17 +279,8 @@ __kernel void raster_lines(__global const float* table, __global const PcpAxis* 
       if (p.size == 0.0f) {
         int y0 = at_cell_pixel(A0.y, e0), y1 = at_cell_pixel(A1.y, e1);
         int dx = A1.x_pix - A0.x_pix, dy = y1 - y0;
-        if (p.hit_lists && y0 >= 0 && y0 < lat.native_h && y1 >= 0 && y1 < lat.native_h) {
-          // The frame's hit list: no walk at all, the U indices of the hits are read (independent adds).
-          const int q = ydiv_exact ? (int)(((uint)y0 * ydiv) >> 21) : y0 / lat.stride_y;
-          const AtHitHead h = heads[(k * p.walk_span + dy + lat.native_h - 1) * lat.stride_y + (y0 - q * lat.stride_y)];
-          if (h.info >= 0) {
-            __global uint* base = img + q * lat.low_w;
-            const uint end = h.begin + (uint)(h.info >> 1);
-            for (uint j = h.begin + (uint)(skip & h.info); j < end; ++j) AT_ADD(base, hits[j], AT_WEIGHT_ONE);
-            continue;
-          }
-        }
+        // The frame's hit list: no walk at all, the U indices of the hits are read (independent adds).
+        if (p.hit_lists && at_draw_listed(heads, hits, p.walk_span, lat, k, y0, dy, skip, ydiv, ydiv_exact, img)) continue;
         if (p.walk_span > 0 && !p.hit_lists && y0 >= 0 && y0 < lat.native_h && y1 >= 0 && y1 < lat.native_h) {
           const int li = k * p.walk_span + dy + lat.native_h - 1;
           const AtLineWalk L = walks[li];
@@ -377,29 +403,17 @@ __kernel void raster_seg_buckets(__global const uint* sentries, __global const i
   }
   const uint ydiv = ((1u << 21) + (uint)lat.stride_y - 1) / (uint)lat.stride_y;
   const int ydiv_exact = lat.native_h * lat.stride_y < (1 << 21);
-  const int H = lat.native_h;
   uint e = first;
   for (int g = lo; g < ngroups && e < last; ++g) {
     const int key = groups[g].x;
     const uint gend = min(last, (uint)groups[g + 1].y);
     const int k = key / AT_SEG_KSPAN, dy = key - k * AT_SEG_KSPAN - AT_SEG_DMAX;
     const int x0 = axes[k].x_pix, dx = axes[k + 1].x_pix - x0;
-    const int listed = p.hit_lists && dy > -H && dy < H;
-    __global const AtHitHead* hb = heads + (listed ? (k * p.walk_span + dy + H - 1) * lat.stride_y : 0);
     const int ix = (dx > 0) - (dx < 0), iy = (dy > 0) - (dy < 0), ax = abs(dx), ay = abs(dy);
     for (; e < gend; ++e) {
       const uint v = sentries[e];
-      const int y0 = (int)(v & 0xFFFFu) - bias + pan_dy, skip = (int)(v >> 16) & 1, y1 = y0 + dy;
-      if (listed && y0 >= 0 && y0 < H && y1 >= 0 && y1 < H) {
-        const int q = ydiv_exact ? (int)(((uint)y0 * ydiv) >> 21) : y0 / lat.stride_y;
-        const AtHitHead h = hb[y0 - q * lat.stride_y];
-        if (h.info >= 0) {
-          __global uint* base = img + q * lat.low_w;
-          const uint end = h.begin + (uint)(h.info >> 1);
-          for (uint j = h.begin + (uint)(skip & h.info); j < end; ++j) AT_ADD(base, hits[j], AT_WEIGHT_ONE);
-          continue;
-        }
-      }
+      const int y0 = (int)(v & 0xFFFFu) - bias + pan_dy, skip = (int)(v >> 16) & 1;
+      if (p.hit_lists && at_draw_listed(heads, hits, p.walk_span, lat, k, y0, dy, skip, ydiv, ydiv_exact, img)) continue;
       if (ax >= ay) at_bresenham(x0, y0, ax, ay, ix, iy, skip, 0, lat, img);
       else at_bresenham(y0, x0, ay, ax, iy, ix, skip, 1, lat, img);
     }

@@ -48,6 +48,14 @@ static inline float at_history_distance(float2 wh, float2 w) {
   return d < INFINITY ? d : INFINITY;
 }
 
+// The ring cell of screen pixel (x, y) (ReconParams.ring_*).
+static inline int at_ring_cell(const ReconParams p, int x, int y) {
+  int cx = x - p.ring_x, cy = y - p.ring_y;
+  cx += cx < 0 ? p.lat.native_w : 0;
+  cy += cy < 0 ? p.lat.native_h : 0;
+  return cy * p.lat.native_w + cx;
+}
+
 // Both kernels' start: this work-item's native pixel (x, y), index i, and its current sample c.
 #define AT_RECON_PIXEL(p, W, H, x, y, i, c)                                  \
   const ReconParams p = params[0];                                           \
@@ -72,7 +80,7 @@ __kernel void reconstruct(__global const ulong* u, __global const ulong* a, __gl
     const float qx = ((float)x + 0.5f) * p.prev_sx + p.prev_ox;
     const float qy = ((float)y + 0.5f) * p.prev_sy + p.prev_oy;
     if (qx >= 0.0f && qy >= 0.0f && qx < (float)W && qy < (float)H) {
-      h = (int)qy * W + (int)qx;
+      h = at_ring_cell(p, (int)qx, (int)qy);
       dh = at_history_distance(ap[h], c.w);
     }
   }
@@ -85,25 +93,34 @@ __kernel void reconstruct(__global const ulong* u, __global const ulong* a, __gl
   }
 }
 
-// The same rule for a camera that did not move (M_t is the identity): pixel i's history is pixel i,
-// so B can overwrite A in place, and a pixel that keeps its history is not written at all. After the
-// first cycle that is most pixels: the frame costs a read of the positions, not a copy of everything.
-// (A pixel without a current sample keeps its history; with none, it already holds 0 at infinity.)
+// The same rule for a camera that did not move or panned by whole pixels (M_t a translation by
+// shift): with the ring moved by the pan, pixel i's history is its own cell, so B overwrites A in
+// place, and a pixel that keeps its history is not written at all. After a cycle that is most pixels:
+// the frame costs a read of the positions, not a copy of everything. A pixel the pan brought into
+// view has no history (its cell holds what left the other side). (A pixel without a current sample
+// keeps its history; with none, it already holds 0 at infinity.) Launched over the whole image or
+// over rectangles of it (global offsets).
 __kernel void reconstruct_still(__global const ulong* u, __global ulong* acc, __global float2* pos,
                                 __global const ReconParams* params, __global const int2* near_x,
                                 __global const int2* near_y) {
+  const ReconParams p0 = params[0];
+  if ((int)get_global_id(0) >= p0.x_end) return;   // the rectangle's padding to whole work-groups
   AT_RECON_PIXEL(p, W, H, x, y, i, c)
+  (void)i;
+  const int cell = at_ring_cell(p, x, y);
+  const int px = x - p.shift_x, py = y - p.shift_y;
+  const int valid = p.history && px >= 0 && py >= 0 && px < W && py < H;
   if (c.is_sample) {
-    acc[i] = c.uc;
-    pos[i] = c.w;
-  } else if (c.dc < INFINITY && c.dc <= at_history_distance(pos[i], c.w)) {
-    acc[i] = c.uc;
-    pos[i] = c.wc;
+    acc[cell] = c.uc;
+    pos[cell] = c.w;
+  } else if (!valid || (c.dc < INFINITY && c.dc <= at_history_distance(pos[cell], c.w))) {
+    acc[cell] = c.uc;
+    pos[cell] = c.wc;
   }
 }
 
-// The same rule once every pixel holds its own sample (pos[i] is pixel i's world position: a still
-// camera after every phase of the level has been drawn since it stopped). A non-sample pixel's nearest
+// The same rule once every pixel holds its own sample (pos[i] is pixel i's world position: every
+// pixel has been in view for a whole cycle of whole-pixel pans or a still camera, amort/amortizer.cpp). A non-sample pixel's nearest
 // current sample is another pixel, farther than its own history at distance 0, so only the lattice's
 // pixels are written: one work-item per sample instead of one per native pixel. Equal to
 // reconstruct_still in that state (tested).
@@ -114,7 +131,7 @@ __kernel void reconstruct_converged(__global const ulong* u, __global ulong* acc
   if (s >= p.lat.low_w || t >= p.lat.low_h) return;
   const int x = p.lat.phase_x + s * p.lat.stride_x, y = p.lat.phase_y + t * p.lat.stride_y;
   if (x >= p.lat.native_w || y >= p.lat.native_h) return;
-  const int i = y * p.lat.native_w + x;
-  acc[i] = u[t * p.lat.low_w + s];
-  pos[i] = at_world(p, x, y);
+  const int cell = at_ring_cell(p, x, y);
+  acc[cell] = u[t * p.lat.low_w + s];
+  pos[cell] = at_world(p, x, y);
 }

@@ -94,7 +94,15 @@ typedef struct {
   at_float prev_sx, prev_ox;       // current pixel coordinate -> the previous frame's (M_t)
   at_float prev_sy, prev_oy;
   at_int history;                  // 0: no valid history (first frame, refresh, resize)
-  at_int pad0, pad1, pad2;
+  // The accumulation is stored as a ring that follows whole-pixel pans: screen pixel (x, y) lives in
+  // cell ((x - ring_x) mod W, (y - ring_y) mod H), 0 <= ring_x < W, 0 <= ring_y < H (the ping-pong
+  // kernel reads A so and writes B unrotated). shift: the whole-pixel pan since the last frame, for
+  // the in-place kernels (a pixel whose previous screen position x - shift_x lies outside the image
+  // has no history).
+  at_int ring_x, ring_y;
+  at_int shift_x, shift_y;
+  at_int x_end;                    // a rectangle launch's end column (exclusive; set by the host)
+  at_int pad0, pad1;
 } ReconParams;
 
 // ---- the footprint contract --------------------------------------------------------------------
@@ -346,7 +354,7 @@ static_assert(sizeof(PcpAxis) == 48, "PcpAxis layout");
 static_assert(sizeof(Lattice) == 32, "Lattice layout");
 static_assert(sizeof(RasterParams) == 68, "RasterParams layout");
 static_assert(sizeof(AtHitHead) == 8, "AtHitHead layout");
-static_assert(sizeof(ReconParams) == 80, "ReconParams layout");
+static_assert(sizeof(ReconParams) == 96, "ReconParams layout");
 static_assert(sizeof(AtLineWalk) == 40, "AtLineWalk layout");
 static_assert(sizeof(AtLineEntry) == 16, "AtLineEntry layout");
 #endif

@@ -8,6 +8,45 @@ namespace {
 
 int mod(int v, int m) { return ((v % m) + m) % m; }
 
+// Hit lists of a pair whose axes are not both inside the image: every lattice step of every class
+// (pair, dy, r), keeping the hits in columns [0, W).
+void clipped_pair_lists(LineWalkTable& t, std::size_t p, int x0, int x1, const Lattice& lat) {
+  const int W = lat.native_w, H = lat.native_h, sy = lat.stride_y, dx = x1 - x0;
+  for (int dy = -(H - 1); dy <= H - 1; ++dy) {
+    const bool transposed = std::abs(dy) > dx;
+    const int A = transposed ? std::abs(dy) : dx, B = transposed ? dx : std::abs(dy);
+    const int ia = transposed ? (dy > 0 ? 1 : -1) : 1;
+    const int ib = transposed ? 1 : (dy > 0) - (dy < 0);
+    const int sa = transposed ? lat.stride_y : lat.stride_x, pa = transposed ? lat.phase_y : lat.phase_x;
+    const int tie = ia > 0 ? 0 : 1;
+    const std::size_t li = p * t.span + (dy + H - 1);
+    for (int r = 0; r < sy; ++r) {
+      const int a0 = transposed ? r : x0, b0 = transposed ? x0 : r;
+      const int rem = mod(a0 - pa, sa);
+      AtHitHead& h = t.heads[li * sy + r];
+      h.begin = (at_uint)t.hits.size();
+      int count = 0, vertex = 0;
+      for (int n = ia > 0 ? (sa - rem) % sa : rem; n <= A; n += sa) {
+        const int k = (int)((2LL * B * n + A - tie) / (2LL * A));
+        const int a = a0 + ia * n, b = b0 + ib * k;
+        const int x = transposed ? b : a, y = transposed ? a : b;
+        if (x < 0 || x >= W || mod(x - lat.phase_x, lat.stride_x) != 0 || mod(y - lat.phase_y, sy) != 0) continue;
+        if (count == 0 && n == 0) vertex = 1;
+        t.hits.push_back(((y - lat.phase_y) / sy) * lat.low_w + (x - lat.phase_x) / lat.stride_x);
+        ++count;
+      }
+      h.info = 2 * count + vertex;
+    }
+  }
+}
+
+LineWalkTable over_budget(const Scene& scene, const Lattice& lat, const LineWalkOptions& o, bool full_rate,
+                          int min_stride) {
+  // Over budget: walk instead.
+  return min_stride > 0 && !full_rate ? build_line_walks(scene, lat, LineWalkOptions{o.min_stride, 0, false})
+                                      : LineWalkTable{};
+}
+
 }  // namespace
 
 LineWalkTable build_line_walks(const Scene& scene, const Lattice& lat, const LineWalkOptions& o) {
@@ -27,7 +66,14 @@ LineWalkTable build_line_walks(const Scene& scene, const Lattice& lat, const Lin
   if (lists) t.heads.assign(pairs * t.span * sy, AtHitHead{0, -1});
   for (std::size_t p = 0; p < pairs; ++p) {
     const int x0 = scene.axes[p].x_pix, x1 = scene.axes[p + 1].x_pix, dx = x1 - x0;
-    if (dx <= 0 || x0 < 0 || x1 >= W) continue;   // not tabulated: the kernel clips and walks
+    if (dx <= 0 || dx >= 16384) continue;   // not tabulated: the kernel walks
+    if (x0 < 0 || x1 >= W) {
+      // An axis outside the image (a pan pushed it out): no walk table, and hit lists by stepping,
+      // keeping the hits inside the image's columns.
+      if (lists) clipped_pair_lists(t, p, x0, x1, lat);
+      if (lists && t.hits.size() > o.max_hits) return over_budget(scene, lat, o, full_rate, min_stride);
+      continue;
+    }
     for (int dy = -(H - 1); dy <= H - 1; ++dy) {
       const bool transposed = std::abs(dy) > dx;
       const int A = transposed ? std::abs(dy) : dx, B = transposed ? dx : std::abs(dy);
@@ -92,12 +138,7 @@ LineWalkTable build_line_walks(const Scene& scene, const Lattice& lat, const Lin
           h.info = 2 * count + (count > 0 && E.n == 0 ? 1 : 0);
         }
       }
-      if (lists && t.hits.size() > o.max_hits) {   // over budget: walk instead
-        t.heads.clear();
-        t.hits.clear();
-        return min_stride > 0 && !full_rate ? build_line_walks(scene, lat, LineWalkOptions{o.min_stride, 0, false})
-                                            : LineWalkTable{};
-      }
+      if (lists && t.hits.size() > o.max_hits) return over_budget(scene, lat, o, full_rate, min_stride);
     }
   }
   return t;

@@ -592,6 +592,65 @@ TEST(Amortizer, SegmentBucketsDrawExactlyTheLatticeFrame) {
   EXPECT_FALSE(buckets.build(aa.dt, aa.scenes.build({}), Camera{}));
 }
 
+TEST(Amortizer, CameraPathsMatchTheTwinSequenceFrameByFrame) {
+  // Every frame of a camera path (still, whole-pixel pans both ways, a fractional pan, zooms, level
+  // and mode changes, a refresh) against the CPU twins run in screen coordinates with ping-pong
+  // buffers: the lattice frame by raster_cpu, then reconstruct_cpu. Values and world positions
+  // bit for bit, every pixel, including the strips a pan exposes: the device's ring buffer, in-place
+  // updates and lattice-only writes must be invisible. Lines (sorted segments) and points (buckets).
+  struct Step { int frames; double dx, dy, zoom; int level; Mode mode; bool refresh; };
+  const std::vector<Step> path = {
+      {12, 0, 0, 1, 3, Mode::Isotropic, false},  {15, 2, 0, 1, 3, Mode::Isotropic, false},
+      {10, -1, 3, 1, 3, Mode::Isotropic, false}, {10, 0, 0, 1, 3, Mode::Isotropic, false},
+      {2, 0.5, 0, 1, 3, Mode::Isotropic, false}, {9, 0, -2, 1, 3, Mode::Isotropic, false},
+      {3, 0, 0, 1.05, 3, Mode::Isotropic, false}, {12, 1, 1, 1, 2, Mode::Horizontal, false},
+      {6, 0, 0, 1, 4, Mode::Vertical, false},     {1, 0, 0, 1, 4, Mode::Vertical, true},
+      {20, -3, 0, 1, 4, Mode::Isotropic, false}};
+  for (auto [kind, size] : std::vector<std::pair<const char*, float>>{{"pcp", 0.0f}, {"splom", 1.0f}}) {
+    const int W = 157, H = 101;
+    Fixture f(flights_rows(5000), spec_of(kind, W, H, size));
+    Amortizer am(rt(), f.pass, f.dt, f.scenes);
+    const float inf = std::numeric_limits<float>::infinity();
+    std::vector<std::uint64_t> a((std::size_t)W * H, 0);
+    std::vector<WorldPos> ap((std::size_t)W * H, WorldPos{inf, inf});
+    Camera cam, prev;
+    bool history = false;
+    int frame = 0;
+    for (const Step& st : path)
+      for (int k = 0; k < st.frames; ++k, ++frame) {
+        if (st.refresh) {
+          am.refresh();
+          history = false;
+        }
+        cam.zoom_about(st.zoom, 60, 40);
+        cam.pan(st.dx, st.dy);
+        const FrameInfo info = am.render(cam, st.level, st.mode);
+        const Lattice lat = frame_lattice(W, H, level_shape(st.level, st.mode), info.phase_x, info.phase_y);
+        const auto u = raster_cpu(f.table, f.scenes.build(cam), lat);
+        ReconParams p{};
+        p.lat = lat;
+        const double zs = 1.0 / cam.zoom, r = prev.zoom / cam.zoom;
+        p.world_sx = p.world_sy = (float)zs;
+        p.world_ox = (float)(-cam.off_x * zs);
+        p.world_oy = (float)(-cam.off_y * zs);
+        p.prev_sx = p.prev_sy = (float)r;
+        p.prev_ox = (float)(prev.off_x - r * cam.off_x);
+        p.prev_oy = (float)(prev.off_y - r * cam.off_y);
+        p.history = history ? 1 : 0;
+        std::vector<std::uint64_t> b;
+        std::vector<WorldPos> bp;
+        reconstruct_cpu(u, a, ap, p, b, bp);
+        a = std::move(b);
+        ap = std::move(bp);
+        history = true;
+        prev = cam;
+        ASSERT_EQ(count_diff(am.accumulation(), a), 0u) << kind << " frame " << frame;
+        const auto pos = am.world_positions();
+        ASSERT_EQ(std::memcmp(pos.data(), ap.data(), pos.size() * sizeof(WorldPos)), 0) << kind << " frame " << frame;
+      }
+  }
+}
+
 TEST(Amortizer, PanWithScreenAnchoredPhaseNeverSamplesSomeColumns) {
   // The paper's phase, fixed to the screen: at a = 2 and 1 px per frame, the sampled world columns
   // are x - t with x = i(t), so one parity of world columns is never sampled while the pan lasts.
