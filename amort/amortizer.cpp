@@ -180,6 +180,28 @@ std::vector<T> Amortizer::read_unrotated(const cl::Buffer& buf, const char* what
 
 std::vector<std::uint64_t> Amortizer::accumulation() { return read_unrotated<std::uint64_t>(acc_[cur_], "frame"); }
 
+std::vector<float> Amortizer::coverage() {
+  const std::size_t n = (std::size_t)width_ * height_;
+  std::vector<float> out(n);
+  try {
+    auto* cells = static_cast<const std::uint64_t*>(
+        rt_.queue().enqueueMapBuffer(acc_[cur_], CL_TRUE, CL_MAP_READ, 0, n * sizeof(std::uint64_t)));
+    // Screen pixel (x, y) lives in cell ((x - ring_x) mod W, (y - ring_y) mod H).
+    const int split = width_ - ring_x_;
+    for (int y = 0; y < height_; ++y) {
+      const std::uint64_t* row = cells + (std::size_t)floor_mod((long long)y - ring_y_, height_) * width_;
+      float* o = out.data() + (std::size_t)y * width_;
+      to_coverage(row, split, o + ring_x_);
+      to_coverage(row + split, ring_x_, o);
+    }
+    rt_.queue().enqueueUnmapMemObject(acc_[cur_], const_cast<std::uint64_t*>(cells));
+    rt_.queue().finish();
+  } catch (const cl::Error& e) {
+    rethrow_cl_error(e, "reading the frame back");
+  }
+  return out;
+}
+
 std::vector<WorldPos> Amortizer::world_positions() { return read_unrotated<WorldPos>(pos_[cur_], "world positions"); }
 
 }  // namespace amortile

@@ -43,6 +43,8 @@ class Amortizer {
   // The native accumulation of the last frame (row 0 = top), read back from the device.
   std::vector<std::uint64_t> accumulation();
   std::vector<WorldPos> world_positions();
+  // to_coverage(accumulation()), straight from the device buffer (mapped, one pass).
+  std::vector<float> coverage();
   // Drops the history: the next frame is a first frame.
   void refresh();
 

@@ -85,7 +85,7 @@ int main(int argc, char** argv) {
         for (int f = 0; f < frames; ++f) {
           auto t0 = Clock::now();
           FrameInfo info = am.render({}, level, Mode::Isotropic);
-          RgbaImage img = shade(to_coverage(am.accumulation()), W, H, shading);
+          RgbaImage img = shade(am.coverage(), W, H, shading);
           total += std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
           raster += info.total_ms;
         }

@@ -395,9 +395,16 @@ std::vector<std::uint64_t> RasterPass::render(const DeviceTable& table, const Sc
   return out;
 }
 
+void to_coverage(const std::uint64_t* acc, std::size_t n, float* out) {
+  // Dividing by a power of two is multiplying by its exact inverse: the same bits, and it vectorizes.
+  constexpr double kInv = 1.0 / AT_WEIGHT_ONE;
+  static_assert((AT_WEIGHT_ONE & (AT_WEIGHT_ONE - 1)) == 0, "AT_WEIGHT_ONE must be a power of two");
+  for (std::size_t i = 0; i < n; ++i) out[i] = (float)((double)(std::int64_t)acc[i] * kInv);   // < 2^56
+}
+
 std::vector<float> to_coverage(const std::vector<std::uint64_t>& acc) {
   std::vector<float> out(acc.size());
-  for (std::size_t i = 0; i < acc.size(); ++i) out[i] = (float)((double)acc[i] / AT_WEIGHT_ONE);
+  to_coverage(acc.data(), acc.size(), out.data());
   return out;
 }
 

@@ -119,5 +119,6 @@ class RasterPass {
 
 // Accumulation -> float units of full coverage (1.0 = one 1-pixel point).
 std::vector<float> to_coverage(const std::vector<std::uint64_t>& acc);
+void to_coverage(const std::uint64_t* acc, std::size_t n, float* out);
 
 }  // namespace amortile

@@ -22,6 +22,7 @@
 #include <limits>
 #include <map>
 #include <stdexcept>
+#include <type_traits>
 
 #include "host/error.h"
 
@@ -61,17 +62,29 @@ inline std::uint32_t float_key(float v) {
 // Calls emit(i, t) with t in [0, 1] for every data pixel i under the transfer `how`, and empty(i)
 // for every empty pixel, in pixel order. Linear, log and cbrt: t = f(v - vmin) / f(vmax - vmin), with f the identity, log1p
 // or cbrt (f(0) = 0 for each). eq_hist: exact ranks (see the top of this file).
+// eq_hist counts whole numbers below 2^16 (the counts of 1-pixel points and aliased lines, most
+// images' values) in a table and sorts only the others.
+constexpr std::uint32_t kSmall = 65536;
+inline bool small_of(float v) {
+  // By conversion, not std::floor: without SSE4.1 floor is a library call per pixel.
+  return v >= 1.0f && v < (float)kSmall && static_cast<float>(static_cast<std::uint32_t>(v)) == v;
+}
+
 template <class Emit, class Empty>
 void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty empty) {
-  double vmin = std::numeric_limits<double>::infinity();
-  double vmax = -vmin;
-  std::size_t count = 0;
+  float vmin_f = std::numeric_limits<float>::infinity(), vmax_f = -vmin_f;
+  std::size_t count = 0, others = 0;
+  std::vector<std::uint32_t> small(how == How::EqHist ? kSmall : 0, 0);
   for (const float v : values) {
     if (!is_data(v)) continue;
     ++count;
-    vmin = std::min(vmin, static_cast<double>(v));
-    vmax = std::max(vmax, static_cast<double>(v));
+    vmin_f = std::min(vmin_f, v);
+    vmax_f = std::max(vmax_f, v);
+    if (how != How::EqHist) continue;
+    if (small_of(v)) ++small[static_cast<std::uint32_t>(v)];
+    else ++others;
   }
+  const double vmin = vmin_f, vmax = vmax_f;
   if (count == 0) {
     for (std::size_t i = 0; i < values.size(); ++i) empty(i);
     return;
@@ -99,52 +112,78 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
   }
 
   if (values.size() > 0xffffffffu) throw std::invalid_argument("shade: image too large for eq_hist");
-  // (key << 32 | index), sorted by key with a stable LSD radix sort: 3 passes of 11, 11, 10 bits.
-  std::vector<std::uint64_t> a(count), b(count);
-  {
+  // The values other than small whole numbers, as (key << 32 | index), are sorted by key with an LSD
+  // radix sort (3 passes of 11, 11, 10 bits). cum(v) = #(data values <= v) over both sets.
+  std::vector<std::uint64_t> a(others), b(others);
+  if (others > 0) {
     std::size_t k = 0;
     for (std::size_t i = 0; i < values.size(); ++i)
-      if (is_data(values[i])) a[k++] = (static_cast<std::uint64_t>(float_key(values[i])) << 32) | i;
+      if (is_data(values[i]) && !small_of(values[i])) a[k++] = (static_cast<std::uint64_t>(float_key(values[i])) << 32) | i;
   }
-  constexpr int kShift[3] = {32, 43, 54};
-  constexpr std::uint64_t kMask = 0x7ff;
-  std::vector<std::size_t> hist(3 * 2048, 0);
-  for (const std::uint64_t x : a)
-    for (int p = 0; p < 3; ++p) ++hist[p * 2048 + ((x >> kShift[p]) & kMask)];
-  for (int p = 0; p < 3; ++p) {
-    std::size_t* h = &hist[p * 2048];
-    if (h[(a[0] >> kShift[p]) & kMask] == count) continue;   // all keys share these bits
-    std::size_t pos = 0;
-    for (int k = 0; k < 2048; ++k) {
-      const std::size_t m = h[k];
-      h[k] = pos;
-      pos += m;
+  if (others > 0) {
+    constexpr int kShift[3] = {32, 43, 54};
+    constexpr std::uint64_t kMask = 0x7ff;
+    std::vector<std::size_t> hist(3 * 2048, 0);
+    for (const std::uint64_t x : a)
+      for (int p = 0; p < 3; ++p) ++hist[p * 2048 + ((x >> kShift[p]) & kMask)];
+    for (int p = 0; p < 3; ++p) {
+      std::size_t* h = &hist[p * 2048];
+      if (h[(a[0] >> kShift[p]) & kMask] == others) continue;   // all keys share these bits
+      std::size_t pos = 0;
+      for (int k = 0; k < 2048; ++k) {
+        const std::size_t m = h[k];
+        h[k] = pos;
+        pos += m;
+      }
+      const int shift = kShift[p];
+      for (const std::uint64_t x : a) b[h[(x >> shift) & kMask]++] = x;
+      a.swap(b);
     }
-    const int shift = kShift[p];
-    for (const std::uint64_t x : a) b[h[(x >> shift) & kMask]++] = x;
-    a.swap(b);
   }
-  // cdf(v) = cum(v) / N with cum(v) = #(data values <= v); t = (cum - cum(vmin)) / (N - cum(vmin)).
-  // Scattered into a per-pixel array first, so that emit() then walks the pixels in order.
   b = std::vector<std::uint64_t>();
-  std::vector<float> ts(values.size());
+  // Merge the two ascending sets: value by value, cum = how many data values are <= it.
+  // cdf(v) = cum(v) / N; t = (cum - cum(vmin)) / (N - cum(vmin)).
   const double n = static_cast<double>(count);
+  std::vector<float> t_small(kSmall, 0.0f), ts(others ? values.size() : 0);
+  auto value_of = [&](std::size_t k) { return values[static_cast<std::uint32_t>(a[k])]; };
   double cmin = -1.0;
-  std::size_t i = 0;
-  while (i < count) {
-    const std::uint32_t key = static_cast<std::uint32_t>(a[i] >> 32);
-    std::size_t j = i + 1;
-    while (j < count && static_cast<std::uint32_t>(a[j] >> 32) == key) ++j;
-    const double cum = static_cast<double>(j);
-    if (cmin < 0.0) cmin = cum;
-    const float t = (n == cmin) ? 1.0f : static_cast<float>((cum - cmin) / (n - cmin));
-    for (std::size_t k = i; k < j; ++k) ts[static_cast<std::uint32_t>(a[k])] = t;
-    i = j;
+  std::size_t cum = 0, i = 0;
+  std::uint32_t s = 1;
+  auto t_of = [&](double c) {
+    if (cmin < 0.0) cmin = c;
+    return (n == cmin) ? 1.0f : static_cast<float>((c - cmin) / (n - cmin));
+  };
+  while (i < others || s < kSmall) {
+    while (s < kSmall && small[s] == 0) ++s;
+    const bool take_other = i < others && (s >= kSmall || value_of(i) < static_cast<float>(s));
+    if (take_other) {
+      const std::uint32_t key = static_cast<std::uint32_t>(a[i] >> 32);
+      std::size_t j = i + 1;
+      while (j < others && static_cast<std::uint32_t>(a[j] >> 32) == key) ++j;
+      cum += j - i;
+      const float t = t_of(static_cast<double>(cum));
+      for (std::size_t k = i; k < j; ++k) ts[static_cast<std::uint32_t>(a[k])] = t;
+      i = j;
+    } else if (s < kSmall) {
+      cum += small[s];
+      t_small[s] = t_of(static_cast<double>(cum));
+      ++s;
+    }
   }
   a = std::vector<std::uint64_t>();
   for (std::size_t p = 0; p < values.size(); ++p) {
-    if (is_data(values[p])) emit(p, ts[p]);
-    else empty(p);
+    const float v = values[p];
+    if (!is_data(v)) {
+      empty(p);
+    } else if (small_of(v)) {
+      const std::uint32_t sv = static_cast<std::uint32_t>(v);
+      // An emitter that also takes the small value can cache its colour per value.
+      if constexpr (std::is_invocable_v<Emit, std::size_t, float, std::uint32_t>) emit(p, t_small[sv], sv);
+      else emit(p, t_small[sv]);
+    } else {
+      if constexpr (std::is_invocable_v<Emit, std::size_t, float, std::uint32_t>) emit(p, ts[p], 0u);
+      else emit(p, ts[p]);
+    }
   }
 }
 
@@ -263,9 +302,22 @@ RgbaImage shade(const std::vector<float>& values, int width, int height, const S
   RgbaImage img = sized(width, height);
   std::uint8_t* out = img.pixels.data();
   const Rgba bg = options.background;
-  transfer_each(
-      values, options.how, [&](std::size_t i, float t) { lookup(t, out + i * 4); },
-      [&](std::size_t i) { put(out + i * 4, bg.r, bg.g, bg.b, bg.a); });
+  // eq_hist gives every pixel of one small whole value the same t: its colour is computed once.
+  std::vector<std::uint32_t> cache(options.how == How::EqHist ? kSmall : 0, 0);   // 0: not yet (alpha 255 when set)
+  struct Emit {
+    const Lut& lookup;
+    std::uint8_t* out;
+    std::vector<std::uint32_t>& cache;
+    void operator()(std::size_t i, float t) const { lookup(t, out + i * 4); }
+    void operator()(std::size_t i, float t, std::uint32_t sv) const {
+      if (sv == 0) return lookup(t, out + i * 4);
+      std::uint32_t& c = cache[sv];
+      if (c == 0) lookup(t, reinterpret_cast<std::uint8_t*>(&c));
+      std::memcpy(out + i * 4, &c, 4);
+    }
+  };
+  transfer_each(values, options.how, Emit{lookup, out, cache},
+                [&](std::size_t i) { put(out + i * 4, bg.r, bg.g, bg.b, bg.a); });
   return img;
 }
 

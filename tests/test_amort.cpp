@@ -647,6 +647,7 @@ TEST(Amortizer, CameraPathsMatchTheTwinSequenceFrameByFrame) {
         ASSERT_EQ(count_diff(am.accumulation(), a), 0u) << kind << " frame " << frame;
         const auto pos = am.world_positions();
         ASSERT_EQ(std::memcmp(pos.data(), ap.data(), pos.size() * sizeof(WorldPos)), 0) << kind << " frame " << frame;
+        ASSERT_TRUE(am.coverage() == to_coverage(a)) << kind << " frame " << frame;
       }
   }
 }

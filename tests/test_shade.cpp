@@ -319,6 +319,45 @@ TEST(ShadeCategorical, TooFewColoursOrWrongSize) {
   EXPECT_THROW(shade_categorical({{1, 2}}, 3, 1, kRedBlue, opts(How::Linear, "fire")), std::invalid_argument);
 }
 
+TEST(Shade, EqHistRanksMixedWholeFractionalAndLargeValues) {
+  // Whole numbers below 2^16 are counted in a table and the rest sorted: every pixel's colour against
+  // a brute-force rank reference, on values that interleave the two sets (k, k + 0.5, and whole
+  // numbers from 65530 to 70000), with empty pixels, NaN and infinity.
+  std::mt19937 rng(99);
+  const int w = 211, h = 67;
+  std::vector<float> values(w * h);
+  for (float& v : values) {
+    const int kind = (int)(rng() % 6);
+    const int k = 1 + (int)(rng() % 300);
+    v = kind == 0 ? 0.0f
+        : kind == 1 ? (float)k
+        : kind == 2 ? (float)k + 0.5f
+        : kind == 3 ? (float)(65530 + rng() % 4470)
+        : kind == 4 ? (float)k * 0.25f
+                    : (rng() % 50 == 0 ? std::numeric_limits<float>::quiet_NaN() : std::numeric_limits<float>::infinity());
+  }
+  const RgbaImage img = shade(values, w, h, opts(How::EqHist, "greys"));
+  std::vector<float> data;
+  for (float v : values)
+    if (v != 0.0f && std::isfinite(v)) data.push_back(v);
+  std::sort(data.begin(), data.end());
+  const double n = (double)data.size();
+  const double cmin = (double)(std::upper_bound(data.begin(), data.end(), data.front()) - data.begin());
+  const auto& g = colormap("greys");
+  std::size_t checked = 0;
+  for (int i = 0; i < w * h; ++i) {
+    const float v = values[i];
+    if (!(v != 0.0f && std::isfinite(v))) continue;
+    const double cum = (double)(std::upper_bound(data.begin(), data.end(), v) - data.begin());
+    const double pos = (cum - cmin) / (n - cmin) * 255.0;
+    const int lo = std::min(254, (int)pos);
+    const double expect = g[lo][0] + (pos - lo) * (g[lo + 1][0] - g[lo][0]);
+    ASSERT_LE(std::abs(img.pixels[i * 4] - expect), 0.51) << "pixel " << i << " value " << v;
+    ++checked;
+  }
+  EXPECT_GT(checked, 8000u);
+}
+
 TEST(Shade, LargeImageEqHist) {
   // 3840x2160, a smooth ramp with empties: the output must be deterministic and monotone.
   const int w = 3840, h = 2160;

@@ -1,0 +1,44 @@
+// Shading cost per image: an accumulation of flights-3m (SPLOM or PCP) turned into float coverage
+// and shaded with eq_hist (the peers' shading), timed apart; medians of --rounds.
+//   bench_shade [--data PATH] [--plot splom] [--size 1920x1080] [--rounds 7]
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+
+#include "bench/bench_util.h"
+
+#include "host/table.h"
+#include "raster/raster_pass.h"
+#include "raster/shade.h"
+
+using namespace amortile;
+using Clock = std::chrono::steady_clock;
+
+int main(int argc, char** argv) {
+  std::string data = AMORTILE_SOURCE_DIR "/data/flights-3m.csv.gz", plot = "splom", size = "1920x1080", rounds_s = "7";
+  if (!bench::parse_options(argc, argv, {{"--data", &data}, {"--plot", &plot}, {"--size", &size}, {"--rounds", &rounds_s}}))
+    return 1;
+  Table table = load_table(data);
+  Runtime rt;
+  DeviceTable dt = upload_table(rt, table);
+  RasterPass pass(rt);
+  auto [W, H] = bench::size_of(size);
+  SceneBuilder scenes(table, bench::flights_spec(parse_plot(plot), W, H));
+  const auto acc = pass.render(dt, scenes.build({}), native_lattice(W, H));
+  ShadeOptions o;
+  o.how = How::EqHist;
+  o.cmap = "fire";
+  std::vector<double> cov_ms, shade_ms;
+  for (int r = 0; r < std::stoi(rounds_s); ++r) {
+    auto t0 = Clock::now();
+    const auto cov = to_coverage(acc);
+    auto t1 = Clock::now();
+    const RgbaImage img = shade(cov, W, H, o);
+    auto t2 = Clock::now();
+    cov_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+    shade_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
+  }
+  std::printf("device %s, %s %s: to_coverage %.2f ms, shade (eq_hist) %.2f ms (medians)\n", rt.device_label().c_str(),
+              plot.c_str(), size.c_str(), bench::median(cov_ms), bench::median(shade_ms));
+  return 0;
+}
