@@ -1,7 +1,9 @@
 // Native raster benchmark: frame time, fragments per second and device memory of the raster kernel
 // shapes (private images against the naive global-atomic baseline), interleaved in one process.
 //   bench_native [--data PATH] [--sizes 1920x1080,3840x2160] [--reps N] [--owners private,atomic]
-//                [--plots pcp,splom] [--out results.json]
+//                [--plots pcp,splom] [--variant-defines "-DNAME ..."] [--out results.json]
+// --variant-defines adds a variant "private+defines": the private kernels built with those defines
+// (kernel A/B comparisons in one process).
 // Writes JSON (and CSV next to it) with the device named; prints medians and ratios.
 #include <algorithm>
 #include <chrono>
@@ -26,9 +28,9 @@ using bench::split;
 int main(int argc, char** argv) {
   std::string data = AMORTILE_SOURCE_DIR "/data/flights-3m.csv.gz", out = "bench_native.json";
   std::string sizes = "1920x1080,3840x2160", owners = "private,atomic", plots = "pcp,splom";
-  std::string reps_s = "3";
+  std::string reps_s = "3", variant_defines;
   if (!bench::parse_options(argc, argv, {{"--data", &data}, {"--sizes", &sizes}, {"--reps", &reps_s}, {"--owners", &owners},
-                                         {"--plots", &plots}, {"--out", &out}}))
+                                         {"--plots", &plots}, {"--variant-defines", &variant_defines}, {"--out", &out}}))
     return 1;
   const int reps = std::stoi(reps_s);
   auto t0 = Clock::now();
@@ -44,6 +46,13 @@ int main(int argc, char** argv) {
     c.owner = o == "atomic" ? Owner::Atomic : Owner::Private;
     c.chunk_rows = table.rows;
     passes[o] = std::make_unique<RasterPass>(rt, c);
+  }
+  if (!variant_defines.empty()) {
+    RasterConfig c;
+    c.owner = Owner::Private;
+    c.chunk_rows = table.rows;
+    c.defines = variant_defines;
+    passes["private+defines"] = std::make_unique<RasterPass>(rt, c);
   }
   for (auto& sz : split(sizes)) {
     auto [W, H] = bench::size_of(sz);

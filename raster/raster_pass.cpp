@@ -154,6 +154,36 @@ static std::string bytes_of(const std::vector<T>& v) {
   return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(v[0]));
 }
 
+// kernels/raster_points.cl's axis classes: maps of one column with identical cells (the same range,
+// cell count and edges), which SPLOM panels of one grid column or row share.
+static std::vector<at_int> axis_classes(const Scene& scene) {
+  std::vector<at_int> out(1, 0);
+  if (scene.primitive != Scene::Primitive::Points) return out;
+  std::vector<std::string> keys;
+  std::vector<at_int> rep, of(scene.maps.size());
+  for (std::size_t m = 0; m < scene.maps.size(); ++m) {
+    const AxisMap& a = scene.maps[m];
+    AxisMap k = a;
+    k.pix0 = k.flip = 0;
+    k.edge_offset = 0;
+    std::string key(reinterpret_cast<const char*>(&k), sizeof k);
+    key.append(reinterpret_cast<const char*>(scene.edges.data() + a.edge_offset), ((std::size_t)a.ncells + 1) * sizeof(float));
+    auto it = std::find(keys.begin(), keys.end(), key);
+    if (it == keys.end()) {
+      keys.push_back(std::move(key));
+      rep.push_back((at_int)m);
+      of[m] = (at_int)rep.size() - 1;
+    } else {
+      of[m] = (at_int)(it - keys.begin());
+    }
+  }
+  if (rep.size() > 16 || scene.panels.size() > 64) return out;   // AT_MAX_CLASSES, AT_MAX_PANELS: panel by panel
+  out[0] = (at_int)rep.size();
+  out.insert(out.end(), rep.begin(), rep.end());
+  out.insert(out.end(), of.begin(), of.end());
+  return out;
+}
+
 void RasterPass::upload_scene(const Scene& scene) {
   // The scene's small arrays go up only when they change (a static or panned view re-renders the
   // same arrays frame after frame, up to pix0).
@@ -166,6 +196,7 @@ void RasterPass::upload_scene(const Scene& scene) {
     upload(rt_, edges_, scene.edges);
     if (points) upload(rt_, items_, scene.panels);
     else upload(rt_, items_, scene.axes);
+    upload(rt_, classes_, axis_classes(scene));
     scene_key_ = std::move(key);
   }
 }
@@ -313,6 +344,7 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
       k.setArg(a++, maps_);
       k.setArg(a++, edges_);
       k.setArg(a++, items_);
+      k.setArg(a++, classes_);
     } else {
       k.setArg(a++, items_);
       k.setArg(a++, edges_);

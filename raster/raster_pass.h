@@ -109,7 +109,7 @@ class RasterPass {
   void ensure_images(std::size_t n);
   cl::Buffer images_, u_;
   std::size_t images_bytes_ = 0, u_bytes_ = 0;
-  cl::Buffer maps_, edges_, items_, params_;
+  cl::Buffer maps_, edges_, items_, classes_, params_;
   std::string scene_key_;
   cl::Buffer walks_, walk_entries_, hit_heads_, hits_;
   bool hit_lists_ = false;

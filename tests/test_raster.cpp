@@ -331,6 +331,12 @@ TEST(TwinEquality, SplomAndPcpOfIrisAndFlights) {
         for (auto v : cpu) sum += v;
         EXPECT_GT(sum, 0u);
         EXPECT_EQ(count_diff(dev, cpu), 0u) << (is_iris ? "iris" : "flights") << " kind " << (int)kind << " size " << size;
+        if (kind == PlotKind::Splom && size == 1.0f) {
+          // Panel by panel (the path for more than 16 axis classes) instead of the shared cells.
+          RasterConfig panel_major;
+          panel_major.defines = "-DAT_POINTS_PANEL_MAJOR";
+          EXPECT_EQ(count_diff(device_render(*t, s, panel_major), cpu), 0u) << (is_iris ? "iris" : "flights") << " panel by panel";
+        }
       }
     }
   }
