@@ -27,6 +27,12 @@ inline std::pair<int, int> size_of(const std::string& s) {
 
 // `--key value` pairs into the named string options; false (with a message) on an unknown key.
 inline bool parse_options(int argc, char** argv, const std::map<std::string, std::string*>& options) {
+  if ((argc - 1) % 2 != 0) {   // a lone option (--help, a missing value) must not start a long run
+    std::cerr << "options come as --name value pairs; known:";
+    for (auto& [name, value] : options) std::cerr << " " << name;
+    std::cerr << "\n";
+    return false;
+  }
   for (int i = 1; i + 1 < argc; i += 2) {
     auto it = options.find(argv[i]);
     if (it == options.end()) {
