@@ -52,7 +52,8 @@ struct RasterConfig {
   Owner owner = Owner::Auto;
   std::size_t workers = 0;        // private images; 0 = the device's compute units
   std::size_t local_size = 1;     // work-group size (must divide workers for Owner::Private)
-  std::size_t chunk_rows = 1u << 20;   // rows per launch (progress, and bounded launches)
+  std::size_t chunk_rows = 1u << 22;   // rows per launch (progress, and bounded launches; each launch
+                                       // ends with a sum of the private images, so not too few rows)
   // Width-0 lines on a strided lattice jump from hit to hit. Unclipped PCP segments look their steps
   // up in the frame's walk table where the minor stride is at least this; 0: no table (each segment
   // finds its return map itself, as clipped segments always do).
