@@ -8,17 +8,37 @@ namespace {
 
 int mod(int v, int m) { return ((v % m) + m) % m; }
 
+// A width-0 segment from (x0, y0) to (x0 + dx, y0 + dy), dx > 0, on a lattice: its major axis a and
+// minor axis b (transposed: a is y), their lengths A >= B, steps ia, ib, strides and phases, and
+// Bresenham's tie offset (1 when the major step is negative).
+struct SegmentShape {
+  bool transposed;
+  int A, B, ia, ib, sa, pa, sb, pb, tie;
+};
+
+SegmentShape segment_shape(int dx, int dy, const Lattice& lat) {
+  SegmentShape g;
+  g.transposed = std::abs(dy) > dx;
+  g.A = g.transposed ? std::abs(dy) : dx;
+  g.B = g.transposed ? dx : std::abs(dy);
+  g.ia = g.transposed ? (dy > 0 ? 1 : -1) : 1;
+  g.ib = g.transposed ? 1 : (dy > 0) - (dy < 0);
+  g.sa = g.transposed ? lat.stride_y : lat.stride_x;
+  g.pa = g.transposed ? lat.phase_y : lat.phase_x;
+  g.sb = g.transposed ? lat.stride_x : lat.stride_y;
+  g.pb = g.transposed ? lat.phase_x : lat.phase_y;
+  g.tie = g.ia > 0 ? 0 : 1;
+  return g;
+}
+
 // Hit lists of a pair whose axes are not both inside the image: every lattice step of every class
 // (pair, dy, r), keeping the hits in columns [0, W).
 void clipped_pair_lists(LineWalkTable& t, std::size_t p, int x0, int x1, const Lattice& lat) {
   const int W = lat.native_w, H = lat.native_h, sy = lat.stride_y, dx = x1 - x0;
   for (int dy = -(H - 1); dy <= H - 1; ++dy) {
-    const bool transposed = std::abs(dy) > dx;
-    const int A = transposed ? std::abs(dy) : dx, B = transposed ? dx : std::abs(dy);
-    const int ia = transposed ? (dy > 0 ? 1 : -1) : 1;
-    const int ib = transposed ? 1 : (dy > 0) - (dy < 0);
-    const int sa = transposed ? lat.stride_y : lat.stride_x, pa = transposed ? lat.phase_y : lat.phase_x;
-    const int tie = ia > 0 ? 0 : 1;
+    const auto [transposed, A, B, ia, ib, sa, pa, sb, pb, tie] = segment_shape(dx, dy, lat);
+    (void)sb;
+    (void)pb;
     const std::size_t li = p * t.span + (dy + H - 1);
     for (int r = 0; r < sy; ++r) {
       const int a0 = transposed ? r : x0, b0 = transposed ? x0 : r;
@@ -75,16 +95,10 @@ LineWalkTable build_line_walks(const Scene& scene, const Lattice& lat, const Lin
       continue;
     }
     for (int dy = -(H - 1); dy <= H - 1; ++dy) {
-      const bool transposed = std::abs(dy) > dx;
-      const int A = transposed ? std::abs(dy) : dx, B = transposed ? dx : std::abs(dy);
-      const int ia = transposed ? (dy > 0 ? 1 : -1) : 1;
-      const int ib = transposed ? 1 : (dy > 0) - (dy < 0);
-      const int sa = transposed ? lat.stride_y : lat.stride_x, pa = transposed ? lat.phase_y : lat.phase_x;
-      const int sb = transposed ? lat.stride_x : lat.stride_y, pb = transposed ? lat.phase_x : lat.phase_y;
+      const auto [transposed, A, B, ia, ib, sa, pa, sb, pb, tie] = segment_shape(dx, dy, lat);
       if (A >= 16384 || sa > 64 || sb > 64) continue;
       const int ma = transposed ? lat.low_w : 1, mb = transposed ? 1 : lat.low_w;
       const std::size_t li = p * t.span + (dy + H - 1);
-      const int tie = ia > 0 ? 0 : 1;
       if (sb == 1) {
         // Every lattice step is a hit: the walk table has nothing to jump; list them by stepping.
         if (!lists) continue;

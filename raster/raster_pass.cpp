@@ -225,6 +225,27 @@ void RasterPass::upload_line_tables(const Scene& scene, const Lattice& lat, Rast
   p.hit_lists = hit_lists_ ? 1 : 0;
 }
 
+// Launches `k` once per entry range of `launches` (argument launch_arg: its index), each followed by
+// the sum of the private images into U.
+void RasterPass::launch_entries(cl::Kernel& k, int launch_arg, const std::vector<RasterParams>& launches,
+                                std::size_t n) {
+  reduce_.setArg(0, images_);
+  reduce_.setArg(1, (cl_uint)image_count());
+  reduce_.setArg(2, (cl_ulong)n);
+  reduce_.setArg(4, u_);
+  for (std::size_t li = 0; li < launches.size(); ++li) {
+    const std::size_t count = launches[li].row_end - launches[li].row_begin;
+    k.setArg(launch_arg, (cl_uint)li);
+    if (count > 0) {
+      std::size_t local = owner_ == Owner::Atomic ? 64 : config_.local_size;
+      std::size_t global = owner_ == Owner::Atomic ? round_up(count, 64) : workers_;
+      rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(global), cl::NDRange(local));
+    }
+    reduce_.setArg(3, (cl_uint)(li == 0 ? 0 : 1));
+    rt_.queue().enqueueNDRangeKernel(reduce_, cl::NullRange, cl::NDRange(round_up(n, 256)), cl::NDRange(256));
+  }
+}
+
 const cl::Buffer& RasterPass::render_segments(const cl::Buffer& entries, const cl::Buffer& groups, int ngroups,
                                               std::size_t total, int pan_dy, int bias, const Scene& scene,
                                               const Lattice& lat) {
@@ -258,21 +279,7 @@ const cl::Buffer& RasterPass::render_segments(const cl::Buffer& entries, const c
     segs_.setArg(a++, hit_heads_);
     segs_.setArg(a++, hits_);
     segs_.setArg(a++, images_);
-    reduce_.setArg(0, images_);
-    reduce_.setArg(1, (cl_uint)image_count());
-    reduce_.setArg(2, (cl_ulong)n);
-    reduce_.setArg(4, u_);
-    for (std::size_t li = 0; li < launches.size(); ++li) {
-      const std::size_t count = launches[li].row_end - launches[li].row_begin;
-      segs_.setArg(launch_arg, (cl_uint)li);
-      if (count > 0) {
-        std::size_t local = owner_ == Owner::Atomic ? 64 : config_.local_size;
-        std::size_t global = owner_ == Owner::Atomic ? round_up(count, 64) : workers_;
-        rt_.queue().enqueueNDRangeKernel(segs_, cl::NullRange, cl::NDRange(global), cl::NDRange(local));
-      }
-      reduce_.setArg(3, (cl_uint)(li == 0 ? 0 : 1));
-      rt_.queue().enqueueNDRangeKernel(reduce_, cl::NullRange, cl::NDRange(round_up(n, 256)), cl::NDRange(256));
-    }
+    launch_entries(segs_, launch_arg, launches, n);
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "rendering bucketed segments on " + rt_.device_label());
   }
@@ -302,21 +309,7 @@ const cl::Buffer& RasterPass::render_entries(const cl::Buffer& entries, std::siz
     bucket_.setArg(4, (cl_int)dy);
     bucket_.setArg(5, (cl_int)bias);
     bucket_.setArg(6, images_);
-    reduce_.setArg(0, images_);
-    reduce_.setArg(1, (cl_uint)image_count());
-    reduce_.setArg(2, (cl_ulong)n);
-    reduce_.setArg(4, u_);
-    for (std::size_t li = 0; li < launches.size(); ++li) {
-      const std::size_t count = launches[li].row_end - launches[li].row_begin;
-      bucket_.setArg(2, (cl_uint)li);
-      if (count > 0) {
-        std::size_t local = owner_ == Owner::Atomic ? 64 : config_.local_size;
-        std::size_t global = owner_ == Owner::Atomic ? round_up(count, 64) : workers_;
-        rt_.queue().enqueueNDRangeKernel(bucket_, cl::NullRange, cl::NDRange(global), cl::NDRange(local));
-      }
-      reduce_.setArg(3, (cl_uint)(li == 0 ? 0 : 1));
-      rt_.queue().enqueueNDRangeKernel(reduce_, cl::NullRange, cl::NDRange(round_up(n, 256)), cl::NDRange(256));
-    }
+    launch_entries(bucket_, 2, launches, n);
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "rendering bucketed points on " + rt_.device_label());
   }

@@ -106,6 +106,7 @@ class RasterPass {
   std::size_t workers_;
   cl::Kernel points_, lines_, clear_, reduce_, bucket_, segs_;
   void upload_scene(const Scene& scene);
+  void launch_entries(cl::Kernel& k, int launch_arg, const std::vector<RasterParams>& launches, std::size_t n);
   void upload_line_tables(const Scene& scene, const Lattice& lat, RasterParams& p);
   void ensure_images(std::size_t n);
   cl::Buffer images_, u_;
