@@ -50,6 +50,15 @@ def main():
         scenes.setdefault(scene_key(c), []).append(c)
     written = []
 
+    def save(fig, name, bottom):
+        # The footer (device, commit, preset), then the chart to OUT/name.
+        fig.text(0.01, 0.01, foot, fontsize=7)
+        fig.tight_layout(rect=(0, bottom, 1, 1))
+        p = os.path.join(out, name)
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        written.append(p)
+
     for key, cs in scenes.items():
         name = scene_name(key)
         native = next(c for c in cs if c["method"] == "native")
@@ -88,12 +97,7 @@ def main():
         ax2.set_ylabel("mean ΔE*ab to native")
         ax1.legend(fontsize=6.5, loc="lower right")
         fig.suptitle(f"Speed against accuracy: {name}")
-        fig.text(0.01, 0.01, foot, fontsize=7)
-        fig.tight_layout(rect=(0, 0.03, 1, 1))
-        p = os.path.join(out, f"pareto-{name}.png")
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        written.append(p)
+        save(fig, f"pareto-{name}.png", 0.03)
 
         # (b) SSIM per frame until convergence, isotropic levels; baselines as horizontal lines.
         iso = sorted((c for c in amort if c["mode"] == "isotropic"), key=lambda c: c["level"])
@@ -113,12 +117,7 @@ def main():
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
             ax.set_title(f"Convergence after a refresh: {name}")
-            fig.text(0.01, 0.01, foot, fontsize=7)
-            fig.tight_layout(rect=(0, 0.03, 1, 1))
-            p = os.path.join(out, f"ssim-frames-{name}.png")
-            fig.savefig(p, dpi=110)
-            plt.close(fig)
-            written.append(p)
+            save(fig, f"ssim-frames-{name}.png", 0.03)
 
             # (c) frame time per frame: the a^2 period.
             fig, ax = plt.subplots(figsize=(8, 4.2))
@@ -131,12 +130,7 @@ def main():
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
             ax.set_title(f"Frame time per frame (4 cycles): {name}")
-            fig.text(0.01, 0.01, foot, fontsize=7)
-            fig.tight_layout(rect=(0, 0.03, 1, 1))
-            p = os.path.join(out, f"frame-times-{name}.png")
-            fig.savefig(p, dpi=110)
-            plt.close(fig)
-            written.append(p)
+            save(fig, f"frame-times-{name}.png", 0.03)
 
     # (d) acceleration against level, per resolution (isotropic), one panel per renderer/data.
     groups = collections.OrderedDict()
@@ -158,12 +152,7 @@ def main():
             ax.set_title(f"{r}, {d}", fontsize=9)
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)
-        fig.text(0.01, 0.01, foot, fontsize=7)
-        fig.tight_layout(rect=(0, 0.04, 1, 1))
-        p = os.path.join(out, "acceleration.png")
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        written.append(p)
+        save(fig, "acceleration.png", 0.04)
 
         # (e) convergence time and fps per level (isotropic), per renderer/data at its largest size.
         fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.8))
@@ -181,12 +170,7 @@ def main():
             ax.set_yscale("log")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=6.5)
-        fig.text(0.01, 0.01, foot, fontsize=7)
-        fig.tight_layout(rect=(0, 0.04, 1, 1))
-        p = os.path.join(out, "convergence.png")
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        written.append(p)
+        save(fig, "convergence.png", 0.04)
 
     for p in written:
         print(p)
