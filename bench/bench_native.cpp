@@ -2,6 +2,7 @@
 // shapes (private images against the naive global-atomic baseline), interleaved in one process.
 //   bench_native [--data PATH] [--sizes 1920x1080,3840x2160] [--reps N] [--owners private,atomic]
 //                [--plots pcp,splom] [--variant-defines "-DNAME ..."] [--out results.json]
+// --owners private-rows: private images, SPLOM points row by row (RasterConfig::point_cells off).
 // --variant-defines adds a variant "private+defines": the private kernels built with those defines
 // (kernel A/B comparisons in one process).
 // Writes JSON (and CSV next to it) with the device named; prints medians and ratios.
@@ -44,6 +45,7 @@ int main(int argc, char** argv) {
   for (auto& o : split(owners)) {
     RasterConfig c;
     c.owner = o == "atomic" ? Owner::Atomic : Owner::Private;
+    c.point_cells = o != "private-rows";   // private-rows: SPLOM row by row (raster_points), not cells first
     c.chunk_rows = table.rows;
     passes[o] = std::make_unique<RasterPass>(rt, c);
   }

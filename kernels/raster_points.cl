@@ -104,3 +104,81 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
     }
   }
 }
+
+// Cells then panels (size-1 points with axis classes on private images: the CPU path). point_cells
+// finds a class's cell for rows [b0, b1) of the launch once, one launch per class and one work-item
+// per row: cells[cls * (b1 - b0) + i] for row b0 + i, -1 outside the class's range or for a row the category
+// filter drops. raster_cells then draws panel by panel from those cells, so that each work-item's
+// adds stay within one panel of its image at a time (a panel fits the cache where a frame does not).
+// point_cells_near: every class passed one_step_exact (the usual case); the kernel has no loop, so
+// that PoCL vectorizes it across work-items.
+#define AT_POINT_CELLS(NAME, CELL)                                                                     \
+  __kernel void NAME(__global const float* restrict table_arg, __global const AxisMap* restrict maps_arg, \
+                     __global const float* restrict edges_arg, __global const int* restrict classes_arg, \
+                     __global const RasterParams* restrict params, uint launch, uint b0, uint b1, int cls, \
+                     __global short* restrict cells_arg) {                                            \
+    const RasterParams p = params[launch];                                                            \
+    __global const float* table = table_arg;                                                          \
+    __global const AxisMap* maps = maps_arg;                                                          \
+    __global const float* edges = edges_arg;                                                          \
+    __global const int* classes = classes_arg;                                                        \
+    __global short* cells = cells_arg;                                                                \
+    const AxisMap m = maps[classes[1 + cls]];                                                         \
+    /* Every load unconditional (the work-items past the block read its last row): uniform loads   \
+       stay scalar and the rows' loads contiguous when PoCL vectorizes. */                            \
+    const uint n = b1 - b0, i = (uint)get_global_id(0), r = b0 + min(i, n - 1);                       \
+    int cell = CELL(m, edges, table[(ulong)m.column * p.nrows + r]);                                  \
+    if (p.cat_column >= 0 && table[(ulong)p.cat_column * p.nrows + r] != p.cat_code) cell = -1;       \
+    if (i < n) cells[(ulong)cls * n + i] = (short)cell;                                               \
+  }
+AT_POINT_CELLS(point_cells, at_cell)
+AT_POINT_CELLS(point_cells_near, at_cell_near)
+
+__kernel void raster_cells(__global const short* cells_arg, __global const AxisMap* maps_arg,
+                           __global const PanelDesc* panels_arg, __global const int* classes_arg,
+                           __global const RasterParams* params, uint launch, uint b0, uint b1,
+                           __global uint* images) {
+  const RasterParams p = params[launch];
+  __global const short* cells = cells_arg;
+  __global const AxisMap* maps = maps_arg;
+  __global const PanelDesc* panels = panels_arg;
+  __global const int* classes = classes_arg;
+  const Lattice lat = p.lat;
+  __global uint* img = AT_IMAGE(images, lat.low_w * lat.low_h);
+  // This work-item's share of the block's rows.
+  const uint n = b1 - b0, G = (uint)get_global_size(0), g = (uint)get_global_id(0);
+  const uint per = n / G + (n % G != 0);
+  const uint first = min(n, g * per), last = min(n, first + per);
+  const int nc = classes[0];
+  const int full = lat.stride_x == 1 && lat.stride_y == 1 && lat.phase_x == 0 && lat.phase_y == 0;
+  for (int k = 0; k < p.nitems; ++k) {
+    const AxisMap mx = maps[panels[k].xmap], my = maps[panels[k].ymap];
+    __global const short* cx = cells + (ulong)classes[1 + nc + panels[k].xmap] * n;
+    __global const short* cy = cells + (ulong)classes[1 + nc + panels[k].ymap] * n;
+    // Pixel = base + step * cell along each axis.
+    const int bx = mx.flip ? mx.pix0 + mx.ncells - 1 : mx.pix0, sx = mx.flip ? -1 : 1;
+    const int by = my.flip ? my.pix0 + my.ncells - 1 : my.pix0, sy = my.flip ? -1 : 1;
+    if (full) {
+      // The cells whose pixels lie inside the image, [lo, lo + span] on each axis; -1 and the cells
+      // outside fail one unsigned comparison.
+      const int xlo = max(0, sx > 0 ? -bx : bx - lat.native_w + 1);
+      const int xhi = min(mx.ncells - 1, sx > 0 ? lat.native_w - 1 - bx : bx);
+      const int ylo = max(0, sy > 0 ? -by : by - lat.native_h + 1);
+      const int yhi = min(my.ncells - 1, sy > 0 ? lat.native_h - 1 - by : by);
+      if (xhi < xlo || yhi < ylo) continue;
+      const uint xspan = (uint)(xhi - xlo), yspan = (uint)(yhi - ylo);
+      const int base = by * lat.low_w + bx, step_y = sy * lat.low_w;
+      for (uint i = first; i < last; ++i) {
+        const int a = cx[i], b = cy[i];
+        if ((uint)(a - xlo) <= xspan && (uint)(b - ylo) <= yspan) AT_ADD(img, base + b * step_y + sx * a, AT_WEIGHT_ONE);
+      }
+    } else {
+      for (uint i = first; i < last; ++i) {
+        const int a = cx[i], b = cy[i];
+        if (a < 0 || b < 0) continue;
+        const int idx = at_lattice_index(lat, bx + sx * a, by + sy * b);
+        if (idx >= 0) AT_ADD(img, idx, AT_WEIGHT_ONE);
+      }
+    }
+  }
+}

@@ -108,16 +108,33 @@ typedef struct {
 // ---- the footprint contract --------------------------------------------------------------------
 
 // The cell of value v along an axis, or -1 when v is NaN or outside [lo, hi].
-AT_INLINE at_int at_cell(AxisMap m, AT_GLOBAL const at_float* edges, at_float v) {
-  if (!(v >= m.lo && v <= m.hi)) return -1;
-  at_float e = (v - m.lo) * m.scale;
-  at_int c = (at_int)e;
+// The float estimate of the cell of v in [lo, hi], clamped to the cells: the start of every search.
+AT_INLINE at_int at_cell_estimate(AxisMap m, at_float v) {
+  at_int c = (at_int)((v - m.lo) * m.scale);
   if (c > m.ncells - 1) c = m.ncells - 1;
   if (c < 0) c = 0;
+  return c;
+}
+
+AT_INLINE at_int at_cell(AxisMap m, AT_GLOBAL const at_float* edges, at_float v) {
+  if (!(v >= m.lo && v <= m.hi)) return -1;
+  at_int c = at_cell_estimate(m, v);
   AT_GLOBAL const at_float* ed = edges + m.edge_offset;
   while (c > 0 && v < ed[c]) --c;
   while (c < m.ncells - 1 && v >= ed[c + 1]) ++c;
   return c;
+}
+
+// at_cell for an axis whose estimate is never more than one cell off (the host checks every cell:
+// raster/layout.h one_step_exact): one step down or up, no loop and no branch, so that it vectorizes.
+AT_INLINE at_int at_cell_near(AxisMap m, AT_GLOBAL const at_float* edges, at_float v) {
+  const int in = v >= m.lo && v <= m.hi;
+  const at_float w = in ? v : m.lo;   // NaN and outside: a harmless value, dropped below
+  at_int c = at_cell_estimate(m, w);
+  AT_GLOBAL const at_float* ed = edges + m.edge_offset;
+  c -= w < ed[c] ? 1 : 0;                                  // c = 0: ed[0] = lo <= w
+  c += (c < m.ncells - 1) & (w >= ed[c + 1]) ? 1 : 0;
+  return in ? c : -1;
 }
 
 AT_INLINE at_int at_cell_pixel(AxisMap m, at_int cell) {

@@ -71,6 +71,29 @@ AxisMap make_axis(double lo, double hi, int pix0, int ncells, bool flip, int col
   return m;
 }
 
+bool one_step_exact(const AxisMap& m, const std::vector<float>& edges) {
+  const float* ed = edges.data() + m.edge_offset;
+  auto flush = [](float x) { return std::fabs(x) < std::numeric_limits<float>::min() ? 0.0f : x; };
+  auto estimates = [&](float v, int& lo, int& hi) {
+    const int a = at_cell_estimate(m, v);
+    const float d = flush(flush(v) - flush(m.lo));
+    int b = (int)std::min(flush(d * m.scale), (float)m.ncells);   // at_cell_estimate, flushed
+    b = std::max(0, std::min(b, m.ncells - 1));
+    lo = std::min(a, b);
+    hi = std::max(a, b);
+  };
+  for (int c = 0; c < m.ncells; ++c) {
+    const float first = ed[c];
+    const float last = c == m.ncells - 1 ? m.hi : std::nextafter(ed[c + 1], -std::numeric_limits<float>::infinity());
+    if (first > last) continue;   // a cell that holds no float
+    int lo0, hi0, lo1, hi1;
+    estimates(first, lo0, hi0);
+    estimates(last, lo1, hi1);
+    if (lo0 < c - 1 || hi1 > c + 1) return false;
+  }
+  return true;
+}
+
 static std::vector<int> resolve_columns(const Table& table, const std::vector<std::string>& names) {
   std::vector<int> out;
   for (auto& n : names) out.push_back((int)table.column_index(n));

@@ -73,6 +73,12 @@ Scene build_scene(const Table& table, const PlotSpec& spec);
 // Appends the exact edges to `edges`.
 AxisMap make_axis(double lo, double hi, int pix0, int ncells, bool flip, int column, std::vector<float>& edges);
 
+// Whether at_cell_near (one correction step from the float estimate) finds at_cell's cell for every
+// float in [m.lo, m.hi]: the estimate is monotone in v, so it suffices that, for every cell, the
+// estimates at the cell's first and last float are at most one cell off (with and without flushing
+// subnormal intermediate results to zero, which OpenCL devices may do).
+bool one_step_exact(const AxisMap& m, const std::vector<float>& edges);
+
 // NaN-ignoring min/max of a column, widened by +-1 when it is a single value (or all NaN: 0..1).
 std::pair<double, double> data_range(const Column& column);
 

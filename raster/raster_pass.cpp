@@ -114,6 +114,9 @@ RasterPass::RasterPass(Runtime& rt, RasterConfig config) : rt_(rt), config_(conf
   lines_ = rt.kernel("raster_lines.cl", "raster_lines", defines);
   bucket_ = rt.kernel("point_buckets.cl", "raster_bucket", defines);
   segs_ = rt.kernel("raster_lines.cl", "raster_seg_buckets", defines);
+  cells_ = rt.kernel("raster_points.cl", "point_cells", defines);
+  cells_near_ = rt.kernel("raster_points.cl", "point_cells_near", defines);
+  raster_cells_ = rt.kernel("raster_points.cl", "raster_cells", defines);
   clear_ = rt.kernel("reduce.cl", "clear_images");
   reduce_ = rt.kernel("reduce.cl", "reduce_images");
 }
@@ -196,7 +199,16 @@ void RasterPass::upload_scene(const Scene& scene) {
     upload(rt_, edges_, scene.edges);
     if (points) upload(rt_, items_, scene.panels);
     else upload(rt_, items_, scene.axes);
-    upload(rt_, classes_, axis_classes(scene));
+    const std::vector<at_int> classes = axis_classes(scene);
+    nclasses_ = classes[0];
+    class_cells_max_ = 0;
+    classes_near_ = true;
+    for (int c = 0; c < nclasses_; ++c) {
+      const AxisMap& m = scene.maps[classes[1 + c]];
+      class_cells_max_ = std::max(class_cells_max_, m.ncells);
+      classes_near_ = classes_near_ && one_step_exact(m, scene.edges);
+    }
+    upload(rt_, classes_, classes);
     scene_key_ = std::move(key);
   }
 }
@@ -352,11 +364,37 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
       k.setArg(a++, hits_);
     }
     k.setArg(a++, images_);
+    // Size-1 SPLOM points on private images go cells first, then panel by panel (raster_cells).
+    const bool by_cells = points && owner_ == Owner::Private && config_.point_cells && p.size == 1.0f &&
+                          nclasses_ > 0 && class_cells_max_ <= 32767;
+    const std::size_t block = by_cells ? std::max<std::size_t>(1, config_.cell_block_rows) : SIZE_MAX;
     // A row adds at most AT_WEIGHT_ONE per panel / segment to one pixel: bound the rows of a launch
-    // so that no 32-bit image pixel can overflow before reduce_images empties it.
+    // so that no 32-bit image pixel can overflow before reduce_images empties it. A private image
+    // takes a slice of each block (one row more than its share at most).
     const std::size_t per_row = (std::size_t)AT_WEIGHT_ONE * std::max(1, p.nitems);
     const std::size_t safe = std::max<std::size_t>(1, 0xFFFFFFFFull / per_row);
-    const std::size_t chunk = std::min(safe, std::max<std::size_t>(1, config_.chunk_rows));
+    const std::size_t max_rows = std::max<std::size_t>(1, config_.chunk_rows);
+    const std::size_t blocks = by_cells ? max_rows / block + 2 : 1;
+    const std::size_t spread = owner_ == Owner::Private && safe > blocks ? workers_ * (safe - blocks) : 0;
+    const std::size_t chunk = std::min(std::max(safe, spread), max_rows);
+    cl::Kernel& cells_k = classes_near_ ? cells_near_ : cells_;
+    if (by_cells) {
+      const std::size_t need = std::min(block, std::min(chunk, table.chunk_rows)) * nclasses_ * sizeof(cl_short);
+      if (cell_bytes_ < need) {
+        rt_.queue().finish();
+        cell_buf_ = rt_.buffer(CL_MEM_READ_WRITE, need);
+        cell_bytes_ = need;
+      }
+      cells_k.setArg(1, maps_);
+      cells_k.setArg(2, edges_);
+      cells_k.setArg(3, classes_);
+      cells_k.setArg(9, cell_buf_);
+      raster_cells_.setArg(0, cell_buf_);
+      raster_cells_.setArg(1, maps_);
+      raster_cells_.setArg(2, items_);
+      raster_cells_.setArg(3, classes_);
+      raster_cells_.setArg(8, images_);
+    }
     reduce_.setArg(0, images_);
     reduce_.setArg(1, (cl_uint)images);
     reduce_.setArg(2, (cl_ulong)n);
@@ -378,14 +416,36 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
     rt_.queue().finish();   // params_ may still be read by the last frame's launches
     upload(rt_, params_, launches);
     k.setArg(params_arg, params_);
+    if (by_cells) {
+      cells_k.setArg(4, params_);
+      raster_cells_.setArg(4, params_);
+    }
     TableChunk current;
     for (std::size_t li = 0; li < launches.size(); ++li) {
       const std::size_t r0 = launches[li].row_begin, r1 = launches[li].row_end;
       if (li == 0 || launch_chunk[li] != launch_chunk[li - 1]) {
         current = table.chunk(rt_, launch_chunk[li]);
         k.setArg(0, current.data);
+        if (by_cells) cells_k.setArg(0, current.data);
       }
       k.setArg(launch_arg, (cl_uint)li);
+      if (by_cells) {
+        cells_k.setArg(5, (cl_uint)li);
+        raster_cells_.setArg(5, (cl_uint)li);
+        for (std::size_t b0 = r0; b0 < r1; b0 += block) {
+          const std::size_t b1 = std::min(r1, b0 + block);
+          for (cl::Kernel* kk : {&cells_k, &raster_cells_}) {
+            kk->setArg(6, (cl_uint)b0);
+            kk->setArg(7, (cl_uint)b1);
+          }
+          for (int c = 0; c < nclasses_; ++c) {
+            cells_k.setArg(8, (cl_int)c);
+            rt_.queue().enqueueNDRangeKernel(cells_k, cl::NullRange, cl::NDRange(round_up(b1 - b0, 256)), cl::NDRange(256));
+          }
+          rt_.queue().enqueueNDRangeKernel(raster_cells_, cl::NullRange, cl::NDRange(workers_),
+                                           cl::NDRange(config_.local_size));
+        }
+      }
       std::size_t global, local;
       if (owner_ == Owner::Atomic) {
         local = 64;
@@ -394,7 +454,7 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
         local = config_.local_size;
         global = workers_;
       }
-      if (r1 > r0) rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(global), cl::NDRange(local));
+      if (r1 > r0 && !by_cells) rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(global), cl::NDRange(local));
       reduce_.setArg(3, (cl_uint)(li == 0 ? 0 : 1));
       rt_.queue().enqueueNDRangeKernel(reduce_, cl::NullRange, cl::NDRange(round_up(n, 256)), cl::NDRange(256));
       if (progress && table.rows) {

@@ -63,6 +63,11 @@ struct RasterConfig {
   // lattice too (1.6x the four-chain walk for flights-3m at 1920x1080 on PoCL: bench_lines).
   std::size_t hit_list_max = std::size_t(1) << 24;
   bool hit_lists_native = true;
+  // Size-1 SPLOM points on private images: each row's axis cells once per block of this many rows
+  // (kernels/raster_points.cl point_cells, 2 bytes per class and row), then the block drawn panel by
+  // panel (raster_cells). false: row by row in raster_points (the GPU path; kept for comparisons).
+  bool point_cells = true;
+  std::size_t cell_block_rows = std::size_t(1) << 20;
   std::string defines;                 // extra kernel build options (benchmarks of kernel variants)
 };
 
@@ -96,15 +101,15 @@ class RasterPass {
 
   Owner owner() const { return owner_; }
   std::size_t image_count() const { return owner_ == Owner::Atomic ? 1 : workers_; }
-  // Device bytes this pass holds for images (private images + U).
-  std::size_t image_bytes() const { return images_bytes_ + u_bytes_; }
+  // Device bytes this pass holds for images (private images + U + the point cells' block).
+  std::size_t image_bytes() const { return images_bytes_ + u_bytes_ + cell_bytes_; }
 
  private:
   Runtime& rt_;
   RasterConfig config_;
   Owner owner_;
   std::size_t workers_;
-  cl::Kernel points_, lines_, clear_, reduce_, bucket_, segs_;
+  cl::Kernel points_, lines_, clear_, reduce_, bucket_, segs_, cells_, cells_near_, raster_cells_;
   void upload_scene(const Scene& scene);
   void launch_entries(cl::Kernel& k, int launch_arg, const std::vector<RasterParams>& launches, std::size_t n);
   void upload_line_tables(const Scene& scene, const Lattice& lat, RasterParams& p);
@@ -112,6 +117,10 @@ class RasterPass {
   cl::Buffer images_, u_;
   std::size_t images_bytes_ = 0, u_bytes_ = 0;
   cl::Buffer maps_, edges_, items_, classes_, params_;
+  int nclasses_ = 0, class_cells_max_ = 0;   // the scene's axis classes and their largest cell count
+  bool classes_near_ = false;                // every class passes one_step_exact
+  cl::Buffer cell_buf_;
+  std::size_t cell_bytes_ = 0;
   std::string scene_key_;
   cl::Buffer walks_, walk_entries_, hit_heads_, hits_;
   bool hit_lists_ = false;

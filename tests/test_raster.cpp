@@ -332,13 +332,106 @@ TEST(TwinEquality, SplomAndPcpOfIrisAndFlights) {
         EXPECT_GT(sum, 0u);
         EXPECT_EQ(count_diff(dev, cpu), 0u) << (is_iris ? "iris" : "flights") << " kind " << (int)kind << " size " << size;
         if (kind == PlotKind::Splom && size == 1.0f) {
-          // Panel by panel (the path for more than 16 axis classes) instead of the shared cells.
-          RasterConfig panel_major;
+          // Row by row with shared cells (raster_points, the GPU path) and panel by panel (the path
+          // for more than 16 axis classes), instead of cells first (point_cells, raster_cells).
+          RasterConfig rows, panel_major;
+          rows.point_cells = panel_major.point_cells = false;
           panel_major.defines = "-DAT_POINTS_PANEL_MAJOR";
+          EXPECT_EQ(count_diff(device_render(*t, s, rows), cpu), 0u) << (is_iris ? "iris" : "flights") << " row by row";
           EXPECT_EQ(count_diff(device_render(*t, s, panel_major), cpu), 0u) << (is_iris ? "iris" : "flights") << " panel by panel";
         }
       }
     }
+  }
+}
+
+// Every float of [m.lo, m.hi] (and NaN and neighbours outside): the one-step cell equals the
+// searching one wherever one_step_exact says it may be used.
+static std::size_t near_mismatches(const AxisMap& m, const std::vector<float>& edges, std::size_t& floats) {
+  std::size_t bad = 0;
+  floats = 0;
+  const float inf = std::numeric_limits<float>::infinity();
+  for (float v = m.lo; v <= m.hi; v = std::nextafter(v, inf), ++floats)
+    bad += at_cell_near(m, edges.data(), v) != at_cell(m, edges.data(), v);
+  for (float v : {std::nextafter(m.lo, -inf), std::nextafter(m.hi, inf), std::nanf(""), -inf, inf})
+    bad += at_cell_near(m, edges.data(), v) != -1;
+  return bad;
+}
+
+TEST(PointCells, OneStepCellsEqualTheSearchOverEveryFloatWhereTheCheckAllowsThem) {
+  struct Case { double lo, hi; int n; };
+  // Ranges holding 1,300 to 2^20 floats; from 1 cell to cells only a few floats wide.
+  for (Case c : {Case{1000, 1001, 7}, Case{1000, 1001, 640}, Case{1000, 1001, 4096}, Case{-3.5, -3.25, 1080},
+                 Case{0.1, 0.10001, 333}, Case{-1, -1 + 1.0 / 4096, 1}, Case{1.0 / 1024, 1.0 / 1024 + 1e-6, 3840}}) {
+    std::vector<float> edges;
+    AxisMap m = make_axis(c.lo, c.hi, 0, c.n, false, 0, edges);
+    std::size_t floats = 0;
+    EXPECT_TRUE(one_step_exact(m, edges)) << c.lo << " " << c.hi << " " << c.n;
+    EXPECT_EQ(near_mismatches(m, edges, floats), 0u) << c.lo << " " << c.hi << " " << c.n;
+    EXPECT_GT(floats, 1000u);
+  }
+  // lo = 1e8 + 3 is no float: the axis starts at the next one, 1e8 + 8, and the estimate is
+  // 5 * 100 / 64 = 7.8 cells off. The check refuses it, and rightly.
+  std::vector<float> edges;
+  AxisMap m = make_axis(1e8 + 3, 1e8 + 67, 0, 100, false, 0, edges);
+  std::size_t floats = 0;
+  EXPECT_FALSE(one_step_exact(m, edges));
+  EXPECT_GT(near_mismatches(m, edges, floats), 0u);
+  EXPECT_EQ(floats, 8u);
+}
+
+TEST(PointCells, FarEstimatesBlocksCategoriesAndWorkersGiveTheTwinsBits) {
+  // An axis that one step cannot serve (above) takes the searching kernel; Datashader's rule holds.
+  {
+    Table t;
+    t.rows = 5000;
+    std::vector<float> xs, ys;
+    for (std::size_t r = 0; r < t.rows; ++r) {
+      xs.push_back((float)(1e8 + 8 * (double)(r % 9)));   // 1e8 .. 1e8 + 64, every float
+      ys.push_back((float)((r * 7919) % 1000) * 0.37f);
+    }
+    t.columns = {Column{"x", xs, {}}, Column{"y", ys, {}}};
+    PlotSpec spec;
+    spec.columns = {"x", "y"};
+    spec.x_range = {{1e8 + 3, 1e8 + 67}};
+    spec.y_range = {{0.0, 370.0}};
+    spec.width = 100;
+    spec.height = 61;
+    Scene s = build_scene(t, spec);
+    ASSERT_FALSE(one_step_exact(s.maps[s.panels[0].xmap], s.edges));
+    auto dev = device_render(t, s);
+    EXPECT_EQ(count_diff(dev, raster_cpu(t, s, native_lattice(100, 61))), 0u);
+    auto expect = ds_histogram(t, "x", "y", 1e8 + 3, 1e8 + 67, 0.0, 370.0, 100, 61);
+    for (auto& v : dev) v /= AT_WEIGHT_ONE;
+    EXPECT_EQ(count_diff(dev, expect), 0u);
+  }
+  // A SPLOM of flights with holes: blocks of 777 rows inside launches of 5000, several work-item
+  // layouts, one carrier's rows only, and the row-by-row kernel, all equal to the twin.
+  const Table& t = flights_with_nan();
+  PlotSpec spec;
+  spec.kind = PlotKind::Splom;
+  spec.columns = {"day", "hour", "delay", "distance"};
+  spec.width = 301;
+  spec.height = 203;
+  Scene s = build_scene(t, spec);
+  const Lattice lat = native_lattice(spec.width, spec.height);
+  const int origin = (int)t.column_index("origin");
+  const float code = 3.0f;
+  const auto twin = raster_cpu(t, s, lat), twin_cat = raster_cpu(t, s, lat, origin, code);
+  ASSERT_NE(count_diff(twin, twin_cat), 0u);
+  struct Cfg { std::size_t block, chunk, workers, local; bool cells; };
+  for (Cfg c : {Cfg{777, 5000, 3, 1, true}, Cfg{1u << 20, 1u << 22, 4, 2, true}, Cfg{4096, 1u << 22, 1, 1, true},
+                Cfg{1u << 20, 7777, 2, 1, false}}) {
+    RasterConfig cfg;
+    cfg.owner = Owner::Private;
+    cfg.cell_block_rows = c.block;
+    cfg.chunk_rows = c.chunk;
+    cfg.workers = c.workers;
+    cfg.local_size = c.local;
+    cfg.point_cells = c.cells;
+    RasterPass pass(rt(), cfg);
+    EXPECT_EQ(count_diff(pass.render(on_device(t), s, lat), twin), 0u) << c.block << " " << c.workers;
+    EXPECT_EQ(count_diff(pass.render(on_device(t), s, lat, origin, code), twin_cat), 0u) << c.block << " " << c.workers;
   }
 }
 
@@ -382,12 +475,26 @@ TEST(Overflow, EighteenMillionPointsInOnePixel) {
   spec.width = spec.height = 2;
   Scene s = build_scene(t, spec);
   DeviceTable dt = upload_table(rt(), t);
-  RasterPass pass(rt());
-  auto u = pass.render(dt, s, native_lattice(2, 2));
-  // 0.5 is the edge between the two cells: it falls in cell 1 (x) and cell 1 (y, the top row).
-  EXPECT_EQ(u[0 * 2 + 1], (std::uint64_t)n * AT_WEIGHT_ONE);
-  EXPECT_EQ(to_coverage(u)[1], 18000000.0f);
-  EXPECT_EQ(u[0] + u[2] + u[3], 0u);
+  // The default pass, and launches as long as the 32-bit images allow: one private image holds at
+  // most 2^32 / 256 - 1 rows (one worker: two launches; two or three: one), in cell blocks or not.
+  struct Cfg { std::size_t workers, block; bool cells; };
+  for (Cfg c : {Cfg{0, 1u << 20, true}, Cfg{1, 1u << 20, true}, Cfg{2, 1u << 20, true}, Cfg{3, 7'000'000, true},
+                Cfg{1, 0, false}, Cfg{2, 0, false}}) {
+    RasterConfig cfg;
+    if (c.workers) {
+      cfg.owner = Owner::Private;
+      cfg.workers = c.workers;
+      cfg.chunk_rows = std::size_t(1) << 31;
+    }
+    cfg.cell_block_rows = c.block;
+    cfg.point_cells = c.cells;
+    RasterPass pass(rt(), cfg);
+    auto u = pass.render(dt, s, native_lattice(2, 2));
+    // 0.5 is the edge between the two cells: it falls in cell 1 (x) and cell 1 (y, the top row).
+    EXPECT_EQ(u[0 * 2 + 1], (std::uint64_t)n * AT_WEIGHT_ONE) << c.workers << " " << c.block;
+    EXPECT_EQ(to_coverage(u)[1], 18000000.0f);
+    EXPECT_EQ(u[0] + u[2] + u[3], 0u);
+  }
 }
 
 // A table larger than a buffer goes up in chunks; one larger than the resident budget streams
