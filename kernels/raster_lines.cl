@@ -5,9 +5,10 @@
 // Host prepends shared_types.h and accumulate.h.
 
 // Bresenham from (a0, b0) along the major axis a to a0 + ia * A, the minor axis b stepping by ib.
-// Step n lands on b0 + ib * round(B n / A), ties rounding away from b0 when the major step ia > 0
-// and towards b0 otherwise (the classic error-term loop with Datashader's tie rule, in closed form so that a frame
-// can jump straight to its lattice columns). `transposed` says the major axis is y.
+// Step n lands on b0 + ib * round(B n / A), ties rounding away from b0 when the major step is
+// positive in Datashader's frame (x to the right, y up: ia > 0 for x, ia < 0 for image rows) and
+// towards b0 otherwise (the classic error-term loop with Datashader's tie rule, in closed form so that
+// a frame can jump straight to its lattice columns). `transposed` says the major axis is y.
 static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, int n_first, int transposed,
                                 const Lattice lat, __global uint* img) {
   const int Wa = transposed ? lat.native_h : lat.native_w;
@@ -19,6 +20,7 @@ static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, in
   if (ia >= 0) { nlo = max(nlo, -a0); nhi = min(nhi, Wa - 1 - a0); }
   else { nlo = max(nlo, a0 - (Wa - 1)); nhi = min(nhi, a0); }
   if (nlo > nhi) return;
+  const int tie = at_tie_offset(ia, transposed);
   // First step on the lattice: a0 + ia * n == pa (mod sa).
   int a = a0 + ia * nlo;
   int rem = ((a - pa) % sa + sa) % sa;
@@ -40,7 +42,7 @@ static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, in
   if (sb == 1 && nlo == n_first && nhi == A && b0 >= 0 && b0 < Hb && b_end >= 0 && b_end < Hb && A < 16384 &&
       sa <= 64) {
     const int den1 = 2 * A;
-    const int bias = A - (ia > 0 ? 0 : 1);
+    const int bias = A - tie;
     const int dq_a = transposed ? lat.low_w * ia : ia;     // one lattice step along a
     const int dq_b = transposed ? ib : ib * lat.low_w;
     const int Q4 = (8 * B * sa) / den1, R4 = (8 * B * sa) % den1;
@@ -90,7 +92,7 @@ static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, in
   long r, R, den;
   if (A < 16384 && B < 16384 && sa < 16384) {
     const int den32 = 2 * A;
-    const int num32 = 2 * B * n + A - (ia > 0 ? 0 : 1);
+    const int num32 = 2 * B * n + A - tie;
     k = num32 / den32;
     r = num32 - k * den32;
     const int dnum32 = 2 * B * sa;
@@ -99,7 +101,7 @@ static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, in
     den = den32;
   } else {
     den = 2 * (long)A;
-    const long num = 2 * (long)B * n + A - (ia > 0 ? 0 : 1);
+    const long num = 2 * (long)B * n + A - tie;
     k = (int)(num / den);
     r = num - (long)k * den;
     const long dnum = 2 * (long)B * sa;

@@ -133,7 +133,7 @@ AT_INLINE at_int at_cell_near(AxisMap m, AT_GLOBAL const at_float* edges, at_flo
   at_int c = at_cell_estimate(m, w);
   AT_GLOBAL const at_float* ed = edges + m.edge_offset;
   c -= w < ed[c] ? 1 : 0;                                  // c = 0: ed[0] = lo <= w
-  c += (c < m.ncells - 1) & (w >= ed[c + 1]) ? 1 : 0;
+  c += ((c < m.ncells - 1) & (w >= ed[c + 1])) ? 1 : 0;
   return in ? c : -1;
 }
 
@@ -288,8 +288,14 @@ AT_INLINE at_int at_return_kind(AtReturnMap r, at_int x) {
   return x >= r.e2 ? 2 : 3;
 }
 
+// Bresenham's tie offset t of a segment whose major step is ia (along image rows when transposed):
+// 0 when that step is positive in Datashader's frame, where y points up, else 1.
+AT_INLINE at_int at_tie_offset(at_int ia, at_int transposed) {
+  return (transposed ? -ia : ia) > 0 ? 0 : 1;
+}
+
 // Window position of lattice step n of a line whose minor offset must be rho mod sb, where
-// num = 2 B n + A - t (t = 1 when the major step is negative: Bresenham's tie rule).
+// num = 2 B n + A - t (t: at_tie_offset).
 AT_INLINE at_int at_walk_position(AtReturnMap rm, at_int num, at_int rho) {
   return ((num - rm.w * rho) % rm.M + rm.M) % rm.M;
 }

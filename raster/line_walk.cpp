@@ -10,7 +10,7 @@ int mod(int v, int m) { return ((v % m) + m) % m; }
 
 // A width-0 segment from (x0, y0) to (x0 + dx, y0 + dy), dx > 0, on a lattice: its major axis a and
 // minor axis b (transposed: a is y), their lengths A >= B, steps ia, ib, strides and phases, and
-// Bresenham's tie offset (1 when the major step is negative).
+// Bresenham's tie offset (at_tie_offset).
 struct SegmentShape {
   bool transposed;
   int A, B, ia, ib, sa, pa, sb, pb, tie;
@@ -27,7 +27,7 @@ SegmentShape segment_shape(int dx, int dy, const Lattice& lat) {
   g.pa = g.transposed ? lat.phase_y : lat.phase_x;
   g.sb = g.transposed ? lat.stride_x : lat.stride_y;
   g.pb = g.transposed ? lat.phase_x : lat.phase_y;
-  g.tie = g.ia > 0 ? 0 : 1;
+  g.tie = at_tie_offset(g.ia, g.transposed ? 1 : 0);
   return g;
 }
 

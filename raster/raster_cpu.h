@@ -14,8 +14,10 @@ namespace amortile {
 std::vector<std::uint64_t> raster_cpu(const Table& table, const Scene& scene, const Lattice& lat,
                                       int cat_column = -1, float cat_code = 0.0f);
 
-// The textbook Bresenham loop (Datashader's tie rule); calls emit(x, y) for every pixel from
-// (x0, y0) to (x1, y1), the first one only when include_first.
+// The textbook Bresenham loop with Datashader's tie rule (glyphs/line.py _bresenham: a tie steps the
+// minor axis when the major step is positive), in image coordinates: Datashader's y axis points up
+// (its row 0 is the bottom), so its positive y step is our negative one. Calls emit(x, y) for every
+// pixel from (x0, y0) to (x1, y1), the first one only when include_first.
 template <class Emit>
 void bresenham_loop(int x0, int y0, int x1, int y1, bool include_first, Emit emit) {
   int dx = x1 - x0, dy = y1 - y0;
@@ -34,7 +36,7 @@ void bresenham_loop(int x0, int y0, int x1, int y1, bool include_first, Emit emi
   } else {
     int error = 2 * dx - dy;
     while (y0 != y1) {
-      if (error >= 0 && (error != 0 || iy > 0)) { error -= 2 * dy; x0 += ix; }
+      if (error >= 0 && (error != 0 || iy < 0)) { error -= 2 * dy; x0 += ix; }
       error += 2 * dx;
       y0 += iy;
       emit(x0, y0);

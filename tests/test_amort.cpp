@@ -19,6 +19,7 @@
 #include "raster/line_walk.h"
 #include "raster/raster_cpu.h"
 #include "raster/shade.h"
+#include "tests/ds_reference.h"
 
 using namespace amortile;
 
@@ -378,16 +379,11 @@ TEST(LatticeWalk, HitListsHoldEveryHitOfTheirClassOnce) {
       const int x0 = scene.axes[k].x_pix, x1 = scene.axes[k + 1].x_pix;
       for (int dy = -(H - 1); dy <= H - 1; ++dy)
         for (int r = 0; r < sy; ++r) {
-          // Classic Bresenham from (x0, r) to (x1, r + dy) with Datashader's tie rule, as the twin does.
+          // Datashader's Bresenham from (x0, r) to (x1, r + dy), in its frame (y up: y_up = -y).
           std::vector<int> want;
-          const int ax = x1 - x0, ay = std::abs(dy);
-          const bool ymaj = ay > ax;
-          const int A = ymaj ? ay : ax, B = ymaj ? ax : ay;
-          for (int n = 0; n <= A; ++n) {
-            const int ia = ymaj ? (dy > 0 ? 1 : -1) : 1, ib = ymaj ? 1 : (dy > 0) - (dy < 0);
-            const long num = 2L * B * n + A - (ia > 0 ? 0 : 1);
-            const int kk = (int)(num / (2L * A));
-            const int x = ymaj ? x0 + ib * kk : x0 + n, y = ymaj ? r + ia * n : r + ib * kk;
+          const auto pixels = test::ds_bresenham_up(x0, -r, x1, -(r + dy));
+          for (std::size_t n = 0; n < pixels.size(); ++n) {
+            const int x = pixels[n].first, y = -pixels[n].second;
             const int lx = x - lat.phase_x, ly = y - lat.phase_y;
             auto fmod = [](int v, int m) { return ((v % m) + m) % m; };
             if (fmod(lx, lat.stride_x) || fmod(ly, lat.stride_y)) continue;

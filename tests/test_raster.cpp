@@ -2,6 +2,7 @@
 // hand-checked Bresenham and coverage values, and the CPU twins bit for bit.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -11,6 +12,7 @@
 #include "raster/layout.h"
 #include "raster/raster_cpu.h"
 #include "raster/raster_pass.h"
+#include "tests/ds_reference.h"
 
 using namespace amortile;
 
@@ -262,15 +264,58 @@ TEST(LinesRaster, BresenhamHandCheckedXMajorWithSharedVertexAndNaN) {
   EXPECT_EQ(count_diff(raster_cpu(t, s, native_lattice(9, 4)), e), 0u);
 }
 
-TEST(LinesRaster, BresenhamHandCheckedYMajorTieRule) {
-  // (0, 8) -> (2, 0): y-major going up; ties do not step x (the major step is negative).
-  Table t = rows_table({{0.0f}, {1.0f}});
+TEST(LinesRaster, YMajorTiesFollowDatashaderWhoseYAxisPointsUp) {
+  // Datashader 0.19.1 drew these two (Canvas(3, 9).line(df, x=[0, 1], y=["a", "b"], axis=1) with
+  // (a, b) = (0, 1) and (1, 0)), image rows from the top: a tie steps x on the way up, not down.
+  Table up = rows_table({{0.0f}, {1.0f}}), down = rows_table({{1.0f}, {0.0f}});
   Scene s = hand_pcp(3, 9, {0, 2});
-  std::vector<std::uint64_t> e(27, 0);
-  for (auto [x, y] : std::vector<std::pair<int, int>>{{0, 8}, {0, 7}, {0, 6}, {1, 5}, {1, 4}, {1, 3}, {1, 2}, {2, 1}, {2, 0}})
-    e[y * 3 + x] = AT_WEIGHT_ONE;
-  EXPECT_EQ(count_diff(device_render(t, s), e), 0u);
-  EXPECT_EQ(count_diff(raster_cpu(t, s, native_lattice(3, 9)), e), 0u);
+  const std::vector<int> up_x = {2, 2, 2, 1, 1, 1, 1, 0, 0}, down_x = {0, 0, 0, 1, 1, 1, 1, 2, 2};   // per row
+  for (auto [t, xs] : {std::pair{&up, up_x}, std::pair{&down, down_x}}) {
+    std::vector<std::uint64_t> e(27, 0);
+    for (int y = 0; y < 9; ++y) e[y * 3 + xs[y]] = AT_WEIGHT_ONE;
+    EXPECT_EQ(count_diff(device_render(*t, s), e), 0u);
+    EXPECT_EQ(count_diff(raster_cpu(*t, s, native_lattice(3, 9)), e), 0u);
+  }
+  // Every segment between two axes 12 px apart on 40 rows (every dy, steep and shallow, up and down),
+  // natively and on strided lattices, against the transcription above.
+  const int W = 13, H = 40;
+  Scene pcp = hand_pcp(W, H, {0, 12}, 0.0, H);
+  std::vector<float> a, b;
+  for (int y0 = 0; y0 < H; ++y0)
+    for (int y1 = 0; y1 < H; ++y1) {
+      a.push_back(y0 + 0.5f);   // cell y0 from the bottom
+      b.push_back(y1 + 0.5f);
+    }
+  for (std::size_t r = 0; r < a.size(); ++r) {
+    Table one = rows_table({{a[r]}, {b[r]}});
+    std::vector<std::uint64_t> e((std::size_t)W * H, 0);
+    for (auto [x, y] : test::ds_bresenham_up(0, (int)a[r], 12, (int)b[r])) e[(std::size_t)(H - 1 - y) * W + x] = AT_WEIGHT_ONE;
+    ASSERT_EQ(count_diff(raster_cpu(one, pcp, native_lattice(W, H)), e), 0u) << a[r] << " -> " << b[r];
+  }
+  Table all = rows_table({a, b});
+  std::vector<std::uint64_t> e((std::size_t)W * H, 0);
+  for (std::size_t r = 0; r < a.size(); ++r)
+    for (auto [x, y] : test::ds_bresenham_up(0, (int)a[r], 12, (int)b[r])) e[(std::size_t)(H - 1 - y) * W + x] += AT_WEIGHT_ONE;
+  EXPECT_EQ(count_diff(device_render(all, pcp), e), 0u);
+  for (auto [sx, sy, px, py] : std::vector<std::array<int, 4>>{{2, 2, 1, 0}, {3, 1, 0, 0}, {1, 4, 0, 3}, {4, 4, 2, 1}}) {
+    Lattice lat{};
+    lat.stride_x = sx;
+    lat.stride_y = sy;
+    lat.phase_x = px;
+    lat.phase_y = py;
+    lat.native_w = W;
+    lat.native_h = H;
+    lat.low_w = (W - px + sx - 1) / sx;
+    lat.low_h = (H - py + sy - 1) / sy;
+    std::vector<std::uint64_t> el((std::size_t)lat.low_w * lat.low_h, 0);
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        const int i = at_lattice_index(lat, x, y);
+        if (i >= 0) el[i] = e[(std::size_t)y * W + x];
+      }
+    RasterPass pass(rt());
+    EXPECT_EQ(count_diff(pass.render(on_device(all), pcp, lat), el), 0u) << sx << "x" << sy;
+  }
 }
 
 TEST(LinesRaster, AntialiasedAnalyticCoverage) {
