@@ -15,9 +15,13 @@
 //               [--cycles 4] [--native-frames 25] [--compare cycle|ends] [--baselines yes|no]
 // --compare ends compares only the first frame, the first converged one (a^2 - 1) and the last:
 // for timing sweeps at large sizes, where comparing every frame of a cycle costs more than the frames.
+// The full preset compares every frame of the first cycle at 1920x1080 only, the ends elsewhere
+// (--compare given: that rule for every size).
 // Writes DIR/study.json (everything, with the device, the commit and the settings), DIR/study.csv
 // (one row per configuration) and DIR/frames.csv (one row per timed or compared frame).
+#include <algorithm>
 #include <chrono>
+#include <filesystem>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -88,6 +92,8 @@ struct Preset {
   int cycles = 4, native_frames = 25;
   // Heavy data sets run a subset (full preset, under an hour on a 2-core CPU).
   std::map<std::string, std::string> levels_for, modes_for, sizes_for;
+  // Sizes compared at the ends of the cycle only (their per-frame SSIM curves are not charted).
+  std::string ends_only_sizes;
 };
 
 Preset preset(const std::string& name) {
@@ -112,6 +118,9 @@ Preset preset(const std::string& name) {
       p.modes_for[heavy] = "off,isotropic,horizontal";
     }
     p.sizes_for["iris"] = "1920x1080";
+    // Per-frame quality (chart b) at 1920x1080; the other sizes serve the timing charts and the
+    // first and converged frames. Comparing every frame of a cycle at 3840x2160 costs more than the frames.
+    p.ends_only_sizes = "853x480,1280x720,2560x1440,3840x2160";
     return p;
   }
   throw InputError("--preset '" + name + "': use quick or full");
@@ -166,6 +175,7 @@ int main(int argc, char** argv) {
                              {"--sizes", &sizes}, {"--modes", &modes}, {"--levels", &levels}, {"--cycles", &cycles_s},
                              {"--native-frames", &native_s}, {"--compare", &compare}, {"--baselines", &baselines}}))
     return 1;
+  const bool compare_given = compare != "cycle";
   try {
     Preset p = preset(preset_name);
     // An option given on the command line replaces the preset's value and its per-data exceptions.
@@ -178,6 +188,7 @@ int main(int argc, char** argv) {
     override(p.sizes, sizes, &p.sizes_for);
     override(p.modes, modes, &p.modes_for);
     override(p.levels, levels, &p.levels_for);
+    if (compare_given) p.ends_only_sizes.clear();   // --compare decides for every size
     if (!data.empty()) {   // other data sets: the preset's per-data exceptions no longer apply
       p.data = data;
       p.sizes_for.clear();
@@ -198,9 +209,13 @@ int main(int argc, char** argv) {
     doc["preset"] = preset_name;
     doc["settings"] = {{"renderers", p.renderers}, {"data", p.data}, {"sizes", p.sizes}, {"modes", p.modes},
                        {"levels", p.levels}, {"cycles", p.cycles}, {"native_frames", p.native_frames},
-                       {"shading", "eq_hist, fire, on black"}, {"compare", compare}, {"baselines", baselines}, {"ssim", "11x11 Gaussian sigma 1.5, valid windows, RGB mean"}};
+                       {"shading", "eq_hist, fire, on black"}, {"compare", compare}, {"compare_ends_only_sizes", p.ends_only_sizes},
+                       {"baselines", baselines}, {"ssim", "11x11 Gaussian sigma 1.5, valid windows, RGB mean"}};
     nlohmann::json configs = nlohmann::json::array();
+    std::error_code ec;
+    std::filesystem::create_directories(out_dir, ec);
     std::ofstream csv(out_dir + "/study.csv"), frames_csv(out_dir + "/frames.csv");
+    if (!csv || !frames_csv) throw InputError("--out " + out_dir + ": cannot write study.csv and frames.csv there");
     csv << "renderer,data,rows,width,height,method,mode,level,frames,native_ms,frame_ms,alpha,first_ssim,"
            "first_de76,converged_ssim,converged_de76,converged_frame\n";
     frames_csv << "renderer,data,width,height,method,mode,level,frame,frame_ms,ssim,de76,de00\n";
@@ -256,7 +271,10 @@ int main(int argc, char** argv) {
               const LevelShape shape = level_shape(a, mode);
               const int per_cycle = shape.ax * shape.ay;
               const int frames = p.cycles * per_cycle;
-              const std::vector<int> compare_at = compared_frames(per_cycle, frames, compare == "ends");
+              const std::vector<std::string> ends_sizes = split(p.ends_only_sizes);
+              const bool ends = compare == "ends" || std::find(ends_sizes.begin(), ends_sizes.end(), sz) != ends_sizes.end();
+              const std::vector<int> compare_at = compared_frames(per_cycle, frames, ends);
+              const auto t_config = Clock::now();
               // The native frame interleaved before this configuration.
               const double native_now = native_frame();
               Amortizer am(rt, pass, dt, scenes);
@@ -307,6 +325,7 @@ int main(int argc, char** argv) {
                 for (int i = 0; i <= converged; ++i) s += times[i];
                 return s;
               }();
+              const std::size_t amortized_index = configs.size();
               configs.push_back(c);
               const auto& q0 = quality.front();
               const auto& ql = quality.back();
@@ -321,18 +340,26 @@ int main(int argc, char** argv) {
               const int lw = (W + shape.ax - 1) / shape.ax, lh = (H + shape.ay - 1) / shape.ay;
               SceneBuilder low_scenes(*d.table, spec_for(d, renderer, lw, lh));
               const Scene low_scene = low_scenes.build({});
-              for (Upscaler u : {Upscaler::Nearest, Upscaler::Bilinear, Upscaler::Fsr}) {
-                if (baselines != "yes") break;
-                std::vector<double> bt;
-                RgbaImage up;
-                const int reps = std::max(3, std::min(per_cycle, 9));
-                for (int i = 0; i < reps; ++i) {
-                  auto t0 = Clock::now();
-                  const RgbaImage low = shade_acc(pass.render(dt, low_scene, native_lattice(lw, lh)), lw, lh);
-                  up = upscale.run(low, W, H, u);
-                  bt.push_back(ms_since(t0));
+              // A baseline frame is the low frame (render + shade, shared by the three upscalers: one
+              // render per repetition) plus its upscaling.
+              const std::vector<Upscaler> upscalers = {Upscaler::Nearest, Upscaler::Bilinear, Upscaler::Fsr};
+              std::vector<std::vector<double>> times_of(upscalers.size());
+              std::vector<RgbaImage> ups(upscalers.size());
+              const int reps = std::max(3, std::min(per_cycle, 9));
+              for (int i = 0; i < reps && baselines == "yes"; ++i) {
+                auto t0 = Clock::now();
+                const RgbaImage low = shade_acc(pass.render(dt, low_scene, native_lattice(lw, lh)), lw, lh);
+                const double t_low = ms_since(t0);
+                for (std::size_t k = 0; k < upscalers.size(); ++k) {
+                  auto t1 = Clock::now();
+                  ups[k] = upscale.run(low, W, H, upscalers[k]);
+                  times_of[k].push_back(t_low + ms_since(t1));
                 }
-                ImageComparison q = ref.compare(up);
+              }
+              for (std::size_t k = 0; k < upscalers.size() && baselines == "yes"; ++k) {
+                const Upscaler u = upscalers[k];
+                const std::vector<double>& bt = times_of[k];
+                ImageComparison q = ref.compare(ups[k]);
                 nlohmann::json b = base(upscaler_name(u), ms, a);
                 b["frame_ms"] = bt;
                 b["frame_ms_median"] = bench::median(bt);
@@ -345,6 +372,7 @@ int main(int argc, char** argv) {
                     << t_native / bench::median(bt) << "," << q.ssim << "," << q.delta_e76_mean << "," << q.ssim << ","
                     << q.delta_e76_mean << ",-1\n";
               }
+              configs[amortized_index]["wall_s"] = ms_since(t_config) / 1000;   // with its baselines
             }
           }
         }
