@@ -23,7 +23,13 @@ int floor_mod(long long v, int m) {
 }  // namespace
 
 PointBuckets::PointBuckets(Runtime& rt)
-    : rt_(rt), count_(rt.kernel("point_buckets.cl", "bucket_count")), fill_(rt.kernel("point_buckets.cl", "bucket_fill")) {}
+    : rt_(rt),
+      count_(rt.kernel("point_buckets.cl", "bucket_count")),
+      fill_(rt.kernel("point_buckets.cl", "bucket_fill")),
+      count_cells_(rt.kernel("point_buckets.cl", "bucket_count_cells")),
+      fill_cells_(rt.kernel("point_buckets.cl", "bucket_fill_cells")),
+      cells_(rt.kernel("raster_points.cl", "point_cells")),
+      cells_near_(rt.kernel("raster_points.cl", "point_cells_near")) {}
 
 bool PointBuckets::serves(const Camera& c, LevelShape shape) const {
   return valid_ && shape.ax == shape_.ax && shape.ay == shape_.ay && c.zoom == camera_.zoom &&
@@ -54,28 +60,63 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
       bp.raster.lat.stride_y = shape.ay;
       bp.raster.row_begin = 0;
       bp.raster.row_end = bp.raster.nrows;
+      bp.raster.cat_column = -1;   // point_cells reads it
       bp.bias = kBias;
       up(params[ci], &bp, sizeof bp);
     }
     // Slices of rows, one per work-item: enough of them to keep a GPU busy, a few per core on a CPU.
     const std::size_t slices = rt_.is_gpu() ? 4096 : 4 * std::max<std::size_t>(1, rt_.compute_units());
-    // Runs `k` over every row, chunk by chunk.
-    auto over_rows = [&](cl::Kernel& k) {
+    // SPLOM panels sharing axis classes: each class's cells found once per block of rows by the
+    // vectorized point_cells (raster_pass.h), then both passes read them panel by panel (on a CPU;
+    // a GPU's one work-item per slice finds its cells itself).
+    const std::vector<at_int> axis = axis_classes(scene);
+    const bool by_cells = !rt_.is_gpu() && axis[0] > 0 && classes_max_cells(scene, axis) <= 32767;
+    const std::size_t block = std::size_t(1) << 20;
+    cl::Kernel& cells_k = classes_one_step(scene, axis) ? cells_near_ : cells_;
+    if (by_cells) {
+      up(classes_, axis.data(), axis.size() * sizeof(at_int));
+      cells_buf_ = rt_.buffer(CL_MEM_READ_WRITE, std::min(block, table.chunk_rows) * axis[0] * sizeof(cl_short));
+    }
+    // Runs `k` over every row, chunk by chunk (by_cells: block by block, after the block's cells).
+    auto over_rows = [&](cl::Kernel& k, cl::Kernel& kc) {
       for (std::size_t ci = 0; ci < params.size(); ++ci) {
         TableChunk c = table.chunk(rt_, ci);
-        k.setArg(0, c.data);
-        k.setArg(1, maps_);
-        k.setArg(2, edges_);
-        k.setArg(3, panels_);
-        k.setArg(4, params[ci]);
-        if (c.rows) rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(slices), cl::NDRange(1));
+        if (!by_cells) {
+          k.setArg(0, c.data);
+          k.setArg(1, maps_);
+          k.setArg(2, edges_);
+          k.setArg(3, panels_);
+          k.setArg(4, params[ci]);
+          if (c.rows) rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(slices), cl::NDRange(1));
+          continue;
+        }
+        for (std::size_t b0 = 0; b0 < c.rows; b0 += block) {
+          const std::size_t b1 = std::min(c.rows, b0 + block);
+          int a = 0;
+          for (cl::Buffer* b : {&c.data, &maps_, &edges_, &classes_, &params[ci]}) cells_k.setArg(a++, *b);
+          cells_k.setArg(a++, (cl_uint)0);
+          cells_k.setArg(a++, (cl_uint)b0);
+          cells_k.setArg(a++, (cl_uint)b1);
+          const int cls_arg = a++;
+          cells_k.setArg(a++, cells_buf_);
+          for (int cc = 0; cc < axis[0]; ++cc) {
+            cells_k.setArg(cls_arg, (cl_int)cc);
+            rt_.queue().enqueueNDRangeKernel(cells_k, cl::NullRange, cl::NDRange(round_up(b1 - b0, 256)), cl::NDRange(256));
+          }
+          a = 0;
+          for (cl::Buffer* b : {&cells_buf_, &maps_, &panels_, &classes_, &params[ci]}) kc.setArg(a++, *b);
+          kc.setArg(a++, (cl_uint)b0);
+          kc.setArg(a++, (cl_uint)b1);
+          rt_.queue().enqueueNDRangeKernel(kc, cl::NullRange, cl::NDRange(slices), cl::NDRange(1));
+        }
       }
     };
     // counts[g][c]: slice g's points of class c (c = classes: beyond the entry range), summed over chunks.
     std::vector<std::uint32_t> counts(slices * (classes + 1), 0);
     cl::Buffer cbuf = rt_.buffer(CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, counts.size() * 4, counts.data());
     count_.setArg(5, cbuf);
-    over_rows(count_);
+    count_cells_.setArg(7, cbuf);
+    over_rows(count_, count_cells_);
     rt_.queue().enqueueReadBuffer(cbuf, CL_TRUE, 0, counts.size() * 4, counts.data());
     for (std::size_t g = 0; g < slices; ++g)
       if (counts[g * (classes + 1) + classes] != 0) return false;   // a point beyond the 16-bit entry range
@@ -95,7 +136,9 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
     entries_ = rt_.buffer(CL_MEM_READ_WRITE, std::max<std::size_t>(4, (std::size_t)total * 4));
     fill_.setArg(5, cur);
     fill_.setArg(6, entries_);
-    over_rows(fill_);
+    fill_cells_.setArg(7, cur);
+    fill_cells_.setArg(8, entries_);
+    over_rows(fill_, fill_cells_);
     rt_.queue().finish();
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "bucketing points on " + rt_.device_label());

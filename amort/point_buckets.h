@@ -27,8 +27,8 @@ class PointBuckets {
 
  private:
   Runtime& rt_;
-  cl::Kernel count_, fill_;
-  cl::Buffer entries_, maps_, edges_, panels_;
+  cl::Kernel count_, fill_, count_cells_, fill_cells_, cells_, cells_near_;
+  cl::Buffer entries_, maps_, edges_, panels_, classes_, cells_buf_;
   std::vector<std::uint32_t> offsets_;   // class c holds entries [offsets_[c], offsets_[c + 1])
   Camera camera_;
   LevelShape shape_{0, 0};

@@ -61,16 +61,85 @@ __kernel void bucket_fill(__global const float* table, __global const AxisMap* m
   })
 }
 
+// The same two passes from the cells of a block of rows [b0, b1) (raster_points.cl point_cells:
+// classes[0] classes of n = b1 - b0 rows each), panel by panel over this work-item's slice of the
+// block. A pixel's class takes a multiply and a shift, not two divisions, where 0 <= x, y and
+// x * stride < 2^21 (in the image, always).
+#define AT_FOR_CELL_PIXELS(bp, ...)                                                                     \
+  const RasterParams p = (bp).raster;                                                                   \
+  const uint n = b1 - b0, G = (uint)get_global_size(0), g = (uint)get_global_id(0);                     \
+  const uint per = n / G + (n % G != 0);                                                                \
+  const uint first = min(n, g * per), last = min(n, first + per);                                       \
+  const int nc = classes[0], sx_ = p.lat.stride_x, sy_ = p.lat.stride_y;                                \
+  const uint xmag = ((1u << 21) + (uint)sx_ - 1) / (uint)sx_, ymag = ((1u << 21) + (uint)sy_ - 1) / (uint)sy_; \
+  const int xlim = (1 << 21) / sx_, ylim = (1 << 21) / sy_;                                             \
+  for (int k = 0; k < p.nitems; ++k) {                                                                  \
+    const AxisMap mx = maps[panels[k].xmap], my = maps[panels[k].ymap];                                 \
+    __global const short* cxs = cells + (ulong)classes[1 + nc + panels[k].xmap] * n;                    \
+    __global const short* cys = cells + (ulong)classes[1 + nc + panels[k].ymap] * n;                    \
+    const int bx = mx.flip ? mx.pix0 + mx.ncells - 1 : mx.pix0, stx = mx.flip ? -1 : 1;                 \
+    const int by = my.flip ? my.pix0 + my.ncells - 1 : my.pix0, sty = my.flip ? -1 : 1;                 \
+    for (uint i = first; i < last; ++i) {                                                               \
+      const int a = cxs[i], b = cys[i];                                                                 \
+      if (a < 0 || b < 0) continue;                                                                     \
+      const int x = bx + stx * a, y = by + sty * b;                                                     \
+      int cls;                                                                                          \
+      if (x >= 0 && y >= 0 && x < xlim && y < ylim)                                                     \
+        cls = (x - (int)(((ulong)x * xmag) >> 21) * sx_) + sx_ * (y - (int)(((ulong)y * ymag) >> 21) * sy_); \
+      else                                                                                              \
+        cls = at_floor_mod(x, sx_) + sx_ * at_floor_mod(y, sy_);                                        \
+      __VA_ARGS__                                                                                       \
+    }                                                                                                   \
+  }
+
+__kernel void bucket_count_cells(__global const short* cells, __global const AxisMap* maps,
+                                 __global const PanelDesc* panels, __global const int* classes,
+                                 __global const BucketParams* params, uint b0, uint b1, __global uint* counts_arg) {
+  const BucketParams bp = params[0];
+  const int nclass = bp.raster.lat.stride_x * bp.raster.lat.stride_y;
+  __global uint* counts = counts_arg + (ulong)get_global_id(0) * (ulong)(nclass + 1);
+  AT_FOR_CELL_PIXELS(bp, {
+    if (x < -bp.bias || y < -bp.bias || x >= bp.bias || y >= bp.bias) { ++counts[nclass]; continue; }
+    ++counts[cls];
+  })
+}
+
+__kernel void bucket_fill_cells(__global const short* cells, __global const AxisMap* maps,
+                                __global const PanelDesc* panels, __global const int* classes,
+                                __global const BucketParams* params, uint b0, uint b1, __global uint* cursors_arg,
+                                __global uint* entries) {
+  const BucketParams bp = params[0];
+  const int nclass = bp.raster.lat.stride_x * bp.raster.lat.stride_y;
+  __global uint* cursors = cursors_arg + (ulong)get_global_id(0) * (ulong)nclass;
+  AT_FOR_CELL_PIXELS(bp, {
+    if (x < -bp.bias || y < -bp.bias || x >= bp.bias || y >= bp.bias) continue;
+    entries[cursors[cls]++] = ((uint)(y + bp.bias) << 16) | (uint)(x + bp.bias);
+  })
+}
+
 // Draws entries [begin, end) shifted by (dx, dy) whole pixels onto this frame's lattice.
+// A class's entries all lie on the frame's phase once shifted, so a lattice coordinate is an exact
+// quotient: a multiply and a shift (checked by multiplying back), not a division per axis.
 __kernel void raster_bucket(__global const uint* entries, __global const RasterParams* params, uint launch,
                             int dx, int dy, int bias, __global uint* images) {
   const RasterParams p = params[launch];
   const Lattice lat = p.lat;
   __global uint* img = AT_IMAGE(images, lat.low_w * lat.low_h);
   AT_ROW_SLICE(p, first, last);
+  const uint xmag = ((1u << 21) + (uint)lat.stride_x - 1) / (uint)lat.stride_x;
+  const uint ymag = ((1u << 21) + (uint)lat.stride_y - 1) / (uint)lat.stride_y;
+  const int fast = lat.native_w * lat.stride_x < (1 << 21) && lat.native_h * lat.stride_y < (1 << 21);
   for (uint e = first; e < last; ++e) {
     uint v = entries[e];
     int x = (int)(v & 0xFFFFu) - bias + dx, y = (int)(v >> 16) - bias + dy;
+    if (fast) {
+      const int rx = x - lat.phase_x, ry = y - lat.phase_y;
+      if (x >= lat.native_w || y >= lat.native_h || rx < 0 || ry < 0) continue;
+      const int s = (int)(((ulong)rx * xmag) >> 21), t = (int)(((ulong)ry * ymag) >> 21);
+      if (s * lat.stride_x == rx && t * lat.stride_y == ry && s < lat.low_w && t < lat.low_h)
+        AT_ADD(img, t * lat.low_w + s, AT_WEIGHT_ONE);
+      continue;
+    }
     int i = at_lattice_index(lat, x, y);
     if (i >= 0) AT_ADD(img, i, AT_WEIGHT_ONE);
   }

@@ -222,7 +222,7 @@ static inline int at_draw_listed(__global const AtHitHead* heads, __global const
   const int sy = lat.stride_y;
   __global const AtHitHead* hb = heads + (k * walk_span + dy + H - 1) * sy;
   if (y0 >= 0 && y0 < H && y1 >= 0 && y1 < H) {
-    const int q = ydiv_exact ? (int)(((uint)y0 * ydiv) >> 21) : y0 / sy;
+    const int q = ydiv_exact ? (int)(((ulong)y0 * ydiv) >> 21) : y0 / sy;   // 64-bit: y0 * 2^21 at sy = 1
     const AtHitHead h = hb[y0 - q * sy];
     if (h.info < 0) return 0;
     __global uint* base = img + q * lat.low_w;

@@ -157,9 +157,7 @@ static std::string bytes_of(const std::vector<T>& v) {
   return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(v[0]));
 }
 
-// kernels/raster_points.cl's axis classes: maps of one column with identical cells (the same range,
-// cell count and edges), which SPLOM panels of one grid column or row share.
-static std::vector<at_int> axis_classes(const Scene& scene) {
+std::vector<at_int> axis_classes(const Scene& scene) {
   std::vector<at_int> out(1, 0);
   if (scene.primitive != Scene::Primitive::Points) return out;
   std::vector<std::string> keys;
@@ -187,6 +185,18 @@ static std::vector<at_int> axis_classes(const Scene& scene) {
   return out;
 }
 
+int classes_max_cells(const Scene& scene, const std::vector<at_int>& classes) {
+  int n = 0;
+  for (int c = 0; c < classes[0]; ++c) n = std::max(n, scene.maps[classes[1 + c]].ncells);
+  return n;
+}
+
+bool classes_one_step(const Scene& scene, const std::vector<at_int>& classes) {
+  for (int c = 0; c < classes[0]; ++c)
+    if (!one_step_exact(scene.maps[classes[1 + c]], scene.edges)) return false;
+  return true;
+}
+
 void RasterPass::upload_scene(const Scene& scene) {
   // The scene's small arrays go up only when they change (a static or panned view re-renders the
   // same arrays frame after frame, up to pix0).
@@ -201,13 +211,8 @@ void RasterPass::upload_scene(const Scene& scene) {
     else upload(rt_, items_, scene.axes);
     const std::vector<at_int> classes = axis_classes(scene);
     nclasses_ = classes[0];
-    class_cells_max_ = 0;
-    classes_near_ = true;
-    for (int c = 0; c < nclasses_; ++c) {
-      const AxisMap& m = scene.maps[classes[1 + c]];
-      class_cells_max_ = std::max(class_cells_max_, m.ncells);
-      classes_near_ = classes_near_ && one_step_exact(m, scene.edges);
-    }
+    class_cells_max_ = classes_max_cells(scene, classes);
+    classes_near_ = classes_one_step(scene, classes);
     upload(rt_, classes_, classes);
     scene_key_ = std::move(key);
   }

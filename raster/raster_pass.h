@@ -74,6 +74,15 @@ struct RasterConfig {
 // The lattice of a native render (stride 1, phase 0).
 Lattice native_lattice(int width, int height);
 
+// kernels/raster_points.cl's axis classes of a points scene: maps of one column with identical cells
+// (the same range, cell count and edges), which SPLOM panels of one grid column or row share.
+// {nc, a representative map per class (nc), the class of each map}; {0} for lines, or over 16
+// classes or 64 panels (then points go panel by panel).
+std::vector<at_int> axis_classes(const Scene& scene);
+// The classes' largest cell count, and whether every class passes one_step_exact (raster/layout.h).
+int classes_max_cells(const Scene& scene, const std::vector<at_int>& classes);
+bool classes_one_step(const Scene& scene, const std::vector<at_int>& classes);
+
 using Progress = std::function<void(double fraction)>;
 
 class RasterPass {

@@ -359,6 +359,25 @@ TEST(LatticeWalk, LatticeFramesOfLinesEqualTheTwinJumpingOrStepping) {
   EXPECT_EQ(frames, 2u * (9 + 16 + 49 + 4 + 5 + 6 + 6 + 1));
 }
 
+TEST(LatticeWalk, ImagesTallerThan2047RowsFindTheirHitLists) {
+  // A segment's list is found by y0 / stride_y as a multiply and a shift: at stride 1 the product is
+  // y0 * 2^21, past 32 bits from row 2048 on (it wrapped once). Native and 1-D horizontal lattices
+  // (stride_y = 1) and an isotropic one on a 31 x 2300 image, against the twin.
+  const Table& t = flights_rows(400);
+  SceneBuilder scenes(t, spec_of("pcp", 31, 2300, 0.0f));
+  const Scene scene = scenes.build({});
+  DeviceTable dt = upload_table(rt(), t);
+  RasterPass pass(rt());
+  for (LevelShape shape : {LevelShape{1, 1}, LevelShape{3, 1}, LevelShape{2, 2}}) {
+    const Lattice lat = frame_lattice(31, 2300, shape, shape.ax - 1, 0);
+    const auto twin = raster_cpu(t, scene, lat);
+    std::uint64_t low = 0;
+    for (std::size_t i = (std::size_t)lat.low_w * (2048 / lat.stride_y); i < twin.size(); ++i) low += twin[i];
+    ASSERT_GT(low, 0u);   // the rows past 2047 hold hits
+    EXPECT_EQ(count_diff(pass.render(dt, scene, lat), twin), 0u) << shape.ax << "x" << shape.ay;
+  }
+}
+
 TEST(LatticeWalk, HitListsHoldEveryHitOfTheirClassOnce) {
   // Independent of the kernels: each listed class (pair, dy, y0 mod stride_y) against a brute-force
   // Bresenham of its representative segment, filtered to the lattice. Isotropic, both 1-D shapes and
