@@ -1,7 +1,10 @@
 #!/usr/bin/python3
 """Charts of the parameter study (bench_study's study.json), one command:
 
-    bench/tools/plot_study.py RESULTS_DIR [--out CHART_DIR]
+    bench/tools/plot_study.py RESULTS_DIR [--out CHART_DIR] [--scenes NAME,...]
+
+--scenes limits the per-scene charts (a)-(c) to those scenes (e.g. pcp-flights-3m-1920x1080);
+(d) and (e) always cover every scene.
 
 (a) pareto-<scene>.png   frame time against SSIM to native and mean Delta E, every level, mode and
                          baseline, first frame and converged (paper Fig. 7/8 style);
@@ -38,7 +41,9 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("results")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--scenes", default=None, help="per-scene charts for these scenes only (comma-separated)")
     args = ap.parse_args()
+    only = set(args.scenes.split(",")) if args.scenes else None
     out = args.out or args.results
     os.makedirs(out, exist_ok=True)
     with open(os.path.join(args.results, "study.json")) as f:
@@ -64,7 +69,7 @@ def main():
         native = next(c for c in cs if c["method"] == "native")
         amort = [c for c in cs if c["method"] == "amortized"]
         bases = [c for c in cs if c["method"] in BASE_STYLE]
-        if not amort:
+        if not amort or (only is not None and name not in only):
             continue
 
         # (a) Pareto: frame time against SSIM (first and converged) and mean Delta E.
