@@ -134,12 +134,9 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
 AT_POINT_CELLS(point_cells, at_cell)
 AT_POINT_CELLS(point_cells_near, at_cell_near)
 
-// A panel larger than band_pixels is drawn in bands of rows of at most that many pixels, each band
-// reading the block's cells again: the adds of a band stay in the cache (a 3840x2160 SPLOM's
-// 1280x720 panels are 3.7 MB of 32-bit pixels).
 __kernel void raster_cells(__global const short* cells_arg, __global const AxisMap* maps_arg,
                            __global const PanelDesc* panels_arg, __global const int* classes_arg,
-                           __global const RasterParams* params, uint launch, uint b0, uint b1, uint band_pixels,
+                           __global const RasterParams* params, uint launch, uint b0, uint b1,
                            __global uint* images) {
   const RasterParams p = params[launch];
   __global const short* cells = cells_arg;
@@ -169,15 +166,11 @@ __kernel void raster_cells(__global const short* cells_arg, __global const AxisM
       const int ylo = max(0, sy > 0 ? -by : by - lat.native_h + 1);
       const int yhi = min(my.ncells - 1, sy > 0 ? lat.native_h - 1 - by : by);
       if (xhi < xlo || yhi < ylo) continue;
-      const uint xspan = (uint)(xhi - xlo);
+      const uint xspan = (uint)(xhi - xlo), yspan = (uint)(yhi - ylo);
       const int base = by * lat.low_w + bx, step_y = sy * lat.low_w;
-      const int band = max(1, (int)(band_pixels / (xspan + 1)));
-      for (int y0 = ylo; y0 <= yhi; y0 += band) {
-        const uint yspan = (uint)(min(yhi, y0 + band - 1) - y0);
-        for (uint i = first; i < last; ++i) {
-          const int a = cx[i], b = cy[i];
-          if ((uint)(a - xlo) <= xspan && (uint)(b - y0) <= yspan) AT_ADD(img, base + b * step_y + sx * a, AT_WEIGHT_ONE);
-        }
+      for (uint i = first; i < last; ++i) {
+        const int a = cx[i], b = cy[i];
+        if ((uint)(a - xlo) <= xspan && (uint)(b - ylo) <= yspan) AT_ADD(img, base + b * step_y + sx * a, AT_WEIGHT_ONE);
       }
     } else {
       for (uint i = first; i < last; ++i) {

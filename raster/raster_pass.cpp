@@ -398,8 +398,7 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
       raster_cells_.setArg(1, maps_);
       raster_cells_.setArg(2, items_);
       raster_cells_.setArg(3, classes_);
-      raster_cells_.setArg(8, (cl_uint)std::max<std::size_t>(1, std::min<std::size_t>(config_.cell_band_pixels, 0xFFFFFFFFu)));
-      raster_cells_.setArg(9, images_);
+      raster_cells_.setArg(8, images_);
     }
     reduce_.setArg(0, images_);
     reduce_.setArg(1, (cl_uint)images);

@@ -68,7 +68,6 @@ struct RasterConfig {
   // panel (raster_cells). false: row by row in raster_points (the GPU path; kept for comparisons).
   bool point_cells = true;
   std::size_t cell_block_rows = std::size_t(1) << 20;
-  std::size_t cell_band_pixels = std::size_t(1) << 18;   // raster_cells: a panel's pixels per band (1 MB)
   std::string defines;                 // extra kernel build options (benchmarks of kernel variants)
 };
 

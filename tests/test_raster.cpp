@@ -450,9 +450,8 @@ TEST(PointCells, FarEstimatesBlocksCategoriesAndWorkersGiveTheTwinsBits) {
     for (auto& v : dev) v /= AT_WEIGHT_ONE;
     EXPECT_EQ(count_diff(dev, expect), 0u);
   }
-  // A SPLOM of flights with holes: blocks of 777 rows inside launches of 5000, panels drawn in bands
-  // of rows, several work-item layouts, one carrier's rows only, and the row-by-row kernel, all
-  // equal to the twin.
+  // A SPLOM of flights with holes: blocks of 777 rows inside launches of 5000, several work-item
+  // layouts, one carrier's rows only, and the row-by-row kernel, all equal to the twin.
   const Table& t = flights_with_nan();
   PlotSpec spec;
   spec.kind = PlotKind::Splom;
@@ -465,13 +464,12 @@ TEST(PointCells, FarEstimatesBlocksCategoriesAndWorkersGiveTheTwinsBits) {
   const float code = 3.0f;
   const auto twin = raster_cpu(t, s, lat), twin_cat = raster_cpu(t, s, lat, origin, code);
   ASSERT_NE(count_diff(twin, twin_cat), 0u);
-  struct Cfg { std::size_t block, chunk, workers, local, band; bool cells; };
-  for (Cfg c : {Cfg{777, 5000, 3, 1, 1u << 18, true}, Cfg{1u << 20, 1u << 22, 4, 2, 1000, true},
-                Cfg{4096, 1u << 22, 1, 1, 1, true}, Cfg{1u << 20, 7777, 2, 1, 1u << 18, false}}) {
+  struct Cfg { std::size_t block, chunk, workers, local; bool cells; };
+  for (Cfg c : {Cfg{777, 5000, 3, 1, true}, Cfg{1u << 20, 1u << 22, 4, 2, true}, Cfg{4096, 1u << 22, 1, 1, true},
+                Cfg{1u << 20, 7777, 2, 1, false}}) {
     RasterConfig cfg;
     cfg.owner = Owner::Private;
     cfg.cell_block_rows = c.block;
-    cfg.cell_band_pixels = c.band;   // 1000: bands of 10 rows of a 100-px panel; 1: one row per band
     cfg.chunk_rows = c.chunk;
     cfg.workers = c.workers;
     cfg.local_size = c.local;
