@@ -18,14 +18,15 @@
 #define AT_IMAGE(images, n) ((images) + (ulong)get_global_id(0) * (ulong)(n))
 #endif
 
-// This work-item's share of rows [p.row_begin, p.row_end): contiguous slices (row order is locality).
+// This work-item's share of rows [begin, end): contiguous slices (row order is locality).
 // 32-bit arithmetic only: llvmpipe (Rusticl) mis-executes the 64-bit form.
-#define AT_ROW_SLICE(p, first, last)                                              \
-  uint at_n_ = (p).row_end - (p).row_begin;                                       \
+#define AT_SLICE(begin, end, first, last)                                         \
+  uint at_n_ = (end) - (begin);                                                   \
   uint at_G_ = (uint)get_global_size(0), at_g_ = (uint)get_global_id(0);          \
   uint at_c_ = at_n_ / at_G_ + (at_n_ % at_G_ != 0);                              \
-  uint first = min((p).row_end, (p).row_begin + at_g_ * at_c_);                   \
-  uint last = min((p).row_end, first + at_c_)
+  uint first = min((uint)(end), (uint)(begin) + at_g_ * at_c_);                   \
+  uint last = min((uint)(end), first + at_c_)
+#define AT_ROW_SLICE(p, first, last) AT_SLICE((p).row_begin, (p).row_end, first, last)
 
 // First coordinate >= lo (lo >= 0) on the lattice phase + k * stride.
 static inline int at_first_on_lattice(int lo, int phase, int stride) {

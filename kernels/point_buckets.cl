@@ -67,9 +67,8 @@ __kernel void bucket_fill(__global const float* table, __global const AxisMap* m
 // x * stride < 2^21 (in the image, always).
 #define AT_FOR_CELL_PIXELS(bp, ...)                                                                     \
   const RasterParams p = (bp).raster;                                                                   \
-  const uint n = b1 - b0, G = (uint)get_global_size(0), g = (uint)get_global_id(0);                     \
-  const uint per = n / G + (n % G != 0);                                                                \
-  const uint first = min(n, g * per), last = min(n, first + per);                                       \
+  const uint n = b1 - b0;                                                                               \
+  AT_SLICE(0u, n, first, last);                                                                         \
   const int nc = classes[0], sx_ = p.lat.stride_x, sy_ = p.lat.stride_y;                                \
   const uint xmag = ((1u << 21) + (uint)sx_ - 1) / (uint)sx_, ymag = ((1u << 21) + (uint)sy_ - 1) / (uint)sy_; \
   const int xlim = (1 << 21) / sx_, ylim = (1 << 21) / sy_;                                             \
@@ -77,8 +76,8 @@ __kernel void bucket_fill(__global const float* table, __global const AxisMap* m
     const AxisMap mx = maps[panels[k].xmap], my = maps[panels[k].ymap];                                 \
     __global const short* cxs = cells + (ulong)classes[1 + nc + panels[k].xmap] * n;                    \
     __global const short* cys = cells + (ulong)classes[1 + nc + panels[k].ymap] * n;                    \
-    const int bx = mx.flip ? mx.pix0 + mx.ncells - 1 : mx.pix0, stx = mx.flip ? -1 : 1;                 \
-    const int by = my.flip ? my.pix0 + my.ncells - 1 : my.pix0, sty = my.flip ? -1 : 1;                 \
+    const int bx = at_cell_base(mx), stx = at_cell_step(mx);                                            \
+    const int by = at_cell_base(my), sty = at_cell_step(my);                                            \
     for (uint i = first; i < last; ++i) {                                                               \
       const int a = cxs[i], b = cys[i];                                                                 \
       if (a < 0 || b < 0) continue;                                                                     \

@@ -35,10 +35,10 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
       const AxisMap mx = maps[panels[k].xmap], my = maps[panels[k].ymap];
       cls_x[k] = classes[1 + nc + panels[k].xmap];
       cls_y[k] = classes[1 + nc + panels[k].ymap];
-      bx[k] = mx.flip ? mx.pix0 + mx.ncells - 1 : mx.pix0;
-      sx[k] = mx.flip ? -1 : 1;
-      by[k] = my.flip ? my.pix0 + my.ncells - 1 : my.pix0;
-      sy[k] = my.flip ? -1 : 1;
+      bx[k] = at_cell_base(mx);
+      sx[k] = at_cell_step(mx);
+      by[k] = at_cell_base(my);
+      sy[k] = at_cell_step(my);
     }
     int cell[AT_MAX_CLASSES];
     // A native lattice needs no division per point (at_lattice_index's are most of a point's cost).
@@ -146,9 +146,8 @@ __kernel void raster_cells(__global const short* cells_arg, __global const AxisM
   const Lattice lat = p.lat;
   __global uint* img = AT_IMAGE(images, lat.low_w * lat.low_h);
   // This work-item's share of the block's rows.
-  const uint n = b1 - b0, G = (uint)get_global_size(0), g = (uint)get_global_id(0);
-  const uint per = n / G + (n % G != 0);
-  const uint first = min(n, g * per), last = min(n, first + per);
+  const uint n = b1 - b0;
+  AT_SLICE(0u, n, first, last);
   const int nc = classes[0];
   const int full = lat.stride_x == 1 && lat.stride_y == 1 && lat.phase_x == 0 && lat.phase_y == 0;
   for (int k = 0; k < p.nitems; ++k) {
@@ -156,8 +155,8 @@ __kernel void raster_cells(__global const short* cells_arg, __global const AxisM
     __global const short* cx = cells + (ulong)classes[1 + nc + panels[k].xmap] * n;
     __global const short* cy = cells + (ulong)classes[1 + nc + panels[k].ymap] * n;
     // Pixel = base + step * cell along each axis.
-    const int bx = mx.flip ? mx.pix0 + mx.ncells - 1 : mx.pix0, sx = mx.flip ? -1 : 1;
-    const int by = my.flip ? my.pix0 + my.ncells - 1 : my.pix0, sy = my.flip ? -1 : 1;
+    const int bx = at_cell_base(mx), sx = at_cell_step(mx);
+    const int by = at_cell_base(my), sy = at_cell_step(my);
     if (full) {
       // The cells whose pixels lie inside the image, [lo, lo + span] on each axis; -1 and the cells
       // outside fail one unsigned comparison.

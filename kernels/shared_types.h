@@ -137,9 +137,10 @@ AT_INLINE at_int at_cell_near(AxisMap m, AT_GLOBAL const at_float* edges, at_flo
   return in ? c : -1;
 }
 
-AT_INLINE at_int at_cell_pixel(AxisMap m, at_int cell) {
-  return m.flip ? m.pix0 + m.ncells - 1 - cell : m.pix0 + cell;
-}
+// Cell c's image coordinate is at_cell_base(m) + at_cell_step(m) * c.
+AT_INLINE at_int at_cell_base(AxisMap m) { return m.flip ? m.pix0 + m.ncells - 1 : m.pix0; }
+AT_INLINE at_int at_cell_step(AxisMap m) { return m.flip ? -1 : 1; }
+AT_INLINE at_int at_cell_pixel(AxisMap m, at_int cell) { return at_cell_base(m) + at_cell_step(m) * cell; }
 
 // Continuous image coordinate of value v (pixel p spans [p, p + 1), its centre is p + 0.5).
 AT_INLINE at_float at_coord(AxisMap m, at_float v) {
