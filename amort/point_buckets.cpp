@@ -92,18 +92,8 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
         }
         for (std::size_t b0 = 0; b0 < c.rows; b0 += block) {
           const std::size_t b1 = std::min(c.rows, b0 + block);
+          enqueue_point_cells(rt_, cells_k, c.data, maps_, edges_, classes_, params[ci], 0, b0, b1, axis[0], cells_buf_);
           int a = 0;
-          for (cl::Buffer* b : {&c.data, &maps_, &edges_, &classes_, &params[ci]}) cells_k.setArg(a++, *b);
-          cells_k.setArg(a++, (cl_uint)0);
-          cells_k.setArg(a++, (cl_uint)b0);
-          cells_k.setArg(a++, (cl_uint)b1);
-          const int cls_arg = a++;
-          cells_k.setArg(a++, cells_buf_);
-          for (int cc = 0; cc < axis[0]; ++cc) {
-            cells_k.setArg(cls_arg, (cl_int)cc);
-            rt_.queue().enqueueNDRangeKernel(cells_k, cl::NullRange, cl::NDRange(round_up(b1 - b0, 256)), cl::NDRange(256));
-          }
-          a = 0;
           for (cl::Buffer* b : {&cells_buf_, &maps_, &panels_, &classes_, &params[ci]}) kc.setArg(a++, *b);
           kc.setArg(a++, (cl_uint)b0);
           kc.setArg(a++, (cl_uint)b1);

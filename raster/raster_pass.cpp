@@ -197,6 +197,22 @@ bool classes_one_step(const Scene& scene, const std::vector<at_int>& classes) {
   return true;
 }
 
+void enqueue_point_cells(Runtime& rt, cl::Kernel& k, const cl::Buffer& chunk, const cl::Buffer& maps,
+                         const cl::Buffer& edges, const cl::Buffer& classes, const cl::Buffer& params,
+                         cl_uint launch, std::size_t b0, std::size_t b1, int nclasses, const cl::Buffer& cells) {
+  int a = 0;
+  for (const cl::Buffer* b : {&chunk, &maps, &edges, &classes, &params}) k.setArg(a++, *b);
+  k.setArg(a++, launch);
+  k.setArg(a++, (cl_uint)b0);
+  k.setArg(a++, (cl_uint)b1);
+  const int cls_arg = a++;
+  k.setArg(a++, cells);
+  for (int c = 0; c < nclasses; ++c) {
+    k.setArg(cls_arg, (cl_int)c);
+    rt.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(round_up(b1 - b0, 256)), cl::NDRange(256));
+  }
+}
+
 void RasterPass::upload_scene(const Scene& scene) {
   // The scene's small arrays go up only when they change (a static or panned view re-renders the
   // same arrays frame after frame, up to pix0).
@@ -390,10 +406,6 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
         cell_buf_ = rt_.buffer(CL_MEM_READ_WRITE, need);
         cell_bytes_ = need;
       }
-      cells_k.setArg(1, maps_);
-      cells_k.setArg(2, edges_);
-      cells_k.setArg(3, classes_);
-      cells_k.setArg(9, cell_buf_);
       raster_cells_.setArg(0, cell_buf_);
       raster_cells_.setArg(1, maps_);
       raster_cells_.setArg(2, items_);
@@ -421,32 +433,23 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
     rt_.queue().finish();   // params_ may still be read by the last frame's launches
     upload(rt_, params_, launches);
     k.setArg(params_arg, params_);
-    if (by_cells) {
-      cells_k.setArg(4, params_);
-      raster_cells_.setArg(4, params_);
-    }
+    if (by_cells) raster_cells_.setArg(4, params_);
     TableChunk current;
     for (std::size_t li = 0; li < launches.size(); ++li) {
       const std::size_t r0 = launches[li].row_begin, r1 = launches[li].row_end;
       if (li == 0 || launch_chunk[li] != launch_chunk[li - 1]) {
         current = table.chunk(rt_, launch_chunk[li]);
         k.setArg(0, current.data);
-        if (by_cells) cells_k.setArg(0, current.data);
       }
       k.setArg(launch_arg, (cl_uint)li);
       if (by_cells) {
-        cells_k.setArg(5, (cl_uint)li);
         raster_cells_.setArg(5, (cl_uint)li);
         for (std::size_t b0 = r0; b0 < r1; b0 += block) {
           const std::size_t b1 = std::min(r1, b0 + block);
-          for (cl::Kernel* kk : {&cells_k, &raster_cells_}) {
-            kk->setArg(6, (cl_uint)b0);
-            kk->setArg(7, (cl_uint)b1);
-          }
-          for (int c = 0; c < nclasses_; ++c) {
-            cells_k.setArg(8, (cl_int)c);
-            rt_.queue().enqueueNDRangeKernel(cells_k, cl::NullRange, cl::NDRange(round_up(b1 - b0, 256)), cl::NDRange(256));
-          }
+          enqueue_point_cells(rt_, cells_k, current.data, maps_, edges_, classes_, params_, (cl_uint)li, b0, b1,
+                              nclasses_, cell_buf_);
+          raster_cells_.setArg(6, (cl_uint)b0);
+          raster_cells_.setArg(7, (cl_uint)b1);
           rt_.queue().enqueueNDRangeKernel(raster_cells_, cl::NullRange, cl::NDRange(workers_),
                                            cl::NDRange(config_.local_size));
         }

@@ -82,6 +82,11 @@ std::vector<at_int> axis_classes(const Scene& scene);
 // The classes' largest cell count, and whether every class passes one_step_exact (raster/layout.h).
 int classes_max_cells(const Scene& scene, const std::vector<at_int>& classes);
 bool classes_one_step(const Scene& scene, const std::vector<at_int>& classes);
+// Enqueues kernels/raster_points.cl's point_cells or point_cells_near `k` for rows [b0, b1) of a
+// table chunk, one launch per axis class: the cells of every class into `cells`.
+void enqueue_point_cells(Runtime& rt, cl::Kernel& k, const cl::Buffer& chunk, const cl::Buffer& maps,
+                         const cl::Buffer& edges, const cl::Buffer& classes, const cl::Buffer& params,
+                         cl_uint launch, std::size_t b0, std::size_t b1, int nclasses, const cl::Buffer& cells);
 
 using Progress = std::function<void(double fraction)>;
 
