@@ -1,4 +1,5 @@
-// Loading tables: CSV (plain or gzip-compressed) and NPY, into float32 columns.
+// Loading tables: CSV (plain or gzip-compressed) and NPY, read in double, kept as float32 offsets
+// from a per-column origin (host/table.h).
 //
 // CSV dialect (RFC 4180 plus what real exports do):
 //   * The first record is the header; a UTF-8 byte order mark before it is dropped.
@@ -7,7 +8,7 @@
 //   * A field may be quoted with "..."; inside, "" is one quote, and commas and newlines are data.
 //     Spaces and tabs around a field are dropped unless they are inside the quotes.
 //   * An empty field is a missing value (NaN). A column is numeric when every non-empty field
-//     parses completely as a float32 (std::from_chars, plus an optional leading '+'; "nan", "inf",
+//     parses completely as a number (std::from_chars in double, plus an optional leading '+'; "nan", "inf",
 //     "-inf", "infinity" in any case are accepted). Otherwise it is a string column: its values
 //     become codes into the sorted list of its distinct non-empty strings.
 //   * Text is UTF-8. A field or header name with invalid UTF-8, or with a control byte other than
@@ -33,6 +34,7 @@
 #include <bit>
 #include <cerrno>
 #include <charconv>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
@@ -58,9 +60,56 @@ std::size_t Table::column_index(const std::string& name) const {
   throw InputError("unknown column '" + name + "' in " + source + "; it has: " + have);
 }
 
+double choose_origin(double lo, double hi) {
+  const double spread = hi - lo;
+  const double mag = std::max(std::fabs(lo), std::fabs(hi));
+  if (!(mag > 4 * spread)) return 0.0;
+  if (spread == 0) return lo;   // a constant column: every offset 0
+  int e;
+  std::frexp(spread, &e);   // 2^(e-1) <= spread < 2^e
+  const double q = std::ldexp(1.0, e - 3);
+  if (q == 0) return lo;
+  // |x - origin| <= spread and |x| > 4 spread, so x and origin are within a factor 2 of each other:
+  // x - origin is exact (Sterbenz).
+  return std::round((lo + 0.5 * spread) / q) * q;
+}
+
+namespace {
+// Fills the column from n values get(r) (double, NaN = missing) in two passes: the range, then the
+// float32 offsets from the origin it chooses.
+template <class Get>
+void store_values(Column& out, std::size_t n, Get get) {
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  bool float_exact = true;   // every value a float32 as it is: origin 0 changes nothing
+  for (std::size_t r = 0; r < n; ++r) {
+    const double v = get(r);
+    if (std::isfinite(v)) {
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+    }
+    float_exact &= (double)(float)v == v || v != v;
+  }
+  out.origin = float_exact || !(lo <= hi) ? 0.0 : choose_origin(lo, hi);
+  out.values.resize(n);
+  bool exact = true;
+  for (std::size_t r = 0; r < n; ++r) {
+    const double d = get(r) - out.origin;
+    const float f = (float)d;
+    out.values[r] = f;
+    exact &= (double)f == d || d != d;
+  }
+  out.exact = exact;
+}
+}  // namespace
+
+void set_values(Column& column, const std::vector<double>& values) {
+  store_values(column, values.size(), [&](std::size_t r) { return values[r]; });
+}
+
 namespace {
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+constexpr double kNaNd = std::numeric_limits<double>::quiet_NaN();
 
 // ---------------------------------------------------------------------------------------------
 // Numbers
@@ -99,28 +148,34 @@ long magnitude_exponent(std::string_view s) {
   return mag + exp;
 }
 
-NumResult parse_number(std::string_view s, float& out) {
+// A number in double. Beyond float32's range is out of range (the offsets are float32); too small
+// for double is a signed zero.
+NumResult parse_number(std::string_view s, double& out) {
   if (s.empty()) {
-    out = kNaN;
+    out = kNaNd;
     return NumResult::Empty;
   }
   const char* b = s.data();
   const char* e = b + s.size();
   // std::from_chars takes no '+'; allow one, but not "+-1" or "++1".
   if (*b == '+' && s.size() > 1 && b[1] != '-' && b[1] != '+') ++b;
-  float v;
+  double v;
   auto r = std::from_chars(b, e, v, std::chars_format::general);
   if (r.ptr != e) return NumResult::NotNumber;
   if (r.ec == std::errc()) {
-    out = v != v ? kNaN : v;
+    if (std::fabs(v) > std::numeric_limits<float>::max() && std::isfinite(v)) {
+      out = kNaNd;
+      return NumResult::OutOfRange;
+    }
+    out = v != v ? kNaNd : v;
     return NumResult::Ok;
   }
   if (r.ec == std::errc::result_out_of_range) {
     if (magnitude_exponent(std::string_view(b, std::size_t(e - b))) < 0) {
-      out = *b == '-' ? -0.0f : 0.0f;
+      out = *b == '-' ? -0.0 : 0.0;
       return NumResult::Ok;
     }
-    out = kNaN;
+    out = kNaNd;
     return NumResult::OutOfRange;
   }
   return NumResult::NotNumber;
@@ -324,7 +379,7 @@ constexpr std::size_t kMaxCategories = std::size_t(1) << 24;  // codes stay exac
 struct ColumnState {
   bool is_string = false;
   bool has_number = false;        // a non-empty number stored this pass
-  std::vector<float> values;      // numeric column
+  std::vector<double> values;     // numeric column
   std::vector<std::uint32_t> ids; // string column: first-appearance ids, kNoCode = empty
   std::unordered_map<std::string_view, std::uint32_t> index;
   std::vector<std::string_view> names;  // by first-appearance id
@@ -399,7 +454,7 @@ bool csv_pass(const char* data, std::size_t size, const RecordReader& body, cons
       ColumnState& col = cols[c];
       std::string_view f = fields[c];
       if (!col.is_string) {
-        float v;
+        double v;
         NumResult r = parse_number(f, v);
         if (r == NumResult::Ok) {
           col.values.push_back(v);
@@ -407,7 +462,7 @@ bool csv_pass(const char* data, std::size_t size, const RecordReader& body, cons
           continue;
         }
         if (r == NumResult::Empty) {
-          col.values.push_back(kNaN);
+          col.values.push_back(kNaNd);
           continue;
         }
         if (r == NumResult::OutOfRange) {
@@ -415,7 +470,7 @@ bool csv_pass(const char* data, std::size_t size, const RecordReader& body, cons
             col.range_line = line;
             col.range_text = std::string(f);
           }
-          col.values.push_back(kNaN);
+          col.values.push_back(kNaNd);
           continue;
         }
         // Not a number: a string column from now on.
@@ -427,7 +482,7 @@ bool csv_pass(const char* data, std::size_t size, const RecordReader& body, cons
           col.ids.reserve(row_hint);
           col.ids.assign(col.values.size(), kNoCode);
         }
-        col.values = std::vector<float>();
+        col.values = std::vector<double>();
         col.range_line = 0;
       }
       if (retry) continue;  // this pass only checks the types now
@@ -472,7 +527,8 @@ bool csv_pass(const char* data, std::size_t size, const RecordReader& body, cons
     Column& out = table.columns[c];
     out.name = names[c];
     if (!col.is_string) {
-      out.values = std::move(col.values);
+      set_values(out, col.values);
+      col.values = std::vector<double>();
       continue;
     }
     // Sorted dictionary; remap first-appearance ids to sorted ranks.
@@ -776,12 +832,10 @@ T load_le(const unsigned char* p) {
 template <class T>
 void npy_convert(const unsigned char* data, std::size_t rows, std::size_t cols, bool fortran, Table& t) {
   for (std::size_t c = 0; c < cols; ++c) {
-    std::vector<float>& v = t.columns[c].values;
-    v.resize(rows);
-    for (std::size_t r = 0; r < rows; ++r) {
-      std::size_t k = fortran ? c * rows + r : r * cols + c;
-      v[r] = float(load_le<T>(data + k * sizeof(T)));
-    }
+    store_values(t.columns[c], rows, [&](std::size_t r) {
+      const std::size_t k = fortran ? c * rows + r : r * cols + c;
+      return double(load_le<T>(data + k * sizeof(T)));
+    });
   }
 }
 

@@ -1,6 +1,8 @@
 #pragma once
-// A table of float32 columns loaded from CSV, CSV.gz or NPY. NaN marks a missing value.
-// String columns become integer codes (stored as floats 0, 1, 2, ...) into a sorted dictionary.
+// A table of numeric columns loaded from CSV, CSV.gz or NPY, read in double and kept as float32
+// offsets from a per-column origin (double), so that a column's resolution follows its spread, not
+// its magnitude (Unix timestamps of one day keep whole seconds and better). NaN marks a missing
+// value. String columns become integer codes (stored as floats 0, 1, 2, ...) into a sorted dictionary.
 #include <cstddef>
 #include <string>
 #include <vector>
@@ -9,9 +11,16 @@ namespace amortile {
 
 struct Column {
   std::string name;
-  std::vector<float> values;              // one per row; NaN = missing
+  std::vector<float> values;              // one per row, an offset from `origin`; NaN = missing
   std::vector<std::string> categories;    // non-empty for a string column: code k names categories[k]
+  // Row r's value is origin + values[r]. The origin is 0 when every value is a float32 as it is, and
+  // choose_origin of the column's range otherwise; `exact` says whether every value read is origin + values[r] exactly
+  // (integers whose spread is under 2^24, float32 sources, times in whole seconds over months, ...);
+  // otherwise values[r] is the nearest float32 to the offset, 2^-24 of the spread or finer.
+  double origin = 0.0;
+  bool exact = true;
   bool categorical() const { return !categories.empty(); }
+  double value(std::size_t r) const { return origin + (double)values[r]; }
 };
 
 enum class BadRows { Error, Skip };
@@ -30,6 +39,14 @@ struct Table {
   std::size_t column_index(const std::string& name) const;
   const Column& column(const std::string& name) const { return columns[column_index(name)]; }
 };
+
+// The origin for values in [lo, hi] (finite, lo <= hi): 0 when the column reaches within 4 spreads
+// of 0 (offsets lose at most 2 bits against the values themselves), else the midpoint rounded to a
+// multiple of a power of two at most a quarter of the spread (so whole numbers stay whole, and
+// value - origin is exact in double).
+double choose_origin(double lo, double hi);
+// Sets the column's origin, values and exact flag from values in double (NaN = missing).
+void set_values(Column& column, const std::vector<double>& values);
 
 // Loads by extension: .csv, .csv.gz (also .gz), .npy. Throws InputError naming file, line and column.
 Table load_table(const std::string& path, const LoadOptions& options = {});

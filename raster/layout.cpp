@@ -1,6 +1,8 @@
 #include "raster/layout.h"
 
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 
 #include "host/error.h"
@@ -26,30 +28,75 @@ std::pair<double, double> data_range(const Column& column) {
   if (!(lo <= hi)) return {0.0, 1.0};
   if (!std::isfinite(lo) || !std::isfinite(hi))
     throw InputError("column '" + column.name + "' holds infinite values; give an explicit range");
-  if (lo == hi) return {double(lo) - 1.0, double(hi) + 1.0};
-  return {lo, hi};
+  const double dlo = column.origin + lo, dhi = column.origin + hi;
+  if (dlo == dhi) return {dlo - 1.0, dhi + 1.0};
+  return {dlo, dhi};
 }
 
-// Datashader's cell of v in [lo, hi] (Canvas.points; glyphs/points.py, core.py), its arithmetic
-// exactly: in double, s = n / (hi - lo), t = -lo * s, cell = int(v * s + t), and a cell past the
-// last (v == hi) is the last. Monotone in v, so per-cell float edges reproduce it bit for bit.
-static bool at_or_past(float v, double s, double t, int n, int c) {
-  const double x = (double)v * s + t;
-  long long cell = x < 0 ? 0 : (long long)x;   // int() truncates; -0.x is cell 0
-  if (cell > n - 1) cell = n - 1;
-  return cell >= c;
+// Datashader's cell of x in [lo, hi] (Canvas.points; glyphs/points.py, core.py), its arithmetic
+// exactly: in double, s = n / (hi - lo), t = -lo * s, cell = int(x * s + t), and a cell past the
+// last (x == hi) is the last. The device holds float32 offsets v from the column's origin, x being
+// origin + v in double (exact for the values read when the column is exact). Monotone in v (each
+// step rounds monotonically and s > 0), so per-cell float edges reproduce it bit for bit.
+namespace {
+struct CellRule {
+  double origin, s, t;
+  int n;
+  bool at_or_past(float v, int c) const {
+    const double x = (origin + (double)v) * s + t;
+    if (!(x < (double)n)) return c <= n - 1 || x != x;   // past the last (or infinite): the last
+    const long long cell = x < 0 ? 0 : (long long)x;      // int() truncates; -0.x is cell 0
+    return cell >= c;
+  }
+};
+
+// Floats in ascending order as unsigned integers (-0 and +0 adjacent), and back.
+std::uint32_t float_order(float f) {
+  const std::uint32_t u = std::bit_cast<std::uint32_t>(f);
+  return (u & 0x80000000u) ? ~u : u | 0x80000000u;
+}
+float order_float(std::uint32_t k) {
+  const float f = std::bit_cast<float>((k & 0x80000000u) ? k & 0x7fffffffu : ~k);
+  return f == 0.0f ? 0.0f : f;   // -0 as +0
 }
 
-AxisMap make_axis(double lo, double hi, int pix0, int ncells, bool flip, int column, std::vector<float>& edges) {
+// The smallest finite float v for which pred(v) holds, pred being monotone (false, then true) over
+// the finite floats; +inf when it holds for none. A bisection of the float order: 32 steps for any
+// range, where stepping float by float from an estimate could walk 10^9 floats (an edge on 0 whose
+// estimate lands at -1e-14, say).
+template <class Pred>
+float first_float(Pred pred) {
+  std::uint32_t a = float_order(-std::numeric_limits<float>::max());
+  std::uint32_t b = float_order(std::numeric_limits<float>::max());
+  if (!pred(order_float(b))) return std::numeric_limits<float>::infinity();
+  while (a < b) {   // invariant: pred(b); every key below a is false
+    const std::uint32_t m = a + (b - a) / 2;
+    if (pred(order_float(m)))
+      b = m;
+    else
+      a = m + 1;
+  }
+  return order_float(a);
+}
+}  // namespace
+
+float axis_edge(double lo, double hi, double origin, int ncells, int c) {
+  const double s = ncells / (hi - lo);
+  const CellRule rule{origin, s, -lo * s, ncells};
+  return first_float([&](float v) { return rule.at_or_past(v, c); });
+}
+
+AxisMap make_axis(double lo, double hi, int pix0, int ncells, bool flip, int column, std::vector<float>& edges,
+                  double origin) {
   if (!(lo < hi) || !std::isfinite(lo) || !std::isfinite(hi))
     throw InputError("range " + std::to_string(lo) + "," + std::to_string(hi) +
                      " is empty or not finite; give MIN,MAX with MIN < MAX");
   if (ncells <= 0) throw InputError("internal: an axis with no cells");
   AxisMap m{};
-  // The float bounds that keep exactly the floats inside [lo, hi].
-  float flo = (float)lo, fhi = (float)hi;
-  if ((double)flo < lo) flo = std::nextafter(flo, std::numeric_limits<float>::infinity());
-  if ((double)fhi > hi) fhi = std::nextafter(fhi, -std::numeric_limits<float>::infinity());
+  // The float offsets that keep exactly the values inside [lo, hi].
+  const float flo = first_float([&](float v) { return origin + (double)v >= lo; });
+  const float above = first_float([&](float v) { return origin + (double)v > hi; });
+  const float fhi = std::nextafter(above, -std::numeric_limits<float>::infinity());
   m.lo = flo;
   m.hi = fhi;
   m.scale = (float)(ncells / (hi - lo));
@@ -58,15 +105,10 @@ AxisMap make_axis(double lo, double hi, int pix0, int ncells, bool flip, int col
   m.flip = flip ? 1 : 0;
   m.edge_offset = (at_uint)edges.size();
   m.column = column;
-  const double S = ncells / (hi - lo), T = -lo * S;
+  const double S = ncells / (hi - lo);
+  const CellRule rule{origin, S, -lo * S, ncells};
   edges.push_back(flo);
-  for (int c = 1; c < ncells; ++c) {
-    float e = (float)(lo + (hi - lo) * c / ncells);
-    const float down = -std::numeric_limits<float>::infinity(), up = -down;
-    while (!at_or_past(e, S, T, ncells, c)) e = std::nextafter(e, up);
-    while (at_or_past(std::nextafter(e, down), S, T, ncells, c)) e = std::nextafter(e, down);
-    edges.push_back(e);
-  }
+  for (int c = 1; c < ncells; ++c) edges.push_back(first_float([&](float v) { return rule.at_or_past(v, c); }));
   edges.push_back(fhi);
   return m;
 }
@@ -114,6 +156,7 @@ SceneBuilder::SceneBuilder(const Table& table, PlotSpec spec) : table_(table), s
     std::optional<std::pair<double, double>> given;
     if (spec_.kind == PlotKind::Scatter) given = k == 0 ? spec_.x_range : spec_.y_range;
     ranges_.push_back(given ? *given : data_range(table_.columns[cols_[k]]));
+    origins_.push_back(table_.columns[cols_[k]].origin);
   }
   build({});   // reports an image too small for the layout now, not at the first frame
 }
@@ -140,11 +183,11 @@ Scene SceneBuilder::build(const Camera& cam) const {
   };
   auto xaxis = [&](std::size_t k, int pix0, int n) {
     auto [p, m] = through(cam.zoom, cam.off_x, pix0, n);
-    return make_axis(ranges_[k].first, ranges_[k].second, p, m, false, cols_[k], s.edges);
+    return make_axis(ranges_[k].first, ranges_[k].second, p, m, false, cols_[k], s.edges, origins_[k]);
   };
   auto yaxis = [&](std::size_t k, int pix0, int n) {
     auto [p, m] = through(cam.zoom, cam.off_y, pix0, n);
-    return make_axis(ranges_[k].first, ranges_[k].second, p, m, true, cols_[k], s.edges);
+    return make_axis(ranges_[k].first, ranges_[k].second, p, m, true, cols_[k], s.edges, origins_[k]);
   };
   if (spec.kind == PlotKind::Scatter || spec.kind == PlotKind::Splom) {
     s.primitive = Scene::Primitive::Points;

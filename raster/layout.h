@@ -64,14 +64,21 @@ class SceneBuilder {
   int margin_ = 0;
   std::vector<int> cols_;
   std::vector<std::pair<double, double>> ranges_;
+  std::vector<double> origins_;   // each column's origin (Column::origin): the maps are in offsets
 };
 
 // Builds the scene at rest; throws InputError for unknown columns, bad ranges or an image too small.
 Scene build_scene(const Table& table, const PlotSpec& spec);
 
-// One axis: values [lo, hi] (both inclusive) onto `ncells` cells starting at pixel `pix0`.
-// Appends the exact edges to `edges`.
-AxisMap make_axis(double lo, double hi, int pix0, int ncells, bool flip, int column, std::vector<float>& edges);
+// One axis: values [lo, hi] (both inclusive) onto `ncells` cells starting at pixel `pix0`, for a
+// column of float32 offsets from `origin` (Column::origin). Appends the exact edges to `edges`: edge c
+// is axis_edge(lo, hi, origin, ncells, c), edge 0 the smallest offset >= lo, edge ncells the largest
+// <= hi. Bounded cost: 32 bisection steps per edge, whatever the range.
+AxisMap make_axis(double lo, double hi, int pix0, int ncells, bool flip, int column, std::vector<float>& edges,
+                  double origin = 0.0);
+// The smallest finite float offset v whose value origin + v falls in cell c or later by Datashader's
+// rule on [lo, hi] with `ncells` cells (+inf when none does).
+float axis_edge(double lo, double hi, double origin, int ncells, int c);
 
 // Whether at_cell_near (one correction step from the float estimate) finds at_cell's cell for every
 // float in [m.lo, m.hi]: the estimate is monotone in v, so it suffices that, for every cell, the

@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 
 #include "host/error.h"
@@ -96,10 +97,10 @@ int ds_bin(double v, double lo, double hi, int n) {
 std::vector<std::uint64_t> ds_histogram(const Table& t, const std::string& xc, const std::string& yc,
                                         double x0, double x1, double y0, double y1, int W, int H) {
   std::vector<std::uint64_t> h((std::size_t)W * H, 0);
-  const auto& xs = t.column(xc).values;
-  const auto& ys = t.column(yc).values;
+  const Column& xs = t.column(xc);
+  const Column& ys = t.column(yc);
   for (std::size_t r = 0; r < t.rows; ++r) {
-    int cx = ds_bin(xs[r], x0, x1, W), cy = ds_bin(ys[r], y0, y1, H);
+    int cx = ds_bin(xs.value(r), x0, x1, W), cy = ds_bin(ys.value(r), y0, y1, H);
     if (cx < 0 || cy < 0) continue;
     h[(std::size_t)(H - 1 - cy) * W + cx] += 1;
   }
@@ -169,6 +170,122 @@ TEST(PointsRaster, CellsFollowDatashadersDoubleArithmeticNotExactArithmetic) {
   ASSERT_EQ(dev.size(), 540u);
   EXPECT_EQ(dev[539 - 215], (std::uint64_t)AT_WEIGHT_ONE);
   EXPECT_EQ(ds_bin(530.0, -70, 1430, 540), 215);
+}
+
+// Datashader's cell without the range test, clamped as the rule clamps (the edges' definition).
+static int ds_cell_clamped(double v, double lo, double hi, int n) {
+  const double s = n / (hi - lo), t = -lo * s;
+  const double x = v * s + t;
+  if (x >= n) return n - 1;
+  return x < 1 ? 0 : (int)x;
+}
+
+TEST(Layout, EdgesFollowTheRuleOnZeroSubnormalsHugeValuesAndOneUlpRanges) {
+  const float fmax = std::numeric_limits<float>::max(), inf = std::numeric_limits<float>::infinity();
+  struct Case { double lo, hi; int n; double origin; };
+  const std::vector<Case> cases = {
+      {-100, 100, 600, 0}, {-1, 1, 600, 0}, {-60, 180, 600, 0}, {-100, 100, 800, 0},   // an edge on 0
+      {-1e-40, 1e-40, 7, 0}, {0, 1e-38, 640, 0}, {-1e-45, 1e-45, 3, 0},                // subnormals
+      {-(double)fmax, (double)fmax, 640, 0}, {3.0e38, (double)fmax, 100, 0},           // near FLT_MAX
+      {1, (double)std::nextafter(1.0f, 2.0f), 10, 0}, {1e8, 1e8 + 8, 640, 0},          // one ulp
+      {1.7e9, 1.7e9 + 1000, 640, 1.7e9 + 500}, {1e15, 1e15 + 1, 16, 1e15},             // with an origin
+  };
+  for (const Case& c : cases) {
+    std::vector<float> edges;
+    const AxisMap m = make_axis(c.lo, c.hi, 0, c.n, false, 0, edges, c.origin);
+    ASSERT_EQ(edges.size(), (std::size_t)c.n + 1);
+    auto cell = [&](float v) { return ds_cell_clamped(c.origin + (double)v, c.lo, c.hi, c.n); };
+    for (int k = 1; k < c.n; ++k) {
+      const float e = edges[k];
+      SCOPED_TRACE(std::to_string(c.lo) + "," + std::to_string(c.hi) + " n=" + std::to_string(c.n) + " edge " +
+                   std::to_string(k));
+      EXPECT_GE(e, edges[k - 1]);
+      if (e == inf) {   // no float reaches cell k
+        EXPECT_LT(cell(fmax), k);
+        continue;
+      }
+      EXPECT_GE(cell(e), k);
+      EXPECT_LT(cell(std::nextafter(e, -inf)), k);
+    }
+    // The bounds keep exactly the offsets whose value is inside [lo, hi].
+    EXPECT_GE(c.origin + (double)m.lo, c.lo);
+    EXPECT_LT(c.origin + (double)std::nextafter(m.lo, -inf), c.lo);
+    EXPECT_LE(c.origin + (double)m.hi, c.hi);
+    EXPECT_GT(c.origin + (double)std::nextafter(m.hi, inf), c.hi);
+  }
+  // In ranges of few floats, every float's cell through the edges is Datashader's.
+  for (const Case& c : {cases[4], cases[6], cases[9], cases[10]}) {
+    std::vector<float> edges;
+    const AxisMap m = make_axis(c.lo, c.hi, 0, c.n, false, 0, edges, c.origin);
+    std::size_t floats = 0;
+    for (float v = m.lo; v <= m.hi && floats < 100000; v = std::nextafter(v, inf), ++floats)
+      EXPECT_EQ(at_cell(m, edges.data(), v), ds_bin(c.origin + (double)v, c.lo, c.hi, c.n)) << v;
+    EXPECT_GT(floats, 0u);
+  }
+  // The edge on 0 of [-100, 100] over 600 cells: Datashader puts every float of (-2.8e-14, 0) in cell
+  // 300 already (v * s + t rounds to 300), so the edge is far below 0 in float steps.
+  std::vector<float> edges;
+  make_axis(-100, 100, 0, 600, false, 0, edges);
+  EXPECT_LT(edges[300], 0.0f);
+  EXPECT_GT(edges[300], -1e-13f);
+}
+
+// Unix timestamps (1.7e9 s: 128 s apart in float32) and values near 1e15 spread over 1 keep every
+// distinct value: columns of float32 offsets from an origin, the cells by Datashader's rule on the
+// values in double.
+TEST(LargeCoordinates, TimestampsAndValuesNear1e15DrawEveryCell) {
+  std::string csv = "t,big,y\n";
+  for (int r = 0; r < 2000; ++r) {
+    char frac[8];
+    std::snprintf(frac, sizeof frac, "%03d", (r % 8) * 125);
+    csv += std::to_string(1700000000LL + r / 2) + "," + std::to_string(1000000000000000LL + r % 64 / 8) + "." + frac +
+           "," + std::to_string(r % 5) + "\n";
+  }
+  const Table t = parse_csv(csv.data(), csv.size(), "times.csv");
+  const Column& tc = t.column("t");
+  EXPECT_NE(tc.origin, 0.0);
+  EXPECT_TRUE(tc.exact);
+  EXPECT_TRUE(t.column("big").exact);
+  EXPECT_EQ(tc.value(1999), 1700000999.0);
+  EXPECT_EQ(t.column("big").value(11), 1e15 + 1.375);
+  struct View { const char* x; double lo, hi; int w; };
+  for (View v : {View{"t", 1700000000, 1700001000, 640}, View{"big", 1e15, 1e15 + 8, 64},
+                 View{"t", 1700000100, 1700000110, 33}}) {
+    PlotSpec spec;
+    spec.columns = {v.x, "y"};
+    spec.x_range = {{v.lo, v.hi}};
+    spec.y_range = {{0, 4}};
+    spec.width = v.w;
+    spec.height = 5;
+    const Scene s = build_scene(t, spec);
+    auto dev = device_render(t, s);
+    EXPECT_EQ(count_diff(dev, raster_cpu(t, s, native_lattice(v.w, 5))), 0u) << v.x;
+    for (auto& c : dev) c /= AT_WEIGHT_ONE;
+    const auto expect = ds_histogram(t, v.x, "y", v.lo, v.hi, 0, 4, v.w, 5);
+    EXPECT_EQ(count_diff(dev, expect), 0u) << v.x;
+    std::size_t filled = 0;
+    for (int x = 0; x < v.w; ++x) {
+      std::uint64_t col = 0;
+      for (int y = 0; y < 5; ++y) col += dev[(std::size_t)y * v.w + x];
+      filled += col > 0;
+    }
+    // 1000 s on 640 columns: every column holds a second; 1e15..1e15+8 in eighths: 64 of 64.
+    if (v.w != 33) {
+      EXPECT_EQ(filled, (std::size_t)v.w) << v.x;
+    }
+  }
+  // Parallel coordinates through the time axis: the twin's bits, and each row's vertex cell on the
+  // time axis is Datashader's.
+  PlotSpec pcp;
+  pcp.kind = PlotKind::Pcp;
+  pcp.columns = {"y", "t", "big"};
+  pcp.width = 300;
+  pcp.height = 777;
+  pcp.margin = 0;
+  const Scene s = build_scene(t, pcp);
+  EXPECT_EQ(count_diff(device_render(t, s), raster_cpu(t, s, native_lattice(300, 777))), 0u);
+  for (std::size_t r = 0; r < t.rows; r += 37)
+    EXPECT_EQ(at_cell(s.axes[1].y, s.edges.data(), tc.values[r]), ds_bin(tc.value(r), 1700000000, 1700000999, 777));
 }
 
 TEST(PointsRaster, DefaultRangeIsDataMinMaxBothEndsInclusive) {
