@@ -1,7 +1,8 @@
 // The layout stage alone: one axis's exact cell edges for 20 ranges (edges on 0 and elsewhere), by
-// make_axis (a bisection of the float order, 32 rule evaluations per edge) against the float-by-float
-// walk from the estimate that it replaced (kept here only as the "before"), interleaved. The walk
-// crosses every float between its estimate and the edge: near 0 that is up to 10^9 floats.
+// make_axis (a few float steps from the estimate, else a bisection of the float order: at most 64
+// rule evaluations per edge) against the float-by-float walk from the estimate that it replaced
+// (kept here only as the "before"), interleaved. The walk crosses every float between its estimate
+// and the edge: near 0 that is up to 10^9 floats.
 // Usage: bench_layout [--reps N] [--walk 0|1] (--walk 0 skips the slow variant).
 #include <chrono>
 #include <cmath>
@@ -52,7 +53,7 @@ int main(int argc, char** argv) {
       {-100, 101, 600}, {0, 1, 600}, {1, 2, 1080}, {0, 3000, 1920}, {-70, 1430, 1080}, {1e8, 1e8 + 640, 640},
       {0.1, 0.10001, 333}, {1e-30, 1e-29, 600}, {-3e38, 3e38, 1920}, {1700000000, 1700086400, 1920}};
   std::printf("# layout: one axis's edges, median of %d (ms); walk: once\n", reps);
-  std::printf("lo,hi,cells,bisect_ms,walk_ms,ratio,same\n");
+  std::printf("lo,hi,cells,make_axis_ms,walk_ms,ratio,same\n");
   double total_b = 0, total_w = 0;
   for (const Range& r : ranges) {
     std::vector<double> tb;
@@ -76,6 +77,6 @@ int main(int argc, char** argv) {
     total_w += tw;
     std::printf("%.9g,%.9g,%d,%.3f,%.3f,%.1f,%d\n", r.lo, r.hi, r.n, b, tw, tw / b, same ? 1 : 0);
   }
-  std::printf("# total: bisect %.2f ms, walk %.1f ms\n", total_b, total_w);
+  std::printf("# total: make_axis %.2f ms, walk %.1f ms\n", total_b, total_w);
   return 0;
 }

@@ -276,6 +276,7 @@ struct RenderJob {
   bool auto_level = false;         // --amort auto
   std::string controller = "model";
   ControllerParams control;
+  std::vector<std::string> warnings;   // about the options alone (SceneBuilder warns about the data)
   bool sequence() const {
     return level > 0 || auto_level || frames > 0 || !camera_path.empty() || !frame_out.empty() || !log.empty();
   }
@@ -400,6 +401,10 @@ RenderJob validate_render(const OptionMap& o) {
     check_output_path("frame-out", frame_path(j.frame_out, 0), {".png", ".tif", ".tiff", ".exr"});
   }
   j.camera_path = get("camera-path");
+  if (o.count("frames") && !o.count("amort") && j.camera_path.empty())
+    j.warnings.push_back("--frames " + get("frames") +
+                         " without --amort or --camera-path renders the same native frame each time; add --amort A "
+                         "to amortize");
   j.log = get("log");
   if (!j.log.empty()) check_output_path("log", j.log, {".csv"});
   std::string anchor = get("phase-anchor", "world");
@@ -426,8 +431,8 @@ struct StageTimer {
 };
 
 // An amortized (or native, level 1) sequence of frames through the Amortizer.
-void run_sequence(const RenderJob& j, const Table& table, const DeviceTable& dt, RasterPass& pass, Runtime& rt,
-                  Progress& progress, std::ostream& err) {
+void run_sequence(const RenderJob& j, const SceneBuilder& scenes, const DeviceTable& dt, RasterPass& pass,
+                  Runtime& rt, Progress& progress, std::ostream& err) {
   (void)err;
   const int W = j.spec.width, H = j.spec.height;
   int level = j.level > 0 ? j.level : 1;
@@ -442,7 +447,6 @@ void run_sequence(const RenderJob& j, const Table& table, const DeviceTable& dt,
   if (frames == 0 && j.auto_level && cameras.empty()) frames = 100;
   if (frames == 0) frames = cameras.empty() ? (j.mode == Mode::Isotropic ? (long)level * level : level) : (long)cameras.size();
   while ((long)cameras.size() < frames) cameras.push_back(cameras.empty() ? Camera{} : cameras.back());
-  SceneBuilder scenes(table, j.spec);
   for (long f = 0; f < frames; ++f) scenes.build(cameras[f]);   // a camera that goes too far fails now
   Amortizer amortizer(rt, pass, dt, scenes, j.anchor);
   std::ostringstream log;
@@ -467,32 +471,59 @@ void run_sequence(const RenderJob& j, const Table& table, const DeviceTable& dt,
   if (!j.log.empty()) write_file_atomic(j.log, log.str());
 }
 
-void run_render(const RenderJob& j, Session& session, std::ostream& err) {
-  Progress progress{!j.quiet && isatty(fileno(stderr)) != 0, err, {}};
-  StageTimer timer{j.timings, err};
-  std::string key = j.data + (j.load.bad_rows == BadRows::Skip ? "#skip" : "#error");
-  std::shared_ptr<Table> table = session.tables[key];
+// A job checked against its table: loaded (cached in the session), the layout built once, the
+// colour column found. Every job of a batch is prepared before the first one runs.
+struct PreparedJob {
+  std::string key;
+  std::shared_ptr<Table> table;
+  std::unique_ptr<SceneBuilder> scenes;
+  int cat_column = -1;
+  std::size_t ncat = 0;
+};
+
+PreparedJob prepare_render(const RenderJob& j, Session& session, Progress& progress, std::ostream& err) {
+  PreparedJob p;
+  p.key = j.data + (j.load.bad_rows == BadRows::Skip ? "#skip" : "#error");
+  std::shared_ptr<Table>& table = session.tables[p.key];
   if (!table) {
     progress.show("loading " + j.data + " ...");
     table = std::make_shared<Table>(load_table(j.data, j.load));
-    session.tables[key] = table;
+    progress.done();
     if (table->skipped_rows && !j.quiet)
       err << "amortile: skipped " << table->skipped_rows << " malformed rows of " << j.data << "\n";
   }
-  timer.mark("load");
-  Scene scene = build_scene(*table, j.spec);
-  int cat_column = -1;
-  std::size_t ncat = 0;
+  p.table = table;
+  p.scenes = std::make_unique<SceneBuilder>(*table, j.spec);
+  for (const std::string& w : j.warnings) err << "amortile: warning: " << w << "\n";
+  for (const std::string& w : p.scenes->warnings()) err << "amortile: warning: " << w << "\n";
   if (!j.color_by.empty()) {
-    cat_column = (int)table->column_index(j.color_by);
-    const Column& c = table->columns[cat_column];
+    p.cat_column = (int)table->column_index(j.color_by);
+    const Column& c = table->columns[p.cat_column];
     if (!c.categorical())
       throw InputError("--color-by '" + j.color_by + "' is a numeric column; colour by a string (categorical) column");
-    ncat = c.categories.size();
-    if (ncat > 64)
-      throw InputError("--color-by '" + j.color_by + "' has " + std::to_string(ncat) +
+    p.ncat = c.categories.size();
+    if (p.ncat > 64)
+      throw InputError("--color-by '" + j.color_by + "' has " + std::to_string(p.ncat) +
                        " categories; at most 64 can be told apart by colour");
   }
+  return p;
+}
+
+void run_render(const RenderJob& j, Session& session, std::ostream& err, PreparedJob* prepared = nullptr) {
+  Progress progress{!j.quiet && isatty(fileno(stderr)) != 0, err, {}};
+  StageTimer timer{j.timings, err};
+  PreparedJob own;
+  if (!prepared) {
+    own = prepare_render(j, session, progress, err);
+    prepared = &own;
+  }
+  timer.mark("load");
+  const std::string& key = prepared->key;
+  const Table* table = prepared->table.get();
+  const SceneBuilder& scenes = *prepared->scenes;
+  const Scene scene = scenes.build({});
+  const int cat_column = prepared->cat_column;
+  const std::size_t ncat = prepared->ncat;
   timer.mark("layout");
   Runtime& rt = session.rt();
   timer.mark("device");
@@ -510,7 +541,7 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err) {
   if (!pass) pass = std::make_unique<RasterPass>(rt, j.raster);
   timer.mark("kernels");
   if (j.sequence()) {
-    run_sequence(j, *table, *dt, *pass, rt, progress, err);
+    run_sequence(j, scenes, *dt, *pass, rt, progress, err);
     timer.mark("sequence");
     progress.done();
     return;
@@ -615,9 +646,19 @@ int run_batch(const std::string& path, const OptionMap& global, std::ostream& er
   }
   Session session;
   if (global.count("device")) session.device_selector = global.at("device");
+  // Every job against its table (columns, ranges, sizes, colours) before the first one runs.
+  std::vector<PreparedJob> prepared;
   for (std::size_t i = 0; i < jobs.size(); ++i) {
     try {
-      run_render(jobs[i], session, err);
+      Progress progress{!jobs[i].quiet && isatty(fileno(stderr)) != 0, err, {}};
+      prepared.push_back(prepare_render(jobs[i], session, progress, err));
+    } catch (const InputError& e) {
+      throw InputError("batch job " + std::to_string(i) + " in '" + path + "': " + e.what());
+    }
+  }
+  for (std::size_t i = 0; i < jobs.size(); ++i) {
+    try {
+      run_render(jobs[i], session, err, &prepared[i]);
     } catch (const InputError& e) {
       throw InputError("batch job " + std::to_string(i) + " in '" + path + "': " + e.what());
     } catch (const DeviceError& e) {

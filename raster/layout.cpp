@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <sstream>
 
 #include "host/error.h"
 
@@ -61,14 +62,30 @@ float order_float(std::uint32_t k) {
 }
 
 // The smallest finite float v for which pred(v) holds, pred being monotone (false, then true) over
-// the finite floats; +inf when it holds for none. A bisection of the float order: 32 steps for any
-// range, where stepping float by float from an estimate could walk 10^9 floats (an edge on 0 whose
-// estimate lands at -1e-14, say).
+// the finite floats; +inf when it holds for none. From a guess, a few float steps (the usual case:
+// the guess is within a float or two), else a bisection of the float order between the last two
+// floats tried: at most 2 * 16 + 32 evaluations for any range, where stepping float by float could
+// walk 10^9 floats (an edge on 0 whose guess lands at -1e-14, say).
 template <class Pred>
-float first_float(Pred pred) {
-  std::uint32_t a = float_order(-std::numeric_limits<float>::max());
-  std::uint32_t b = float_order(std::numeric_limits<float>::max());
-  if (!pred(order_float(b))) return std::numeric_limits<float>::infinity();
+float first_float(Pred pred, float guess = 0.0f) {
+  constexpr int kSteps = 16;
+  const std::uint32_t kmin = float_order(-std::numeric_limits<float>::max());
+  const std::uint32_t kmax = float_order(std::numeric_limits<float>::max());
+  if (!std::isfinite(guess)) guess = 0.0f;
+  std::uint32_t a = kmin, b = kmax;   // every key below a is false; pred(b) once known true
+  std::uint32_t k = float_order(guess);
+  if (pred(order_float(k))) {
+    b = k;
+    for (int i = 0; i < kSteps && b > kmin; ++i) {
+      if (!pred(order_float(b - 1))) return order_float(b);
+      --b;
+    }
+  } else {
+    a = k + 1;
+    for (int i = 0; i < kSteps && a <= kmax; ++i, ++a)
+      if (pred(order_float(a))) return order_float(a);
+    if (a > kmax || !pred(order_float(kmax))) return std::numeric_limits<float>::infinity();
+  }
   while (a < b) {   // invariant: pred(b); every key below a is false
     const std::uint32_t m = a + (b - a) / 2;
     if (pred(order_float(m)))
@@ -83,7 +100,7 @@ float first_float(Pred pred) {
 float axis_edge(double lo, double hi, double origin, int ncells, int c) {
   const double s = ncells / (hi - lo);
   const CellRule rule{origin, s, -lo * s, ncells};
-  return first_float([&](float v) { return rule.at_or_past(v, c); });
+  return first_float([&](float v) { return rule.at_or_past(v, c); }, (float)(lo - origin + (hi - lo) * c / ncells));
 }
 
 AxisMap make_axis(double lo, double hi, int pix0, int ncells, bool flip, int column, std::vector<float>& edges,
@@ -94,8 +111,8 @@ AxisMap make_axis(double lo, double hi, int pix0, int ncells, bool flip, int col
   if (ncells <= 0) throw InputError("internal: an axis with no cells");
   AxisMap m{};
   // The float offsets that keep exactly the values inside [lo, hi].
-  const float flo = first_float([&](float v) { return origin + (double)v >= lo; });
-  const float above = first_float([&](float v) { return origin + (double)v > hi; });
+  const float flo = first_float([&](float v) { return origin + (double)v >= lo; }, (float)(lo - origin));
+  const float above = first_float([&](float v) { return origin + (double)v > hi; }, (float)(hi - origin));
   const float fhi = std::nextafter(above, -std::numeric_limits<float>::infinity());
   m.lo = flo;
   m.hi = fhi;
@@ -108,7 +125,10 @@ AxisMap make_axis(double lo, double hi, int pix0, int ncells, bool flip, int col
   const double S = ncells / (hi - lo);
   const CellRule rule{origin, S, -lo * S, ncells};
   edges.push_back(flo);
-  for (int c = 1; c < ncells; ++c) edges.push_back(first_float([&](float v) { return rule.at_or_past(v, c); }));
+  for (int c = 1; c < ncells; ++c) {
+    const float guess = (float)(lo - origin + (hi - lo) * c / ncells);
+    edges.push_back(first_float([&](float v) { return rule.at_or_past(v, c); }, guess));
+  }
   edges.push_back(fhi);
   return m;
 }
@@ -152,11 +172,52 @@ SceneBuilder::SceneBuilder(const Table& table, PlotSpec spec) : table_(table), s
   if (spec_.kind == PlotKind::Scatter && cols_.size() != 2) throw InputError("--plot scatter needs --x COL and --y COL");
   if (spec_.kind != PlotKind::Scatter && cols_.size() < 2)
     throw InputError(std::string("--plot ") + kind + " needs at least two --columns");
+  bool from_data = false;
   for (std::size_t k = 0; k < cols_.size(); ++k) {
     std::optional<std::pair<double, double>> given;
     if (spec_.kind == PlotKind::Scatter) given = k == 0 ? spec_.x_range : spec_.y_range;
+    from_data |= !given;
     ranges_.push_back(given ? *given : data_range(table_.columns[cols_[k]]));
     origins_.push_back(table_.columns[cols_[k]].origin);
+  }
+  if (table_.rows == 0) {
+    const std::string why =
+        table_.skipped_rows ? " (every data row, " + std::to_string(table_.skipped_rows) + " in all, was skipped as malformed)"
+                            : " (a header and no data rows)";
+    if (from_data)
+      throw InputError(table_.source + ": no rows" + why + "; there is nothing to draw and no range to draw it on");
+    warnings_.push_back(table_.source + ": no rows" + why + "; the image is empty");
+  }
+  const char* axis_names[2] = {"--x-range", "--y-range"};
+  for (std::size_t k = 0; k < cols_.size() && table_.rows > 0; ++k) {
+    const Column& c = table_.columns[cols_[k]];
+    if (c.categorical())
+      warnings_.push_back("column '" + c.name + "' holds strings (" + std::to_string(c.categories.size()) +
+                          " distinct); its axis draws their codes 0.." + std::to_string(c.categories.size() - 1) +
+                          " in sorted order");
+    if (spec_.kind != PlotKind::Scatter) continue;
+    const auto [lo, hi] = ranges_[k];
+    bool any = false, some = false;
+    double vlo = 0, vhi = 0;
+    for (std::size_t r = 0; r < table_.rows && !any; ++r) {
+      const double v = c.value(r);
+      if (v != v) continue;
+      if (!some) vlo = vhi = v;
+      some = true;
+      vlo = std::min(vlo, v);
+      vhi = std::max(vhi, v);
+      any = v >= lo && v <= hi;
+    }
+    if (!any) {
+      std::ostringstream o;
+      o.precision(10);
+      o << axis_names[k] << " " << lo << "," << hi << " holds none of column '" << c.name << "'";
+      o.precision(c.exact ? 15 : 7);   // float32 offsets: their own digits, not the rounding's
+      if (some) o << " (its values span " << vlo << ".." << vhi << ")";
+      else o << " (it has no values)";
+      o << "; the image is empty";
+      warnings_.push_back(o.str());
+    }
   }
   build({});   // reports an image too small for the layout now, not at the first frame
 }

@@ -54,9 +54,15 @@ struct Camera {
 // Builds scenes of one table and spec for any camera; the column ranges are computed once.
 class SceneBuilder {
  public:
-  SceneBuilder(const Table& table, PlotSpec spec);   // throws InputError (columns, ranges, sizes)
+  // Throws InputError for unknown columns, bad ranges, sizes, and a table without rows when a range
+  // comes from the data.
+  SceneBuilder(const Table& table, PlotSpec spec);
   Scene build(const Camera& camera = {}) const;
   const PlotSpec& spec() const { return spec_; }
+  // What the user should be told though the scene is valid (each a sentence without a prefix): a
+  // table without rows under given ranges, a string column on an axis, a given range that holds
+  // none of its column. Front ends print them.
+  const std::vector<std::string>& warnings() const { return warnings_; }
 
  private:
   const Table& table_;
@@ -65,6 +71,7 @@ class SceneBuilder {
   std::vector<int> cols_;
   std::vector<std::pair<double, double>> ranges_;
   std::vector<double> origins_;   // each column's origin (Column::origin): the maps are in offsets
+  std::vector<std::string> warnings_;
 };
 
 // Builds the scene at rest; throws InputError for unknown columns, bad ranges or an image too small.
@@ -73,7 +80,7 @@ Scene build_scene(const Table& table, const PlotSpec& spec);
 // One axis: values [lo, hi] (both inclusive) onto `ncells` cells starting at pixel `pix0`, for a
 // column of float32 offsets from `origin` (Column::origin). Appends the exact edges to `edges`: edge c
 // is axis_edge(lo, hi, origin, ncells, c), edge 0 the smallest offset >= lo, edge ncells the largest
-// <= hi. Bounded cost: 32 bisection steps per edge, whatever the range.
+// <= hi. Bounded cost: at most 64 evaluations of the rule per edge, whatever the range.
 AxisMap make_axis(double lo, double hi, int pix0, int ncells, bool flip, int column, std::vector<float>& edges,
                   double origin = 0.0);
 // The smallest finite float offset v whose value origin + v falls in cell c or later by Datashader's

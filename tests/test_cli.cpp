@@ -175,6 +175,56 @@ TEST(CliErrors, EveryBadInputNamesTheProblemExitsNonZeroAndWritesNothing) {
   }
 }
 
+// A table without rows: an error when a range must come from the data, an empty image and a warning
+// when every range is given. Quiet surprises get a warning each; a batch checks every job's columns
+// against its table before the first job writes anything.
+TEST(CliWarnings, EmptyTablesSilentSurprisesAndBatchChecks) {
+  fs::create_directories(scratch() / "warn");
+  std::ofstream(scratch() / "warn" / "header.csv") << "a,b\n";
+  std::ofstream(scratch() / "warn" / "allbad.csv") << "a,b\n1,2,3\n4\n";
+  struct Case { std::string args; int code; std::vector<std::string> says; bool writes; };
+  const std::string iris = "--data " + kData + "iris.csv --plot scatter ";
+  const std::vector<Case> cases = {
+      {"--data warn/header.csv --plot scatter --x a --y b", 1, {"warn/header.csv: no rows", "header"}, false},
+      {"--data warn/header.csv --plot scatter --x a --y b --x-range 0,1", 1, {"no rows"}, false},
+      {"--data warn/header.csv --plot pcp --columns a,b", 1, {"no rows"}, false},
+      {"--data warn/allbad.csv --bad-rows skip --plot splom --columns a,b", 1, {"no rows", "2 in all", "skipped"}, false},
+      {"--data warn/header.csv --plot scatter --x a --y b --x-range 0,1 --y-range 0,1", 0,
+       {"warning: warn/header.csv: no rows", "empty"}, true},
+      {iris + "--x species --y petal_width", 0, {"warning: column 'species' holds strings (3 distinct)", "codes 0..2"}, true},
+      {"--data " + kData + "iris.csv --plot pcp --columns species,petal_width", 0, {"column 'species' holds strings"}, true},
+      {iris + "--x sepal_length --y petal_width --x-range 100,200", 0,
+       {"warning: --x-range 100,200 holds none of column 'sepal_length'", "4.3..7.9", "empty"}, true},
+      {iris + "--x sepal_length --y petal_width --frames 3", 0, {"warning: --frames 3 without --amort"}, true},
+  };
+  for (const Case& c : cases) {
+    fs::remove(scratch() / "out.png");
+    CliRun r = run_cli_bin("render " + c.args + " --out out.png");
+    EXPECT_EQ(r.code, c.code) << c.args << "\n" << r.err;
+    for (auto& w : c.says) EXPECT_NE(r.err.find(w), std::string::npos) << c.args << "\nstderr: " << r.err << "\nmissing: " << w;
+    EXPECT_EQ(fs::exists(scratch() / "out.png"), c.writes) << c.args;
+  }
+  // No warning where nothing is surprising.
+  CliRun plain = run_cli_bin("render " + iris + "--x sepal_length --y petal_width --x-range 5,6 --out out.png");
+  EXPECT_EQ(plain.code, 0);
+  EXPECT_EQ(plain.err.find("warning"), std::string::npos) << plain.err;
+  // The empty image of a header-only table with given ranges: every pixel transparent.
+  CliRun e = run_cli_bin("render --data warn/header.csv --plot scatter --x a --y b --x-range 0,1 --y-range 0,1 --size 7x5 --out out.png");
+  ASSERT_EQ(e.code, 0) << e.err;
+  const amortile::RgbaImage img = amortile::read_image((scratch() / "out.png").string());
+  ASSERT_EQ(img.pixels.size(), 7u * 5u * 4u);
+  for (std::size_t i = 3; i < img.pixels.size(); i += 4) EXPECT_EQ(img.pixels[i], 0);
+  // A misspelt column in the second job stops the batch before the first job writes.
+  std::ofstream(scratch() / "warn" / "jobs.json")
+      << R"([{"data": ")" << kData << R"(iris.csv", "x": "sepal_length", "y": "sepal_width", "out": "w1.png"},
+             {"data": ")" << kData << R"(iris.csv", "x": "sepal_lenght", "y": "sepal_width", "out": "w2.png"}])";
+  CliRun b = run_cli_bin("batch warn/jobs.json");
+  EXPECT_EQ(b.code, 1);
+  EXPECT_NE(b.err.find("batch job 1"), std::string::npos) << b.err;
+  EXPECT_NE(b.err.find("unknown column 'sepal_lenght'"), std::string::npos) << b.err;
+  EXPECT_FALSE(fs::exists(scratch() / "warn" / "w1.png"));
+}
+
 TEST(CliHelp, EveryCommandHasHelp) {
   for (std::string c : {"", "render ", "batch ", "devices "}) {
     CliRun r = run_cli_bin(c + "--help");
