@@ -46,7 +46,7 @@ const std::vector<OptionSpec>& render_options() {
       {"x", "COL", "scatter: column on the x axis"},
       {"y", "COL", "scatter: column on the y axis"},
       {"columns", "A,B,...", "splom / pcp: the columns, in order"},
-      {"x-range", "MIN,MAX", "scatter: x range (default: the data's min..max; both ends inclusive)"},
+      {"x-range", "MIN,MAX", "scatter: x range (default: the data's min..max; both ends inclusive; numbers or ISO dates)"},
       {"y-range", "MIN,MAX", "scatter: y range (default: the data's min..max)"},
       {"size", "WxH", "image size in pixels (default 800x600)"},
       {"margin", "PX", "blank border around each plot area (default 0 for scatter, 8 for splom and pcp)"},
@@ -59,6 +59,7 @@ const std::vector<OptionSpec>& render_options() {
       {"out", "FILE", "image to write: .png, .tif/.tiff or .exr"},
       {"aggregate", "FILE.npy", "write the native accumulation: float32 (H, W), row 0 = top, 1.0 = one point"},
       {"bad-rows", "error|skip", "malformed CSV rows: stop with an error (default) or skip and count them"},
+      {"na-values", "A,B,...", "CSV texts read as missing values, besides pandas' defaults (NA, NaN, null, N/A, ...)"},
       {"device", "INDEX|NAME", "OpenCL device (default $AMORTILE_DEVICE, else the first GPU, else the first CPU)"},
       {"owner", "auto|private|atomic", "raster kernel shape (default auto: private images on CPUs)"},
       {"workers", "N", "private images / work-items of the raster pass (default: compute units)"},
@@ -176,10 +177,17 @@ std::vector<std::string> split(const std::string& s, char sep) {
   return out;
 }
 
+// A number, or an ISO 8601 date or date-time (seconds since the epoch, as time columns hold them).
+double parse_bound(const std::string& opt, const std::string& text) {
+  double t;
+  if (parse_time(text, t)) return t;
+  return parse_number(opt, text);
+}
+
 std::pair<double, double> parse_range(const std::string& opt, const std::string& text) {
   auto parts = split(text, ',');
   if (parts.size() != 2) throw InputError("--" + opt + " '" + text + "' is not MIN,MAX");
-  double lo = parse_number(opt, parts[0]), hi = parse_number(opt, parts[1]);
+  double lo = parse_bound(opt, parts[0]), hi = parse_bound(opt, parts[1]);
   if (!(lo < hi)) throw InputError("--" + opt + " " + text + ": MIN must be less than MAX");
   return {lo, hi};
 }
@@ -317,6 +325,11 @@ RenderJob validate_render(const OptionMap& o) {
   if (br == "error") j.load.bad_rows = BadRows::Error;
   else if (br == "skip") j.load.bad_rows = BadRows::Skip;
   else throw InputError("--bad-rows '" + br + "': use error or skip");
+  if (o.count("na-values")) {
+    j.load.na_values = split(get("na-values"), ',');
+    for (auto& v : j.load.na_values)
+      if (v.empty()) throw InputError("--na-values '" + get("na-values") + "' has an empty value (empty fields are missing already)");
+  }
   j.plot_name = get("plot", "scatter");
   j.spec.kind = parse_plot(j.plot_name);
   if (o.count("size")) std::tie(j.spec.width, j.spec.height) = parse_size(get("size"));
@@ -484,6 +497,7 @@ struct PreparedJob {
 PreparedJob prepare_render(const RenderJob& j, Session& session, Progress& progress, std::ostream& err) {
   PreparedJob p;
   p.key = j.data + (j.load.bad_rows == BadRows::Skip ? "#skip" : "#error");
+  for (const std::string& v : j.load.na_values) p.key += "#na=" + v;
   std::shared_ptr<Table>& table = session.tables[p.key];
   if (!table) {
     progress.show("loading " + j.data + " ...");
@@ -491,6 +505,7 @@ PreparedJob prepare_render(const RenderJob& j, Session& session, Progress& progr
     progress.done();
     if (table->skipped_rows && !j.quiet)
       err << "amortile: skipped " << table->skipped_rows << " malformed rows of " << j.data << "\n";
+    for (const std::string& w : table->warnings) err << "amortile: warning: " << w << "\n";
   }
   p.table = table;
   p.scenes = std::make_unique<SceneBuilder>(*table, j.spec);

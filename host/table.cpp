@@ -7,10 +7,26 @@
 //     skipped anywhere in the file (so a trailing newline or a blank last line never makes a row).
 //   * A field may be quoted with "..."; inside, "" is one quote, and commas and newlines are data.
 //     Spaces and tabs around a field are dropped unless they are inside the quotes.
-//   * An empty field is a missing value (NaN). A column is numeric when every non-empty field
-//     parses completely as a number (std::from_chars in double, plus an optional leading '+'; "nan", "inf",
-//     "-inf", "infinity" in any case are accepted). Otherwise it is a string column: its values
-//     become codes into the sorted list of its distinct non-empty strings.
+//   * Missing values (NaN) are the empty field and the spellings pandas' read_csv reads as NaN by
+//     default, case-sensitively: #N/A, #N/A N/A, #NA, -1.#IND, -1.#QNAN, -NaN, -nan, 1.#IND, 1.#QNAN,
+//     <NA>, N/A, NA, NULL, NaN, None, n/a, nan, null; and the texts of LoadOptions::na_values
+//     (--na-values), matched before a field is read as a number (so "-999" can be one). A field
+//     is compared whole, once its quotes and the blanks around it are dropped. They are missing in
+//     every column: in a string column too, where they are no category.
+//   * A column is numeric when every non-missing field parses completely as a number (std::from_chars
+//     in double, plus an optional leading '+'; "nan", "inf", "-inf", "infinity" in any case are
+//     accepted, "nan" in any case being missing, though "NAN" in a string column is text). It is a
+//     time column (Column::time) when every non-missing field is an ISO 8601 date or date-time
+//     (parse_time in host/table.h: 2024-03-01, 2024-03-01T12:30:00, 2024-03-01 12:30:00.25Z,
+//     2024-03-01T12:30+02:00; no offset is UTC): seconds since the Unix epoch, stored as numbers
+//     are. Otherwise (some other text, a date that is none such as 2024-02-30, numbers mixed with
+//     dates) it is a string column: its values become codes into the sorted list of its distinct
+//     non-missing strings.
+//   * A string column whose fields are numbers (or dates) but for a few: at most 10 fields, or at
+//     most 1% of its non-missing fields, and fewer than the numbers, stays a string column (nothing
+//     is dropped) with a warning in Table::warnings that names the file, the column, how many fields
+//     are not numbers, the first of them and its line, and suggests --na-values for them.
+//     (--bad-rows skip does not drop such rows: it skips malformed rows only.)
 //   * Text is UTF-8. A field or header name with invalid UTF-8, or with a control byte other than
 //     tab, CR and LF (NUL, for one: a binary file read as CSV), is a bad row: an error naming file,
 //     line and column, or skipped with --bad-rows skip (a bad header is always an error).
@@ -19,10 +35,11 @@
 // Line numbers in messages are 1-based, the header being line 1, and name the line where the
 // record starts.
 //
-// Column types are guessed as the rows are read: every column starts numeric and turns into a
-// string column at the first field that is not a number. If it had already stored numbers, the
-// file is parsed once more with the now-known types (at most twice in all: the first pass has
-// checked every field of every column that stays numeric).
+// Column types are guessed as the rows are read: every column starts numeric, becomes a time column
+// at its first date (numbers are tried first, dates only on fields that are not numbers), and turns
+// into a string column at the first field that is neither missing nor of its kind. If it had
+// already stored values, the file is parsed once more with the now-known types (at most twice in
+// all: the first pass has checked every field of every column that stays numeric or time).
 #include "host/table.h"
 
 #include "host/error.h"
@@ -34,6 +51,7 @@
 #include <bit>
 #include <cerrno>
 #include <charconv>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -45,6 +63,7 @@
 #include <string_view>
 #include <system_error>
 #include <unordered_map>
+#include <unordered_set>
 
 namespace amortile {
 
@@ -149,14 +168,41 @@ long magnitude_exponent(std::string_view s) {
 }
 
 // A number in double. Beyond float32's range is out of range (the offsets are float32); too small
-// for double is a signed zero.
-NumResult parse_number(std::string_view s, double& out) {
+// for double is a signed zero. Inlined into the field loop of csv_pass (it is most of the work).
+[[gnu::always_inline]] inline NumResult parse_number(std::string_view s, double& out) {
   if (s.empty()) {
     out = kNaNd;
     return NumResult::Empty;
   }
   const char* b = s.data();
   const char* e = b + s.size();
+  {
+    // The common case first: [+-]digits[.digits] with at most 15 digits in all. Then the digits are
+    // an integer m < 10^15 < 2^53 and the value m / 10^k one correctly rounded division of exact
+    // doubles (Clinger's fast path): the double std::from_chars gives, at a fraction of its cost.
+    static constexpr double kPow10[] = {1e0, 1e1, 1e2,  1e3,  1e4,  1e5,  1e6, 1e7,
+                                        1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15};
+    const char* p = b;
+    const bool neg = *p == '-';
+    p += neg || *p == '+';
+    const char* digits = p;
+    std::uint64_t m = 0;
+    while (p < e && unsigned(*p - '0') < 10) m = m * 10 + unsigned(*p++ - '0');
+    std::size_t n = std::size_t(p - digits), frac = 0;
+    bool plain = n > 0;
+    if (plain && p < e && *p == '.') {
+      const char* f = ++p;
+      while (p < e && unsigned(*p - '0') < 10) m = m * 10 + unsigned(*p++ - '0');
+      frac = std::size_t(p - f);
+      n += frac;
+      plain = frac > 0;   // "1.": left to from_chars
+    }
+    if (plain && p == e && n <= 15) {
+      const double v = frac ? double(m) / kPow10[frac] : double(m);
+      out = neg ? -v : v;
+      return NumResult::Ok;
+    }
+  }
   // std::from_chars takes no '+'; allow one, but not "+-1" or "++1".
   if (*b == '+' && s.size() > 1 && b[1] != '-' && b[1] != '+') ++b;
   double v;
@@ -180,6 +226,96 @@ NumResult parse_number(std::string_view s, double& out) {
   }
   return NumResult::NotNumber;
 }
+
+// The spellings of a missing value that pandas' read_csv knows by default (STR_NA_VALUES in
+// pandas/_libs/parsers.pyx), case-sensitive, and the empty field.
+inline bool is_default_na(std::string_view s) {
+  if (s.empty()) return true;
+  if (s.size() > 8) return false;
+  switch (s[0]) {   // a quick no for most text: every spelling starts with one of these
+    case '#': return s == "#N/A" || s == "#N/A N/A" || s == "#NA";
+    case '-': return s == "-1.#IND" || s == "-1.#QNAN" || s == "-NaN" || s == "-nan";
+    case '1': return s == "1.#IND" || s == "1.#QNAN";
+    case '<': return s == "<NA>";
+    case 'N': return s == "N/A" || s == "NA" || s == "NULL" || s == "NaN" || s == "None";
+    case 'n': return s == "n/a" || s == "nan" || s == "null";
+    default: return false;
+  }
+}
+
+// `n` decimal digits of s at `pos` into `out`; false if s has not that many there.
+inline bool read_digits(std::string_view s, std::size_t pos, std::size_t n, int& out) {
+  if (pos > s.size() || s.size() - pos < n) return false;
+  int v = 0;
+  for (std::size_t i = pos; i < pos + n; ++i) {
+    if (s[i] < '0' || s[i] > '9') return false;
+    v = v * 10 + (s[i] - '0');
+  }
+  out = v;
+  return true;
+}
+
+}  // namespace
+
+bool parse_time(std::string_view s, double& seconds) {
+  // YYYY-MM-DD
+  int y, mo, d;
+  if (!read_digits(s, 0, 4, y) || s.size() < 10 || s[4] != '-' || !read_digits(s, 5, 2, mo) || s[7] != '-' ||
+      !read_digits(s, 8, 2, d))
+    return false;
+  namespace ch = std::chrono;
+  const ch::year_month_day ymd{ch::year{y}, ch::month{unsigned(mo)}, ch::day{unsigned(d)}};
+  if (!ymd.ok()) return false;   // month 1-12, day within the month (proleptic Gregorian leap years)
+  std::int64_t whole = std::int64_t(ch::sys_days(ymd).time_since_epoch().count()) * 86400;
+  double frac = 0;
+  std::size_t i = 10;
+  if (i < s.size()) {
+    // [T ]hh:mm[:ss[.f]][Z|+hh:mm|-hh:mm]
+    if (s[i] != 'T' && s[i] != 't' && s[i] != ' ') return false;
+    int h, mi, sec = 0;
+    if (!read_digits(s, i + 1, 2, h) || s.size() < i + 6 || s[i + 3] != ':' || !read_digits(s, i + 4, 2, mi) ||
+        h > 23 || mi > 59)
+      return false;
+    i += 6;
+    if (i < s.size() && s[i] == ':') {
+      if (!read_digits(s, i + 1, 2, sec) || sec > 59) return false;
+      i += 3;
+      if (i < s.size() && s[i] == '.') {
+        // Digits beyond the 18th are below double's resolution of any time: read, not kept.
+        static constexpr double kPow10[] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,  1e8, 1e9,
+                                            1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18};
+        const std::size_t start = ++i;
+        std::uint64_t num = 0;
+        int kept = 0;
+        for (; i < s.size() && s[i] >= '0' && s[i] <= '9'; ++i) {
+          if (kept < 18) {
+            num = num * 10 + std::uint64_t(s[i] - '0');
+            ++kept;
+          }
+        }
+        if (i == start) return false;
+        frac = double(num) / kPow10[kept];
+      }
+    }
+    whole += std::int64_t(h) * 3600 + mi * 60 + sec;
+    if (i < s.size() && (s[i] == 'Z' || s[i] == 'z')) {
+      ++i;
+    } else if (i < s.size() && (s[i] == '+' || s[i] == '-')) {
+      int oh, om;
+      if (!read_digits(s, i + 1, 2, oh) || s.size() < i + 6 || s[i + 3] != ':' || !read_digits(s, i + 4, 2, om) ||
+          oh > 23 || om > 59)
+        return false;
+      const std::int64_t offset = std::int64_t(oh) * 3600 + om * 60;   // local time = UTC + offset
+      whole += s[i] == '+' ? -offset : offset;
+      i += 6;
+    }
+    if (i != s.size()) return false;
+  }
+  seconds = double(whole) + frac;   // one rounding: whole seconds are exact in double
+  return true;
+}
+
+namespace {
 
 // ---------------------------------------------------------------------------------------------
 // Bytes
@@ -378,11 +514,14 @@ constexpr std::size_t kMaxCategories = std::size_t(1) << 24;  // codes stay exac
 
 struct ColumnState {
   bool is_string = false;
-  bool has_number = false;        // a non-empty number stored this pass
-  std::vector<double> values;     // numeric column
-  std::vector<std::uint32_t> ids; // string column: first-appearance ids, kNoCode = empty
+  bool stored = false;            // a value stored this pass that a string column would read otherwise
+  bool number = false;            // a number read (not NaN): no dates in this column
+  bool time = false;              // a date read: no numbers in this column
+  std::vector<double> values;     // numeric or time column
+  std::vector<std::uint32_t> ids; // string column: first-appearance ids, kNoCode = missing
   std::unordered_map<std::string_view, std::uint32_t> index;
   std::vector<std::string_view> names;  // by first-appearance id
+  std::vector<std::size_t> first_line;  // by first-appearance id: the line it first appears on
   std::size_t range_line = 0;     // first value out of float32 range (0: none)
   std::string range_text;
 };
@@ -395,8 +534,60 @@ std::string column_label(const std::string& name, std::size_t index) {
   return "column '" + name + "' (" + std::to_string(index + 1) + ")";
 }
 
+// The warning for a string column of numbers (or dates) but for a few fields (the dialect at the
+// top), or "" when there is none. `count[id]` is how often the string of first-appearance id `id`
+// appears.
+std::string mostly_numeric_warning(const ColumnState& col, const std::vector<std::size_t>& count,
+                                   const std::string& source, const std::string& label) {
+  std::size_t present = 0;
+  for (std::size_t n : count) present += n;
+  const std::size_t limit = std::max<std::size_t>(10, present / 100);
+  // Kinds by id: 0 other text, 1 a number, 2 a date. Stops as soon as the other text is too much
+  // (at once for most string columns: a few parse_number calls that fail at the first byte).
+  const std::size_t k = col.names.size();
+  std::vector<unsigned char> kind(k);
+  std::size_t numbers = 0, times = 0, others = 0;
+  for (std::size_t id = 0; id < k; ++id) {
+    double v;
+    const NumResult r = parse_number(col.names[id], v);
+    if (r == NumResult::Ok || r == NumResult::OutOfRange) {
+      kind[id] = 1;
+      numbers += count[id];
+    } else if (parse_time(col.names[id], v)) {
+      kind[id] = 2;
+      times += count[id];
+    } else {
+      others += count[id];
+      if (others > limit) return "";
+    }
+  }
+  const unsigned char major = numbers >= times ? 1 : 2;
+  const std::size_t good = std::max(numbers, times);
+  const std::size_t bad = present - good;
+  if (bad == 0 || bad > limit || bad >= good) return "";
+  std::string first, list;
+  std::size_t first_line = 0, distinct = 0;
+  for (std::size_t id = 0; id < k; ++id) {
+    if (kind[id] == major) continue;
+    if (distinct == 0) {
+      first = std::string(col.names[id]);
+      first_line = col.first_line[id];
+    }
+    if (distinct < 5) list += (distinct ? "," : "") + std::string(col.names[id]);
+    ++distinct;
+  }
+  const char* what = bad == 1 ? (major == 1 ? " values is not a number" : " values is not a date")
+                              : (major == 1 ? " values are not numbers" : " values are not dates");
+  std::string msg = source + ": " + label + " is read as strings (categories): " + std::to_string(bad) + " of its " +
+                    std::to_string(present) + what + ", the first '" + first + "' on line " +
+                    std::to_string(first_line) + ". To read them as missing values, use --na-values" +
+                    (list[0] == '-' ? "=" : " ") + list;
+  if (distinct > 5) msg += ",... (" + std::to_string(distinct) + " distinct values)";
+  return msg;
+}
+
 // One pass over the data rows. `string_cols` are the columns known to be strings. Returns false
-// when a column that had stored numbers turned out to be a string column: `string_cols` is then
+// when a column that had stored values turned out to be a string column: `string_cols` is then
 // updated, and the pass must be repeated.
 bool csv_pass(const char* data, std::size_t size, const RecordReader& body, const std::string& source,
               const LoadOptions& options, const std::vector<std::string>& names, std::vector<bool>& string_cols,
@@ -411,6 +602,10 @@ bool csv_pass(const char* data, std::size_t size, const RecordReader& body, cons
     else
       cols[c].values.reserve(row_hint);
   }
+
+  // The extra missing-value spellings (LoadOptions::na_values).
+  const std::unordered_set<std::string_view> extra_na(options.na_values.begin(), options.na_values.end());
+  const bool any_extra_na = !extra_na.empty();
 
   RecordReader reader = body;  // positioned after the header
   bool retry = false;
@@ -454,39 +649,60 @@ bool csv_pass(const char* data, std::size_t size, const RecordReader& body, cons
       ColumnState& col = cols[c];
       std::string_view f = fields[c];
       if (!col.is_string) {
+        if (any_extra_na && extra_na.count(f)) {
+          col.values.push_back(kNaNd);
+          continue;
+        }
         double v;
         NumResult r = parse_number(f, v);
         if (r == NumResult::Ok) {
-          col.values.push_back(v);
-          col.has_number = true;
-          continue;
-        }
-        if (r == NumResult::Empty) {
-          col.values.push_back(kNaNd);
-          continue;
-        }
-        if (r == NumResult::OutOfRange) {
-          if (!col.range_line) {
-            col.range_line = line;
-            col.range_text = std::string(f);
+          if (v != v) {
+            // "nan" in any case: missing, in a time column too; "NAN" is a category in a string column.
+            col.values.push_back(kNaNd);
+            col.stored |= !is_default_na(f);
+            continue;
           }
+          if (!col.time) {
+            col.values.push_back(v);
+            col.stored = col.number = true;
+            continue;
+          }
+        } else if (r == NumResult::Empty) {
           col.values.push_back(kNaNd);
           continue;
+        } else if (r == NumResult::OutOfRange) {
+          if (!col.time) {
+            if (!col.range_line) {
+              col.range_line = line;
+              col.range_text = std::string(f);
+            }
+            col.values.push_back(kNaNd);
+            col.stored = col.number = true;
+            continue;
+          }
+        } else if (is_default_na(f)) {
+          col.values.push_back(kNaNd);
+          continue;
+        } else if (!col.number && parse_time(f, v)) {   // dates only where numbers fail
+          col.values.push_back(v);
+          col.stored = col.time = true;
+          continue;
         }
-        // Not a number: a string column from now on.
+        // Not a number, or a number among dates: a string column from now on.
         string_cols[c] = true;
         col.is_string = true;
-        if (col.has_number || col.range_line) {
-          retry = true;  // its numbers need their text back: parse again
+        if (col.stored) {
+          retry = true;  // its values need their text back: parse again
         } else {
           col.ids.reserve(row_hint);
           col.ids.assign(col.values.size(), kNoCode);
         }
         col.values = std::vector<double>();
         col.range_line = 0;
+        col.number = col.time = false;
       }
       if (retry) continue;  // this pass only checks the types now
-      if (f.empty()) {
+      if (is_default_na(f) || (any_extra_na && extra_na.count(f))) {
         col.ids.push_back(kNoCode);
         continue;
       }
@@ -505,6 +721,7 @@ bool csv_pass(const char* data, std::size_t size, const RecordReader& body, cons
       if (before(f.data(), data) || !before(f.data(), data + size)) f = owned.emplace_back(f);
       std::uint32_t id = std::uint32_t(col.names.size());
       col.names.push_back(f);
+      col.first_line.push_back(line);
       col.index.emplace(f, id);
       col.ids.push_back(id);
     }
@@ -527,6 +744,7 @@ bool csv_pass(const char* data, std::size_t size, const RecordReader& body, cons
     Column& out = table.columns[c];
     out.name = names[c];
     if (!col.is_string) {
+      out.time = col.time;
       set_values(out, col.values);
       col.values = std::vector<double>();
       continue;
@@ -544,8 +762,18 @@ bool csv_pass(const char* data, std::size_t size, const RecordReader& body, cons
       out.categories.emplace_back(col.names[order[r]]);
     }
     out.values.resize(col.ids.size());
-    for (std::size_t i = 0; i < col.ids.size(); ++i)
-      out.values[i] = col.ids[i] == kNoCode ? kNaN : rank[col.ids[i]];
+    std::vector<std::size_t> count(k);
+    for (std::size_t i = 0; i < col.ids.size(); ++i) {
+      const std::uint32_t id = col.ids[i];
+      if (id == kNoCode) {
+        out.values[i] = kNaN;
+      } else {
+        out.values[i] = rank[id];
+        ++count[id];
+      }
+    }
+    std::string warning = mostly_numeric_warning(col, count, source, column_label(names[c], c));
+    if (!warning.empty()) table.warnings.push_back(std::move(warning));
   }
   return true;
 }

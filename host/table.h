@@ -3,8 +3,10 @@
 // offsets from a per-column origin (double), so that a column's resolution follows its spread, not
 // its magnitude (Unix timestamps of one day keep whole seconds and better). NaN marks a missing
 // value. String columns become integer codes (stored as floats 0, 1, 2, ...) into a sorted dictionary.
+// CSV columns of ISO 8601 dates and date-times become time columns: seconds since the Unix epoch.
 #include <cstddef>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace amortile {
@@ -19,6 +21,9 @@ struct Column {
   // otherwise values[r] is the nearest float32 to the offset, 2^-24 of the spread or finer.
   double origin = 0.0;
   bool exact = true;
+  // A time column: a CSV column of ISO 8601 dates or date-times (parse_time), its values seconds
+  // since 1970-01-01T00:00:00Z (UTC, leap seconds not counted, as Unix time); never categorical.
+  bool time = false;
   bool categorical() const { return !categories.empty(); }
   double value(std::size_t r) const { return origin + (double)values[r]; }
 };
@@ -27,6 +32,10 @@ enum class BadRows { Error, Skip };
 
 struct LoadOptions {
   BadRows bad_rows = BadRows::Error;
+  // CSV fields that are missing values besides pandas' default spellings ("", "NA", "NaN", "null",
+  // "N/A", "#N/A", "None", ...; see host/table.cpp): compared with the field's whole text (after the
+  // quotes and the blanks around it are dropped), case-sensitively, in every column.
+  std::vector<std::string> na_values;
 };
 
 struct Table {
@@ -34,6 +43,10 @@ struct Table {
   std::size_t rows = 0;
   std::size_t skipped_rows = 0;   // rows dropped under BadRows::Skip
   std::string source;             // the path it was loaded from
+  // What the reader noticed but did not treat as an error, one sentence each, naming the file (a
+  // column of numbers but for a few strings, read as a string column: which, and how to read them
+  // as missing instead). Front ends show them.
+  std::vector<std::string> warnings;
 
   // Index of the named column; throws InputError naming the column, the file and the columns it has.
   std::size_t column_index(const std::string& name) const;
@@ -47,6 +60,13 @@ struct Table {
 double choose_origin(double lo, double hi);
 // Sets the column's origin, values and exact flag from values in double (NaN = missing).
 void set_values(Column& column, const std::vector<double>& values);
+
+// An ISO 8601 date or date-time in seconds since the Unix epoch (proleptic Gregorian calendar):
+// YYYY-MM-DD, optionally followed by 'T' or a space and hh:mm or hh:mm:ss, optionally with a
+// fraction of a second (.f, any number of digits) and then 'Z' or an offset +hh:mm / -hh:mm (no
+// offset: UTC). Years 0000-9999, months, days (leap years too), hours 00-23, minutes and seconds
+// 00-59 are checked. The whole text must match (no blanks); returns false otherwise.
+bool parse_time(std::string_view text, double& seconds);
 
 // Loads by extension: .csv, .csv.gz (also .gz), .npy. Throws InputError naming file, line and column.
 Table load_table(const std::string& path, const LoadOptions& options = {});

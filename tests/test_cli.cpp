@@ -298,6 +298,48 @@ TEST(CliAggregate, ASingleRowDrawsOnePointOrOnePolyline) {
   EXPECT_EQ(read_aggregate(scratch() / "none.npy"), std::vector<float>(1200, 0.0f));
 }
 
+// Dates on an axis and in --x-range, missing values spelled as words, and --na-values, end to end:
+// the aggregate counts exactly the rows the test computes from the text it wrote.
+TEST(CliData, DatesInRangesAndMissingWords) {
+  std::ofstream f(scratch() / "times.csv");
+  f << "when,v\n";
+  int expect = 0;
+  for (int h = 0; h < 96; ++h) {   // every 30 min from 2024-03-03T00:00Z, two days
+    const int s = h * 1800;
+    char when[40];
+    std::snprintf(when, sizeof when, "2024-03-%02dT%02d:%02d:00%s", 3 + s / 86400, s % 86400 / 3600, s % 3600 / 60,
+                  h % 2 ? "Z" : "+00:00");
+    std::string v = h % 7 == 0 ? "NA" : h == 20 ? "x" : std::to_string(h % 5);
+    if (h % 2 == 0 && h % 7 != 0) v = h == 40 ? "null" : v;
+    f << when << "," << v << "\n";
+    const bool missing = h % 7 == 0 || h == 20 || h == 40;
+    expect += !missing && s >= 6 * 3600 && s <= 12 * 3600;   // 06:00..12:00 inclusive
+  }
+  f.close();
+  const std::string view = "render --data times.csv --x when --y v --size 13x5 --y-range 0,4 "
+                           "--x-range 2024-03-03T06:00:00Z,2024-03-03T12:00:00Z --aggregate times.npy";
+  CliRun words = run_cli_bin(view);
+  EXPECT_EQ(words.code, 0) << words.err;
+  EXPECT_NE(words.err.find("column 'v' (2) is read as strings"), std::string::npos) << words.err;
+  EXPECT_NE(words.err.find("1 of its 81 values is not a number, the first 'x' on line 22"), std::string::npos)
+      << words.err;
+  EXPECT_NE(words.err.find("--na-values x"), std::string::npos) << words.err;
+  CliRun r = run_cli_bin(view + " --na-values x");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err.find("warning"), std::string::npos) << r.err;
+  const std::vector<float> agg = read_aggregate(scratch() / "times.npy");
+  double sum = 0;
+  for (float c : agg) sum += c;
+  EXPECT_EQ(sum, expect);
+  EXPECT_GT(expect, 5);
+  CliRun bad = run_cli_bin(view + " --na-values x,,y");
+  EXPECT_EQ(bad.code, 1);
+  EXPECT_NE(bad.err.find("--na-values 'x,,y' has an empty value"), std::string::npos) << bad.err;
+  CliRun notdate = run_cli_bin("render --data times.csv --x when --y v --x-range 2024-02-30,2024-03-04 --out out.png");
+  EXPECT_EQ(notdate.code, 1);
+  EXPECT_NE(notdate.err.find("--x-range '2024-02-30' is not a number"), std::string::npos) << notdate.err;
+}
+
 TEST(CliBatch, JobsShareOneProcessAndMatchSingleRenders) {
   {
     std::ofstream f(scratch() / "jobs.json");

@@ -11,8 +11,11 @@
 #include <algorithm>
 #include <bit>
 #include <cerrno>
+#include <charconv>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -418,6 +421,317 @@ TEST(TableCsv, HundredMegabyteLines) {
 TEST(TableCsv, UnknownColumn) {
   Table t = csv("a,b\n1,2\n", "cols.csv");
   expect_input_error([&] { t.column_index("z"); }, {"unknown column 'z' in cols.csv; it has: a, b"});
+}
+
+// ---------------------------------------------------------------------------------------------
+// Missing values spelled as words, warnings, dates
+
+const std::vector<std::string> kPandasNa = {"",     "#N/A", "#N/A N/A", "#NA", "-1.#IND", "-1.#QNAN", "-NaN",
+                                            "-nan", "1.#IND", "1.#QNAN", "<NA>", "N/A",   "NA",       "NULL",
+                                            "NaN",  "None", "n/a",    "nan",  "null"};
+
+TEST(TableCsv, PandasMissingSpellingsInNumericColumns) {
+  for (const std::string& na : kPandasNa) {
+    // Before, between and after numbers; quoted too.
+    Table t = csv("v,w\n" + na + ",0\n1.5,0\n" + na + ",0\n2,0\n\"" + na + "\",0\n");
+    const auto& v = t.column("v");
+    EXPECT_FALSE(v.categorical()) << "'" << na << "'";
+    EXPECT_FALSE(v.time);
+    ASSERT_EQ(v.values.size(), 5u);
+    EXPECT_TRUE(is_nan(v.values[0])) << na;
+    EXPECT_EQ(v.values[1], 1.5f) << na;
+    EXPECT_TRUE(is_nan(v.values[2])) << na;
+    EXPECT_EQ(v.values[3], 2.0f) << na;
+    EXPECT_TRUE(is_nan(v.values[4])) << na;
+    EXPECT_TRUE(t.warnings.empty());
+  }
+  // All of them in one column.
+  std::string text = "v\n";
+  for (const std::string& na : kPandasNa) text += (na.empty() ? "\"\"" : na) + "\n3\n";
+  Table t = csv(text);
+  const auto& v = t.column("v");
+  ASSERT_FALSE(v.categorical());
+  ASSERT_EQ(v.values.size(), 2 * kPandasNa.size());
+  for (std::size_t i = 0; i < kPandasNa.size(); ++i) {
+    EXPECT_TRUE(is_nan(v.values[2 * i])) << kPandasNa[i];
+    EXPECT_EQ(v.values[2 * i + 1], 3.0f);
+  }
+  // Case-sensitive as pandas: "Null" and "na" are text. "nan" in any case stays a number (NaN).
+  EXPECT_TRUE(csv("v\n1\nNull\n").column("v").categorical());
+  EXPECT_TRUE(csv("v\n1\nna\n").column("v").categorical());
+  EXPECT_FALSE(csv("v\n1\nNAN\nnAn\n").column("v").categorical());
+}
+
+TEST(TableCsv, PandasMissingSpellingsInStringColumns) {
+  for (const std::string& na : kPandasNa) {
+    Table t = csv("s,w\n" + na + ",0\nb,0\n" + na + ",0\na,0\n");
+    const auto& s = t.column("s");
+    ASSERT_TRUE(s.categorical()) << na;
+    EXPECT_EQ(s.categories, (std::vector<std::string>{"a", "b"})) << na;  // no category for it
+    EXPECT_TRUE(is_nan(s.values[0])) << na;
+    EXPECT_EQ(s.values[1], 1.0f);
+    EXPECT_TRUE(is_nan(s.values[2])) << na;
+    EXPECT_EQ(s.values[3], 0.0f);
+  }
+  // After numbers (the column is parsed again as strings): still missing, and the numbers' text back.
+  Table t = csv("s\n1\nNA\nx\nnull\n2.0\n");
+  const auto& s = t.column("s");
+  EXPECT_EQ(s.categories, (std::vector<std::string>{"1", "2.0", "x"}));
+  ASSERT_EQ(s.values.size(), 5u);
+  EXPECT_EQ(s.values[0], 0.0f);
+  EXPECT_TRUE(is_nan(s.values[1]));
+  EXPECT_EQ(s.values[2], 2.0f);
+  EXPECT_TRUE(is_nan(s.values[3]));
+  EXPECT_EQ(s.values[4], 1.0f);
+  // Other cases of the words are categories; so is "NAN" (only "nan", "NaN", "-nan", "-NaN" are missing).
+  Table c = csv("s\nx\nNAN\nNull\nnan\nNA\n");
+  EXPECT_EQ(c.column("s").categories, (std::vector<std::string>{"NAN", "Null", "x"}));
+  // "NAN" read first as a number (NaN) comes back as text when the column turns out to hold strings.
+  Table late = csv("s\nNAN\nx\n");
+  EXPECT_EQ(late.column("s").categories, (std::vector<std::string>{"NAN", "x"}));
+}
+
+TEST(TableCsv, ExtraNaValues) {
+  LoadOptions o;
+  o.na_values = {"-999", "missing", "?"};
+  Table t = csv("v,s\n1,a\n-999,?\nmissing,b\n\"?\",missing\n-999.0,NA\n2,-999\n", "t.csv", o);
+  const auto& v = t.column("v");
+  ASSERT_FALSE(v.categorical());
+  ASSERT_EQ(v.values.size(), 6u);
+  EXPECT_EQ(v.values[0], 1.0f);
+  EXPECT_TRUE(is_nan(v.values[1]));  // a number, matched by its text
+  EXPECT_TRUE(is_nan(v.values[2]));
+  EXPECT_TRUE(is_nan(v.values[3]));  // quoted
+  EXPECT_EQ(v.values[4], -999.0f);   // another text of the same number is not matched
+  EXPECT_EQ(v.values[5], 2.0f);
+  const auto& s = t.column("s");
+  EXPECT_EQ(s.categories, (std::vector<std::string>{"a", "b"}));  // "?", "missing", "NA", "-999": missing
+  for (std::size_t r : {1u, 3u, 4u, 5u}) EXPECT_TRUE(is_nan(s.values[r])) << r;
+  EXPECT_TRUE(t.warnings.empty());
+  // Without them, the same file has string columns.
+  EXPECT_TRUE(csv("v\n1\nmissing\n").column("v").categorical());
+}
+
+std::string numbers_with(std::size_t numbers, std::size_t words, const std::string& word, std::size_t every) {
+  std::string text = "id,v\n";
+  std::size_t w = 0;
+  for (std::size_t i = 0; i < numbers + words; ++i) {
+    const bool is_word = w < words && i % every == every - 1;
+    text += std::to_string(i) + "," + (is_word ? word : std::to_string(i * 3 % 1000)) + "\n";
+    w += is_word;
+  }
+  return text;
+}
+
+TEST(TableCsv, MostlyNumericColumnWarns) {
+  // 1000 numbers and 3 'x', at rows 299, 599 and 899 (0-based), on lines 301, 601 and 901.
+  Table t = csv(numbers_with(1000, 3, "x", 300), "mostly.csv");
+  const auto& v = t.column("v");
+  ASSERT_TRUE(v.categorical());  // kept as strings: nothing dropped
+  EXPECT_EQ(v.values.size(), 1003u);
+  EXPECT_FALSE(t.column("id").categorical());
+  ASSERT_EQ(t.warnings.size(), 1u);
+  const std::string& w = t.warnings[0];
+  for (const char* part : {"mostly.csv", "column 'v' (2)", "3 of its 1003 values are not numbers",
+                           "the first 'x' on line 301", "--na-values x"})
+    EXPECT_NE(w.find(part), std::string::npos) << "'" << part << "' not in: " << w;
+  // As the warning says: with --na-values x it is a numeric column, no warning.
+  LoadOptions o;
+  o.na_values = {"x"};
+  Table fixed = csv(numbers_with(1000, 3, "x", 300), "mostly.csv", o);
+  EXPECT_FALSE(fixed.column("v").categorical());
+  EXPECT_TRUE(is_nan(fixed.column("v").values[299]));
+  EXPECT_TRUE(fixed.warnings.empty());
+
+  // Several distinct words, the first one first.
+  Table two = csv("v\n1\n2\nfoo\n3\nbar\nfoo\n4\n5\n");
+  ASSERT_EQ(two.warnings.size(), 1u);
+  EXPECT_NE(two.warnings[0].find("3 of its 8 values"), std::string::npos) << two.warnings[0];
+  EXPECT_NE(two.warnings[0].find("the first 'foo' on line 4"), std::string::npos) << two.warnings[0];
+  EXPECT_NE(two.warnings[0].find("--na-values foo,bar"), std::string::npos) << two.warnings[0];
+}
+
+TEST(TableCsv, MostlyNumericWarningRule) {
+  // At most 10 such fields, or at most 1% of the non-missing ones; and fewer than the numbers.
+  EXPECT_EQ(csv(numbers_with(1000, 10, "x", 50)).warnings.size(), 1u);
+  EXPECT_EQ(csv(numbers_with(1000, 11, "x", 50)).warnings.size(), 0u);    // 11 > 10 and > 1% of 1011
+  EXPECT_EQ(csv(numbers_with(2000, 20, "x", 50)).warnings.size(), 1u);    // 20 = 1% of 2020 (floor)
+  EXPECT_EQ(csv(numbers_with(2000, 21, "x", 50)).warnings.size(), 0u);
+  EXPECT_EQ(csv("v\n1\nx\ny\n").warnings.size(), 0u);                      // not fewer than the numbers
+  EXPECT_EQ(csv("v\n1\n2\nx\n").warnings.size(), 1u);
+  // A column of words never warns; nor does one of words with a few numbers.
+  EXPECT_TRUE(csv("city\nparis\n1\nberlin\n").warnings.empty());
+  // Missing values do not count.
+  EXPECT_EQ(csv("v\n1\nNA\n\nnull\nx\n2\n").warnings.size(), 1u);
+  // Dates but for a few words: the same warning, about dates.
+  Table d = csv("t\n2024-03-01\n2024-03-02\n2024-03-03\nsoon\n", "d.csv");
+  ASSERT_TRUE(d.column("t").categorical());
+  ASSERT_EQ(d.warnings.size(), 1u);
+  EXPECT_NE(d.warnings[0].find("1 of its 4 values is not a date, the first 'soon' on line 5"), std::string::npos)
+      << d.warnings[0];
+  // Flights: its string columns are real ones.
+  Table f = amortile::load_table(AMORTILE_SOURCE_DIR "/data/flights-100k.csv");
+  EXPECT_TRUE(f.warnings.empty());
+}
+
+TEST(TableTime, ParseTimeEpochSeconds) {
+  auto t = [](const char* text) {
+    double s = std::numeric_limits<double>::quiet_NaN();
+    EXPECT_TRUE(amortile::parse_time(text, s)) << text;
+    return s;
+  };
+  EXPECT_EQ(t("1970-01-01"), 0.0);
+  EXPECT_EQ(t("1970-01-02"), 86400.0);
+  EXPECT_EQ(t("2000-03-01"), 951868800.0);
+  EXPECT_EQ(t("2024-02-29T12:30:00Z"), 1709209800.0);
+  EXPECT_EQ(t("2024-02-29T12:30:00"), 1709209800.0);          // no offset: UTC
+  EXPECT_EQ(t("2024-02-29 12:30:00"), 1709209800.0);
+  EXPECT_EQ(t("2024-02-29t12:30:00z"), 1709209800.0);
+  EXPECT_EQ(t("2024-02-29T12:30"), 1709209800.0);             // no seconds
+  EXPECT_EQ(t("2024-02-29T12:30:00+02:00"), 1709209800.0 - 7200);
+  EXPECT_EQ(t("2024-02-29T12:30:00-05:30"), 1709209800.0 + 19800);
+  EXPECT_EQ(t("2024-02-29T12:30+02:00"), 1709209800.0 - 7200);
+  EXPECT_EQ(t("2024-02-29T00:30:00+01:00"), 1709164800.0 - 1800);   // the day before in UTC
+  EXPECT_EQ(t("2024-03-01"), 1709251200.0);
+  EXPECT_EQ(t("2024-03-01T12:30:00.5Z"), 1709296200.5);
+  EXPECT_DOUBLE_EQ(t("2024-03-01T12:30:00.123456"), 1709296200.123456);
+  EXPECT_DOUBLE_EQ(t("2024-03-01T12:30:00.123456789012345678901+02:00"), 1709289000.123456789);
+  EXPECT_EQ(t("1970-01-01T00:00:00.000001"), 1e-6);
+  // Before 1970.
+  EXPECT_EQ(t("1969-12-31T23:59:59"), -1.0);
+  EXPECT_EQ(t("1969-12-31T23:59:59.75"), -0.25);
+  EXPECT_EQ(t("1969-07-20T20:17:40Z"), -14182940.0);
+  EXPECT_EQ(t("1900-01-01"), -2208988800.0);
+  EXPECT_EQ(t("0001-01-01"), -62135596800.0);
+  EXPECT_EQ(t("9999-12-31T23:59:59"), 253402300799.0);
+  // Leap years of the Gregorian calendar.
+  EXPECT_EQ(t("2000-02-29"), 951782400.0);
+  EXPECT_EQ(t("2024-12-31"), 1735603200.0);
+}
+
+TEST(TableTime, ParseTimeRejects) {
+  for (const char* bad :
+       {"", "2024", "2024-3-1", "2024-03-1", "2024/03/01", "20240301", "+2024-03-01", " 2024-03-01", "2024-03-01 ",
+        "2024-03-01x", "2024-03-01Z", "2024-03-01T", "2024-03-01T12", "2024-03-01T1:30", "2024-03-01T25:00",
+        "2024-03-01T24:00", "2024-03-01T12:60", "2024-03-01T12:30:60", "2024-03-01T12:30:5", "2024-03-01T12:30:00.",
+        "2024-03-01T12:30:00.5.5", "2024-03-01T12:30:00Zx", "2024-03-01T12:30:00+02", "2024-03-01T12:30:00+0200",
+        "2024-03-01T12:30:00+24:00", "2024-03-01T12:30:00+02:60", "2024-03-01T12:30:00 Z", "2024-03-01T12.5",
+        "2024-13-01", "2024-00-10", "2024-01-00", "2024-01-32", "2024-02-30", "2023-02-29", "1900-02-29",
+        "2024-04-31", "2024-03-01T12:30:00abc"}) {
+    double s = 42;
+    EXPECT_FALSE(amortile::parse_time(bad, s)) << "'" << bad << "'";
+    EXPECT_EQ(s, 42) << bad;
+  }
+}
+
+TEST(TableTime, DateColumnsAreTimeColumns) {
+  Table t = csv("when,n\n2024-02-29T12:30:00Z,1\n,2\nNA,3\n2024-02-29T12:30:00+02:00,4\n2024-02-29,5\nnan,6\n");
+  const auto& w = t.column("when");
+  EXPECT_FALSE(w.categorical());
+  EXPECT_TRUE(w.time);
+  EXPECT_FALSE(t.column("n").time);
+  ASSERT_EQ(w.values.size(), 6u);
+  EXPECT_EQ(w.value(0), 1709209800.0);
+  EXPECT_TRUE(is_nan(w.values[1]));
+  EXPECT_TRUE(is_nan(w.values[2]));
+  EXPECT_EQ(w.value(3), 1709209800.0 - 7200);
+  EXPECT_EQ(w.value(4), 1709164800.0);
+  EXPECT_TRUE(is_nan(w.values[5]));
+  EXPECT_TRUE(w.exact);
+  EXPECT_TRUE(t.warnings.empty());
+  // Before 1970, and far apart (offsets not exact, the nearest float32 then).
+  Table old = csv("d\n1969-12-31T23:59:59\n1900-01-01\n");
+  EXPECT_TRUE(old.column("d").time);
+  EXPECT_NEAR(old.column("d").value(0), -1.0, 1e-7 * 2208988800.0);
+  EXPECT_NEAR(old.column("d").value(1), -2208988800.0, 1e-7 * 2208988800.0);
+}
+
+TEST(TableTime, InvalidOrMixedDatesAreStrings) {
+  Table t = csv("d\n2024-02-28\n2024-02-30\n2024-03-01\n");   // no 30 February
+  const auto& d = t.column("d");
+  ASSERT_TRUE(d.categorical());
+  EXPECT_FALSE(d.time);
+  EXPECT_EQ(d.categories, (std::vector<std::string>{"2024-02-28", "2024-02-30", "2024-03-01"}));
+  // Numbers and dates together: strings, whichever comes first.
+  for (const char* text : {"m\n1\n2024-03-01\n", "m\n2024-03-01\n1\n", "m\n2024-03-01\n1e50\n", "m\n2024-03-01\ninf\n"}) {
+    Table m = csv(text);
+    EXPECT_TRUE(m.column("m").categorical()) << text;
+    EXPECT_FALSE(m.column("m").time) << text;
+    EXPECT_EQ(m.column("m").categories.size(), 2u) << text;
+  }
+}
+
+TEST(TableTime, TimeColumnKeepsWholeSeconds) {
+  // Random times in whole seconds over six months of 2024, written out through std::chrono (not the
+  // parser's arithmetic): every value comes back exactly, though float32 holds only 2^24.
+  namespace ch = std::chrono;
+  const double jan1 = 1704067200.0;  // 2024-01-01T00:00:00Z
+  std::mt19937 rng(7);
+  std::vector<double> expect;
+  std::string text = "t\n";
+  for (int i = 0; i < 2000; ++i) {
+    const long long s = (long long)(rng() % (182u * 86400u));
+    const ch::sys_seconds when{ch::seconds{(long long)jan1 + s}};
+    const ch::sys_days day = ch::floor<ch::days>(when);
+    const ch::year_month_day ymd{day};
+    const ch::hh_mm_ss hms{when - day};
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%04d-%02u-%02u%c%02d:%02d:%02d%s\n", int(ymd.year()), unsigned(ymd.month()),
+                  unsigned(ymd.day()), i % 2 ? 'T' : ' ', int(hms.hours().count()), int(hms.minutes().count()),
+                  int(hms.seconds().count()), i % 3 ? "Z" : "");
+    text += buf;
+    expect.push_back(jan1 + double(s));
+  }
+  Table t = csv(text);
+  const auto& c = t.column("t");
+  ASSERT_TRUE(c.time);
+  EXPECT_TRUE(c.exact);
+  EXPECT_NE(c.origin, 0.0);
+  for (std::size_t r = 0; r < expect.size(); ++r) ASSERT_EQ(c.value(r), expect[r]) << r;
+
+  // Dates alone over the whole year (whole days) are exact too.
+  std::string days = "d\n";
+  std::vector<double> day_expect;
+  for (int k = 0; k < 366; k += 5) {
+    const ch::year_month_day ymd{ch::sys_days{ch::days{19723 + k}}};   // 19723: 2024-01-01
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%04d-%02u-%02u\n", int(ymd.year()), unsigned(ymd.month()), unsigned(ymd.day()));
+    days += buf;
+    day_expect.push_back(jan1 + 86400.0 * k);
+  }
+  Table d = csv(days);
+  ASSERT_TRUE(d.column("d").time);
+  EXPECT_TRUE(d.column("d").exact);
+  for (std::size_t r = 0; r < day_expect.size(); ++r) EXPECT_EQ(d.column("d").value(r), day_expect[r]) << r;
+}
+
+TEST(TableCsv, NumberFastPathMatchesFromChars) {
+  // Plain decimals of up to 15 digits take a fast path: the same double as std::from_chars.
+  std::mt19937_64 rng(3);
+  std::vector<std::string> texts = {"-0", "+5", "0", "007", "1.", ".5", "-.5", "123456789012345", "1234567890123456",
+                                    "0.000000000000001", "9.99999999999999", "-999999999999999", "+0.1"};
+  for (int i = 0; i < 5000; ++i) {
+    std::string s = i % 2 ? "-" : "";
+    const int digits = 1 + int(rng() % 17), point = int(rng() % (digits + 1));
+    for (int d = 0; d < digits; ++d) {
+      if (d == point && d) s += '.';
+      s += char('0' + rng() % 10);
+    }
+    texts.push_back(s);
+  }
+  std::string text = "v\n";
+  for (const std::string& s : texts) text += s + "\n";
+  Table t = csv(text);
+  const auto& v = t.column("v");
+  ASSERT_FALSE(v.categorical());
+  ASSERT_EQ(v.values.size(), texts.size());
+  EXPECT_EQ(v.origin, 0.0);
+  for (std::size_t r = 0; r < texts.size(); ++r) {
+    const char* b = texts[r].data() + (texts[r][0] == '+');
+    double ref = 0;
+    std::from_chars(b, texts[r].data() + texts[r].size(), ref);
+    EXPECT_EQ(std::bit_cast<std::uint32_t>(v.values[r]), std::bit_cast<std::uint32_t>(float(ref))) << texts[r];
+  }
 }
 
 // ---------------------------------------------------------------------------------------------
