@@ -58,14 +58,28 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
     scene_camera_ = camera;
     have_scene_ = true;
   }
+  // Buckets are sorted for one zoom. While the zoom changes from frame to frame a sort would serve
+  // that frame only and cost more than the frame drawn from the table's rows (bench_amort --zoom), so
+  // such frames read the rows, and the sort waits until the zoom has held for one frame.
+  const bool settled = eager_sort_ || (frame_ > 0 && camera.zoom == prev_camera_.zoom);
   // Level 1 reads every point anyway: buckets pay only from a = 2 on.
   bool bucketed = false;
-  if (bucket_points_ && shape.ax * shape.ay > 1 && scene_.primitive == Scene::Primitive::Points && scene_.size == 1.0f)
-    bucketed = buckets_.serves(camera, shape) || buckets_.build(table_, scene_, camera, shape);
+  if (bucket_points_ && shape.ax * shape.ay > 1 && scene_.primitive == Scene::Primitive::Points && scene_.size == 1.0f) {
+    bucketed = buckets_.serves(camera, shape);
+    if (!bucketed && settled) {
+      bucketed = buckets_.build(table_, scene_, camera, shape);
+      ++sorts_;
+    }
+  }
   bool segs = false;
   // Sorted segments pay at level 1 too (bench_amort: the native frame from them is the faster).
-  if (bucket_points_ && scene_.primitive == Scene::Primitive::Lines && scene_.size == 0.0f)
-    segs = segments_.serves(camera) || segments_.build(table_, scene_, camera);
+  if (bucket_points_ && scene_.primitive == Scene::Primitive::Lines && scene_.size == 0.0f) {
+    segs = segments_.serves(camera);
+    if (!segs && settled) {
+      segs = segments_.build(table_, scene_, camera);
+      ++sorts_;
+    }
+  }
   const cl::Buffer& u = bucketed ? buckets_.render(raster_, camera, lat)
                         : segs   ? segments_.render(raster_, scene_, camera, lat)
                                  : raster_.render_device(table_, scene_, lat);

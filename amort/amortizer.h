@@ -50,6 +50,11 @@ class Amortizer {
 
   int width() const { return width_; }
   int height() const { return height_; }
+  // How many times point or segment buckets were sorted (once per settled zoom and level shape).
+  long sorts() const { return sorts_; }
+  // Sort at every new zoom, even while the zoom keeps changing (the behaviour before sorts waited
+  // for a settled zoom; for benchmarks).
+  void set_eager_sort(bool eager) { eager_sort_ = eager; }
 
  private:
   Runtime& rt_;
@@ -83,6 +88,8 @@ class Amortizer {
   Camera scene_camera_;
   bool have_scene_ = false;
   bool bucket_points_;
+  bool eager_sort_ = false;
+  long sorts_ = 0;
   PointBuckets buckets_;
   SegmentBuckets segments_;
 };

@@ -12,7 +12,7 @@ struct BucketParams {
   RasterParams raster;
   at_int bias, pad0, pad1, pad2;
 };
-static_assert(sizeof(BucketParams) == 84, "BucketParams layout");
+static_assert(sizeof(BucketParams) == 92, "BucketParams layout");
 
 bool whole(double v) { return v == std::floor(v); }
 

@@ -6,13 +6,19 @@
 // Each plot first warms up (kernel builds and PoCL's first launch per work-group size are one-time
 // costs of a process), untimed. Also reported: the one-time sort of a zoom level (segment buckets
 // for width-0 lines, point buckets per level shape for points), which a zoom pays again.
+// --zoom F instead times a continuous zoom: per plot and level, a cycle still, 30 frames zoomed by F
+// per frame about the centre, then a cycle still again, frame by frame interleaved between the
+// amortizer (its sorts wait for a settled zoom) and one that sorts at every zoom (the behaviour
+// before), beside native frames from the rows at the zoomed views; medians per phase.
 //   bench_amort [--data PATH] [--plots pcp,splom] [--sizes 1920x1080] [--levels 2,4,8]
-//               [--modes isotropic,horizontal,vertical] [--cycles N] [--pan 0,0] [--out bench_amort.json]
+//               [--modes isotropic,horizontal,vertical] [--cycles N] [--pan 0,0] [--zoom 1.02]
+//               [--out bench_amort.json]
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -30,10 +36,10 @@ using bench::split;
 int main(int argc, char** argv) {
   std::string data = AMORTILE_SOURCE_DIR "/data/flights-3m.csv.gz", out = "bench_amort.json";
   std::string plots = "pcp,splom", sizes = "1920x1080", levels = "2,4,8", modes = "isotropic";
-  std::string cycles_s = "4", pan_s = "0,0";
+  std::string cycles_s = "4", pan_s = "0,0", zoom_s = "";
   if (!bench::parse_options(argc, argv, {{"--data", &data}, {"--plots", &plots}, {"--sizes", &sizes}, {"--levels", &levels},
                                          {"--modes", &modes}, {"--cycles", &cycles_s}, {"--pan", &pan_s},
-                                         {"--out", &out}}))
+                                         {"--zoom", &zoom_s}, {"--out", &out}}))
     return 1;
   const int cycles = std::stoi(cycles_s);
   const auto pan_v = split(pan_s);
@@ -60,6 +66,43 @@ int main(int argc, char** argv) {
         for (int f = 0; f < 6; ++f) warm.render(c, 2, Mode::Isotropic);
         c.pan(1, 1);
         warm.render(c, 2, Mode::Isotropic);
+      }
+      if (!zoom_s.empty()) {
+        const double zf = std::stod(zoom_s);
+        for (auto& ls : split(levels)) {
+          const int a = std::stoi(ls);
+          Amortizer lazy(rt, pass, dt, scenes), eager(rt, pass, dt, scenes);
+          eager.set_eager_sort(true);
+          std::map<std::string, std::vector<double>> t;   // phase/variant -> frame ms
+          Camera cam;
+          auto frame = [&](const std::string& phase) {
+            t[phase + "/lazy"].push_back(lazy.render(cam, a, Mode::Isotropic).total_ms);
+            t[phase + "/eager"].push_back(eager.render(cam, a, Mode::Isotropic).total_ms);
+          };
+          for (int f = 0; f < 2 * a * a; ++f) frame(f < a * a ? "warm" : "still");
+          for (int f = 0; f < 30; ++f) {
+            cam.zoom_about(zf, W / 2.0, H / 2.0);
+            frame("zooming");
+            if (f % 10 == 5) {
+              const auto t0 = Clock::now();
+              pass.render(dt, scenes.build(cam), native_lattice(W, H));
+              t["zooming/native"].push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+            }
+          }
+          for (int f = 0; f < a * a; ++f) frame("after");
+          nlohmann::json j = {{"device", rt.device_label()}, {"plot", plot}, {"width", W}, {"height", H},
+                              {"level", a}, {"zoom_per_frame", zf}, {"sorts", lazy.sorts()},
+                              {"eager_sorts", eager.sorts()}};
+          for (auto& [k, v] : t) j[k + "_median_ms"] = bench::median(v);
+          results.push_back(j);
+          std::printf("%-6s %-10s a=%d zoom %.3f/frame: still %.1f | zooming %.1f (sorting every zoom %.1f; native "
+                      "from rows %.1f) | after %.1f (sorting every zoom %.1f) ms; sorts %ld (every zoom %ld)\n",
+                      plot.c_str(), sz.c_str(), a, zf, bench::median(t["still/lazy"]), bench::median(t["zooming/lazy"]),
+                      bench::median(t["zooming/eager"]), bench::median(t["zooming/native"]),
+                      bench::median(t["after/lazy"]), bench::median(t["after/eager"]), lazy.sorts(), eager.sorts());
+          std::fflush(stdout);
+        }
+        continue;
       }
       for (auto& ls : split(levels))
         for (auto& ms : split(modes)) {

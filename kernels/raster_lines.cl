@@ -175,8 +175,10 @@ static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, in
 
 // Anti-aliased segment: visit the lattice samples along the major axis, and on each only the span
 // of the minor axis that the segment (widened by its reach) can touch there.
+// Coordinates relative to the anchor (ax, ay) (at_coord); the loops run over image pixels.
 static inline void at_aa_segment(float ua, float va, float ub, float vb, float w, int has_prev,
-                                 int has_next, float nx, float ny, const Lattice lat, __global uint* img) {
+                                 int has_next, float nx, float ny, const Lattice lat, int ax, int ay,
+                                 __global uint* img) {
   const float reach = 0.5f * ((w < 1.0f ? 1.0f : w) + 1.0f) + 1.0f;
   const int transposed = fabs(vb - va) > fabs(ub - ua);
   // Major axis coordinates (a), minor (b).
@@ -186,22 +188,23 @@ static inline void at_aa_segment(float ua, float va, float ub, float vb, float w
   const int Hb = transposed ? lat.native_w : lat.native_h;
   const int sa = transposed ? lat.stride_y : lat.stride_x, pa = transposed ? lat.phase_y : lat.phase_x;
   const int sb = transposed ? lat.stride_x : lat.stride_y, pb = transposed ? lat.phase_x : lat.phase_y;
+  const int oa = transposed ? ay : ax, ob = transposed ? ax : ay;
   const float da = a1 - a0;
-  int alo = max((int)floor(fmin(a0, a1) - reach), 0);
-  int ahi = min((int)floor(fmax(a0, a1) + reach), Wa - 1);
+  int alo = max((int)floor(fmin(a0, a1) - reach) + oa, 0);
+  int ahi = min((int)floor(fmax(a0, a1) + reach) + oa, Wa - 1);
   for (int a = at_first_on_lattice(alo, pa, sa); a <= ahi; a += sa) {
-    float c = (float)a + 0.5f;
+    float c = (float)(a - oa) + 0.5f;
     float t0 = 0.0f, t1 = 1.0f;
     if (da != 0.0f) {
       t0 = at_clamp01((c - reach - a0) / da);
       t1 = at_clamp01((c + reach - a0) / da);
     }
     float bb0 = b0 + t0 * (b1 - b0), bb1 = b0 + t1 * (b1 - b0);
-    int blo = max((int)floor(fmin(bb0, bb1) - reach), 0);
-    int bhi = min((int)floor(fmax(bb0, bb1) + reach), Hb - 1);
+    int blo = max((int)floor(fmin(bb0, bb1) - reach) + ob, 0);
+    int bhi = min((int)floor(fmax(bb0, bb1) + reach) + ob, Hb - 1);
     for (int b = at_first_on_lattice(blo, pb, sb); b <= bhi; b += sb) {
       int x = transposed ? b : a, y = transposed ? a : b;
-      uint wt = at_line_weight(ua, va, ub, vb, w, has_prev, has_next, nx, ny, x, y);
+      uint wt = at_line_weight(ua, va, ub, vb, w, has_prev, has_next, nx, ny, x - ax, y - ay);
       if (wt) AT_ADD(img, ((y - lat.phase_y) / lat.stride_y) * lat.low_w + (x - lat.phase_x) / lat.stride_x, wt);
     }
   }
@@ -322,11 +325,11 @@ __kernel void raster_lines(__global const float* table, __global const PcpAxis* 
           if (at_cell(ynext, edges, vn) >= 0) {
             has_next = 1;
             nx = axes[k + 2].x_u;
-            ny = at_coord(ynext, vn);
+            ny = at_coord(ynext, vn, p.anchor_y);
           }
         }
-        at_aa_segment(A0.x_u, at_coord(A0.y, v0), A1.x_u, at_coord(A1.y, v1), p.size, skip, has_next, nx, ny,
-                      lat, img);
+        at_aa_segment(A0.x_u, at_coord(A0.y, v0, p.anchor_y), A1.x_u, at_coord(A1.y, v1, p.anchor_y), p.size, skip,
+                      has_next, nx, ny, lat, p.anchor_x, p.anchor_y, img);
       }
     }
   }

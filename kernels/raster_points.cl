@@ -91,12 +91,13 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
         if (p.cat_column >= 0 && cat[r] != p.cat_code) continue;
         float xv = xs[r], yv = ys[r];
         if (at_cell(mx, edges, xv) < 0 || at_cell(my, edges, yv) < 0) continue;
-        float u = at_coord(mx, xv), v = at_coord(my, yv);
-        int x0 = max((int)floor(u - reach), 0), x1 = min((int)floor(u + reach), lat.native_w - 1);
-        int y0 = max((int)floor(v - reach), 0), y1 = min((int)floor(v + reach), lat.native_h - 1);
+        // u, v relative to the anchor; x, y image pixels.
+        float u = at_coord(mx, xv, p.anchor_x), v = at_coord(my, yv, p.anchor_y);
+        int x0 = max((int)floor(u - reach) + p.anchor_x, 0), x1 = min((int)floor(u + reach) + p.anchor_x, lat.native_w - 1);
+        int y0 = max((int)floor(v - reach) + p.anchor_y, 0), y1 = min((int)floor(v + reach) + p.anchor_y, lat.native_h - 1);
         for (int y = at_first_on_lattice(y0, lat.phase_y, lat.stride_y); y <= y1; y += lat.stride_y) {
           for (int x = at_first_on_lattice(x0, lat.phase_x, lat.stride_x); x <= x1; x += lat.stride_x) {
-            uint w = at_disc_weight(u, v, p.size, x, y);
+            uint w = at_disc_weight(u, v, p.size, x - p.anchor_x, y - p.anchor_y);
             if (w) AT_ADD(img, ((y - lat.phase_y) / lat.stride_y) * lat.low_w + (x - lat.phase_x) / lat.stride_x, w);
           }
         }

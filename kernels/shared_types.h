@@ -59,7 +59,7 @@ typedef struct {
 typedef struct {
   AxisMap y;
   at_int x_pix;          // image column of the axis (aliased lines)
-  at_float x_u;          // continuous x of the axis (anti-aliased lines)
+  at_float x_u;          // continuous x of the axis relative to Scene::anchor_x (anti-aliased lines)
   at_int pad0, pad1;
 } PcpAxis;
 
@@ -83,6 +83,7 @@ typedef struct {
   at_float cat_code;
   at_int walk_span;              // lines: dy entries per axis pair in the walk table (0: none)
   at_int hit_lists;              // lines: 1 when the frame's hit lists (raster/line_walk.h) are set
+  at_int anchor_x, anchor_y;     // Scene::anchor_*: anti-aliased footprints are evaluated relative to it
 } RasterParams;
 
 // One reconstruction (paper eq. 6) at native resolution. Pixel coordinates are continuous image
@@ -142,10 +143,13 @@ AT_INLINE at_int at_cell_base(AxisMap m) { return m.flip ? m.pix0 + m.ncells - 1
 AT_INLINE at_int at_cell_step(AxisMap m) { return m.flip ? -1 : 1; }
 AT_INLINE at_int at_cell_pixel(AxisMap m, at_int cell) { return at_cell_base(m) + at_cell_step(m) * cell; }
 
-// Continuous image coordinate of value v (pixel p spans [p, p + 1), its centre is p + 0.5).
-AT_INLINE at_float at_coord(AxisMap m, at_float v) {
+// Continuous image coordinate of value v (pixel p spans [p, p + 1), its centre is p + 0.5), relative
+// to the whole pixel `anchor` (Scene::anchor_*). A pan by whole pixels moves pix0 and the anchor
+// alike, so pix0 - anchor, and with it every float of a footprint evaluated in these coordinates
+// (at_disc_weight, at_line_weight at x - anchor_x, y - anchor_y), stays the same.
+AT_INLINE at_float at_coord(AxisMap m, at_float v, at_int anchor) {
   at_float t = (v - m.lo) * m.scale;
-  return m.flip ? (at_float)(m.pix0 + m.ncells) - t : (at_float)m.pix0 + t;
+  return m.flip ? (at_float)(m.pix0 + m.ncells - anchor) - t : (at_float)(m.pix0 - anchor) + t;
 }
 
 AT_INLINE at_float at_clamp01(at_float x) { return x < 0.0f ? 0.0f : (x > 1.0f ? 1.0f : x); }
@@ -376,7 +380,7 @@ static_assert(sizeof(AxisMap) == 32, "AxisMap layout must match kernels/shared_t
 static_assert(sizeof(PanelDesc) == 8, "PanelDesc layout");
 static_assert(sizeof(PcpAxis) == 48, "PcpAxis layout");
 static_assert(sizeof(Lattice) == 32, "Lattice layout");
-static_assert(sizeof(RasterParams) == 68, "RasterParams layout");
+static_assert(sizeof(RasterParams) == 76, "RasterParams layout");
 static_assert(sizeof(AtHitHead) == 8, "AtHitHead layout");
 static_assert(sizeof(ReconParams) == 96, "ReconParams layout");
 static_assert(sizeof(AtLineWalk) == 40, "AtLineWalk layout");

@@ -237,6 +237,9 @@ Scene SceneBuilder::build(const Camera& cam) const {
   Scene s;
   s.width = spec.width;
   s.height = spec.height;
+  auto anchor = [](double off) { return std::abs(off) < 1e9 ? (int)std::floor(off) : 0; };   // else through() refuses
+  s.anchor_x = anchor(cam.off_x);
+  s.anchor_y = anchor(cam.off_y);
   auto too_small = [&](const std::string& what) {
     return InputError("--size " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
                       " leaves no room for " + what + " with --margin " + std::to_string(margin) +
@@ -286,7 +289,7 @@ Scene SceneBuilder::build(const Camera& cam) const {
       int x = (int)((long long)k * w / (d - 1));
       if (x > w - 1) x = w - 1;
       a.x_pix = (int)std::floor(cam.zoom * (margin + x + 0.5) + cam.off_x);
-      a.x_u = (float)a.x_pix + 0.5f;
+      a.x_u = (float)(a.x_pix - s.anchor_x) + 0.5f;
       s.axes.push_back(a);
     }
   }

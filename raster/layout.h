@@ -35,6 +35,10 @@ struct Scene {
   std::vector<float> edges;           // every axis map's ncells + 1 exact edges
   std::vector<PanelDesc> panels;      // points
   std::vector<PcpAxis> axes;          // lines
+  // A whole pixel that moves with the camera's whole-pixel pans (floor of its offset): anti-aliased
+  // footprints are evaluated in coordinates relative to it, so that such a pan changes no float in
+  // them (kernels/shared_types.h at_coord).
+  int anchor_x = 0, anchor_y = 0;
 };
 
 // The camera: screen = zoom * base + offset, per axis, base being the pixel coordinates of the layout

@@ -49,11 +49,13 @@ std::vector<std::uint64_t> raster_cpu(const Table& table, const Scene& scene, co
           sink.add(at_cell_pixel(mx, cx), at_cell_pixel(my, cy), AT_WEIGHT_ONE);
           continue;
         }
-        float u0 = at_coord(mx, xs[r]), v0 = at_coord(my, ys[r]);
+        // Relative to the anchor (at_coord), as the kernels evaluate it; x, y image pixels.
+        const int ax = scene.anchor_x, ay = scene.anchor_y;
+        float u0 = at_coord(mx, xs[r], ax), v0 = at_coord(my, ys[r], ay);
         int reach = (int)std::ceil(scene.size * 0.5f) + 2;
-        for (int y = (int)std::floor(v0) - reach; y <= (int)std::floor(v0) + reach; ++y)
-          for (int x = (int)std::floor(u0) - reach; x <= (int)std::floor(u0) + reach; ++x)
-            sink.add(x, y, at_disc_weight(u0, v0, scene.size, x, y));
+        for (int y = (int)std::floor(v0) + ay - reach; y <= (int)std::floor(v0) + ay + reach; ++y)
+          for (int x = (int)std::floor(u0) + ax - reach; x <= (int)std::floor(u0) + ax + reach; ++x)
+            sink.add(x, y, at_disc_weight(u0, v0, scene.size, x - ax, y - ay));
       }
     }
     return u;
@@ -74,7 +76,8 @@ std::vector<std::uint64_t> raster_cpu(const Table& table, const Scene& scene, co
         bresenham_loop(a0.x_pix, at_cell_pixel(a0.y, e0), a1.x_pix, at_cell_pixel(a1.y, e1), !skip,
                        [&](int x, int y) { sink.add(x, y, AT_WEIGHT_ONE); });
       } else {
-        float ua = a0.x_u, va = at_coord(a0.y, c0[r]), ub = a1.x_u, vb = at_coord(a1.y, c1[r]);
+        const int ax = scene.anchor_x, ay = scene.anchor_y;
+        float ua = a0.x_u, va = at_coord(a0.y, c0[r], ay), ub = a1.x_u, vb = at_coord(a1.y, c1[r], ay);
         int has_next = 0;
         float nx = 0, ny = 0;
         if (k + 2 < scene.axes.size()) {
@@ -83,18 +86,18 @@ std::vector<std::uint64_t> raster_cpu(const Table& table, const Scene& scene, co
           if (cell_by_search(yn, edges, vn) >= 0) {
             has_next = 1;
             nx = scene.axes[k + 2].x_u;
-            ny = at_coord(yn, vn);
+            ny = at_coord(yn, vn, ay);
           }
         }
         float reach = 0.5f * (std::max(scene.size, 1.0f) + 1.0f) + 2.0f;
-        int xlo = (int)std::floor(std::min(ua, ub) - reach), xhi = (int)std::ceil(std::max(ua, ub) + reach);
-        int ylo = (int)std::floor(std::min(va, vb) - reach), yhi = (int)std::ceil(std::max(va, vb) + reach);
+        int xlo = (int)std::floor(std::min(ua, ub) - reach) + ax, xhi = (int)std::ceil(std::max(ua, ub) + reach) + ax;
+        int ylo = (int)std::floor(std::min(va, vb) - reach) + ay, yhi = (int)std::ceil(std::max(va, vb) + reach) + ay;
         xlo = std::max(xlo, 0); ylo = std::max(ylo, 0);
         xhi = std::min(xhi, lat.native_w - 1); yhi = std::min(yhi, lat.native_h - 1);
         for (int y = ylo; y <= yhi; ++y)
           for (int x = xlo; x <= xhi; ++x)
             if (at_lattice_index(lat, x, y) >= 0)
-              sink.add(x, y, at_line_weight(ua, va, ub, vb, scene.size, skip, has_next, nx, ny, x, y));
+              sink.add(x, y, at_line_weight(ua, va, ub, vb, scene.size, skip, has_next, nx, ny, x - ax, y - ay));
       }
     }
   }

@@ -362,6 +362,8 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scen
     p.lat = lat;
     p.nitems = points ? (at_int)scene.panels.size() : (at_int)scene.axes.size();
     p.size = scene.size;
+    p.anchor_x = scene.anchor_x;
+    p.anchor_y = scene.anchor_y;
     p.cat_column = cat_column;
     p.cat_code = cat_code;
     cl::Kernel& k = points ? points_ : lines_;

@@ -494,16 +494,24 @@ int frames_in_view(int x, int t, int d, int n) {
 }  // namespace
 
 TEST(Amortizer, PanWithWorldAnchoredPhaseIsExactWhereverSeenLongEnough) {
-  // Lines, and 1-pixel points (drawn from per-class buckets shifted by the pan).
-  for (const char* kind : {"pcp", "splom"}) {
-  Fixture f(flights_rows(20000), spec_of(kind, 240, 150, std::string(kind) == "pcp" ? 0.0f : 1.0f));
-  for (auto [a, dx, dy] : std::vector<std::tuple<int, int, int>>{{2, 1, 0}, {2, 2, 1}, {3, 1, 0}, {4, 3, -2}}) {
+  // Every primitive: aliased lines (sorted segments) and 1-pixel points (buckets shifted by the pan),
+  // anti-aliased lines and discs (footprints evaluated relative to the scene's anchor, so a
+  // whole-pixel pan changes no float in them), at pan speeds that alias with the level.
+  struct Kind { const char* plot; float size; };
+  const std::vector<Kind> kinds = {{"pcp", 0.0f}, {"splom", 1.0f}, {"pcp", 0.5f}, {"pcp", 1.0f}, {"pcp", 1.5f},
+                                   {"pcp", 2.0f}, {"splom", 2.0f}, {"splom", 3.0f}, {"scatter", 5.5f}};
+  for (const Kind& kind : kinds) {
+  const bool aliased = kind.size == (std::string(kind.plot) == "pcp" ? 0.0f : 1.0f);
+  Fixture f(flights_rows(aliased ? 20000 : 3000), spec_of(kind.plot, 240, 150, kind.size));
+  for (auto [a, dx, dy] : std::vector<std::tuple<int, int, int>>{{2, 1, 0}, {2, 2, 1}, {3, 1, 0}, {3, 0, 2}, {4, 3, -2}}) {
+    if (!aliased && a == 2 && dx == 1) continue;   // the other speeds alias more
     Amortizer world(rt(), f.pass, f.dt, f.scenes, PhaseAnchor::World);
     Camera cam;
     std::size_t checked = 0, bad = 0;
     for (int t = 0; t < 3 * a * a; ++t) {
       cam.pan(dx, dy);
       world.render(cam, a, Mode::Isotropic);
+      if (!aliased && t < a * a) continue;
       auto out = world.accumulation();
       auto native = f.native(cam);
       for (int y = 0; y < 150; ++y)
@@ -514,7 +522,7 @@ TEST(Amortizer, PanWithWorldAnchoredPhaseIsExactWhereverSeenLongEnough) {
         }
     }
     EXPECT_GT(checked, 10000u);
-    EXPECT_EQ(bad, 0u) << kind << " a=" << a << " pan " << dx << "," << dy;
+    EXPECT_EQ(bad, 0u) << kind.plot << " size " << kind.size << " a=" << a << " pan " << dx << "," << dy;
   }
   }
 }
@@ -702,6 +710,39 @@ TEST(Amortizer, ZoomStaysFiniteAndConvergesAfterTheCameraStops) {
   }
   for (int t = 0; t < a * a; ++t) am.render(cam, a, Mode::Isotropic);
   EXPECT_EQ(count_diff(am.accumulation(), f.native(cam)), 0u);
+}
+
+TEST(Amortizer, ZoomingFramesReadTheRowsAndTheSortWaitsForTheZoomToSettle) {
+  // While the zoom changes every frame a sort would serve one frame: the frames read the table's
+  // rows, the same bits as an amortizer that sorts at every zoom, and the sort comes once the zoom
+  // has held for one frame (then pans and still frames keep it).
+  for (auto [kind, size] : std::vector<std::pair<const char*, float>>{{"pcp", 0.0f}, {"splom", 1.0f}}) {
+    Fixture f(flights_rows(5000), spec_of(kind, 161, 97, size));
+    Amortizer lazy(rt(), f.pass, f.dt, f.scenes), eager(rt(), f.pass, f.dt, f.scenes);
+    eager.set_eager_sort(true);
+    Camera cam;
+    long frame = 0;
+    auto both = [&](const Camera& c) {
+      lazy.render(c, 3, Mode::Isotropic);
+      eager.render(c, 3, Mode::Isotropic);
+      ASSERT_EQ(count_diff(lazy.accumulation(), eager.accumulation()), 0u) << kind << " frame " << frame;
+      ++frame;
+    };
+    for (int t = 0; t < 8; ++t) {
+      cam.zoom_about(t % 2 ? 1.02 : 1.0 / 1.03, 70, 40);
+      both(cam);
+    }
+    EXPECT_EQ(lazy.sorts(), 0) << kind;
+    EXPECT_EQ(eager.sorts(), 8) << kind;
+    both(cam);   // the zoom held: sorted now
+    EXPECT_EQ(lazy.sorts(), 1) << kind;
+    for (int t = 0; t < 10; ++t) {
+      cam.pan(t < 5 ? 1 : 0, 0);
+      both(cam);
+    }
+    EXPECT_EQ(lazy.sorts(), 1) << kind;
+    EXPECT_EQ(count_diff(lazy.accumulation(), f.native(cam)), 0u) << kind;
+  }
 }
 
 TEST(Amortizer, LevelChangeKeepsHistoryAndRefreshDropsIt) {
