@@ -67,9 +67,12 @@ add_custom_command(
   DEPENDS ${AMORTILE_KERNELS} ${CMAKE_SOURCE_DIR}/cmake/embed.cmake
   COMMENT "Embedding OpenCL kernels" VERBATIM)
 
+# The library, floor to top: host/ (runtime, readers, writers), raster/, amort/, api/ (option text ->
+# render description, sessions and views: what every front end calls). The front ends (frontends/:
+# command line, batch, server) sit above it and nothing in the library includes them.
 file(GLOB AMORTILE_SOURCES CONFIGURE_DEPENDS
-  ${CMAKE_SOURCE_DIR}/host/*.cpp ${CMAKE_SOURCE_DIR}/raster/*.cpp ${CMAKE_SOURCE_DIR}/amort/*.cpp)
-list(REMOVE_ITEM AMORTILE_SOURCES ${CMAKE_SOURCE_DIR}/host/main.cpp)
+  ${CMAKE_SOURCE_DIR}/host/*.cpp ${CMAKE_SOURCE_DIR}/raster/*.cpp ${CMAKE_SOURCE_DIR}/amort/*.cpp
+  ${CMAKE_SOURCE_DIR}/api/*.cpp)
 add_library(amortile_core STATIC ${AMORTILE_SOURCES} ${AMORTILE_EMBEDDED})
 target_include_directories(amortile_core PUBLIC ${CMAKE_SOURCE_DIR})
 target_compile_definitions(amortile_core PUBLIC
@@ -78,7 +81,8 @@ target_compile_definitions(amortile_core PUBLIC
 target_link_libraries(amortile_core PUBLIC OpenCL::OpenCL OpenImageIO::OpenImageIO glm::glm ZLIB::ZLIB
   nlohmann_json::nlohmann_json)
 
-add_executable(amortile host/main.cpp)
+file(GLOB AMORTILE_FRONTENDS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/frontends/*.cpp)
+add_executable(amortile ${AMORTILE_FRONTENDS})
 target_link_libraries(amortile PRIVATE amortile_core)
 
 file(GLOB AMORTILE_BENCH CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/*.cpp)

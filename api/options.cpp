@@ -1,0 +1,326 @@
+#include "api/options.h"
+
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include "amort/camera_path.h"
+#include "host/error.h"
+#include "host/image_io.h"
+#include "host/parse.h"
+
+namespace amortile {
+
+const std::vector<OptionSpec>& render_options() {
+  static const std::vector<OptionSpec> specs = {
+      {"data", "PATH", "table to draw: .csv, .csv.gz or .npy (required)"},
+      {"plot", "scatter|splom|pcp", "layout (default scatter)"},
+      {"x", "COL", "scatter: column on the x axis"},
+      {"y", "COL", "scatter: column on the y axis"},
+      {"columns", "A,B,...", "splom / pcp: the columns, in order"},
+      {"x-range", "MIN,MAX", "scatter: x range (default: the data's min..max; both ends inclusive; numbers or ISO dates)"},
+      {"y-range", "MIN,MAX", "scatter: y range (default: the data's min..max)"},
+      {"size", "WxH", "image size in pixels (default 800x600)"},
+      {"margin", "PX", "blank border around each plot area (default 0 for scatter, 8 for splom and pcp)"},
+      {"point-size", "PX", "point diameter in pixels; 1 bins each point into its pixel (default 1)"},
+      {"line-width", "PX", "pcp line width; 0 = aliased 1-pixel lines (default 0)"},
+      {"how", "linear|log|cbrt|eq_hist", "transfer function (default eq_hist)"},
+      {"cmap", "NAME", "colormap: viridis, inferno, magma, plasma, fire, greys (default fire)"},
+      {"color-by", "COL", "colour by a categorical (string) column: counts per category, colours mixed"},
+      {"background", "COLOR|transparent", "#rrggbb, #rrggbbaa, a colour name or transparent (default)"},
+      {"out", "FILE", "image to write: .png, .tif/.tiff or .exr"},
+      {"aggregate", "FILE.npy", "write the native accumulation: float32 (H, W), row 0 = top, 1.0 = one point"},
+      {"bad-rows", "error|skip", "malformed CSV rows: stop with an error (default) or skip and count them"},
+      {"na-values", "A,B,...", "CSV texts read as missing values, besides pandas' defaults (NA, NaN, null, N/A, ...)"},
+      {"device", "INDEX|NAME", "OpenCL device (default $AMORTILE_DEVICE, else the first GPU, else the first CPU)"},
+      {"owner", "auto|private|atomic", "raster kernel shape (default auto: private images on CPUs)"},
+      {"workers", "N", "private images / work-items of the raster pass (default: compute units)"},
+      {"local-size", "N", "work-group size of the raster pass (default 1)"},
+      {"max-buffer", "BYTES", "largest table buffer (K, M, G suffixes; default: the device's largest allocation)"},
+      {"max-resident", "BYTES", "table bytes kept on the device; a larger table streams through in chunks every frame (default: half the device's memory; 0: always stream)"},
+      {"chunk-rows", "N", "rows per raster launch (default 1048576; smaller on devices that need it)"},
+      {"amort", "A|auto", "amortize at level A (1..64: frames at 1/A resolution, reconstructed), or auto"},
+      {"target-fps", "F", "with --amort auto: the frame rate to hold (frame time = raster + reconstruction)"},
+      {"controller", "model|paper", "with --amort auto: fitted fixed + per-pixel model (default) or the paper's"},
+      {"min-level", "N", "with --amort auto: lowest level (default 1)"},
+      {"max-level", "N", "with --amort auto: highest level (default 16)"},
+      {"mode", "isotropic|horizontal|vertical", "amortization mode (default isotropic: A x A phases)"},
+      {"frames", "N", "frames to render (default: the camera path's, else A*A isotropic / A otherwise)"},
+      {"frame-out", "PATTERN", "write every frame, e.g. 'frames/f%04d.png' (one printf integer)"},
+      {"camera-path", "PATH.json", "[{\"frames\": N, \"pan_px\": [dx, dy], \"zoom\": f, \"about_px\": [x, y]}, ...]"},
+      {"log", "FRAMES.csv", "per frame: frame,level,mode,phase_x,phase_y,{render,reconstruct,total,controller}_ms,next_level"},
+      {"phase-anchor", "world|screen", "amortization phase fixed to the world (default) or the screen (the paper)"},
+      {"quiet", nullptr, "no progress on stderr"},
+      {"timings", nullptr, "print the time of each stage (load, device, render, shade, write) on stderr"},
+  };
+  return specs;
+}
+
+OptionMap parse_option_list(const std::string& command, const std::vector<std::string>& args,
+                            const std::vector<OptionSpec>& list) {
+  std::map<std::string, const OptionSpec*> specs;
+  for (auto& s : list) specs[s.name] = &s;
+  OptionMap out;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a.rfind("--", 0) != 0)
+      throw InputError(command + ": unexpected argument '" + a + "'; options start with --, see `amortile " +
+                       command + " --help`");
+    std::string name = a.substr(2), value;
+    bool has_value = false;
+    if (auto eq = name.find('='); eq != std::string::npos) {
+      value = name.substr(eq + 1);
+      name = name.substr(0, eq);
+      has_value = true;
+    }
+    auto it = specs.find(name);
+    if (it == specs.end())
+      throw InputError(command + ": unknown option '--" + name + "'; see `amortile " + command + " --help`");
+    if (it->second->value) {
+      if (!has_value) {
+        if (i + 1 >= args.size()) throw InputError("--" + name + " needs a value: " + it->second->value);
+        value = args[++i];
+      }
+    } else if (has_value) {
+      throw InputError("--" + name + " takes no value");
+    }
+    if (out.count(name)) throw InputError("--" + name + " is given twice");
+    out[name] = value;
+  }
+  return out;
+}
+
+std::string options_help(const std::vector<OptionSpec>& specs) {
+  std::ostringstream o;
+  for (auto& s : specs) {
+    std::string left = std::string("  --") + s.name + (s.value ? std::string(" ") + s.value : "");
+    o << left << std::string(left.size() < 34 ? 34 - left.size() : 1, ' ') << s.help << "\n";
+  }
+  return o.str();
+}
+
+
+double parse_number(const std::string& opt, const std::string& text) {
+  double v = 0;
+  auto res = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (res.ec != std::errc() || res.ptr != text.data() + text.size() || !std::isfinite(v))
+    throw InputError("--" + opt + " '" + text + "' is not a number");
+  return v;
+}
+
+int parse_int(const std::string& opt, const std::string& text, int lo, int hi) {
+  long long v = 0;
+  auto res = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (res.ec != std::errc() || res.ptr != text.data() + text.size())
+    throw InputError("--" + opt + " '" + text + "' is not a whole number");
+  if (v < lo || v > hi)
+    throw InputError("--" + opt + " " + text + " is out of range; give " + std::to_string(lo) + ".." + std::to_string(hi));
+  return (int)v;
+}
+
+std::vector<std::string> split(const std::string& s, char sep) {
+  std::vector<std::string> out;
+  std::string cur;
+  for (char c : s) {
+    if (c == sep) { out.push_back(cur); cur.clear(); }
+    else cur += c;
+  }
+  out.push_back(cur);
+  return out;
+}
+
+// A number, or an ISO 8601 date or date-time (seconds since the epoch, as time columns hold them).
+static double parse_bound(const std::string& opt, const std::string& text) {
+  double t;
+  if (parse_time(text, t)) return t;
+  return parse_number(opt, text);
+}
+
+std::pair<double, double> parse_range(const std::string& opt, const std::string& text) {
+  auto parts = split(text, ',');
+  if (parts.size() != 2) throw InputError("--" + opt + " '" + text + "' is not MIN,MAX");
+  double lo = parse_bound(opt, parts[0]), hi = parse_bound(opt, parts[1]);
+  if (!(lo < hi)) throw InputError("--" + opt + " " + text + ": MIN must be less than MAX");
+  return {lo, hi};
+}
+
+static constexpr long long kMaxPixels = 1ll << 28;   // 16384 x 16384
+
+std::pair<int, int> parse_size(const std::string& text) {
+  auto x = text.find('x');
+  if (x == std::string::npos) throw InputError("--size '" + text + "' is not WIDTHxHEIGHT, e.g. 1920x1080");
+  int w = parse_int("size", text.substr(0, x), 1, 1 << 20);
+  int h = parse_int("size", text.substr(x + 1), 1, 1 << 20);
+  if ((long long)w * h > kMaxPixels)
+    throw InputError("--size " + text + " has " + std::to_string((long long)w * h) + " pixels, more than the " +
+                     std::to_string(kMaxPixels) + " this tool renders; use a smaller size");
+  return {w, h};
+}
+
+static std::string extension_of(const std::string& path) {
+  std::string e = std::filesystem::path(path).extension().string();
+  for (char& c : e) c = (char)std::tolower((unsigned char)c);
+  return e;
+}
+
+void check_output_path(const std::string& opt, const std::string& path, const std::set<std::string>& exts) {
+  std::string e = extension_of(path);
+  if (!exts.count(e)) {
+    std::string list;
+    for (auto& x : exts) list += (list.empty() ? "" : ", ") + x;
+    throw InputError("--" + opt + " '" + path + "': unknown extension '" + e + "'; use " + list);
+  }
+  auto dir = std::filesystem::path(path).parent_path();
+  if (dir.empty()) dir = ".";
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec))
+    throw InputError("--" + opt + " '" + path + "': folder '" + dir.string() + "' does not exist; create it first");
+  try {
+    check_writable(path);
+  } catch (const InputError& e) {
+    throw InputError("--" + opt + ": " + e.what());
+  }
+}
+
+std::string frame_path(const std::string& pattern, long frame) {
+  char buf[4096];
+  std::snprintf(buf, sizeof buf, pattern.c_str(), (int)frame);
+  return buf;
+}
+
+static void check_frame_pattern(const std::string& pattern) {
+  int conversions = 0;
+  for (std::size_t i = 0; i < pattern.size(); ++i) {
+    if (pattern[i] != '%') continue;
+    if (i + 1 < pattern.size() && pattern[i + 1] == '%') { ++i; continue; }
+    std::size_t j = i + 1;
+    while (j < pattern.size() && (std::isdigit((unsigned char)pattern[j]) || pattern[j] == '0')) ++j;
+    if (j >= pattern.size() || pattern[j] != 'd' || j - i > 4)
+      throw InputError("--frame-out '" + pattern + "': use one integer conversion such as %04d");
+    ++conversions;
+    i = j;
+  }
+  if (conversions != 1)
+    throw InputError("--frame-out '" + pattern + "' needs exactly one integer conversion such as %04d");
+}
+RenderJob validate_render(const OptionMap& o) {
+  RenderJob j;
+  auto get = [&](const char* k, const std::string& dflt = "") {
+    auto it = o.find(k);
+    return it == o.end() ? dflt : it->second;
+  };
+  j.data = get("data");
+  if (j.data.empty()) throw InputError("render needs --data PATH (a .csv, .csv.gz or .npy table); see --help");
+  std::string br = get("bad-rows", "error");
+  if (br == "error") j.load.bad_rows = BadRows::Error;
+  else if (br == "skip") j.load.bad_rows = BadRows::Skip;
+  else throw InputError("--bad-rows '" + br + "': use error or skip");
+  if (o.count("na-values")) {
+    j.load.na_values = split(get("na-values"), ',');
+    for (auto& v : j.load.na_values)
+      if (v.empty()) throw InputError("--na-values '" + get("na-values") + "' has an empty value (empty fields are missing already)");
+  }
+  j.plot_name = get("plot", "scatter");
+  j.spec.kind = parse_plot(j.plot_name);
+  if (o.count("size")) std::tie(j.spec.width, j.spec.height) = parse_size(get("size"));
+  if (o.count("margin")) j.spec.margin = parse_int("margin", get("margin"), 0, 1 << 20);
+  if (o.count("point-size")) {
+    double ps = parse_number("point-size", get("point-size"));
+    if (ps < 1 || ps > 1024) throw InputError("--point-size " + get("point-size") + ": give 1..1024 pixels");
+    j.spec.point_size = (float)ps;
+  }
+  if (o.count("line-width")) {
+    double lw = parse_number("line-width", get("line-width"));
+    if (lw < 0 || lw > 1024) throw InputError("--line-width " + get("line-width") + ": give 0..1024 pixels");
+    j.spec.line_width = (float)lw;
+  }
+  if (j.spec.kind == PlotKind::Scatter) {
+    j.x = get("x");
+    j.y = get("y");
+    if (j.x.empty() || j.y.empty()) throw InputError("--plot scatter needs --x COL and --y COL");
+    j.spec.columns = {j.x, j.y};
+    if (o.count("x-range")) j.spec.x_range = parse_range("x-range", get("x-range"));
+    if (o.count("y-range")) j.spec.y_range = parse_range("y-range", get("y-range"));
+  } else {
+    if (!o.count("columns")) throw InputError("--plot " + j.plot_name + " needs --columns A,B,... (two or more)");
+    j.spec.columns = split(get("columns"), ',');
+    for (auto& c : j.spec.columns)
+      if (c.empty()) throw InputError("--columns '" + get("columns") + "' has an empty column name");
+    if (j.spec.columns.size() < 2) throw InputError("--plot " + j.plot_name + " needs at least two --columns");
+    if (o.count("x-range") || o.count("y-range"))
+      throw InputError("--x-range and --y-range apply to --plot scatter only");
+  }
+  j.shade.how = parse_how(get("how", "eq_hist"));
+  j.shade.cmap = get("cmap", "fire");
+  colormap(j.shade.cmap);   // throws on an unknown name
+  j.shade.background = parse_color(get("background", "transparent"));
+  j.color_by = get("color-by");
+  j.out = get("out");
+  j.aggregate = get("aggregate");
+  const bool seq = o.count("amort") || o.count("frames") || o.count("camera-path") || o.count("frame-out") || o.count("log");
+  if (j.out.empty() && j.aggregate.empty() && !seq)
+    throw InputError("render needs --out FILE (.png, .tif, .exr) and/or --aggregate FILE.npy");
+  if (!j.out.empty()) check_output_path("out", j.out, {".png", ".tif", ".tiff", ".exr"});
+  if (!j.aggregate.empty()) check_output_path("aggregate", j.aggregate, {".npy"});
+  j.owner_name = get("owner", "auto");
+  if (j.owner_name == "auto") j.raster.owner = Owner::Auto;
+  else if (j.owner_name == "private") j.raster.owner = Owner::Private;
+  else if (j.owner_name == "atomic") j.raster.owner = Owner::Atomic;
+  else throw InputError("--owner '" + j.owner_name + "': use auto, private or atomic");
+  if (o.count("workers")) j.raster.workers = parse_int("workers", get("workers"), 1, 4096);
+  if (o.count("local-size")) j.raster.local_size = parse_int("local-size", get("local-size"), 1, 1024);
+  if (o.count("max-buffer")) {
+    j.limits.max_buffer = parse_bytes("--max-buffer", get("max-buffer"));
+    if (j.limits.max_buffer == 0) throw InputError("--max-buffer 0: give at least one row's bytes");
+  }
+  if (o.count("max-resident")) j.limits.max_resident = parse_bytes("--max-resident", get("max-resident"));
+  if (o.count("chunk-rows")) j.raster.chunk_rows = parse_int("chunk-rows", get("chunk-rows"), 1, 1 << 30);
+  j.quiet = o.count("quiet") > 0;
+  j.timings = o.count("timings") > 0;
+  if (o.count("amort") && get("amort") == "auto") j.auto_level = true;
+  else if (o.count("amort")) j.level = parse_int("amort", get("amort"), 1, 64);
+  if (o.count("mode")) j.mode = parse_mode(get("mode"));
+  for (const char* opt : {"target-fps", "controller", "min-level", "max-level"})
+    if (o.count(opt) && !j.auto_level) throw InputError(std::string("--") + opt + " needs --amort auto");
+  if (j.auto_level) {
+    if (!o.count("target-fps")) throw InputError("--amort auto needs --target-fps F (frames per second)");
+    const double fps = parse_number("target-fps", get("target-fps"));
+    if (!(fps > 0.0) || fps > 1e6) throw InputError("--target-fps " + get("target-fps") + " must be above 0 (and at most 1e6)");
+    j.control.target_ms = 1000.0 / fps;
+    j.control.mode = j.mode;
+    if (o.count("min-level")) j.control.min_level = parse_int("min-level", get("min-level"), 1, 64);
+    if (o.count("max-level")) j.control.max_level = parse_int("max-level", get("max-level"), 1, 64);
+    if (j.control.min_level > j.control.max_level)
+      throw InputError("--min-level " + std::to_string(j.control.min_level) + " is above --max-level " +
+                       std::to_string(j.control.max_level));
+    j.control.start_level = j.control.min_level;
+    j.controller = get("controller", "model");
+    make_controller(j.controller, j.control);   // throws on an unknown name
+  }
+  if (o.count("frames")) j.frames = parse_int("frames", get("frames"), 1, (int)kMaxFrames);
+  j.frame_out = get("frame-out");
+  if (!j.frame_out.empty()) {
+    check_frame_pattern(j.frame_out);
+    check_output_path("frame-out", frame_path(j.frame_out, 0), {".png", ".tif", ".tiff", ".exr"});
+  }
+  j.camera_path = get("camera-path");
+  if (o.count("frames") && !o.count("amort") && j.camera_path.empty())
+    j.warnings.push_back("--frames " + get("frames") +
+                         " without --amort or --camera-path renders the same native frame each time; add --amort A "
+                         "to amortize");
+  j.log = get("log");
+  if (!j.log.empty()) check_output_path("log", j.log, {".csv"});
+  std::string anchor = get("phase-anchor", "world");
+  if (anchor == "world") j.anchor = PhaseAnchor::World;
+  else if (anchor == "screen") j.anchor = PhaseAnchor::Screen;
+  else throw InputError("--phase-anchor '" + anchor + "': use world or screen");
+  if (j.sequence() && !j.color_by.empty())
+    throw InputError("--color-by cannot be combined with amortized sequences (--amort, --frames) yet");
+  if (j.sequence() && j.out.empty() && j.aggregate.empty() && j.frame_out.empty() && j.log.empty())
+    throw InputError("an amortized sequence needs --out, --aggregate, --frame-out or --log");
+  return j;
+}
+
+}  // namespace amortile

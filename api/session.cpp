@@ -1,0 +1,175 @@
+#include "api/session.h"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <iomanip>
+#include <sstream>
+
+#include "amort/amortizer.h"
+#include "amort/camera_path.h"
+#include "amort/controller.h"
+#include "host/error.h"
+#include "host/image_io.h"
+#include "raster/shade.h"
+
+namespace amortile {
+
+namespace {
+
+struct StageTimer {
+  bool enabled;
+  std::ostream& err;
+  std::chrono::steady_clock::time_point t = std::chrono::steady_clock::now();
+  void mark(const char* stage) {
+    auto now = std::chrono::steady_clock::now();
+    if (enabled)
+      err << "amortile: " << stage << " " << std::chrono::duration<double, std::milli>(now - t).count() << " ms\n";
+    t = now;
+  }
+};
+
+// An amortized (or native, level 1) sequence of frames through the Amortizer.
+void run_sequence(const RenderJob& j, const SceneBuilder& scenes, const DeviceTable& dt, RasterPass& pass,
+                  Runtime& rt, ProgressLine& progress, std::ostream& err) {
+  (void)err;
+  const int W = j.spec.width, H = j.spec.height;
+  int level = j.level > 0 ? j.level : 1;
+  std::unique_ptr<LevelController> controller;
+  if (j.auto_level) {
+    controller = make_controller(j.controller, j.control);
+    level = controller->level();
+  }
+  std::vector<Camera> cameras;
+  if (!j.camera_path.empty()) cameras = camera_frames(load_camera_path(j.camera_path, W, H));
+  long frames = j.frames;
+  if (frames == 0 && j.auto_level && cameras.empty()) frames = 100;
+  if (frames == 0) frames = cameras.empty() ? (j.mode == Mode::Isotropic ? (long)level * level : level) : (long)cameras.size();
+  while ((long)cameras.size() < frames) cameras.push_back(cameras.empty() ? Camera{} : cameras.back());
+  for (long f = 0; f < frames; ++f) scenes.build(cameras[f]);   // a camera that goes too far fails now
+  Amortizer amortizer(rt, pass, dt, scenes, j.anchor);
+  std::ostringstream log;
+  log << "frame,level,mode,phase_x,phase_y,render_ms,reconstruct_ms,total_ms,controller_ms,next_level\n";
+  std::vector<std::uint64_t> acc;
+  for (long f = 0; f < frames; ++f) {
+    FrameInfo info = amortizer.render(cameras[f], level, j.mode);
+    // The controller is fed the whole frame (raster + reconstruction) and picks the next level.
+    if (controller) level = controller->feed(info.total_ms);
+    log << info.frame << "," << info.level << "," << mode_name(info.mode) << "," << info.phase_x << ","
+        << info.phase_y << "," << info.render_ms << "," << info.reconstruct_ms << "," << info.total_ms << ","
+        << std::setprecision(17) << info.total_ms << std::setprecision(6) << "," << level << "\n";   // exact: replayable
+    const bool last = f + 1 == frames;
+    if (!j.frame_out.empty() || last) acc = amortizer.accumulation();
+    if (!j.frame_out.empty())
+      write_image(frame_path(j.frame_out, f), shade(to_coverage(acc), W, H, j.shade));
+    progress.show("frame " + std::to_string(f + 1) + "/" + std::to_string(frames));
+  }
+  std::vector<float> total = to_coverage(acc);
+  if (!j.out.empty()) write_image(j.out, shade(total, W, H, j.shade));
+  if (!j.aggregate.empty()) write_npy_f32(j.aggregate, total.data(), H, W);
+  if (!j.log.empty()) write_file_atomic(j.log, log.str());
+}
+
+}  // namespace
+
+PreparedJob prepare_render(const RenderJob& j, Session& session, ProgressLine& progress, std::ostream& err) {
+  PreparedJob p;
+  p.key = j.data + (j.load.bad_rows == BadRows::Skip ? "#skip" : "#error");
+  for (const std::string& v : j.load.na_values) p.key += "#na=" + v;
+  std::shared_ptr<Table>& table = session.tables[p.key];
+  if (!table) {
+    progress.show("loading " + j.data + " ...");
+    table = std::make_shared<Table>(load_table(j.data, j.load));
+    progress.done();
+    if (table->skipped_rows && !j.quiet)
+      err << "amortile: skipped " << table->skipped_rows << " malformed rows of " << j.data << "\n";
+    for (const std::string& w : table->warnings) err << "amortile: warning: " << w << "\n";
+  }
+  p.table = table;
+  p.scenes = std::make_unique<SceneBuilder>(*table, j.spec);
+  for (const std::string& w : j.warnings) err << "amortile: warning: " << w << "\n";
+  for (const std::string& w : p.scenes->warnings()) err << "amortile: warning: " << w << "\n";
+  if (!j.color_by.empty()) {
+    p.cat_column = (int)table->column_index(j.color_by);
+    const Column& c = table->columns[p.cat_column];
+    if (!c.categorical())
+      throw InputError("--color-by '" + j.color_by + "' is a numeric column; colour by a string (categorical) column");
+    p.ncat = c.categories.size();
+    if (p.ncat > 64)
+      throw InputError("--color-by '" + j.color_by + "' has " + std::to_string(p.ncat) +
+                       " categories; at most 64 can be told apart by colour");
+  }
+  return p;
+}
+
+void run_render(const RenderJob& j, Session& session, std::ostream& err, PreparedJob* prepared) {
+  ProgressLine progress{!j.quiet && isatty(fileno(stderr)) != 0, err, {}};
+  StageTimer timer{j.timings, err};
+  PreparedJob own;
+  if (!prepared) {
+    own = prepare_render(j, session, progress, err);
+    prepared = &own;
+  }
+  timer.mark("load");
+  const std::string& key = prepared->key;
+  const Table* table = prepared->table.get();
+  const SceneBuilder& scenes = *prepared->scenes;
+  const Scene scene = scenes.build({});
+  const int cat_column = prepared->cat_column;
+  const std::size_t ncat = prepared->ncat;
+  timer.mark("layout");
+  Runtime& rt = session.rt();
+  timer.mark("device");
+  const std::string dkey = key + "#" + std::to_string(j.limits.max_buffer) + "#" + std::to_string(j.limits.max_resident);
+  std::shared_ptr<DeviceTable> dt = session.device_tables[dkey];
+  if (!dt) {
+    progress.show("uploading " + j.data + " ...");
+    // The Session keeps `table` alive as long as `dt` (a streamed table reads it every frame).
+    dt = std::make_shared<DeviceTable>(upload_table(rt, *table, j.limits));
+    session.device_tables[dkey] = dt;
+  }
+  std::string pass_key = j.owner_name + "/" + std::to_string(j.raster.workers) + "/" + std::to_string(j.raster.local_size) + "/" + std::to_string(j.raster.chunk_rows);
+  auto& pass = session.passes[pass_key];
+  timer.mark("upload");
+  if (!pass) pass = std::make_unique<RasterPass>(rt, j.raster);
+  timer.mark("kernels");
+  if (j.sequence()) {
+    run_sequence(j, scenes, *dt, *pass, rt, progress, err);
+    timer.mark("sequence");
+    progress.done();
+    return;
+  }
+  const Lattice lat = native_lattice(j.spec.width, j.spec.height);
+  const std::size_t n = (std::size_t)j.spec.width * j.spec.height;
+  std::vector<float> total(n, 0.0f);
+  RgbaImage image;
+  if (cat_column < 0) {
+    auto acc = pass->render(*dt, scene, lat, -1, 0.0f,
+                            [&](double f) { progress.show("rendering " + std::to_string(int(f * 100)) + "%"); });
+    total = to_coverage(acc);
+    if (!j.out.empty()) image = shade(total, j.spec.width, j.spec.height, j.shade);
+  } else {
+    std::vector<std::vector<float>> per(ncat);
+    std::vector<std::uint64_t> sum(n, 0);
+    for (std::size_t k = 0; k < ncat; ++k) {
+      auto acc = pass->render(*dt, scene, lat, cat_column, (float)k, [&](double f) {
+        progress.show("rendering category " + std::to_string(k + 1) + "/" + std::to_string(ncat) + " " +
+                      std::to_string(int(f * 100)) + "%");
+      });
+      for (std::size_t i = 0; i < n; ++i) sum[i] += acc[i];
+      per[k] = to_coverage(acc);
+    }
+    total = to_coverage(sum);
+    if (!j.out.empty())
+      image = shade_categorical(per, j.spec.width, j.spec.height, category_colors(ncat), j.shade);
+  }
+  timer.mark("render+shade");
+  progress.show("writing ...");
+  if (!j.out.empty()) write_image(j.out, image);
+  if (!j.aggregate.empty()) write_npy_f32(j.aggregate, total.data(), j.spec.height, j.spec.width);
+  timer.mark("write");
+  progress.done();
+}
+
+}  // namespace amortile

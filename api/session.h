@@ -1,0 +1,62 @@
+#pragma once
+// What a process keeps between renders (the device, compiled kernels, loaded tables) and the render
+// of one job, natively or as an amortized sequence: the library under every front end.
+#include <map>
+#include <memory>
+#include <ostream>
+#include <string>
+
+#include "api/options.h"
+#include "host/cl_runtime.h"
+
+namespace amortile {
+
+// Progress on stderr when it is a terminal: one line rewritten in place.
+struct ProgressLine {
+  bool enabled;
+  std::ostream& err;
+  std::string last;
+  void show(const std::string& what) {
+    if (!enabled) return;
+    err << "\r" << what << std::string(last.size() > what.size() ? last.size() - what.size() : 0, ' ') << std::flush;
+    last = what;
+  }
+  void done() {
+    if (enabled && !last.empty()) err << "\r" << std::string(last.size(), ' ') << "\r" << std::flush;
+    last.clear();
+  }
+};
+
+// What a process keeps between renders: the device, compiled kernels, loaded tables.
+// What a process keeps between renders: the device, compiled kernels, loaded tables.
+struct Session {
+  std::string device_selector;
+  std::unique_ptr<Runtime> runtime;
+  std::map<std::string, std::shared_ptr<Table>> tables;
+  std::map<std::string, std::shared_ptr<DeviceTable>> device_tables;
+  std::map<std::string, std::unique_ptr<RasterPass>> passes;
+
+  Runtime& rt() {
+    if (!runtime) runtime = std::make_unique<Runtime>(device_selector);
+    return *runtime;
+  }
+};
+
+// A validated render job.
+// A job checked against its table: loaded (cached in the session), the layout built once, the
+// colour column found. Every job of a batch is prepared before the first one runs.
+struct PreparedJob {
+  std::string key;
+  std::shared_ptr<Table> table;
+  std::unique_ptr<SceneBuilder> scenes;
+  int cat_column = -1;
+  std::size_t ncat = 0;
+};
+
+// Loads the job's table (once per session) and checks the job against it; prints the warnings of
+// the table, the options and the layout on `err`. Throws InputError.
+PreparedJob prepare_render(const RenderJob& job, Session& session, ProgressLine& progress, std::ostream& err);
+// Renders one job and writes its outputs (prepared: from prepare_render, else prepared here).
+void run_render(const RenderJob& job, Session& session, std::ostream& err, PreparedJob* prepared = nullptr);
+
+}  // namespace amortile
