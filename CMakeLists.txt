@@ -78,11 +78,30 @@ target_include_directories(amortile_core PUBLIC ${CMAKE_SOURCE_DIR})
 target_compile_definitions(amortile_core PUBLIC
   CL_HPP_TARGET_OPENCL_VERSION=120 CL_HPP_MINIMUM_OPENCL_VERSION=120 CL_HPP_ENABLE_EXCEPTIONS
   AMORTILE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+# libjpeg-turbo for the server's moving frames (Debian's libturbojpeg0-dev).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)
 target_link_libraries(amortile_core PUBLIC OpenCL::OpenCL OpenImageIO::OpenImageIO glm::glm ZLIB::ZLIB
-  nlohmann_json::nlohmann_json)
+  nlohmann_json::nlohmann_json PkgConfig::TURBOJPEG)
 
+# The server: HTTP and WebSocket in one library, Boost.Beast (Debian's libboost-dev 1.74, header-only
+# with Boost.Asio): explicit control of asynchronous writes, which latest-frame-wins sending needs
+# (websocketpp 0.8 does not build as C++20; Debian's cpp-httplib 0.11 has no WebSocket). The page is
+# embedded at build time as the kernels are.
+find_package(Boost 1.74 REQUIRED)
+find_package(Threads REQUIRED)
+file(GLOB AMORTILE_WEB CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/frontends/web/*.html)
+set(AMORTILE_WEB_EMBEDDED ${CMAKE_BINARY_DIR}/generated/embedded_web.cpp)
+string(REPLACE ";" "|" AMORTILE_WEB_LIST "${AMORTILE_WEB}")
+add_custom_command(
+  OUTPUT ${AMORTILE_WEB_EMBEDDED}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${AMORTILE_WEB_EMBEDDED} "-DFILES=${AMORTILE_WEB_LIST}" -DFUNC=embedded_web
+          -DDELIM=WEBSRC -P ${CMAKE_SOURCE_DIR}/cmake/embed.cmake
+  DEPENDS ${AMORTILE_WEB} ${CMAKE_SOURCE_DIR}/cmake/embed.cmake
+  COMMENT "Embedding the web page" VERBATIM)
 file(GLOB AMORTILE_FRONTENDS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/frontends/*.cpp)
-add_executable(amortile ${AMORTILE_FRONTENDS})
+add_executable(amortile ${AMORTILE_FRONTENDS} ${AMORTILE_WEB_EMBEDDED})
+target_link_libraries(amortile PRIVATE Boost::headers Threads::Threads)
 target_link_libraries(amortile PRIVATE amortile_core)
 
 file(GLOB AMORTILE_BENCH CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/*.cpp)
@@ -105,4 +124,17 @@ if(AMORTILE_TESTS)
   add_test(NAME amortile_tests COMMAND amortile_tests)
   set_tests_properties(amortile_tests PROPERTIES
     ENVIRONMENT "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;AMORTILE_DEVICE=")
+  # The server end to end: protocol tests with a WebSocket client, and the page in Debian's headless
+  # chromium through Playwright (both in pytest, from .venv: .ci/install-deps makes it).
+  set(AMORTILE_PYTHON ${CMAKE_SOURCE_DIR}/.venv/bin/python)
+  if(EXISTS ${AMORTILE_PYTHON})
+    foreach(_t serve browser)
+      add_test(NAME ${_t}_tests COMMAND ${AMORTILE_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_SOURCE_DIR}/tests/${_t}
+               WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+      set_tests_properties(${_t}_tests PROPERTIES
+        ENVIRONMENT "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;AMORTILE_DEVICE=;AMORTILE=$<TARGET_FILE:amortile>")
+    endforeach()
+  else()
+    message(WARNING "no ${AMORTILE_PYTHON}: the server's pytest and browser tests are not registered; run .ci/install-deps")
+  endif()
 endif()

@@ -205,7 +205,7 @@ static void check_frame_pattern(const std::string& pattern) {
   if (conversions != 1)
     throw InputError("--frame-out '" + pattern + "' needs exactly one integer conversion such as %04d");
 }
-RenderJob validate_render(const OptionMap& o) {
+RenderJob validate_render(const OptionMap& o, bool needs_output) {
   RenderJob j;
   auto get = [&](const char* k, const std::string& dflt = "") {
     auto it = o.find(k);
@@ -260,7 +260,7 @@ RenderJob validate_render(const OptionMap& o) {
   j.out = get("out");
   j.aggregate = get("aggregate");
   const bool seq = o.count("amort") || o.count("frames") || o.count("camera-path") || o.count("frame-out") || o.count("log");
-  if (j.out.empty() && j.aggregate.empty() && !seq)
+  if (needs_output && j.out.empty() && j.aggregate.empty() && !seq)
     throw InputError("render needs --out FILE (.png, .tif, .exr) and/or --aggregate FILE.npy");
   if (!j.out.empty()) check_output_path("out", j.out, {".png", ".tif", ".tiff", ".exr"});
   if (!j.aggregate.empty()) check_output_path("aggregate", j.aggregate, {".npy"});
@@ -318,7 +318,7 @@ RenderJob validate_render(const OptionMap& o) {
   else throw InputError("--phase-anchor '" + anchor + "': use world or screen");
   if (j.sequence() && !j.color_by.empty())
     throw InputError("--color-by cannot be combined with amortized sequences (--amort, --frames) yet");
-  if (j.sequence() && j.out.empty() && j.aggregate.empty() && j.frame_out.empty() && j.log.empty())
+  if (needs_output && j.sequence() && j.out.empty() && j.aggregate.empty() && j.frame_out.empty() && j.log.empty())
     throw InputError("an amortized sequence needs --out, --aggregate, --frame-out or --log");
   return j;
 }

@@ -66,8 +66,9 @@ struct RenderJob {
 
 
 // Checks every option of one render and turns the text into a RenderJob; throws InputError naming
-// the option and what to give instead.
-RenderJob validate_render(const OptionMap& options);
+// the option and what to give instead. needs_output: a render must name an output (the server's
+// views need none).
+RenderJob validate_render(const OptionMap& options, bool needs_output = true);
 
 // Value parsers; each throws InputError naming the option (`opt`, without the dashes).
 double parse_number(const std::string& opt, const std::string& text);

@@ -103,6 +103,27 @@ PreparedJob prepare_render(const RenderJob& j, Session& session, ProgressLine& p
   return p;
 }
 
+const DeviceTable& Session::device_table(const RenderJob& j, const std::string& key, const Table& table,
+                                         ProgressLine& progress) {
+  const std::string dkey = key + "#" + std::to_string(j.limits.max_buffer) + "#" + std::to_string(j.limits.max_resident);
+  std::shared_ptr<DeviceTable>& dt = device_tables[dkey];
+  if (!dt) {
+    progress.show("uploading " + j.data + " ...");
+    // The Session keeps `table` alive as long as `dt` (a streamed table reads it every frame).
+    dt = std::make_shared<DeviceTable>(upload_table(rt(), table, j.limits));
+    progress.done();
+  }
+  return *dt;
+}
+
+RasterPass& Session::pass(const RenderJob& j) {
+  const std::string key = j.owner_name + "/" + std::to_string(j.raster.workers) + "/" +
+                          std::to_string(j.raster.local_size) + "/" + std::to_string(j.raster.chunk_rows);
+  auto& p = passes[key];
+  if (!p) p = std::make_unique<RasterPass>(rt(), j.raster);
+  return *p;
+}
+
 void run_render(const RenderJob& j, Session& session, std::ostream& err, PreparedJob* prepared) {
   ProgressLine progress{!j.quiet && isatty(fileno(stderr)) != 0, err, {}};
   StageTimer timer{j.timings, err};
@@ -121,18 +142,9 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err, Prepare
   timer.mark("layout");
   Runtime& rt = session.rt();
   timer.mark("device");
-  const std::string dkey = key + "#" + std::to_string(j.limits.max_buffer) + "#" + std::to_string(j.limits.max_resident);
-  std::shared_ptr<DeviceTable> dt = session.device_tables[dkey];
-  if (!dt) {
-    progress.show("uploading " + j.data + " ...");
-    // The Session keeps `table` alive as long as `dt` (a streamed table reads it every frame).
-    dt = std::make_shared<DeviceTable>(upload_table(rt, *table, j.limits));
-    session.device_tables[dkey] = dt;
-  }
-  std::string pass_key = j.owner_name + "/" + std::to_string(j.raster.workers) + "/" + std::to_string(j.raster.local_size) + "/" + std::to_string(j.raster.chunk_rows);
-  auto& pass = session.passes[pass_key];
+  const DeviceTable* dt = &session.device_table(j, key, *table, progress);
   timer.mark("upload");
-  if (!pass) pass = std::make_unique<RasterPass>(rt, j.raster);
+  RasterPass* pass = &session.pass(j);
   timer.mark("kernels");
   if (j.sequence()) {
     run_sequence(j, scenes, *dt, *pass, rt, progress, err);

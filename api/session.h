@@ -40,6 +40,11 @@ struct Session {
     if (!runtime) runtime = std::make_unique<Runtime>(device_selector);
     return *runtime;
   }
+  // The job's table on the device (uploaded once per table and limits; `key`: PreparedJob::key).
+  const DeviceTable& device_table(const RenderJob& job, const std::string& key, const Table& table,
+                                  ProgressLine& progress);
+  // The raster pass of the job's raster settings (built once).
+  RasterPass& pass(const RenderJob& job);
 };
 
 // A validated render job.

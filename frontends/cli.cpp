@@ -13,6 +13,7 @@
 
 #include "amort/metrics.h"
 #include "api/session.h"
+#include "frontends/serve.h"
 #include "host/cl_runtime.h"
 #include "host/error.h"
 #include "host/image_io.h"
@@ -28,6 +29,7 @@ const char* kTopHelp =
     "  render   draw one image of a table (scatter, splom or pcp)\n"
     "  batch    run many renders from a JSON file in one process\n"
     "  compare  image quality of one image against another: SSIM, CIELAB Delta E\n"
+    "  serve    explore a table in a browser: pan, zoom, converging while the mouse rests\n"
     "  devices  list the OpenCL platforms and devices\n"
     "\n"
     "`amortile COMMAND --help` describes a command.\n"
@@ -244,12 +246,16 @@ int run_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
       if (help) { out << kCompareHelp; return kExitOk; }
       return run_compare(rest, out);
     }
+    if (command == "serve") {
+      if (help) { out << serve_help(); return kExitOk; }
+      return run_serve(rest, out, err);
+    }
     if (command == "devices") {
       if (help) { out << kDevicesHelp; return kExitOk; }
       if (!rest.empty()) throw InputError("devices takes no arguments");
       return run_devices(out);
     }
-    throw InputError("unknown command '" + command + "'; use render, batch, compare or devices (see amortile --help)");
+    throw InputError("unknown command '" + command + "'; use render, batch, compare, serve or devices (see amortile --help)");
   } catch (const InputError& e) {
     err << "amortile: error: " << e.what() << "\n";
     return kExitBadInput;

@@ -9,7 +9,9 @@
 // premultiplied by alpha (value / 255 * alpha / 255), and read_image divides it back out.
 #include "host/image_io.h"
 
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
+#include <turbojpeg.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -189,6 +191,37 @@ void write_oiio(AtomicFile& file, Format format, const RgbaImage& image) {
 }
 
 }  // namespace
+
+std::vector<std::uint8_t> encode_png(const RgbaImage& image) {
+  std::vector<unsigned char> bytes;
+  OIIO::Filesystem::IOVecOutput proxy(bytes);
+  auto out = OIIO::ImageOutput::create("frame.png", &proxy);
+  if (!out) throw std::runtime_error("PNG encoder: " + oiio_error(nullptr));
+  OIIO::ImageSpec spec(image.width, image.height, 4, OIIO::TypeDesc::UINT8);
+  spec.attribute("oiio:UnassociatedAlpha", 1);
+  spec.attribute("png:compressionLevel", 1);
+  spec.attribute("png:filter", 16);   // PNG_FILTER_SUB
+  if (!out->open("frame.png", spec) || !out->write_image(OIIO::TypeDesc::UINT8, image.pixels.data()) ||
+      !out->close())
+    throw std::runtime_error("PNG encoder: " + oiio_error(out.get()));
+  return std::vector<std::uint8_t>(bytes.begin(), bytes.end());
+}
+
+std::vector<std::uint8_t> encode_jpeg(const RgbaImage& image, int quality) {
+  tjhandle tj = tjInitCompress();
+  if (!tj) throw std::runtime_error("JPEG encoder: cannot start libjpeg-turbo");
+  unsigned char* buf = nullptr;
+  unsigned long size = 0;
+  const int rc = tjCompress2(tj, image.pixels.data(), image.width, 0, image.height, TJPF_RGBA, &buf, &size, TJSAMP_420,
+                             quality, TJFLAG_FASTDCT);
+  std::vector<std::uint8_t> out;
+  if (rc == 0) out.assign(buf, buf + size);
+  const std::string err = rc == 0 ? "" : tjGetErrorStr2(tj);
+  tjFree(buf);
+  tjDestroy(tj);
+  if (rc != 0) throw std::runtime_error("JPEG encoder: " + err);
+  return out;
+}
 
 void write_image(const std::string& path, const RgbaImage& image) {
   const Format format = format_for(path);   // before anything is written

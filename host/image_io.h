@@ -26,6 +26,11 @@ inline RgbaImage blank_image(int width, int height, std::uint8_t fill = 0) {
 void write_image(const std::string& path, const RgbaImage& image);
 RgbaImage read_image(const std::string& path);
 
+// The image as PNG file bytes (the writer's settings: zlib level 1, the "sub" filter; lossless) and
+// as JPEG (libjpeg-turbo, 4:2:0, alpha dropped: transparent pixels show their RGB, 0 for unshaded).
+std::vector<std::uint8_t> encode_png(const RgbaImage& image);
+std::vector<std::uint8_t> encode_jpeg(const RgbaImage& image, int quality);
+
 // float32 array of shape (height, width), C order, row 0 = top.
 void write_npy_f32(const std::string& path, const float* data, int height, int width);
 

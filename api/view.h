@@ -1,0 +1,73 @@
+#pragma once
+// One interactive view of a session's table: its own size, camera, amortizer, level controller and
+// shading, on the session's device and uploaded table. The server keeps one per client; nothing in
+// it knows of sockets. Frames are rendered on demand: after a camera change, until the view has
+// converged to the exact native render of the resting camera, and once more when only the shading
+// changed (shading applies to the accumulation, so it keeps the history).
+#include <memory>
+#include <string>
+
+#include "amort/amortizer.h"
+#include "amort/controller.h"
+#include "api/session.h"
+#include "host/image_io.h"
+
+namespace amortile {
+
+struct ViewFrame {
+  FrameInfo info;
+  Camera camera;            // the camera this frame shows
+  bool converged = false;   // every pixel is the native render's of `camera`
+  RgbaImage image;
+  double shade_ms = 0;
+};
+
+class View {
+ public:
+  // `job` (validated, its table loaded by prepare_render) gives the plot, columns, ranges, sizes and
+  // shading; width x height is the view's own size. Throws InputError (size, layout).
+  View(Session& session, const RenderJob& job, std::shared_ptr<Table> table, int width, int height);
+
+  void pan(double dx, double dy);
+  void zoom_about(double factor, double px, double py);
+  void set_camera(const Camera& camera);
+  void reset() { set_camera({}); }
+  // A new size re-lays the view (its history starts again).
+  void resize(int width, int height);
+  // level 0: automatic, holding target_fps (the controller of the job, default model).
+  void set_level(int level, Mode mode, double target_fps);
+  void set_shading(How how, const std::string& cmap);
+
+  // Whether a frame would show something new: the camera moved, the view has not converged, or the
+  // shading changed since the last frame.
+  bool needs_frame() const;
+  ViewFrame render();
+
+  const Camera& camera() const { return camera_; }
+  int width() const { return width_; }
+  int height() const { return height_; }
+  int level() const { return level_; }
+  const SceneBuilder& scenes() const { return *scenes_; }
+
+ private:
+  Session& session_;
+  RenderJob job_;
+  std::shared_ptr<Table> table_;
+  const DeviceTable* device_table_ = nullptr;
+  RasterPass* pass_ = nullptr;
+  int width_ = 0, height_ = 0;
+  std::unique_ptr<SceneBuilder> scenes_;
+  std::unique_ptr<Amortizer> amortizer_;
+  std::unique_ptr<LevelController> controller_;
+  Camera camera_, last_camera_;
+  int level_ = 1, fixed_level_ = 1;
+  Mode mode_ = Mode::Isotropic;
+  long still_frames_ = 0;   // frames since the camera, level or size last changed
+  bool have_frame_ = false, reshade_ = false;
+  std::vector<float> coverage_;   // the last frame's accumulation, for re-shading
+  ViewFrame last_;
+  void relayout();
+  long cycle() const;
+};
+
+}  // namespace amortile

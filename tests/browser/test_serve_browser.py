@@ -1,0 +1,251 @@
+"""The page of `amortile serve` in a real browser (Debian's Chromium, headless, through Playwright).
+
+Starts the real server on a free port, opens the page at a fixed 640x400 viewport and checks that
+  * a frame arrives and the canvas shows an image (a screenshot goes to build/browser/ to look at);
+  * a drag moves the page's camera and the server's by exactly the pixels dragged, and the still
+    the view converges to equals `amortile render` of that camera, every pixel;
+  * a wheel step zooms by 1.1 about the cursor, and the converged still equals `amortile render`.
+
+    AMORTILE=build/amortile build/venv/bin/python -m pytest tests/browser -x -q
+
+Needs: tests/browser/requirements.txt, /usr/bin/chromium (Debian's package; nothing downloads a
+browser), and the data file data/flights-100k.csv. AMORTILE (default build/amortile) is the binary.
+"""
+import base64
+import json
+import os
+import pathlib
+import re
+import subprocess
+import threading
+import time
+
+import numpy as np
+import pytest
+
+playwright_sync = pytest.importorskip("playwright.sync_api")
+Image = pytest.importorskip("PIL.Image")
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+AMORTILE = os.environ.get("AMORTILE", "build/amortile")
+CHROMIUM = os.environ.get("CHROMIUM", "/usr/bin/chromium")
+OUT_DIR = ROOT / "build" / "browser"
+DATA = "data/flights-100k.csv"
+PLOT_ARGS = ["--data", DATA, "--plot", "scatter", "--x", "distance", "--y", "delay"]
+VIEWPORT = {"width": 640, "height": 400}
+START_TIMEOUT_S = 60
+CONVERGE_TIMEOUT_MS = 60_000
+
+
+def amortile_path():
+    p = pathlib.Path(AMORTILE)
+    return str(p if p.is_absolute() else ROOT / p)
+
+
+# ---- fixtures ------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def server():
+    exe = amortile_path()
+    if not os.path.exists(exe):
+        pytest.fail(f"no amortile binary at {exe} (build it, or set AMORTILE)")
+    OUT_DIR.mkdir(parents=True, exist_ok=True)
+    stderr_log = open(OUT_DIR / "server-stderr.log", "w")
+    cmd = [exe, "serve", *PLOT_ARGS, "--port", "0", "--amort", "4", "--encoding", "png"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=stderr_log, text=True,
+                            bufsize=1)
+    lines, found, port = [], threading.Event(), []
+
+    def read_stdout():   # keeps draining stdout for the server's whole life
+        for line in proc.stdout:
+            lines.append(line)
+            m = re.search(r"open http://127\.0\.0\.1:(\d+)/", line)
+            if m and not found.is_set():
+                port.append(int(m.group(1)))
+                found.set()
+        found.set()   # EOF: the server ended
+
+    threading.Thread(target=read_stdout, daemon=True).start()
+    try:
+        if not found.wait(START_TIMEOUT_S) or not port:
+            proc.kill()
+            proc.wait(10)
+            stderr_log.flush()
+            err = (OUT_DIR / "server-stderr.log").read_text()[-4000:]
+            pytest.fail(f"server did not print 'open http://127.0.0.1:PORT/' within {START_TIMEOUT_S} s "
+                        f"(exit {proc.poll()}); stdout: {''.join(lines)[-2000:]!r}; stderr: {err!r}")
+        yield f"http://127.0.0.1:{port[0]}/"
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(10)
+        stderr_log.close()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not os.path.exists(CHROMIUM):
+        pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install chromium)")
+    with playwright_sync.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def page(server, browser):
+    pg = browser.new_page(viewport=VIEWPORT)
+    page_errors = []
+    pg.on("pageerror", lambda e: page_errors.append(str(e)))
+    pg.goto(server)
+    pg.wait_for_function("() => window.amortile && window.amortile.frames > 0", timeout=CONVERGE_TIMEOUT_MS)
+    yield pg
+    try:
+        state = pg.evaluate("() => ({errors: window.amortile.errors, local: window.amortile.localErrors,"
+                            " resyncs: window.amortile.resyncs})")
+    finally:
+        pg.close()
+    assert page_errors == [], f"uncaught errors in the page: {page_errors}"
+    assert state["errors"] == [], f"the server sent errors: {state['errors']}"
+    assert state["local"] == [], f"frames the page could not decode: {state['local']}"
+    assert state["resyncs"] == 0, "the page's camera diverged from the server's"
+
+
+# ---- helpers -------------------------------------------------------------------------------------
+
+def wait_converged(pg, timeout_ms=CONVERGE_TIMEOUT_MS):
+    """Waits for a converged frame that has every camera message the page sent and is the last one
+    drawn; returns its header."""
+    pg.wait_for_function(
+        """() => { const a = window.amortile;
+                   return a.lastConverged !== null && a.lastHeader !== null &&
+                          a.lastConverged.seq === a.lastHeader.seq && a.lastHeader.lastId === a.lastId; }""",
+        timeout=timeout_ms)
+    return pg.evaluate("() => window.amortile.lastConverged")
+
+
+def page_still(pg):
+    """The last drawn frame's header, the page's camera and the frame's pixels (H, W, 4)."""
+    got = pg.evaluate(
+        """async () => {
+             const a = window.amortile;
+             const header = a.lastHeader;                 // lastRgba() takes the same frame, at once
+             const px = await a.lastRgba();
+             let s = '';
+             for (let i = 0; i < px.length; i += 0x8000)
+               s += String.fromCharCode.apply(null, px.subarray(i, i + 0x8000));
+             return {header, camera: {zoom: a.camera.zoom, offX: a.camera.offX, offY: a.camera.offY},
+                     rgba: btoa(s)};
+           }""")
+    h = got["header"]
+    px = np.frombuffer(base64.b64decode(got["rgba"]), dtype=np.uint8)
+    assert px.size == h["width"] * h["height"] * 4
+    return h, got["camera"], px.reshape(h["height"], h["width"], 4)
+
+
+def render_reference(steps, width, height, tmp_path, name):
+    path = tmp_path / f"{name}.json"
+    path.write_text(json.dumps(steps))
+    out = tmp_path / f"{name}.png"
+    cmd = [amortile_path(), "render", *PLOT_ARGS, "--size", f"{width}x{height}", "--amort", "1",
+           "--camera-path", str(path), "--out", str(out), "--quiet"]
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, f"{' '.join(cmd)} failed: {r.stderr}"
+    return np.asarray(Image.open(out).convert("RGBA"))
+
+
+def assert_same_pixels(got, want, name):
+    assert got.shape == want.shape, f"{name}: page frame {got.shape}, render {want.shape}"
+    diff = np.any(got != want, axis=2)
+    if diff.any():
+        OUT_DIR.mkdir(parents=True, exist_ok=True)
+        Image.fromarray(got, "RGBA").save(OUT_DIR / f"{name}-page.png")
+        Image.fromarray(want, "RGBA").save(OUT_DIR / f"{name}-render.png")
+        Image.fromarray((diff * 255).astype(np.uint8), "L").save(OUT_DIR / f"{name}-diff.png")
+        ys, xs = np.nonzero(diff)
+        pytest.fail(f"{name}: {int(diff.sum())} of {diff.size} pixels differ from amortile render "
+                    f"(first at x={xs[0]}, y={ys[0]}: page {got[ys[0], xs[0]].tolist()}, "
+                    f"render {want[ys[0], xs[0]].tolist()}); images in {OUT_DIR}")
+
+
+# ---- tests ---------------------------------------------------------------------------------------
+
+def test_page_shows_a_frame(page):
+    h = wait_converged(page)
+    assert (h["width"], h["height"]) == (VIEWPORT["width"], VIEWPORT["height"])
+    assert h["encoding"] == "png"
+    assert h["converged"] is True
+    assert (h["zoom"], h["offX"], h["offY"]) == (1.0, 0.0, 0.0)
+    scene = page.evaluate("() => window.amortile.scene")
+    assert scene is not None and scene["plot"] == "scatter"
+    assert [a["dir"] for a in scene["axes"]] == ["x", "y"]
+    assert [a["column"] for a in scene["axes"]] == ["distance", "delay"]
+
+    _, _, px = page_still(page)
+    covered = int(np.count_nonzero(px[..., 3]))
+    assert covered > 0.01 * px.shape[0] * px.shape[1], f"only {covered} pixels drawn"
+
+    OUT_DIR.mkdir(parents=True, exist_ok=True)
+    shot_path = OUT_DIR / "scatter.png"
+    page.screenshot(path=str(shot_path))
+    shot = np.asarray(Image.open(shot_path).convert("RGB"))
+    assert shot.shape[:2] == (VIEWPORT["height"], VIEWPORT["width"])
+    colours = np.unique(shot.reshape(-1, 3), axis=0)
+    assert len(colours) > 20, f"the screenshot has {len(colours)} colours: blank?"
+
+
+def test_drag_pans_by_the_pixels_dragged(page, tmp_path):
+    wait_converged(page)
+    dx, dy = 37, -23
+    x0, y0 = 300, 200
+    page.mouse.move(x0, y0)
+    page.mouse.down()
+    page.mouse.move(x0 + dx, y0 + dy, steps=8)
+    page.mouse.up()
+    cam = page.evaluate("() => ({...window.amortile.camera, lastId: window.amortile.lastId})")
+    assert (cam["zoom"], cam["offX"], cam["offY"]) == (1.0, float(dx), float(dy))
+    assert cam["lastId"] >= 2, "the drag should send several pan messages"
+
+    h = wait_converged(page)
+    assert h["lastId"] == cam["lastId"]
+    assert (h["zoom"], h["offX"], h["offY"]) == (cam["zoom"], cam["offX"], cam["offY"])
+    assert (h["zoom"], h["offX"], h["offY"]) == (1.0, 37.0, -23.0)
+
+    header, camera, px = page_still(page)
+    assert header["seq"] == h["seq"] and header["converged"]
+    assert (camera["zoom"], camera["offX"], camera["offY"]) == (1.0, 37.0, -23.0)
+    page.screenshot(path=str(OUT_DIR / "scatter-pan.png"))
+    want = render_reference([{"frames": 1, "pan_px": [dx, dy]}], header["width"], header["height"],
+                            tmp_path, "pan")
+    assert_same_pixels(px, want, "pan")
+
+
+def test_wheel_zooms_about_the_cursor(page, tmp_path):
+    wait_converged(page)
+    x, y = 300, 200
+    page.mouse.move(x, y)
+    page.mouse.wheel(0, -100)
+    page.wait_for_function("() => window.amortile.lastId >= 1", timeout=10_000)
+    cam = page.evaluate("() => ({...window.amortile.camera, lastId: window.amortile.lastId})")
+    assert cam["lastId"] == 1, "one wheel step is one zoom message (and no pan)"
+    # The camera's operation (zoom *= f; off = f * (off - p) + p), in double as the page computes it.
+    f = 1.1
+    assert cam["zoom"] == 1.0 * f
+    assert (cam["offX"], cam["offY"]) == (f * (0.0 - x) + x, f * (0.0 - y) + y)
+    assert cam["offX"] == pytest.approx((1 - 1.1) * x, rel=1e-12)
+    assert cam["offY"] == pytest.approx((1 - 1.1) * y, rel=1e-12)
+
+    h = wait_converged(page)
+    assert h["lastId"] == cam["lastId"]
+    assert (h["zoom"], h["offX"], h["offY"]) == (cam["zoom"], cam["offX"], cam["offY"])
+
+    header, camera, px = page_still(page)
+    assert header["seq"] == h["seq"] and header["converged"]
+    page.screenshot(path=str(OUT_DIR / "scatter-zoom.png"))
+    want = render_reference([{"frames": 1, "zoom": 1.1, "about_px": [x, y]}], header["width"],
+                            header["height"], tmp_path, "zoom")
+    assert_same_pixels(px, want, "zoom")

@@ -1,0 +1,333 @@
+"""`amortile serve` without a browser: a real server process and real WebSocket clients on 127.0.0.1.
+
+Frames must arrive in order, never show a camera older than one already shown, merge camera
+messages that arrive while a frame renders, keep clients apart, and not let a client that stops
+reading slow another. Bad input gets its error and the server serves on. The converged still is the
+native render of the same view, every pixel (against `amortile render` of a camera path).
+"""
+import asyncio
+import json
+import os
+import struct
+import subprocess
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+import websockets
+from PIL import Image
+
+ROOT = Path(__file__).resolve().parents[2]
+AMORTILE = os.environ.get("AMORTILE", str(ROOT / "build" / "amortile"))
+DATA = str(ROOT / "data" / "flights-100k.csv")
+SCATTER = ["--data", DATA, "--plot", "scatter", "--x", "distance", "--y", "delay"]
+HANG = 120  # seconds: a guard against hangs, not a measure of speed
+
+
+class Server:
+    def __init__(self, args):
+        self.proc = subprocess.Popen([AMORTILE, "serve", *args, "--port", "0", "--quiet"], cwd=ROOT,
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        line = self.proc.stdout.readline()
+        if not line.startswith("open http://"):
+            self.proc.kill()
+            raise RuntimeError("server did not start: " + line + self.proc.stderr.read())
+        self.url = line.split()[1]
+        self.port = int(self.url.rstrip("/").rsplit(":", 1)[1])
+        self.ws = f"ws://127.0.0.1:{self.port}/ws"
+
+    def rss_kib(self):
+        for line in Path(f"/proc/{self.proc.pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+        raise RuntimeError("no VmRSS")
+
+    def alive(self):
+        return self.proc.poll() is None
+
+    def stop(self):
+        self.proc.terminate()
+        try:
+            self.proc.wait(10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+
+
+@pytest.fixture(scope="module")
+def server():
+    s = Server([*SCATTER, "--amort", "4", "--encoding", "raw"])
+    yield s
+    s.stop()
+
+
+def header(m):
+    magic, seq, w, h, level, flags = struct.unpack_from("<6I", m, 0)
+    zoom, ox, oy = struct.unpack_from("<3d", m, 24)
+    (last_id,) = struct.unpack_from("<I", m, 56)
+    assert magic == 0x31544D41
+    return dict(seq=seq, w=w, h=h, level=level, converged=bool(flags & 1), encoding=flags >> 8 & 0xFF,
+                zoom=zoom, ox=ox, oy=oy, last_id=last_id)
+
+
+def rgba(m, h):
+    if h["encoding"] == 0:
+        return np.frombuffer(m, np.uint8, offset=64).reshape(h["h"], h["w"], 4)
+    import io
+    return np.asarray(Image.open(io.BytesIO(m[64:])).convert("RGBA"))
+
+
+class View:
+    """One client: sends, receives frames (acknowledging them unless told not to), keeps errors."""
+
+    def __init__(self, ws, ack=True):
+        self.ws, self.ack, self.frames, self.errors, self.scenes = ws, ack, [], [], []
+
+    async def send(self, **m):
+        await self.ws.send(json.dumps(m))
+
+    async def next(self, timeout=HANG):
+        while True:
+            m = await asyncio.wait_for(self.ws.recv(), timeout)
+            if isinstance(m, str):
+                j = json.loads(m)
+                (self.errors if j["t"] == "error" else self.scenes).append(j)
+                if j["t"] == "error":
+                    return j
+                continue
+            h = header(m)
+            self.frames.append((h, m))
+            if self.ack:
+                await self.send(t="ack", seq=h["seq"])
+            return h
+
+    async def error(self, containing=""):
+        while True:
+            h = await self.next()
+            if h.get("t") == "error" and containing in h["message"]:
+                return h["message"]
+
+    async def converged(self, last_id=None):
+        while True:
+            h = await self.next()
+            if isinstance(h, dict) and h.get("t") == "error":
+                continue
+            if h["converged"] and (last_id is None or h["last_id"] == last_id):
+                return h
+
+
+def run(coro):
+    return asyncio.run(asyncio.wait_for(coro, HANG * 2))
+
+
+def native(tmp_path, w, h, path):
+    """`amortile render` of the same view: the camera path's last frame at level 1."""
+    cam = tmp_path / "path.json"
+    cam.write_text(json.dumps(path))
+    out = tmp_path / "native.png"
+    r = subprocess.run([AMORTILE, "render", *SCATTER, "--size", f"{w}x{h}", "--amort", "1", "--camera-path", str(cam),
+                        "--out", str(out), "--quiet"], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return np.asarray(Image.open(out).convert("RGBA"))
+
+
+def test_page_and_only_the_page_is_served(server):
+    page = urllib.request.urlopen(server.url).read().decode()
+    assert "<canvas" in page and "/ws" in page
+    for path in ["etc/passwd", "../../etc/passwd", "index.html", "data/flights-100k.csv", "ws"]:
+        with pytest.raises(urllib.error.HTTPError) as e:
+            urllib.request.urlopen(server.url + path)
+        assert e.value.code == 404, path
+
+
+def test_pans_merge_frames_in_order_and_the_still_is_the_native_render(server, tmp_path):
+    async def go():
+        async with websockets.connect(server.ws, max_size=None) as ws:
+            v = View(ws)
+            await v.send(t="hello", w=240, h=150)
+            await v.next()
+            # 60 camera messages at once: merged into far fewer frames; the cameras shown never go back.
+            for i in range(1, 61):
+                await v.send(t="pan", dx=1, dy=-1 if i % 2 else 0, id=i)
+            last = await v.converged(last_id=60)
+            return v, last
+    v, last = run(go())
+    seqs = [h["seq"] for h, _ in v.frames]
+    assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
+    ids = [h["last_id"] for h, _ in v.frames]
+    assert ids == sorted(ids)
+    assert (last["ox"], last["oy"]) == (60.0, -30.0)
+    moving = [h for h, _ in v.frames if 0 < h["last_id"] < 60]
+    assert len(moving) < 59  # messages that arrived while a frame rendered were merged
+    got = rgba(v.frames[-1][1], last)
+    want = native(tmp_path, 240, 150, [{"frames": 1, "pan_px": [60, -30]}])
+    assert got.shape == want.shape
+    assert int((got != want).any(axis=2).sum()) == 0
+
+
+def test_zoom_about_a_pixel_converges_to_the_native_render(server, tmp_path):
+    async def go():
+        async with websockets.connect(server.ws, max_size=None) as ws:
+            v = View(ws)
+            await v.send(t="hello", w=200, h=120)
+            await v.next()
+            await v.send(t="zoom", f=1.25, x=50, y=30, id=1)
+            await v.send(t="zoom", f=1.25, x=50, y=30, id=2)
+            return v, await v.converged(last_id=2)
+    v, last = run(go())
+    assert last["zoom"] == pytest.approx(1.5625, abs=0)
+    assert (last["ox"], last["oy"]) == pytest.approx(((1 - 1.5625) * 50, (1 - 1.5625) * 30), abs=1e-12)
+    want = native(tmp_path, 200, 120, [{"frames": 2, "zoom": 1.25, "about_px": [50, 30]}])
+    assert int((rgba(v.frames[-1][1], last) != want).any(axis=2).sum()) == 0
+
+
+def test_two_clients_cameras_never_mix(server):
+    async def go():
+        async with websockets.connect(server.ws, max_size=None) as a, websockets.connect(server.ws, max_size=None) as b:
+            va, vb = View(a), View(b)
+            await va.send(t="hello", w=160, h=100)
+            await vb.send(t="hello", w=180, h=90)
+            await va.next(), await vb.next()
+            for i in range(1, 21):
+                await va.send(t="pan", dx=3, dy=0, id=i)
+                await vb.send(t="pan", dx=0, dy=2, id=i)
+            return va, vb, await va.converged(20), await vb.converged(20)
+    va, vb, la, lb = run(go())
+    assert all(h["oy"] == 0 and h["w"] == 160 for h, _ in va.frames)
+    assert all(h["ox"] == 0 and h["w"] == 180 for h, _ in vb.frames)
+    assert (la["ox"], lb["oy"]) == (60.0, 40.0)
+
+
+def test_a_client_that_stops_reading_does_not_stop_another(server):
+    async def go():
+        async with websockets.connect(server.ws, max_size=None) as slow, websockets.connect(server.ws, max_size=None) as fast:
+            vs, vf = View(slow, ack=False), View(fast)
+            await vs.send(t="hello", w=400, h=300)
+            await vs.send(t="pan", dx=1, dy=1, id=1)   # it wants frames but never acknowledges them
+            await vf.send(t="hello", w=160, h=100)
+            await vf.next()
+            for k in range(1, 6):   # five pans, each to its exact still, while the slow one waits
+                await vf.send(t="pan", dx=2, dy=1, id=k)
+                await vf.converged(k)
+            received = 0
+            try:
+                while True:
+                    m = await asyncio.wait_for(slow.recv(), 2)
+                    received += isinstance(m, bytes)
+            except asyncio.TimeoutError:
+                pass
+            return vf, received
+    vf, slow_frames = run(go())
+    assert sum(h["converged"] for h, _ in vf.frames) >= 5
+    assert 1 <= slow_frames <= 2   # at most two frames in flight without acknowledgement
+
+
+def test_bad_input_gets_its_error_and_the_server_serves_on(server):
+    async def go():
+        said = {}
+        async with websockets.connect(server.ws, max_size=None) as ws:
+            v = View(ws)
+            await v.send(t="hello", w=100000, h=100000)
+            said["huge"] = await v.error()
+            await v.send(t="hello", w=120, h=80)
+            await v.next()
+            await v.send(t="zoom", f=0, x=1, y=1, id=1)
+            said["zoom0"] = await v.error()
+            await ws.send('{"t": "pan", "dx": "NaN", "dy": 0}')
+            said["nan"] = await v.error()
+            await v.send(t="teleport")
+            said["unknown"] = await v.error()
+            for i in range(2, 5):   # each step valid, the third past a zoom of 1e6
+                await v.send(t="zoom", f=1e3, x=0, y=0, id=i)
+            said["far"] = await v.error()
+            await ws.send("{not json")
+            said["malformed"] = await v.error("malformed")
+            with pytest.raises(websockets.ConnectionClosed):
+                while True:   # frames already on their way, then the close
+                    await v.next(10)
+        async with websockets.connect(server.ws, max_size=None) as ws:
+            with pytest.raises(websockets.ConnectionClosed) as e:   # closed while it is still being sent, or after
+                await ws.send("x" * (100 * 1024 * 1024))   # 100 MB
+                await asyncio.wait_for(ws.recv(), HANG)
+            said["big"] = e.value.rcvd.code if e.value.rcvd else None
+        # A client that vanishes mid-frame: a large view, no goodbye.
+        ws = await websockets.connect(server.ws, max_size=None)
+        await ws.send(json.dumps({"t": "hello", "w": 1600, "h": 1000}))
+        ws.transport.abort()
+        async with websockets.connect(server.ws, max_size=None) as ws:
+            v = View(ws)
+            await v.send(t="hello", w=90, h=60)
+            said["after"] = await v.converged()
+        return said
+    said = run(go())
+    assert "100000x100000" in said["huge"] and "1..4096" in said["huge"]
+    assert "zoom" in said["zoom0"] and "not 0" in said["zoom0"]
+    assert "dx" in said["nan"]
+    assert "unknown message type" in said["unknown"]
+    assert "camera refused" in said["far"]
+    assert "malformed" in said["malformed"]
+    assert said["big"] == 1009   # message too big
+    assert said["after"]["converged"]
+    assert server.alive()
+
+
+def test_port_in_use_and_help():
+    s = Server([*SCATTER, "--amort", "2"])
+    try:
+        r = subprocess.run([AMORTILE, "serve", *SCATTER, "--port", str(s.port)], cwd=ROOT, capture_output=True,
+                           text=True, timeout=HANG)
+        assert r.returncode == 1
+        assert f"port {s.port} on 127.0.0.1 is in use" in r.stderr and "--port 0" in r.stderr
+    finally:
+        s.stop()
+    h = subprocess.run([AMORTILE, "serve", "--help"], capture_output=True, text=True)
+    assert h.returncode == 0 and "--port" in h.stdout and "--bind" in h.stdout
+    bad = subprocess.run([AMORTILE, "serve", *SCATTER, "--bind", "localhost:80"], capture_output=True, text=True)
+    assert bad.returncode == 1 and "--bind 'localhost:80' is not an IP address" in bad.stderr
+
+
+def test_eight_clients_pan_and_zoom_then_leave_and_memory_returns():
+    """The load test: 8 clients panning and zooming on loopback (AMORTILE_LOAD_SECONDS, default 60),
+    then leaving; every client's frames in order, no crash, resident memory back within 5% of idle."""
+    seconds = float(os.environ.get("AMORTILE_LOAD_SECONDS", "60"))
+    s = Server([*SCATTER, "--amort", "auto", "--target-fps", "20", "--encoding", "auto"])
+    try:
+        async def warm():   # one view's whole life first: the kernels and buffers of a first view
+            async with websockets.connect(s.ws, max_size=None) as ws:
+                v = View(ws)
+                await v.send(t="hello", w=320, h=200)
+                await v.converged()
+        run(warm())
+        time.sleep(1.0)
+        idle = s.rss_kib()
+
+        async def client(k):
+            async with websockets.connect(s.ws, max_size=None) as ws:
+                v = View(ws)
+                await v.send(t="hello", w=320 + 16 * k, h=200)
+                await v.next()
+                end, i = time.monotonic() + seconds, 0
+                while time.monotonic() < end:
+                    i += 1
+                    if i % 5 == 0:
+                        await v.send(t="zoom", f=1.05 if i % 10 else 1 / 1.05, x=100, y=80, id=i)
+                    else:
+                        await v.send(t="pan", dx=(k % 3) - 1 or 1, dy=1 if i % 2 else -1, id=i)
+                    await v.next()
+                return v
+        async def all_clients():
+            return await asyncio.gather(*(client(k) for k in range(8)))
+        views = run(all_clients())
+        for v in views:
+            seqs = [h["seq"] for h, _ in v.frames]
+            assert seqs == sorted(seqs) and len(seqs) > 10
+            assert not v.errors
+        time.sleep(2.0)
+        assert s.alive()
+        after = s.rss_kib()
+        print(f"resident memory: idle {idle} KiB, after 8 clients {after} KiB ({100.0 * (after - idle) / idle:+.2f}%)")
+        assert after <= idle * 1.05
+    finally:
+        s.stop()
