@@ -34,6 +34,7 @@ void View::relayout() {
   amortizer_ = std::make_unique<Amortizer>(session_.rt(), *pass_, *device_table_, *scenes_, job_.anchor);
   still_frames_ = 0;
   have_frame_ = false;
+  converged_ = false;
 }
 
 void View::resize(int width, int height) {
@@ -80,10 +81,11 @@ void View::set_level(int level, Mode mode, double target_fps) {
   } else {
     controller_.reset();
     fixed_level_ = level;
+    level_ = level;
   }
-  if (!controller_) level_ = fixed_level_;
-  if (mode != mode_ || (!controller_ && level_ != last_.info.level)) still_frames_ = 0;
+  if (mode != mode_) converged_ = false;
   mode_ = mode;
+  if (resting_level() != rendered_level_) converged_ = false;
 }
 
 void View::set_shading(How how, const std::string& cmap) {
@@ -94,20 +96,27 @@ void View::set_shading(How how, const std::string& cmap) {
   reshade_ = have_frame_;
 }
 
-long View::cycle() const {
-  const LevelShape s = level_shape(level_, mode_);
+long View::cycle(int level) const {
+  const LevelShape s = level_shape(level, mode_);
   return (long)s.ax * s.ay;
 }
 
+int View::resting_level() const { return controller_ ? std::min(level_, kRestLevel) : level_; }
+
 bool View::needs_frame() const {
-  if (!have_frame_ || reshade_) return true;
-  return !(camera_ == last_camera_) || still_frames_ < cycle();
+  return !have_frame_ || reshade_ || resend_ || !(camera_ == last_camera_) || !converged_;
 }
 
 ViewFrame View::render() {
   using Clock = std::chrono::steady_clock;
   const bool moved = !have_frame_ || !(camera_ == last_camera_);
-  if (!moved && reshade_ && still_frames_ >= cycle()) {
+  if (!moved && resend_ && converged_ && !reshade_) {
+    resend_ = false;
+    last_.moved = false;
+    return last_;
+  }
+  resend_ = false;
+  if (!moved && reshade_ && converged_) {
     // Only the shading changed on a converged view: shade the same accumulation again.
     const auto t0 = Clock::now();
     last_.image = shade(coverage_, width_, height_, job_.shade);
@@ -115,25 +124,29 @@ ViewFrame View::render() {
     reshade_ = false;
     return last_;
   }
-  if (moved) still_frames_ = 0;
-  // While the camera rests the level holds, so that the view converges at it.
-  const int level = level_;
+  // While the camera moves the level is the controller's (or the fixed one). While it rests the
+  // level holds, so that the view converges at it; an automatic level drops to at most kRestLevel
+  // there, whose cycle ends soon (level 16 would need 256 frames; bench/serve_bench.py).
+  const int level = moved ? level_ : resting_level();
+  if (moved || level != rendered_level_) still_frames_ = 0;
   ViewFrame f;
   f.info = amortizer_->render(camera_, level, mode_);
-  if (controller_ && moved) level_ = controller_->feed(f.info.total_ms);
-  if (level_ != level) still_frames_ = 0;
-  else ++still_frames_;
-  f.camera = camera_;
-  f.converged = !moved && level_ == level && still_frames_ >= cycle();
-  if (level == 1 && level_ == 1) f.converged = true;   // a native frame is exact at once
   const auto t0 = Clock::now();
   coverage_ = amortizer_->coverage();
   f.image = shade(coverage_, width_, height_, job_.shade);
   f.shade_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  // The controller is fed what a moving frame costs the viewer: raster, reconstruction and shading.
+  if (controller_ && moved) level_ = controller_->feed(f.info.total_ms + f.shade_ms);
+  ++still_frames_;
+  rendered_level_ = level;
+  f.camera = camera_;
+  f.moved = moved;
+  // Every phase of the level drawn at this camera (a native frame is exact at once).
+  f.converged = level == 1 || still_frames_ >= cycle(level);
+  converged_ = f.converged;
   last_camera_ = camera_;
   have_frame_ = true;
   reshade_ = false;
-  if (f.converged) still_frames_ = std::max(still_frames_, cycle());
   last_ = f;
   return f;
 }

@@ -3,7 +3,9 @@
 // shading, on the session's device and uploaded table. The server keeps one per client; nothing in
 // it knows of sockets. Frames are rendered on demand: after a camera change, until the view has
 // converged to the exact native render of the resting camera, and once more when only the shading
-// changed (shading applies to the accumulation, so it keeps the history).
+// changed (shading applies to the accumulation, so it keeps the history). An automatic level holds
+// the target frame rate while the camera moves and drops to at most 4 while it rests, so that the
+// exact still comes within 16 frames.
 #include <memory>
 #include <string>
 
@@ -18,6 +20,7 @@ struct ViewFrame {
   FrameInfo info;
   Camera camera;            // the camera this frame shows
   bool converged = false;   // every pixel is the native render's of `camera`
+  bool moved = false;       // the camera changed for this frame (more input may be on its way)
   RgbaImage image;
   double shade_ms = 0;
 };
@@ -42,11 +45,18 @@ class View {
   // shading changed since the last frame.
   bool needs_frame() const;
   ViewFrame render();
+  // Once more, the last frame as it is (no rendering), unless the camera moves first: for a front end
+  // that sent a converged frame in a lossy form while the camera moved and owes the lossless still.
+  void want_still() { resend_ = true; }
 
   const Camera& camera() const { return camera_; }
   int width() const { return width_; }
   int height() const { return height_; }
   int level() const { return level_; }
+  bool automatic() const { return controller_ != nullptr; }
+  Mode mode() const { return mode_; }
+  double target_fps() const { return controller_ ? 1000.0 / controller_->params().target_ms : 1000.0 / job_.control.target_ms; }
+  const ShadeOptions& shading() const { return job_.shade; }
   const SceneBuilder& scenes() const { return *scenes_; }
 
  private:
@@ -62,12 +72,15 @@ class View {
   Camera camera_, last_camera_;
   int level_ = 1, fixed_level_ = 1;
   Mode mode_ = Mode::Isotropic;
-  long still_frames_ = 0;   // frames since the camera, level or size last changed
-  bool have_frame_ = false, reshade_ = false;
+  static constexpr int kRestLevel = 4;   // the highest automatic level while the camera rests
+  long still_frames_ = 0;   // frames at this camera and level
+  int rendered_level_ = 0;  // the level of the last frame
+  bool have_frame_ = false, reshade_ = false, converged_ = false, resend_ = false;
   std::vector<float> coverage_;   // the last frame's accumulation, for re-shading
   ViewFrame last_;
   void relayout();
-  long cycle() const;
+  long cycle(int level) const;
+  int resting_level() const;
 };
 
 }  // namespace amortile

@@ -63,6 +63,7 @@ async def explore(url, w, h, steps, k):
 
         await frame()
         t_move = time.perf_counter()
+        conv = False
         for i in range(1, steps + 1):
             if i % 4 == 0:
                 msg = {"t": "zoom", "f": 1.1 if (i // 4) % 2 else 1 / 1.1, "x": w / 2 + 10 * k, "y": h / 2, "id": i}
@@ -79,13 +80,12 @@ async def explore(url, w, h, steps, k):
                     out["latency"].append((time.perf_counter() - t0) * 1e3)
                     break
         out["moving_s"] = time.perf_counter() - t_move
-        t_rest = time.perf_counter()
-        while True:
+        # From the last input (t0) to the exact still: the frame that showed it may be exact already
+        # (native frames are), else the camera rests until one is.
+        while not conv:
             size, level, conv, last_id = await frame()
-            if conv:
-                out["still_ms"] = (time.perf_counter() - t_rest) * 1e3
-                out["still_bytes"] = size
-                break
+        out["still_ms"] = (time.perf_counter() - t0) * 1e3
+        out["still_bytes"] = size
     return out
 
 
@@ -99,6 +99,7 @@ def datashader_anchor(data, plot, w, h, views):
     try:
         import datashader as ds
         import datashader.transfer_functions as tf
+        import numpy as np
         import pandas as pd
     except ImportError:
         return None
@@ -106,6 +107,8 @@ def datashader_anchor(data, plot, w, h, views):
     times = []
     lo = {c: float(df[c].min()) for c in COLUMNS}
     hi = {c: float(df[c].max()) for c in COLUMNS}
+    if not views:
+        return None
     for zoom in views:
         t0 = time.perf_counter()
         if plot == "splom":
@@ -119,7 +122,7 @@ def datashader_anchor(data, plot, w, h, views):
         else:
             norm = pd.DataFrame({c: (df[c] - lo[c]) / (hi[c] - lo[c]) for c in COLUMNS})
             cv = ds.Canvas(plot_width=w, plot_height=h, x_range=(0, (len(COLUMNS) - 1) / zoom), y_range=(0, 1 / zoom))
-            tf.shade(cv.line(norm, x=list(range(len(COLUMNS))), y=COLUMNS, axis=1, agg=ds.count()), how="eq_hist")
+            tf.shade(cv.line(norm, x=np.arange(len(COLUMNS), dtype=np.float64), y=COLUMNS, axis=1, agg=ds.count()), how="eq_hist")
         times.append((time.perf_counter() - t0) * 1e3)
     return statistics.median(times)
 
@@ -139,7 +142,12 @@ def main():
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
     device = subprocess.run([a.amortile, "devices"], capture_output=True, text=True).stdout.strip()
-    results = []
+    results, anchors = [], []
+
+    def save():   # after every configuration, so that a long run keeps what it measured
+        with open(os.path.join(a.out, "serve_bench.json"), "w") as f:
+            json.dump(dict(device=device, machine=platform.processor() or platform.machine(), data=a.data,
+                           steps=a.steps, results=results, datashader=anchors), f, indent=2)
     for plot in a.plots.split(","):
         for level in a.levels.split(","):
             for enc in a.encodings.split(","):
@@ -160,6 +168,7 @@ def main():
                                      still_bytes=statistics.mean(c["still_bytes"] for c in per),
                                      levels_seen=sorted(set(x for c in per for x in c["levels"])))
                             results.append(r)
+                            save()
                             print(f"{plot:5} {size:9} level {level:4} {enc:4} clients {n}: "
                                   f"{r['fps_per_client']:5.1f} fps/client, latency {r['latency_median_ms']:7.1f} ms "
                                   f"(p95 {r['latency_p95_ms']:7.1f}), exact still {r['still_after_rest_ms']:7.1f} ms "
@@ -168,17 +177,15 @@ def main():
                 finally:
                     proc.terminate()
                     proc.wait()
-    anchors = []
     for plot in a.plots.split(","):
         for size in a.sizes.split(","):
             w, h = map(int, size.split("x"))
             ms = datashader_anchor(a.data, plot, w, h, [1.1 ** k for k in range(a.anchor_views)])
             if ms is not None:
                 anchors.append(dict(plot=plot, size=size, datashader_view_ms=ms))
+                save()
                 print(f"{plot:5} {size:9} Datashader aggregation + eq_hist shade per view: {ms:7.1f} ms", flush=True)
-    with open(os.path.join(a.out, "serve_bench.json"), "w") as f:
-        json.dump(dict(device=device, machine=platform.processor() or platform.machine(), data=a.data,
-                       steps=a.steps, results=results, datashader=anchors), f, indent=2)
+    save()
 
 
 if __name__ == "__main__":

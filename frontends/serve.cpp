@@ -388,6 +388,12 @@ std::shared_ptr<std::string> Server::scene_message(const View& v) const {
   const PlotSpec& spec = sb.spec();
   const Scene s = sb.build({});
   nlohmann::json j = {{"t", "scene"}, {"width", v.width()}, {"height", v.height()}};
+  // The view's settings, so that the page's controls start where the server does.
+  j["level"] = v.automatic() ? nlohmann::json("auto") : nlohmann::json(v.level());
+  j["mode"] = mode_name(v.mode());
+  j["fps"] = v.target_fps();
+  j["how"] = how_name(v.shading().how);
+  j["cmap"] = v.shading().cmap;
   j["plot"] = spec.kind == PlotKind::Scatter ? "scatter" : spec.kind == PlotKind::Splom ? "splom" : "pcp";
   j["columns"] = spec.columns;
   nlohmann::json ranges = nlohmann::json::array(), time = nlohmann::json::array();
@@ -433,7 +439,11 @@ void put(std::string& out, std::size_t at, T v) {
 std::shared_ptr<std::string> Server::frame_message(Client& c, const ViewFrame& f) {
   const auto t0 = Clock::now();
   Encoding e = options.encoding;
-  if (e == Encoding::Auto) e = f.converged ? Encoding::Png : Encoding::Jpeg;
+  // auto: JPEG while the view refines or moves (a native frame is exact but more input is coming:
+  // the lossless still follows once the camera rests), PNG for the still.
+  const bool lossy_still = e == Encoding::Auto && f.converged && f.moved;
+  if (e == Encoding::Auto) e = f.converged && !f.moved ? Encoding::Png : Encoding::Jpeg;
+  const bool converged = f.converged && !lossy_still && e != Encoding::Jpeg;
   std::vector<std::uint8_t> png_or_jpeg;
   if (e == Encoding::Png) png_or_jpeg = encode_png(f.image);
   if (e == Encoding::Jpeg) png_or_jpeg = encode_jpeg(f.image, options.jpeg_quality);
@@ -446,7 +456,7 @@ std::shared_ptr<std::string> Server::frame_message(Client& c, const ViewFrame& f
   put<std::uint32_t>(m, 12, (std::uint32_t)f.image.height);
   put<std::uint32_t>(m, 16, (std::uint32_t)f.info.level);
   const std::uint32_t code = e == Encoding::Raw ? 0 : e == Encoding::Png ? 1 : 2;
-  put<std::uint32_t>(m, 20, (f.converged ? 1u : 0u) | code << 8);
+  put<std::uint32_t>(m, 20, (converged ? 1u : 0u) | code << 8);
   put<double>(m, 24, f.camera.zoom);
   put<double>(m, 32, f.camera.off_x);
   put<double>(m, 40, f.camera.off_y);
@@ -490,6 +500,7 @@ bool Server::serve_client(const std::shared_ptr<Client>& c) {
   } catch (const InputError& e) {
     refuse(e.what());
   }
+  bool refused_camera = false;
   for (const Pending::CameraOp& op : p.ops) {
     try {
       if (op.kind == 'p') c->view->pan(op.a, op.b);
@@ -497,6 +508,7 @@ bool Server::serve_client(const std::shared_ptr<Client>& c) {
       if (op.kind == 'r') c->view->reset();
     } catch (const InputError& e) {
       refuse(std::string("camera refused, the view stays where it was: ") + e.what());
+      refused_camera = true;
     }
   }
   if (p.last_id) c->applied_id = p.last_id;
@@ -525,10 +537,13 @@ bool Server::serve_client(const std::shared_ptr<Client>& c) {
   } catch (const InputError& e) {
     refuse(e.what());
   }
-  if (c->closing || c->in_flight >= kInFlight || !c->view->needs_frame()) return false;
+  // A refused camera step gets a frame even when nothing changed: it shows the page the camera the
+  // server kept, so that the page takes it at once instead of at the next move.
+  if (c->closing || c->in_flight >= kInFlight || !(c->view->needs_frame() || refused_camera)) return false;
   const ViewFrame f = c->view->render();
   ++c->in_flight;
   post(c, frame_message(*c, f), true);
+  if (options.encoding == Encoding::Auto && f.converged && f.moved) c->view->want_still();
   return true;
 }
 

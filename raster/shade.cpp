@@ -235,6 +235,16 @@ How parse_how(const std::string& name) {
   throw InputError("unknown shading \"" + name + "\": choose linear, log, cbrt or eq_hist");
 }
 
+const char* how_name(How how) {
+  switch (how) {
+    case How::Linear: return "linear";
+    case How::Log: return "log";
+    case How::Cbrt: return "cbrt";
+    case How::EqHist: return "eq_hist";
+  }
+  return "eq_hist";
+}
+
 Rgba parse_color(const std::string& text) {
   const std::string s = lower(text);
   auto bad = [&text]() {

@@ -13,6 +13,7 @@ namespace amortile {
 
 enum class How { Linear, Log, Cbrt, EqHist };
 How parse_how(const std::string& name);   // throws InputError listing the choices
+const char* how_name(How how);              // the name parse_how reads
 
 struct Rgba { std::uint8_t r = 0, g = 0, b = 0, a = 0; };
 Rgba parse_color(const std::string& text);   // "#rrggbb", "#rrggbbaa", a few names, "transparent"

@@ -158,6 +158,41 @@ def render_reference(steps, width, height, tmp_path, name):
     return np.asarray(Image.open(out).convert("RGBA"))
 
 
+def assert_canvas_shows_frame_moved(pg):
+    """The on-screen canvas shows the last drawn frame moved by the pan the page has made since
+    (zoom 1: a whole-pixel shift), checked on a window clear of the axis labels and the panels."""
+    got = pg.evaluate(
+        """async () => {
+             await new Promise(r => requestAnimationFrame(() => r()));   // after the page's own draw
+             const a = window.amortile, h = a.lastHeader, c = document.getElementById('view');
+             const px = await a.lastRgba();
+             const shown = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+             const enc = v => { let s = ''; for (let i = 0; i < v.length; i += 0x8000)
+                                  s += String.fromCharCode.apply(null, v.subarray(i, i + 0x8000));
+                                return btoa(s); };
+             return {h, cam: {zoom: a.camera.zoom, offX: a.camera.offX, offY: a.camera.offY},
+                     w: c.width, hh: c.height, frame: enc(px), shown: enc(shown)};
+           }""")
+    h, cam = got["h"], got["cam"]
+    assert cam["zoom"] == h["zoom"] == 1.0
+    tx, ty = cam["offX"] - h["offX"], cam["offY"] - h["offY"]
+    assert tx == int(tx) and ty == int(ty)
+    tx, ty = int(tx), int(ty)
+    frame = np.frombuffer(base64.b64decode(got["frame"]), np.uint8).reshape(h["height"], h["width"], 4)
+    shown = np.frombuffer(base64.b64decode(got["shown"]), np.uint8).reshape(got["hh"], got["w"], 4)
+    want = np.zeros_like(shown)
+    H, W = shown.shape[:2]
+    fh, fw = frame.shape[:2]
+    x0, y0 = max(0, tx), max(0, ty)
+    x1, y1 = min(W, tx + fw), min(H, ty + fh)
+    if x1 > x0 and y1 > y0:
+        want[y0:y1, x0:x1] = frame[y0 - ty:y1 - ty, x0 - tx:x1 - tx]
+    win = (slice(40, 350), slice(60, 470))
+    assert np.array_equal(shown[win], want[win]), (
+        f"the canvas is not the frame (camera {h['offX']}, {h['offY']}) moved by ({tx}, {ty})")
+    return tx, ty
+
+
 def assert_same_pixels(got, want, name):
     assert got.shape == want.shape, f"{name}: page frame {got.shape}, render {want.shape}"
     diff = np.any(got != want, axis=2)
@@ -205,6 +240,7 @@ def test_drag_pans_by_the_pixels_dragged(page, tmp_path):
     page.mouse.move(x0, y0)
     page.mouse.down()
     page.mouse.move(x0 + dx, y0 + dy, steps=8)
+    assert_canvas_shows_frame_moved(page)   # mid-drag: the last frame, moved at once
     page.mouse.up()
     cam = page.evaluate("() => ({...window.amortile.camera, lastId: window.amortile.lastId})")
     assert (cam["zoom"], cam["offX"], cam["offY"]) == (1.0, float(dx), float(dy))
@@ -218,6 +254,7 @@ def test_drag_pans_by_the_pixels_dragged(page, tmp_path):
     header, camera, px = page_still(page)
     assert header["seq"] == h["seq"] and header["converged"]
     assert (camera["zoom"], camera["offX"], camera["offY"]) == (1.0, 37.0, -23.0)
+    assert assert_canvas_shows_frame_moved(page) == (0, 0)
     page.screenshot(path=str(OUT_DIR / "scatter-pan.png"))
     want = render_reference([{"frames": 1, "pan_px": [dx, dy]}], header["width"], header["height"],
                             tmp_path, "pan")
