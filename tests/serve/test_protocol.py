@@ -118,6 +118,14 @@ class View:
                 return h
 
 
+async def opened(ws, w, h):
+    """A view of w x h on the connection, its first frame received."""
+    v = View(ws)
+    await v.send(t="hello", w=w, h=h)
+    await v.next()
+    return v
+
+
 def run(coro):
     return asyncio.run(asyncio.wait_for(coro, HANG * 2))
 
@@ -145,9 +153,7 @@ def test_page_and_only_the_page_is_served(server):
 def test_pans_merge_frames_in_order_and_the_still_is_the_native_render(server, tmp_path):
     async def go():
         async with websockets.connect(server.ws, max_size=None) as ws:
-            v = View(ws)
-            await v.send(t="hello", w=240, h=150)
-            await v.next()
+            v = await opened(ws, 240, 150)
             # 60 camera messages at once: merged into far fewer frames; the cameras shown never go back.
             for i in range(1, 61):
                 await v.send(t="pan", dx=1, dy=-1 if i % 2 else 0, id=i)
@@ -170,9 +176,7 @@ def test_pans_merge_frames_in_order_and_the_still_is_the_native_render(server, t
 def test_zoom_about_a_pixel_converges_to_the_native_render(server, tmp_path):
     async def go():
         async with websockets.connect(server.ws, max_size=None) as ws:
-            v = View(ws)
-            await v.send(t="hello", w=200, h=120)
-            await v.next()
+            v = await opened(ws, 200, 120)
             await v.send(t="zoom", f=1.25, x=50, y=30, id=1)
             await v.send(t="zoom", f=1.25, x=50, y=30, id=2)
             return v, await v.converged(last_id=2)
