@@ -73,10 +73,15 @@ void run_sequence(const RenderJob& j, const SceneBuilder& scenes, const DeviceTa
 
 }  // namespace
 
+std::string table_key(const RenderJob& j) {
+  std::string key = j.data + (j.load.bad_rows == BadRows::Skip ? "#skip" : "#error");
+  for (const std::string& v : j.load.na_values) key += "#na=" + v;
+  return key;
+}
+
 PreparedJob prepare_render(const RenderJob& j, Session& session, ProgressLine& progress, std::ostream& err) {
   PreparedJob p;
-  p.key = j.data + (j.load.bad_rows == BadRows::Skip ? "#skip" : "#error");
-  for (const std::string& v : j.load.na_values) p.key += "#na=" + v;
+  p.key = table_key(j);
   std::shared_ptr<Table>& table = session.tables[p.key];
   if (!table) {
     progress.show("loading " + j.data + " ...");

@@ -58,6 +58,9 @@ struct PreparedJob {
   std::size_t ncat = 0;
 };
 
+// Which loaded table a job reads: its file and the load options that change what is read.
+std::string table_key(const RenderJob& job);
+
 // Loads the job's table (once per session) and checks the job against it; prints the warnings of
 // the table, the options and the layout on `err`. Throws InputError.
 PreparedJob prepare_render(const RenderJob& job, Session& session, ProgressLine& progress, std::ostream& err);

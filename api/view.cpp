@@ -12,8 +12,7 @@ namespace amortile {
 View::View(Session& session, const RenderJob& job, std::shared_ptr<Table> table, int width, int height)
     : session_(session), job_(job), table_(std::move(table)) {
   ProgressLine quiet{false, std::cerr, {}};
-  const std::string key = job.data + (job.load.bad_rows == BadRows::Skip ? "#skip" : "#error");
-  device_table_ = &session_.device_table(job_, key, *table_, quiet);
+  device_table_ = &session_.device_table(job_, table_key(job_), *table_, quiet);
   pass_ = &session_.pass(job_);
   fixed_level_ = level_ = job_.level > 0 ? job_.level : 1;
   mode_ = job_.mode;
