@@ -31,6 +31,7 @@ const std::vector<OptionSpec>& render_options() {
       {"color-by", "COL", "colour by a categorical (string) column: counts per category, colours mixed"},
       {"background", "COLOR|transparent", "#rrggbb, #rrggbbaa, a colour name or transparent (default)"},
       {"out", "FILE", "image to write: .png, .tif/.tiff or .exr"},
+      {"axes", nullptr, "draw axes around the plot: frame, ticks, labels, column names, colour bar or legend (the plot's pixels stay as they are)"},
       {"aggregate", "FILE.npy", "write the native accumulation: float32 (H, W), row 0 = top, 1.0 = one point"},
       {"bad-rows", "error|skip", "malformed CSV rows: stop with an error (default) or skip and count them"},
       {"na-values", "A,B,...", "CSV texts read as missing values, besides pandas' defaults (NA, NaN, null, N/A, ...)"},
@@ -278,6 +279,7 @@ RenderJob validate_render(const OptionMap& o, bool needs_output) {
   if (o.count("max-resident")) j.limits.max_resident = parse_bytes("--max-resident", get("max-resident"));
   if (o.count("chunk-rows")) j.raster.chunk_rows = parse_int("chunk-rows", get("chunk-rows"), 1, 1 << 30);
   j.quiet = o.count("quiet") > 0;
+  j.axes = o.count("axes") > 0;
   j.timings = o.count("timings") > 0;
   if (o.count("amort") && get("amort") == "auto") j.auto_level = true;
   else if (o.count("amort")) j.level = parse_int("amort", get("amort"), 1, 64);
@@ -320,6 +322,8 @@ RenderJob validate_render(const OptionMap& o, bool needs_output) {
     throw InputError("--color-by cannot be combined with amortized sequences (--amort, --frames) yet");
   if (needs_output && j.sequence() && j.out.empty() && j.aggregate.empty() && j.frame_out.empty() && j.log.empty())
     throw InputError("an amortized sequence needs --out, --aggregate, --frame-out or --log");
+  if (needs_output && j.axes && j.out.empty() && j.frame_out.empty())
+    j.warnings.push_back("--axes draws on images, and no image is written: give --out or --frame-out (--aggregate is the plot's accumulation, without axes)");
   return j;
 }
 

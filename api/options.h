@@ -49,6 +49,7 @@ struct RenderJob {
   std::string owner_name = "auto";
   bool quiet = false;
   bool timings = false;
+  bool axes = false;               // --axes: decorations around every image written
   // Amortized sequences (amortized when level > 0 or frames > 0).
   int level = 0;
   Mode mode = Mode::Isotropic;

@@ -12,6 +12,7 @@
 #include "amort/controller.h"
 #include "host/error.h"
 #include "host/image_io.h"
+#include "raster/axes.h"
 #include "raster/shade.h"
 
 namespace amortile {
@@ -31,10 +32,16 @@ struct StageTimer {
 };
 
 // An amortized (or native, level 1) sequence of frames through the Amortizer.
-void run_sequence(const RenderJob& j, const SceneBuilder& scenes, const DeviceTable& dt, RasterPass& pass,
+void run_sequence(const RenderJob& j, const PreparedJob& prepared, const DeviceTable& dt, RasterPass& pass,
                   Runtime& rt, ProgressLine& progress, std::ostream& err) {
   (void)err;
+  const SceneBuilder& scenes = *prepared.scenes;
   const int W = j.spec.width, H = j.spec.height;
+  auto image_of = [&](const std::vector<float>& coverage, const Camera& camera) {
+    ShadeScale scale;
+    RgbaImage img = shade(coverage, W, H, j.shade, j.axes ? &scale : nullptr);
+    return j.axes ? decorated(j, prepared, camera, std::move(img), &scale) : img;
+  };
   int level = j.level > 0 ? j.level : 1;
   std::unique_ptr<LevelController> controller;
   if (j.auto_level) {
@@ -61,17 +68,33 @@ void run_sequence(const RenderJob& j, const SceneBuilder& scenes, const DeviceTa
         << std::setprecision(17) << info.total_ms << std::setprecision(6) << "," << level << "\n";   // exact: replayable
     const bool last = f + 1 == frames;
     if (!j.frame_out.empty() || last) acc = amortizer.accumulation();
-    if (!j.frame_out.empty())
-      write_image(frame_path(j.frame_out, f), shade(to_coverage(acc), W, H, j.shade));
+    if (!j.frame_out.empty()) write_image(frame_path(j.frame_out, f), image_of(to_coverage(acc), cameras[f]));
     progress.show("frame " + std::to_string(f + 1) + "/" + std::to_string(frames));
   }
   std::vector<float> total = to_coverage(acc);
-  if (!j.out.empty()) write_image(j.out, shade(total, W, H, j.shade));
+  if (!j.out.empty()) write_image(j.out, image_of(total, cameras[frames - 1]));
   if (!j.aggregate.empty()) write_npy_f32(j.aggregate, total.data(), H, W);
   if (!j.log.empty()) write_file_atomic(j.log, log.str());
 }
 
 }  // namespace
+
+RgbaImage decorated(const RenderJob& j, const PreparedJob& p, const Camera& camera, RgbaImage plot,
+                    const ShadeScale* scale) {
+  if (!j.axes) return plot;
+  const Scene scene = p.scenes->build(camera);
+  const int font = axes_font_px(plot.width, plot.height);
+  Decorations deco;
+  deco.background = j.shade.background;
+  deco.cmap = j.shade.cmap;
+  deco.scale = scale;
+  if (p.cat_column >= 0) {
+    const Column& c = p.table->columns[(std::size_t)p.cat_column];
+    const std::vector<Rgba> colors = category_colors(p.ncat);
+    for (std::size_t k = 0; k < p.ncat; ++k) deco.legend.emplace_back(c.categories[k], colors[k]);
+  }
+  return draw_axes(plot, scene, scene_ticks(scene, *p.scenes, *p.table, font), deco).image;
+}
 
 std::string table_key(const RenderJob& j) {
   std::string key = j.data + (j.load.bad_rows == BadRows::Skip ? "#skip" : "#error");
@@ -152,7 +175,7 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err, Prepare
   RasterPass* pass = &session.pass(j);
   timer.mark("kernels");
   if (j.sequence()) {
-    run_sequence(j, scenes, *dt, *pass, rt, progress, err);
+    run_sequence(j, *prepared, *dt, *pass, rt, progress, err);
     timer.mark("sequence");
     progress.done();
     return;
@@ -161,11 +184,12 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err, Prepare
   const std::size_t n = (std::size_t)j.spec.width * j.spec.height;
   std::vector<float> total(n, 0.0f);
   RgbaImage image;
+  ShadeScale scale;
   if (cat_column < 0) {
     auto acc = pass->render(*dt, scene, lat, -1, 0.0f,
                             [&](double f) { progress.show("rendering " + std::to_string(int(f * 100)) + "%"); });
     total = to_coverage(acc);
-    if (!j.out.empty()) image = shade(total, j.spec.width, j.spec.height, j.shade);
+    if (!j.out.empty()) image = shade(total, j.spec.width, j.spec.height, j.shade, &scale);
   } else {
     std::vector<std::vector<float>> per(ncat);
     std::vector<std::uint64_t> sum(n, 0);
@@ -179,8 +203,9 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err, Prepare
     }
     total = to_coverage(sum);
     if (!j.out.empty())
-      image = shade_categorical(per, j.spec.width, j.spec.height, category_colors(ncat), j.shade);
+      image = shade_categorical(per, j.spec.width, j.spec.height, category_colors(ncat), j.shade, &scale);
   }
+  if (!j.out.empty()) image = decorated(j, *prepared, {}, std::move(image), &scale);
   timer.mark("render+shade");
   progress.show("writing ...");
   if (!j.out.empty()) write_image(j.out, image);

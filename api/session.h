@@ -64,6 +64,10 @@ std::string table_key(const RenderJob& job);
 // Loads the job's table (once per session) and checks the job against it; prints the warnings of
 // the table, the options and the layout on `err`. Throws InputError.
 PreparedJob prepare_render(const RenderJob& job, Session& session, ProgressLine& progress, std::ostream& err);
+// The image with --axes' decorations for `camera` (ticks, frame, names, a colour bar of `scale` or
+// the --color-by legend), or `plot` as it is without --axes.
+RgbaImage decorated(const RenderJob& job, const PreparedJob& prepared, const Camera& camera, RgbaImage plot,
+                    const ShadeScale* scale);
 // Renders one job and writes its outputs (prepared: from prepare_render, else prepared here).
 void run_render(const RenderJob& job, Session& session, std::ostream& err, PreparedJob* prepared = nullptr);
 

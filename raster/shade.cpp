@@ -71,7 +71,7 @@ inline bool small_of(float v) {
 }
 
 template <class Emit, class Empty>
-void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty empty) {
+void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty empty, ShadeScale* scale = nullptr) {
   float vmin_f = std::numeric_limits<float>::infinity(), vmax_f = -vmin_f;
   std::size_t count = 0, others = 0;
   std::vector<std::uint32_t> small(how == How::EqHist ? kSmall : 0, 0);
@@ -85,6 +85,13 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
     else ++others;
   }
   const double vmin = vmin_f, vmax = vmax_f;
+  if (scale) {
+    *scale = ShadeScale{};
+    scale->how = how;
+    scale->empty = count == 0;
+    scale->vmin = count ? vmin : 0.0;
+    scale->vmax = count ? vmax : 0.0;
+  }
   if (count == 0) {
     for (std::size_t i = 0; i < values.size(); ++i) empty(i);
     return;
@@ -153,6 +160,16 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
     if (cmin < 0.0) cmin = c;
     return (n == cmin) ? 1.0f : static_cast<float>((c - cmin) / (n - cmin));
   };
+  // The colour bar's record: the first value, the first at or past each 1/256 of t, the last.
+  double next_t = 0.0;
+  auto record = [&](double v, float t) {
+    if (!scale) return;
+    if (t >= next_t || cum == count) {
+      if (!scale->ranks.empty() && scale->ranks.back().first == v) return;
+      scale->ranks.emplace_back(v, t);
+      next_t = std::floor(t * 256.0 + 1e-9) / 256.0 + 1.0 / 256.0;
+    }
+  };
   while (i < others || s < kSmall) {
     while (s < kSmall && small[s] == 0) ++s;
     const bool take_other = i < others && (s >= kSmall || value_of(i) < static_cast<float>(s));
@@ -163,10 +180,12 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
       cum += j - i;
       const float t = t_of(static_cast<double>(cum));
       for (std::size_t k = i; k < j; ++k) ts[static_cast<std::uint32_t>(a[k])] = t;
+      record(value_of(i), t);
       i = j;
     } else if (s < kSmall) {
       cum += small[s];
       t_small[s] = t_of(static_cast<double>(cum));
+      record(static_cast<double>(s), t_small[s]);
       ++s;
     }
   }
@@ -306,7 +325,8 @@ const std::vector<std::array<std::uint8_t, 3>>& colormap(const std::string& name
                    " (gray and grey mean greys)");
 }
 
-RgbaImage shade(const std::vector<float>& values, int width, int height, const ShadeOptions& options) {
+RgbaImage shade(const std::vector<float>& values, int width, int height, const ShadeOptions& options,
+                ShadeScale* scale) {
   check_size(values.size(), width, height, "shade");
   const Lut lookup(colormap(options.cmap));
   RgbaImage img = sized(width, height);
@@ -327,12 +347,13 @@ RgbaImage shade(const std::vector<float>& values, int width, int height, const S
     }
   };
   transfer_each(values, options.how, Emit{lookup, out, cache},
-                [&](std::size_t i) { put(out + i * 4, bg.r, bg.g, bg.b, bg.a); });
+                [&](std::size_t i) { put(out + i * 4, bg.r, bg.g, bg.b, bg.a); }, scale);
   return img;
 }
 
 RgbaImage shade_categorical(const std::vector<std::vector<float>>& per_category, int width, int height,
-                            const std::vector<Rgba>& colors, const ShadeOptions& options) {
+                            const std::vector<Rgba>& colors, const ShadeOptions& options,
+                            ShadeScale* scale) {
   if (width < 0 || height < 0) throw std::invalid_argument("shade_categorical: negative image size");
   const std::size_t n = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
   for (const auto& c : per_category) check_size(c.size(), width, height, "shade_categorical");
@@ -379,8 +400,31 @@ RgbaImage shade_categorical(const std::vector<std::vector<float>>& per_category,
     const double ws = sa / oa, wb = ba * (1.0 - sa) / oa;
     auto ch = [&](int c) { return round8(std::clamp(sum[c] * inv_tot, 0.0, 255.0) * ws + bgc[c] * wb); };
     put(out + i * 4, ch(0), ch(1), ch(2), round8(oa * 255.0));
-  }, [&](std::size_t i) { put(out + i * 4, bg.r, bg.g, bg.b, bg.a); });
+  }, [&](std::size_t i) { put(out + i * 4, bg.r, bg.g, bg.b, bg.a); }, scale);
   return img;
+}
+
+double ShadeScale::t_of(double v) const {
+  if (empty) return 0.0;
+  if (how == How::EqHist) {
+    double t = 0.0;
+    for (const auto& [value, tv] : ranks) {
+      if (value > v) break;
+      t = tv;
+    }
+    return t;
+  }
+  auto f = [&](double d) { return how == How::Log ? std::log1p(d) : how == How::Cbrt ? std::cbrt(d) : d; };
+  const double top = f(vmax - vmin);
+  if (!(top > 0.0)) return 1.0;
+  return std::clamp(f(v - vmin) / top, 0.0, 1.0);
+}
+
+std::array<std::uint8_t, 3> colormap_at(const std::string& cmap, float t) {
+  const Lut lookup(colormap(cmap));
+  std::uint8_t px[4];
+  lookup(t, px);
+  return {px[0], px[1], px[2]};
 }
 
 std::vector<Rgba> category_colors(std::size_t n) {

@@ -5,6 +5,7 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "host/image_io.h"
@@ -27,12 +28,31 @@ struct ShadeOptions {
   Rgba background{0, 0, 0, 0};
 };
 
-// values: width*height accumulation values (units of full coverage), row 0 = top.
-RgbaImage shade(const std::vector<float>& values, int width, int height, const ShadeOptions& options);
+// How one shaded image's values map to t in [0, 1] along the colormap: what a colour bar shows.
+struct ShadeScale {
+  How how = How::EqHist;
+  bool empty = true;           // no data pixel
+  double vmin = 0, vmax = 0;   // the span of the data values
+  // eq_hist: (value, t) pairs in increasing order, the first data value, then the first value at or
+  // past each 1/256 step of t, and the last.
+  std::vector<std::pair<double, double>> ranks;
+  // t of a value: linear, log and cbrt exactly as shade maps it; eq_hist that of the largest
+  // recorded value <= v.
+  double t_of(double v) const;
+};
+
+// values: width*height accumulation values (units of full coverage), row 0 = top. `scale`, when
+// given, receives the mapping used.
+RgbaImage shade(const std::vector<float>& values, int width, int height, const ShadeOptions& options,
+                ShadeScale* scale = nullptr);
+
+// The colour at t of a colormap, exactly as shade picks it.
+std::array<std::uint8_t, 3> colormap_at(const std::string& cmap, float t);
 
 // Categorical: one accumulation per category; colours mixed by count, alpha from the total count.
 RgbaImage shade_categorical(const std::vector<std::vector<float>>& per_category, int width, int height,
-                            const std::vector<Rgba>& colors, const ShadeOptions& options);
+                            const std::vector<Rgba>& colors, const ShadeOptions& options,
+                            ShadeScale* scale = nullptr);
 
 // Default category colours (Datashader's Sets1to3 palette order), enough for `n` categories.
 std::vector<Rgba> category_colors(std::size_t n);
