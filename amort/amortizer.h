@@ -50,6 +50,8 @@ class Amortizer {
 
   int width() const { return width_; }
   int height() const { return height_; }
+  // The native scene of the last frame's camera.
+  const Scene& scene() const { return scene_; }
   // How many times point or segment buckets were sorted (once per settled zoom and level shape).
   long sorts() const { return sorts_; }
   // Sort at every new zoom, even while the zoom keeps changing (the behaviour before sorts waited

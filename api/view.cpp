@@ -140,6 +140,7 @@ ViewFrame View::render() {
   rendered_level_ = level;
   f.camera = camera_;
   f.moved = moved;
+  f.axes = scene_ticks(amortizer_->scene(), *scenes_, *table_, kLabelPx);
   // Every phase of the level drawn at this camera (a native frame is exact at once).
   f.converged = level == 1 || still_frames_ >= cycle(level);
   converged_ = f.converged;

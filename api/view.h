@@ -13,6 +13,7 @@
 #include "amort/controller.h"
 #include "api/session.h"
 #include "host/image_io.h"
+#include "raster/axes.h"
 
 namespace amortile {
 
@@ -23,6 +24,7 @@ struct ViewFrame {
   bool moved = false;       // the camera changed for this frame (more input may be on its way)
   RgbaImage image;
   double shade_ms = 0;
+  std::vector<AxisTicks> axes;   // the ticks and labels of `camera` (scene_ticks, 11 px labels)
 };
 
 class View {
@@ -72,7 +74,8 @@ class View {
   Camera camera_, last_camera_;
   int level_ = 1, fixed_level_ = 1;
   Mode mode_ = Mode::Isotropic;
-  static constexpr int kRestLevel = 4;   // the highest automatic level while the camera rests
+  static constexpr int kRestLevel = 4;
+  static constexpr int kLabelPx = 11;    // the page's label font   // the highest automatic level while the camera rests
   long still_frames_ = 0;   // frames at this camera and level
   int rendered_level_ = 0;  // the level of the last frame
   bool have_frame_ = false, reshade_ = false, converged_ = false, resend_ = false;

@@ -431,6 +431,25 @@ std::shared_ptr<std::string> Server::scene_message(const View& v) const {
   return std::make_shared<std::string>(j.dump());
 }
 
+// A frame's axes for the page: the same ticks and labels `render --axes` draws (raster/axes.h).
+std::string axes_json(const std::vector<AxisTicks>& axes) {
+  nlohmann::json list = nlohmann::json::array();
+  for (const AxisTicks& a : axes) {
+    nlohmann::json ticks = nlohmann::json::array();
+    for (const Tick& t : a.ticks) ticks.push_back({t.pos, t.label});
+    list.push_back({{"dir", a.dir == AxisTicks::Dir::X ? "x" : a.dir == AxisTicks::Dir::Y ? "y" : "pcp"},
+                    {"name", a.name},
+                    {"offset", a.offset},
+                    {"start", a.start},
+                    {"end", a.end},
+                    {"at", a.at},
+                    {"lo", a.lo_label},
+                    {"hi", a.hi_label},
+                    {"ticks", ticks}});
+  }
+  return nlohmann::json{{"axes", list}}.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
 template <class T>
 void put(std::string& out, std::size_t at, T v) {
   std::memcpy(&out[at], &v, sizeof v);   // little-endian machines only (x86, ARM)
@@ -448,7 +467,8 @@ std::shared_ptr<std::string> Server::frame_message(Client& c, const ViewFrame& f
   if (e == Encoding::Png) png_or_jpeg = encode_png(f.image);
   if (e == Encoding::Jpeg) png_or_jpeg = encode_jpeg(f.image, options.jpeg_quality);
   const std::size_t body = e == Encoding::Raw ? f.image.pixels.size() : png_or_jpeg.size();
-  auto msg = std::make_shared<std::string>(64 + body, '\0');
+  const std::string axes = axes_json(f.axes);
+  auto msg = std::make_shared<std::string>(64 + axes.size() + body, '\0');
   std::string& m = *msg;
   put<std::uint32_t>(m, 0, 0x31544d41u);
   put<std::uint32_t>(m, 4, ++c.seq);
@@ -463,11 +483,9 @@ std::shared_ptr<std::string> Server::frame_message(Client& c, const ViewFrame& f
   put<float>(m, 48, (float)f.info.total_ms);
   put<float>(m, 52, (float)(f.shade_ms + std::chrono::duration<double, std::milli>(Clock::now() - t0).count()));
   put<std::uint32_t>(m, 56, c.applied_id);
-  put<std::uint32_t>(m, 60, 0u);
-  if (e == Encoding::Raw)
-    std::memcpy(&m[64], f.image.pixels.data(), body);
-  else
-    std::memcpy(&m[64], png_or_jpeg.data(), body);
+  put<std::uint32_t>(m, 60, (std::uint32_t)axes.size());
+  std::memcpy(&m[64], axes.data(), axes.size());
+  std::memcpy(&m[64 + axes.size()], e == Encoding::Raw ? f.image.pixels.data() : png_or_jpeg.data(), body);
   return msg;
 }
 

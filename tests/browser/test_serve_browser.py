@@ -219,6 +219,12 @@ def test_page_shows_a_frame(page):
     assert scene is not None and scene["plot"] == "scatter"
     assert [a["dir"] for a in scene["axes"]] == ["x", "y"]
     assert [a["column"] for a in scene["axes"]] == ["distance", "delay"]
+    # The frame carries the ticks the page draws (the server's, for the frame's camera).
+    axes = h["axes"]
+    assert [a["dir"] for a in axes] == ["x", "y"] and [a["name"] for a in axes] == ["distance", "delay"]
+    assert all(len(a["ticks"]) >= 3 for a in axes)
+    xs = [float(t[1]) for t in axes[0]["ticks"]]
+    assert xs == sorted(xs) and all(0 <= t[0] <= VIEWPORT["width"] for t in axes[0]["ticks"])
 
     _, _, px = page_still(page)
     covered = int(np.count_nonzero(px[..., 3]))

@@ -66,17 +66,18 @@ def server():
 def header(m):
     magic, seq, w, h, level, flags = struct.unpack_from("<6I", m, 0)
     zoom, ox, oy = struct.unpack_from("<3d", m, 24)
-    (last_id,) = struct.unpack_from("<I", m, 56)
+    last_id, axes_bytes = struct.unpack_from("<2I", m, 56)
     assert magic == 0x31544D41
+    axes = json.loads(m[64:64 + axes_bytes])["axes"]
     return dict(seq=seq, w=w, h=h, level=level, converged=bool(flags & 1), encoding=flags >> 8 & 0xFF,
-                zoom=zoom, ox=ox, oy=oy, last_id=last_id)
+                zoom=zoom, ox=ox, oy=oy, last_id=last_id, axes=axes, body=64 + axes_bytes)
 
 
 def rgba(m, h):
     if h["encoding"] == 0:
-        return np.frombuffer(m, np.uint8, offset=64).reshape(h["h"], h["w"], 4)
+        return np.frombuffer(m, np.uint8, offset=h["body"]).reshape(h["h"], h["w"], 4)
     import io
-    return np.asarray(Image.open(io.BytesIO(m[64:])).convert("RGBA"))
+    return np.asarray(Image.open(io.BytesIO(m[h["body"]:])).convert("RGBA"))
 
 
 class View:
@@ -185,6 +186,38 @@ def test_zoom_about_a_pixel_converges_to_the_native_render(server, tmp_path):
     assert (last["ox"], last["oy"]) == pytest.approx(((1 - 1.5625) * 50, (1 - 1.5625) * 30), abs=1e-12)
     want = native(tmp_path, 200, 120, [{"frames": 2, "zoom": 1.25, "about_px": [50, 30]}])
     assert int((rgba(v.frames[-1][1], last) != want).any(axis=2).sum()) == 0
+
+
+def test_every_frame_carries_its_cameras_ticks(server):
+    """The ticks of a frame lie where the protocol's mapping puts their values for that frame's camera."""
+    async def go():
+        async with websockets.connect(server.ws, max_size=None) as ws:
+            v = await opened(ws, 300, 200)
+            await v.send(t="pan", dx=37, dy=-11, id=1)
+            await v.send(t="zoom", f=3.0, x=120, y=80, id=2)
+            return v, await v.converged(last_id=2)
+    v, last = run(go())
+    rest = {a["dir"]: a for a in v.scenes[0]["axes"]}
+    assert (last["zoom"], last["ox"], last["oy"]) == (3.0, 3 * (37 - 120) + 120, 3 * (-11 - 80) + 80)
+    checked = 0
+    for h, _ in v.frames:
+        assert [a["dir"] for a in h["axes"]] == ["x", "y"]
+        for a in h["axes"]:
+            r = rest[a["dir"]]
+            assert a["name"] == r["column"]
+            z, off = h["zoom"], h["ox"] if a["dir"] == "x" else h["oy"]
+            assert len(a["ticks"]) >= 2
+            for pos, text in a["ticks"]:
+                value = float(text)
+                frac = (value - r["lo"]) / (r["hi"] - r["lo"]) if a["dir"] == "x" else (r["hi"] - value) / (r["hi"] - r["lo"])
+                # Cells are re-laid at whole pixels under zoom: within a pixel of the continuous map.
+                assert abs(pos - (z * (r["pix0"] + frac * r["n"]) + off)) <= 1.0 + 1e-9, (a["dir"], text, pos)
+                assert -0.5 <= pos <= (300 if a["dir"] == "x" else 200) + 0.5
+                checked += 1
+    assert checked > 10
+    # The zoomed frame's ticks are finer than the resting frame's.
+    steps = lambda h: abs(float(h["axes"][0]["ticks"][1][1]) - float(h["axes"][0]["ticks"][0][1]))
+    assert steps(last) < steps(v.frames[0][0])
 
 
 def test_two_clients_cameras_never_mix(server):
