@@ -363,12 +363,19 @@ struct Canvas {
   }
 };
 
-// Text is drawn straight onto the canvas; the plot's pixels it touched are restored at the end.
+// Text is drawn straight onto the canvas; the boxes of those that reach into the plot are kept, so
+// that the plot's pixels there can be restored at the end.
 struct TextLayer {
   RgbaImage& layer;
   int px;
   TextColor color;
+  std::array<int, 4> plot;                  // x0, y0, x1, y1 (exclusive)
+  std::vector<std::array<int, 4>> touched;  // text boxes that meet the plot
   void text(int x, int baseline, const std::string& s, bool bold = false) {
+    const TextMetrics m = text_metrics(s, px, bold);
+    // Glyphs may reach a few pixels past their advance and the font's extents.
+    const std::array<int, 4> box{x - px, baseline - m.ascent - 2, x + m.width + px, baseline + m.descent + 2};
+    if (box[0] < plot[2] && box[2] > plot[0] && box[1] < plot[3] && box[3] > plot[1]) touched.push_back(box);
     draw_text(layer, x, baseline, s, px, color, bold);
   }
 };
@@ -485,12 +492,19 @@ AxesImage draw_axes(const RgbaImage& plot, const Scene& scene, const std::vector
   out.image = blank_image(W, H);
   out.plot_x = left;
   out.plot_y = top;
-  for (std::size_t i = 0; i < (std::size_t)W * H; ++i) {
-    std::uint8_t* p = &out.image.pixels[i * 4];
-    p[0] = deco.background.r;
-    p[1] = deco.background.g;
-    p[2] = deco.background.b;
-    p[3] = deco.background.a;
+  {
+    const std::uint8_t b4[4] = {deco.background.r, deco.background.g, deco.background.b, deco.background.a};
+    std::vector<std::uint8_t> line((std::size_t)W * 4);
+    for (int x = 0; x < W; ++x) std::memcpy(&line[(std::size_t)x * 4], b4, 4);
+    for (int y = 0; y < H; ++y) {
+      std::uint8_t* row = &out.image.pixels[(std::size_t)y * W * 4];
+      if (y < top || y >= top + plot.height) {
+        std::memcpy(row, line.data(), line.size());
+      } else {
+        std::memcpy(row, line.data(), (std::size_t)left * 4);
+        std::memcpy(row + (std::size_t)(left + plot.width) * 4, line.data(), (std::size_t)right * 4);
+      }
+    }
   }
   for (int y = 0; y < plot.height; ++y)
     std::memcpy(&out.image.pixels[((std::size_t)(top + y) * W + left) * 4], &plot.pixels[(std::size_t)y * plot.width * 4],
@@ -505,7 +519,7 @@ AxesImage draw_axes(const RgbaImage& plot, const Scene& scene, const std::vector
       const AxisMap &xm = scene.maps[p.xmap], &ym = scene.maps[p.ymap];
       cv.cells.push_back({left + xm.pix0, top + ym.pix0, left + xm.pix0 + xm.ncells, top + ym.pix0 + ym.ncells});
     }
-  TextLayer tl{out.image, F, ink};
+  TextLayer tl{out.image, F, ink, {left, top, left + plot.width, top + plot.height}, {}};
 
   // Frames.
   if (!pcp && !splom) cv.rect(left - 1, top - 1, left + plot.width, top + plot.height, ink);
@@ -559,9 +573,11 @@ AxesImage draw_axes(const RgbaImage& plot, const Scene& scene, const std::vector
     if (by1 - by0 > 8) {
       tl.text(rx, top + asc, bar_title);
       const int h = by1 - by0;
+      std::vector<float> ts((std::size_t)h);
+      for (int r = 0; r < h; ++r) ts[(std::size_t)r] = 1.0f - ((float)r + 0.5f) / (float)h;
+      const auto colors = colormap_at(deco.cmap, ts);
       for (int r = 0; r < h; ++r) {
-        const float t = 1.0f - ((float)r + 0.5f) / (float)h;
-        const auto c = colormap_at(deco.cmap, t);
+        const auto& c = colors[(std::size_t)r];
         cv.hline(rx, rx + F - 1, by0 + r, TextColor{c[0], c[1], c[2]});
       }
       cv.rect(rx - 1, by0 - 1, rx + F, by1, ink);
@@ -579,24 +595,14 @@ AxesImage draw_axes(const RgbaImage& plot, const Scene& scene, const std::vector
       y += line + 2;
     }
   }
-  // The plot as it was wherever drawing is not free: all of it, or (SPLOM) its panels' cells and
-  // every pixel that is not the background.
-  auto row = [&](int y, int x0, int x1) {
-    if (x1 > x0)
-      std::memcpy(&out.image.pixels[((std::size_t)(top + y) * W + left + x0) * 4],
-                  &plot.pixels[((std::size_t)y * plot.width + x0) * 4], (std::size_t)(x1 - x0) * 4);
-  };
-  if (!splom) {
-    for (int y = 0; y < plot.height; ++y) row(y, 0, plot.width);
-  } else {
-    const std::uint8_t b4[4] = {bg.r, bg.g, bg.b, bg.a};
-    for (int y = 0; y < plot.height; ++y)
-      for (int x = 0; x < plot.width; ++x)
-        if (std::memcmp(&plot.pixels[((std::size_t)y * plot.width + x) * 4], b4, 4) != 0) row(y, x, x + 1);
-    for (const auto& r : cv.cells)
-      for (int y = std::max(r[1], top); y < std::min(r[3], top + plot.height); ++y)
-        row(y - top, std::max(r[0], left) - left, std::min(r[2], left + plot.width) - left);
-  }
+  // The plot as it was where text reached into it and drawing is not free: everywhere in it, or
+  // (SPLOM) in its panels' cells and wherever it is not the background.
+  for (const auto& b : tl.touched)
+    for (int y = std::max(b[1], top); y < std::min(b[3], top + plot.height); ++y)
+      for (int x = std::max(b[0], left); x < std::min(b[2], left + plot.width); ++x)
+        if (!cv.free(x, y))
+          std::memcpy(&out.image.pixels[((std::size_t)y * W + x) * 4],
+                      &plot.pixels[((std::size_t)(y - top) * plot.width + (x - left)) * 4], 4);
   return out;
 }
 

@@ -420,11 +420,15 @@ double ShadeScale::t_of(double v) const {
   return std::clamp(f(v - vmin) / top, 0.0, 1.0);
 }
 
-std::array<std::uint8_t, 3> colormap_at(const std::string& cmap, float t) {
+std::vector<std::array<std::uint8_t, 3>> colormap_at(const std::string& cmap, const std::vector<float>& t) {
   const Lut lookup(colormap(cmap));
-  std::uint8_t px[4];
-  lookup(t, px);
-  return {px[0], px[1], px[2]};
+  std::vector<std::array<std::uint8_t, 3>> out(t.size());
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    std::uint8_t px[4];
+    lookup(t[i], px);
+    out[i] = {px[0], px[1], px[2]};
+  }
+  return out;
 }
 
 std::vector<Rgba> category_colors(std::size_t n) {

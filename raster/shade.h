@@ -46,8 +46,8 @@ struct ShadeScale {
 RgbaImage shade(const std::vector<float>& values, int width, int height, const ShadeOptions& options,
                 ShadeScale* scale = nullptr);
 
-// The colour at t of a colormap, exactly as shade picks it.
-std::array<std::uint8_t, 3> colormap_at(const std::string& cmap, float t);
+// The colours at each t of a colormap, exactly as shade picks them.
+std::vector<std::array<std::uint8_t, 3>> colormap_at(const std::string& cmap, const std::vector<float>& t);
 
 // Categorical: one accumulation per category; colours mixed by count, alpha from the total count.
 RgbaImage shade_categorical(const std::vector<std::vector<float>>& per_category, int width, int height,

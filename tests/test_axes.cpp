@@ -224,7 +224,7 @@ TEST(AxesColourBar, ScaleGivesShadesOwnColours) {
         for (auto& [rv, rt] : scale.ranks) recorded |= rv == v[i];
         if (!recorded) continue;
       }
-      const auto c = colormap_at("viridis", (float)scale.t_of(v[i]));
+      const auto c = colormap_at("viridis", {(float)scale.t_of(v[i])})[0];
       ASSERT_EQ(img.pixels[i * 4], c[0]) << how_name(how) << " value " << v[i];
       ASSERT_EQ(img.pixels[i * 4 + 1], c[1]);
       ASSERT_EQ(img.pixels[i * 4 + 2], c[2]);
