@@ -182,7 +182,8 @@ double estimate_width(const std::string& s, int font_px) { return 0.64 * font_px
 
 // Ticks of one axis whose value lo lies at screen pixel `p_lo` and hi at `p_hi`, within the screen
 // extent [0, extent].
-void fill_ticks(AxisTicks& a, double p_lo, double p_hi, double extent, int font_px, double spacing) {
+void fill_ticks(AxisTicks& a, double p_lo, double p_hi, double extent, int font_px, double spacing,
+                const std::vector<std::string>& categories) {
   const double span = a.hi - a.lo;
   if (!(span > 0) || p_lo == p_hi) return;
   const double px_per_unit = std::abs(p_hi - p_lo) / span;
@@ -193,6 +194,7 @@ void fill_ticks(AxisTicks& a, double p_lo, double p_hi, double extent, int font_
   const double va = value_at(q0), vb = value_at(q1);
   const double v0 = std::max(a.lo, std::min(va, vb)), v1 = std::min(a.hi, std::max(va, vb));
   double step = a.time ? time_step(spacing / px_per_unit) : nice_step(spacing / px_per_unit);
+  if (!categories.empty()) step = std::max(1.0, step);   // a string column: its codes, named
   for (int attempt = 0; attempt < 24 && step != 0; ++attempt) {
     const double step_s = a.time ? time_step_seconds(step) : step;
     std::vector<double> values;
@@ -229,7 +231,11 @@ void fill_ticks(AxisTicks& a, double p_lo, double p_hi, double extent, int font_
       Tick t;
       t.pos = p;
       t.value = v;
-      if (a.time) {
+      if (!categories.empty()) {
+        const double code = std::round(v);
+        if (code < 0 || code >= (double)categories.size()) continue;
+        t.label = categories[(std::size_t)code];
+      } else if (a.time) {
         t.label = time_label(v, step, a.ticks.empty());
       } else if (offset.empty()) {
         t.label = number_label(v, step);
@@ -275,6 +281,12 @@ std::vector<AxisTicks> scene_ticks(const Scene& scene, const SceneBuilder& scene
     a.hi = scenes.ranges()[k].second;
     a.lo_label = end_label(a.lo, a.time);
     a.hi_label = end_label(a.hi, a.time);
+    const std::vector<std::string>& cats = table.column(spec.columns[k]).categories;
+    auto name_of = [&](double v, std::string& label) {
+      if (v == std::round(v) && v >= 0 && v < (double)cats.size()) label = cats[(std::size_t)v];
+    };
+    name_of(a.lo, a.lo_label);
+    name_of(a.hi, a.hi_label);
     return a;
   };
   auto x_axis = [&](std::size_t k, const AxisMap& xm, const AxisMap& ym) {
@@ -282,7 +294,7 @@ std::vector<AxisTicks> scene_ticks(const Scene& scene, const SceneBuilder& scene
     a.start = xm.pix0;
     a.end = xm.pix0 + xm.ncells;
     a.at = ym.pix0 + ym.ncells;
-    fill_ticks(a, a.start, a.end, scene.width, font_px, spacing_px);
+    fill_ticks(a, a.start, a.end, scene.width, font_px, spacing_px, table.column(a.name).categories);
     out.push_back(std::move(a));
   };
   auto y_axis = [&](std::size_t k, const AxisMap& ym, const AxisMap& xm) {
@@ -290,7 +302,7 @@ std::vector<AxisTicks> scene_ticks(const Scene& scene, const SceneBuilder& scene
     a.start = ym.pix0;
     a.end = ym.pix0 + ym.ncells;
     a.at = xm.pix0;
-    fill_ticks(a, a.end, a.start, scene.height, font_px, spacing_px * 0.6);
+    fill_ticks(a, a.end, a.start, scene.height, font_px, spacing_px * 0.6, table.column(a.name).categories);
     out.push_back(std::move(a));
   };
   if (spec.kind == PlotKind::Scatter) {

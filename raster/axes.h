@@ -42,7 +42,8 @@ struct AxisTicks {
 // time columns (seconds .. hours aligned to UTC midnight, days, months, years), at least
 // `spacing_px` apart and wide enough for labels of a `font_px` font. Scatter: one x and one y axis;
 // SPLOM: the x axes of the bottom row and the y axes of the left column; PCP: every axis (no ticks,
-// its range's ends). Only ticks inside the image and the axis's cells are listed.
+// its range's ends). A string column's ticks stand at its codes, labelled with the strings. Only
+// ticks inside the image and the axis's cells are listed.
 std::vector<AxisTicks> scene_ticks(const Scene& scene, const SceneBuilder& scenes, const Table& table,
                                    int font_px = 12, double spacing_px = 80);
 

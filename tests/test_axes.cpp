@@ -199,6 +199,19 @@ TEST(AxesTicks, LabelsKeepTheirDigitsWithAnOffset) {
   EXPECT_EQ(tick_label(0, 1, false), "0");
 }
 
+TEST(AxesTicks, StringColumnsAreLabelledWithTheirStrings) {
+  const Table t = csv_table("kind,v\nbeta,1\nalpha,2\ngamma,3\nbeta,4\n");
+  PlotSpec spec;
+  spec.columns = {"kind", "v"};
+  spec.width = 400;
+  spec.height = 100;
+  SceneBuilder sb(t, spec);
+  const AxisTicks x = find_axis(scene_ticks(sb.build({}), sb, t, 12, 80), AxisTicks::Dir::X);
+  EXPECT_EQ(labels(x), (std::vector<std::string>{"alpha", "beta", "gamma"}));
+  // Codes 0..2 on a range 0..2: the middle one in the middle.
+  EXPECT_DOUBLE_EQ(x.ticks[1].pos, 200.0);
+}
+
 TEST(AxesColourBar, ScaleGivesShadesOwnColours) {
   // For every transfer, the colour bar's t of a value is the t shade gave its pixels.
   std::vector<float> v(64 * 48, 0.0f);
