@@ -21,7 +21,7 @@ const std::vector<OptionSpec>& render_options() {
       {"y", "COL", "scatter: column on the y axis"},
       {"columns", "A,B,...", "splom / pcp: the columns, in order"},
       {"x-range", "MIN,MAX", "scatter: x range (default: the data's min..max; both ends inclusive; numbers or ISO dates)"},
-      {"y-range", "MIN,MAX", "scatter: y range (default: the data's min..max)"},
+      {"y-range", "MIN,MAX", "scatter: y range (default: the data's min..max); pcp: one range for every axis (default: each column's own)"},
       {"size", "WxH", "image size in pixels (default 800x600)"},
       {"margin", "PX", "blank border around each plot area (default 0 for scatter, 8 for splom and pcp)"},
       {"point-size", "PX", "point diameter in pixels; 1 bins each point into its pixel (default 1)"},
@@ -250,8 +250,10 @@ RenderJob validate_render(const OptionMap& o, bool needs_output) {
     for (auto& c : j.spec.columns)
       if (c.empty()) throw InputError("--columns '" + get("columns") + "' has an empty column name");
     if (j.spec.columns.size() < 2) throw InputError("--plot " + j.plot_name + " needs at least two --columns");
-    if (o.count("x-range") || o.count("y-range"))
-      throw InputError("--x-range and --y-range apply to --plot scatter only");
+    if (o.count("x-range") || (o.count("y-range") && j.spec.kind != PlotKind::Pcp))
+      throw InputError(std::string("--x-range and --y-range apply to --plot scatter only") +
+                       (j.spec.kind == PlotKind::Pcp ? " (pcp takes --y-range: one range for every axis)" : ""));
+    if (o.count("y-range")) j.spec.y_range = parse_range("y-range", get("y-range"));
   }
   j.shade.how = parse_how(get("how", "eq_hist"));
   j.shade.cmap = get("cmap", "fire");

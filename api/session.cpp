@@ -152,6 +152,40 @@ RasterPass& Session::pass(const RenderJob& j) {
   return *p;
 }
 
+Aggregate render_aggregate(const RenderJob& j, Session& session, const PreparedJob& p, ProgressLine& progress) {
+  const Scene scene = p.scenes->build({});
+  const DeviceTable& dt = session.device_table(j, p.key, *p.table, progress);
+  RasterPass& pass = session.pass(j);
+  const Lattice lat = native_lattice(j.spec.width, j.spec.height);
+  const std::size_t n = (std::size_t)j.spec.width * j.spec.height;
+  Aggregate out;
+  out.width = j.spec.width;
+  out.height = j.spec.height;
+  if (p.cat_column < 0) {
+    auto acc = pass.render(dt, scene, lat, -1, 0.0f,
+                           [&](double f) { progress.show("rendering " + std::to_string(int(f * 100)) + "%"); });
+    out.total = to_coverage(acc);
+    return out;
+  }
+  std::vector<std::uint64_t> sum(n, 0);
+  for (std::size_t k = 0; k < p.ncat; ++k) {
+    auto acc = pass.render(dt, scene, lat, p.cat_column, (float)k, [&](double f) {
+      progress.show("rendering category " + std::to_string(k + 1) + "/" + std::to_string(p.ncat) + " " +
+                    std::to_string(int(f * 100)) + "%");
+    });
+    for (std::size_t i = 0; i < n; ++i) sum[i] += acc[i];
+    out.per_category.push_back(to_coverage(acc));
+  }
+  out.total = to_coverage(sum);
+  return out;
+}
+
+void Session::forget(const std::string& key) {
+  tables.erase(key);
+  for (auto it = device_tables.begin(); it != device_tables.end();)
+    it = it->first.rfind(key + "#", 0) == 0 ? device_tables.erase(it) : std::next(it);
+}
+
 void run_render(const RenderJob& j, Session& session, std::ostream& err, PreparedJob* prepared) {
   ProgressLine progress{!j.quiet && isatty(fileno(stderr)) != 0, err, {}};
   StageTimer timer{j.timings, err};
@@ -163,8 +197,6 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err, Prepare
   timer.mark("load");
   const std::string& key = prepared->key;
   const Table* table = prepared->table.get();
-  const SceneBuilder& scenes = *prepared->scenes;
-  const Scene scene = scenes.build({});
   const int cat_column = prepared->cat_column;
   const std::size_t ncat = prepared->ncat;
   timer.mark("layout");
@@ -180,32 +212,16 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err, Prepare
     progress.done();
     return;
   }
-  const Lattice lat = native_lattice(j.spec.width, j.spec.height);
-  const std::size_t n = (std::size_t)j.spec.width * j.spec.height;
-  std::vector<float> total(n, 0.0f);
+  Aggregate agg = render_aggregate(j, session, *prepared, progress);
   RgbaImage image;
   ShadeScale scale;
-  if (cat_column < 0) {
-    auto acc = pass->render(*dt, scene, lat, -1, 0.0f,
-                            [&](double f) { progress.show("rendering " + std::to_string(int(f * 100)) + "%"); });
-    total = to_coverage(acc);
-    if (!j.out.empty()) image = shade(total, j.spec.width, j.spec.height, j.shade, &scale);
-  } else {
-    std::vector<std::vector<float>> per(ncat);
-    std::vector<std::uint64_t> sum(n, 0);
-    for (std::size_t k = 0; k < ncat; ++k) {
-      auto acc = pass->render(*dt, scene, lat, cat_column, (float)k, [&](double f) {
-        progress.show("rendering category " + std::to_string(k + 1) + "/" + std::to_string(ncat) + " " +
-                      std::to_string(int(f * 100)) + "%");
-      });
-      for (std::size_t i = 0; i < n; ++i) sum[i] += acc[i];
-      per[k] = to_coverage(acc);
-    }
-    total = to_coverage(sum);
-    if (!j.out.empty())
-      image = shade_categorical(per, j.spec.width, j.spec.height, category_colors(ncat), j.shade, &scale);
+  if (!j.out.empty()) {
+    image = cat_column < 0 ? shade(agg.total, j.spec.width, j.spec.height, j.shade, &scale)
+                           : shade_categorical(agg.per_category, j.spec.width, j.spec.height, category_colors(ncat),
+                                               j.shade, &scale);
+    image = decorated(j, *prepared, {}, std::move(image), &scale);
   }
-  if (!j.out.empty()) image = decorated(j, *prepared, {}, std::move(image), &scale);
+  const std::vector<float>& total = agg.total;
   timer.mark("render+shade");
   progress.show("writing ...");
   if (!j.out.empty()) write_image(j.out, image);

@@ -45,6 +45,8 @@ struct Session {
                                   ProgressLine& progress);
   // The raster pass of the job's raster settings (built once).
   RasterPass& pass(const RenderJob& job);
+  // Drops the table loaded under `key` (table_key) and its uploads.
+  void forget(const std::string& key);
 };
 
 // A validated render job.
@@ -64,6 +66,15 @@ std::string table_key(const RenderJob& job);
 // Loads the job's table (once per session) and checks the job against it; prints the warnings of
 // the table, the options and the layout on `err`. Throws InputError.
 PreparedJob prepare_render(const RenderJob& job, Session& session, ProgressLine& progress, std::ostream& err);
+// The native accumulation of a job's scene at rest, in units of full coverage (1.0 = one 1-pixel
+// point), row 0 = the top: one image, and with --color-by one per category (in code order) too.
+struct Aggregate {
+  int width = 0, height = 0;
+  std::vector<float> total;
+  std::vector<std::vector<float>> per_category;
+};
+Aggregate render_aggregate(const RenderJob& job, Session& session, const PreparedJob& prepared, ProgressLine& progress);
+
 // The image with --axes' decorations for `camera` (ticks, frame, names, a colour bar of `scale` or
 // the --color-by legend), or `plot` as it is without --axes.
 RgbaImage decorated(const RenderJob& job, const PreparedJob& prepared, const Camera& camera, RgbaImage plot,

@@ -121,6 +121,10 @@ void store_values(Column& out, std::size_t n, Get get) {
 }
 }  // namespace
 
+void set_values(Column& column, const double* values, std::size_t n, std::ptrdiff_t stride) {
+  store_values(column, n, [&](std::size_t r) { return values[(std::ptrdiff_t)r * stride]; });
+}
+
 void set_values(Column& column, const std::vector<double>& values) {
   store_values(column, values.size(), [&](std::size_t r) { return values[r]; });
 }

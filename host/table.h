@@ -5,6 +5,7 @@
 // value. String columns become integer codes (stored as floats 0, 1, 2, ...) into a sorted dictionary.
 // CSV columns of ISO 8601 dates and date-times become time columns: seconds since the Unix epoch.
 #include <cstddef>
+#include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -24,8 +25,15 @@ struct Column {
   // A time column: a CSV column of ISO 8601 dates or date-times (parse_time), its values seconds
   // since 1970-01-01T00:00:00Z (UTC, leap seconds not counted, as Unix time); never categorical.
   bool time = false;
+  // Values held elsewhere (a caller's float32 array, origin 0): `external` points at them and `keep`
+  // keeps them alive; `values` is then empty. data() is the values either way.
+  const float* external = nullptr;
+  std::size_t external_rows = 0;
+  std::shared_ptr<const void> keep{};
+  const float* data() const { return external ? external : values.data(); }
+  std::size_t size() const { return external ? external_rows : values.size(); }
   bool categorical() const { return !categories.empty(); }
-  double value(std::size_t r) const { return origin + (double)values[r]; }
+  double value(std::size_t r) const { return origin + (double)data()[r]; }
 };
 
 enum class BadRows { Error, Skip };
@@ -60,6 +68,8 @@ struct Table {
 double choose_origin(double lo, double hi);
 // Sets the column's origin, values and exact flag from values in double (NaN = missing).
 void set_values(Column& column, const std::vector<double>& values);
+// The same from n doubles `stride` elements apart (no copy of them is made).
+void set_values(Column& column, const double* values, std::size_t n, std::ptrdiff_t stride = 1);
 
 // An ISO 8601 date or date-time in seconds since the Unix epoch (proleptic Gregorian calendar):
 // YYYY-MM-DD, optionally followed by 'T' or a space and hh:mm or hh:mm:ss, optionally with a

@@ -21,7 +21,9 @@ int default_margin(PlotKind kind) { return kind == PlotKind::Scatter ? 0 : 8; }
 
 std::pair<double, double> data_range(const Column& column) {
   float lo = std::numeric_limits<float>::infinity(), hi = -lo;
-  for (float v : column.values) {
+  const float* values = column.data();
+  for (std::size_t r = 0; r < column.size(); ++r) {
+    const float v = values[r];
     if (std::isnan(v)) continue;
     if (v < lo) lo = v;
     if (v > hi) hi = v;
@@ -176,6 +178,7 @@ SceneBuilder::SceneBuilder(const Table& table, PlotSpec spec) : table_(table), s
   for (std::size_t k = 0; k < cols_.size(); ++k) {
     std::optional<std::pair<double, double>> given;
     if (spec_.kind == PlotKind::Scatter) given = k == 0 ? spec_.x_range : spec_.y_range;
+    if (spec_.kind == PlotKind::Pcp) given = spec_.y_range;   // one range for every axis, as Datashader's line(axis=1)
     from_data |= !given;
     ranges_.push_back(given ? *given : data_range(table_.columns[cols_[k]]));
     origins_.push_back(table_.columns[cols_[k]].origin);

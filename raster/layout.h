@@ -17,7 +17,7 @@ PlotKind parse_plot(const std::string& name);   // throws InputError listing the
 struct PlotSpec {
   PlotKind kind = PlotKind::Scatter;
   std::vector<std::string> columns;   // scatter: {x, y}; splom / pcp: two or more
-  std::optional<std::pair<double, double>> x_range, y_range;   // scatter only
+  std::optional<std::pair<double, double>> x_range, y_range;   // scatter; pcp: y_range for every axis
   int width = 800, height = 600;
   int margin = -1;                    // -1: the layout's default (default_margin)
   float point_size = 1.0f;            // native pixels; 1 = bin into the pixel that holds the point

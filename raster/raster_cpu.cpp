@@ -24,7 +24,7 @@ struct Sink {
   }
 };
 
-const float* column_of(const Table& t, int c) { return t.columns[c].values.data(); }
+const float* column_of(const Table& t, int c) { return t.columns[c].data(); }
 
 }  // namespace
 

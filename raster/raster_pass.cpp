@@ -22,7 +22,7 @@ void write_rows(Runtime& rt, const cl::Buffer& buf, const Table& table, std::siz
   for (std::size_t c = 0; c < table.columns.size(); ++c)
     if (rows)
       rt.queue().enqueueWriteBuffer(buf, CL_FALSE, c * rows * sizeof(float), rows * sizeof(float),
-                                    table.columns[c].values.data() + row0);
+                                    table.columns[c].data() + row0);
 }
 
 bool out_of_memory(cl_int code) {
