@@ -9,6 +9,12 @@ endif()
 
 option(AMORTILE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(AMORTILE_TESTS "Build the test suite" ON)
+option(AMORTILE_BENCH "Build the benchmarks" ON)
+# The Python module (amortile._core, nanobind): AUTO builds it when a Python with nanobind is found
+# (the project's .venv, made by .ci/install-deps); `pip install .` (scikit-build-core) builds only it.
+set(AMORTILE_PYTHON_MODULE AUTO CACHE STRING "Build the Python module: ON, OFF or AUTO")
+# The library goes into a Python extension module too.
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 # Warnings on. No FMA contraction: the CPU twins must round exactly as the kernels do
 # (the kernels say #pragma OPENCL FP_CONTRACT OFF).
@@ -104,12 +110,49 @@ add_executable(amortile ${AMORTILE_FRONTENDS} ${AMORTILE_WEB_EMBEDDED})
 target_link_libraries(amortile PRIVATE Boost::headers Threads::Threads)
 target_link_libraries(amortile PRIVATE amortile_core)
 
-file(GLOB AMORTILE_BENCH CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/*.cpp)
-foreach(_b ${AMORTILE_BENCH})
-  get_filename_component(_n ${_b} NAME_WE)
-  add_executable(${_n} ${_b})
-  target_link_libraries(${_n} PRIVATE amortile_core)
-endforeach()
+if(AMORTILE_BENCH)
+  file(GLOB AMORTILE_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/*.cpp)
+  foreach(_b ${AMORTILE_BENCH_SOURCES})
+    get_filename_component(_n ${_b} NAME_WE)
+    add_executable(${_n} ${_b})
+    target_link_libraries(${_n} PRIVATE amortile_core)
+  endforeach()
+endif()
+
+# The Python module: built into ${CMAKE_BINARY_DIR}/python/amortile beside a copy of the package's
+# Python files (PYTHONPATH=build/python for the tests); `pip install .` installs it into the wheel.
+if(SKBUILD)
+  set(AMORTILE_PYTHON_MODULE ON)
+  find_package(Python 3.8 COMPONENTS Interpreter Development.Module REQUIRED)
+elseif(NOT AMORTILE_PYTHON_MODULE STREQUAL "OFF" AND EXISTS ${CMAKE_SOURCE_DIR}/.venv/bin/python)
+  set(Python_EXECUTABLE ${CMAKE_SOURCE_DIR}/.venv/bin/python)
+  find_package(Python 3.8 COMPONENTS Interpreter Development.Module)
+endif()
+if(Python_FOUND AND NOT AMORTILE_PYTHON_MODULE STREQUAL "OFF")
+  execute_process(COMMAND ${Python_EXECUTABLE} -m nanobind --cmake_dir OUTPUT_STRIP_TRAILING_WHITESPACE
+                  OUTPUT_VARIABLE nanobind_ROOT RESULT_VARIABLE _nb_rc ERROR_QUIET)
+  if(_nb_rc EQUAL 0)
+    find_package(nanobind CONFIG)
+  endif()
+endif()
+if(nanobind_FOUND)
+  nanobind_add_module(_core NB_STATIC python/_core.cpp)
+  target_link_libraries(_core PRIVATE amortile_core)
+  if(SKBUILD)
+    install(TARGETS _core LIBRARY DESTINATION amortile COMPONENT python)
+  else()
+    set_target_properties(_core PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/amortile)
+    file(GLOB AMORTILE_PY CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/python/amortile/*.py)
+    foreach(_p ${AMORTILE_PY})
+      get_filename_component(_n ${_p} NAME)
+      configure_file(${_p} ${CMAKE_BINARY_DIR}/python/amortile/${_n} COPYONLY)
+    endforeach()
+  endif()
+elseif(AMORTILE_PYTHON_MODULE STREQUAL "ON")
+  message(FATAL_ERROR "AMORTILE_PYTHON_MODULE=ON but no Python with nanobind was found")
+else()
+  message(STATUS "No Python with nanobind: the Python module is not built (.ci/install-deps makes .venv)")
+endif()
 
 if(AMORTILE_TESTS)
   enable_testing()
@@ -136,5 +179,12 @@ if(AMORTILE_TESTS)
     endforeach()
   else()
     message(WARNING "no ${AMORTILE_PYTHON}: the server's pytest and browser tests are not registered; run .ci/install-deps")
+  endif()
+  # The Python module's tests, on the module built here (Datashader comparisons where it is installed).
+  if(TARGET _core)
+    add_test(NAME python_tests COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_SOURCE_DIR}/tests/python
+             WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+    set_tests_properties(python_tests PROPERTIES
+      ENVIRONMENT "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;AMORTILE_DEVICE=;PYTHONPATH=${CMAKE_BINARY_DIR}/python;AMORTILE=$<TARGET_FILE:amortile>")
   endif()
 endif()

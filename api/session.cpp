@@ -165,6 +165,7 @@ Aggregate render_aggregate(const RenderJob& j, Session& session, const PreparedJ
     auto acc = pass.render(dt, scene, lat, -1, 0.0f,
                            [&](double f) { progress.show("rendering " + std::to_string(int(f * 100)) + "%"); });
     out.total = to_coverage(acc);
+    out.total_raw = std::move(acc);
     return out;
   }
   std::vector<std::uint64_t> sum(n, 0);
@@ -175,8 +176,10 @@ Aggregate render_aggregate(const RenderJob& j, Session& session, const PreparedJ
     });
     for (std::size_t i = 0; i < n; ++i) sum[i] += acc[i];
     out.per_category.push_back(to_coverage(acc));
+    out.per_category_raw.push_back(std::move(acc));
   }
   out.total = to_coverage(sum);
+  out.total_raw = std::move(sum);
   return out;
 }
 

@@ -72,6 +72,9 @@ struct Aggregate {
   int width = 0, height = 0;
   std::vector<float> total;
   std::vector<std::vector<float>> per_category;
+  // The same as fixed-point integers (AT_WEIGHT_ONE = one 1-pixel point), exact for any count.
+  std::vector<std::uint64_t> total_raw;
+  std::vector<std::vector<std::uint64_t>> per_category_raw;
 };
 Aggregate render_aggregate(const RenderJob& job, Session& session, const PreparedJob& prepared, ProgressLine& progress);
 

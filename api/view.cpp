@@ -106,6 +106,13 @@ bool View::needs_frame() const {
   return !have_frame_ || reshade_ || resend_ || !(camera_ == last_camera_) || !converged_;
 }
 
+void View::refresh() {
+  amortizer_->refresh();
+  converged_ = false;
+  still_frames_ = 0;
+  have_frame_ = false;
+}
+
 ViewFrame View::render() {
   using Clock = std::chrono::steady_clock;
   const bool moved = !have_frame_ || !(camera_ == last_camera_);

@@ -42,6 +42,10 @@ class View {
   // level 0: automatic, holding target_fps (the controller of the job, default model).
   void set_level(int level, Mode mode, double target_fps);
   void set_shading(How how, const std::string& cmap);
+  // Drops the history: the next frame starts the level's cycle again from its current samples.
+  void refresh();
+  // The last frame's accumulation (units of full coverage, row 0 = top).
+  const std::vector<float>& coverage() const { return coverage_; }
 
   // Whether a frame would show something new: the camera moved, the view has not converged, or the
   // shading changed since the last frame.

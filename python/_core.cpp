@@ -1,0 +1,344 @@
+// amortile._core: the library's API for Python (nanobind). The Python package (amortile/__init__.py)
+// speaks Datashader's vocabulary on top of it; scene building and validation are the library's
+// (api/options.h validate_render, api/session.h), exactly as for the command line.
+//
+// nanobind rather than pybind11: its nb::ndarray takes NumPy arrays as views with dtype, shape and
+// contiguity checked at the boundary (the zero-copy float32 columns need that) and returns arrays
+// owned by C++ capsules; modules build and load faster and are smaller.
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/map.h>
+#include <nanobind/stl/pair.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/tuple.h>
+#include <nanobind/stl/vector.h>
+
+#include <atomic>
+#include <cstring>
+#include <memory>
+#include <mutex>
+#include <sstream>
+
+#include "amort/amortizer.h"
+#include "api/options.h"
+#include "api/session.h"
+#include "api/view.h"
+#include "host/cl_runtime.h"
+#include "host/error.h"
+#include "host/image_io.h"
+#include "raster/shade.h"
+#include "kernels/shared_types.h"
+
+namespace nb = nanobind;
+using namespace amortile;
+
+namespace {
+
+using F32 = nb::ndarray<const float, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using F64 = nb::ndarray<const double, nb::ndim<1>, nb::device::cpu>;
+
+// One OpenCL context (device, compiled kernels) shared by every call that names its device; calls
+// are serialised on it, with the GIL released.
+struct Context {
+  Session session;
+  std::mutex mutex;
+  bool closed = false;
+  void check() const {
+    if (closed) throw DeviceError("this device context is closed; create a new one (amortile.Canvas(..., device=...))");
+  }
+};
+
+std::atomic<long> g_table_id{0};
+
+// A Python-owned object kept alive by the table that views it (released with the GIL held).
+std::shared_ptr<const void> keep_alive(nb::handle h) {
+  auto* o = new nb::object(nb::borrow(h));
+  return std::shared_ptr<const void>(o, [](const void* p) {
+    nb::gil_scoped_acquire gil;
+    delete static_cast<const nb::object*>(p);
+  });
+}
+
+// The table of the given columns: float32 contiguous arrays are viewed (no copy), float64 arrays
+// (any stride) become float32 offsets from an origin (no float64 copy), as the CSV reader keeps
+// them; `categories` names a column's codes (float codes 0..n-1, NaN for missing).
+std::shared_ptr<Table> make_table(const nb::dict& columns, const std::map<std::string, std::vector<std::string>>& categories) {
+  auto t = std::make_shared<Table>();
+  t->source = "<python>";
+  bool first = true;
+  for (auto [key, value] : columns) {
+    Column c;
+    c.name = nb::cast<std::string>(key);
+    std::size_t n = 0;
+    F32 f32;
+    F64 f64;
+    if (nb::try_cast(value, f32, false)) {
+      n = f32.shape(0);
+      c.external = f32.data();
+      c.external_rows = n;
+      c.keep = keep_alive(value);
+    } else if (nb::try_cast(value, f64, false)) {
+      n = f64.shape(0);
+      set_values(c, f64.data(), n, f64.stride(0));
+    } else {
+      throw InputError("column '" + c.name + "' must be a 1-D float32 (contiguous) or float64 array");
+    }
+    if (auto it = categories.find(c.name); it != categories.end()) {
+      c.categories = it->second;
+      if (c.categories.empty()) c.categories = {""};   // a category column without categories: all missing
+    }
+    if (!first && n != t->rows)
+      throw InputError("column '" + c.name + "' has " + std::to_string(n) + " rows, the others " + std::to_string(t->rows));
+    t->rows = n;
+    first = false;
+    t->columns.push_back(std::move(c));
+  }
+  if (first) throw InputError("no columns to draw");
+  return t;
+}
+
+template <class T>
+nb::ndarray<nb::numpy, T> owned(std::vector<T>&& v, std::initializer_list<std::size_t> shape) {
+  auto* heap = new std::vector<T>(std::move(v));
+  nb::capsule owner(heap, [](void* p) noexcept { delete static_cast<std::vector<T>*>(p); });
+  return nb::ndarray<nb::numpy, T>(heap->data(), shape, owner);
+}
+
+OptionMap options_of(const std::map<std::string, std::string>& options, const std::string& data) {
+  OptionMap o(options.begin(), options.end());
+  o["data"] = data;
+  o["quiet"] = "";
+  return o;
+}
+
+// A job on a table of Python columns, prepared in `ctx` under a key of its own; forgotten when done.
+struct PythonJob {
+  Context& ctx;
+  RenderJob job;
+  std::shared_ptr<Table> table;
+  std::string key;
+  PythonJob(Context& c, const std::map<std::string, std::string>& options, const nb::dict& columns,
+            const std::map<std::string, std::vector<std::string>>& categories)
+      : ctx(c) {
+    c.check();
+    const std::string data = "<python table " + std::to_string(++g_table_id) + ">";
+    for (const auto& [name, value] : options)
+      if (name == "data" || name == "out" || name == "aggregate" || name == "frame-out" || name == "log" ||
+          name == "camera-path")
+        throw InputError("option '" + name + "' is not for the Python module");
+    job = validate_render(options_of(options, data), false);
+    table = make_table(columns, categories);
+    table->source = "the table";
+    key = table_key(job);
+  }
+  ~PythonJob() {
+    std::lock_guard<std::mutex> lock(ctx.mutex);
+    ctx.session.forget(key);
+  }
+};
+
+nb::dict ranges_of(const SceneBuilder& scenes) {
+  nb::dict out;
+  for (std::size_t k = 0; k < scenes.spec().columns.size(); ++k)
+    out[nb::str(scenes.spec().columns[k].c_str())] = nb::make_tuple(scenes.ranges()[k].first, scenes.ranges()[k].second);
+  return out;
+}
+
+// Counts as uint32 when every value is a whole count (1-pixel points, aliased lines, below 2^32),
+// else coverage as float32.
+nb::object counts(const std::vector<std::uint64_t>& raw, const std::vector<float>& coverage, int h, int w) {
+  bool whole = true;
+  for (std::uint64_t v : raw) whole &= v % AT_WEIGHT_ONE == 0 && v / AT_WEIGHT_ONE <= 0xffffffffu;
+  if (whole) {
+    std::vector<std::uint32_t> c(raw.size());
+    for (std::size_t i = 0; i < raw.size(); ++i) c[i] = (std::uint32_t)(raw[i] / AT_WEIGHT_ONE);
+    return nb::cast(owned(std::move(c), {(std::size_t)h, (std::size_t)w}));
+  }
+  return nb::cast(owned(std::vector<float>(coverage), {(std::size_t)h, (std::size_t)w}));
+}
+
+// Renders a job natively: (total, [per category], ranges, warnings); arrays with row 0 = the top.
+nb::tuple aggregate(Context& ctx, const std::map<std::string, std::string>& options, const nb::dict& columns,
+                    const std::map<std::string, std::vector<std::string>>& categories) {
+  PythonJob pj(ctx, options, columns, categories);
+  Aggregate agg;
+  std::unique_ptr<SceneBuilder> scenes;
+  std::vector<std::string> warnings;
+  {
+    nb::gil_scoped_release release;
+    std::lock_guard<std::mutex> lock(ctx.mutex);
+    ctx.check();
+    ctx.session.tables[pj.key] = pj.table;
+    std::ostringstream err;
+    ProgressLine quiet{false, err, {}};
+    PreparedJob p = prepare_render(pj.job, ctx.session, quiet, err);
+    agg = render_aggregate(pj.job, ctx.session, p, quiet);
+    warnings = p.scenes->warnings();
+    scenes = std::move(p.scenes);
+  }
+  nb::list per;
+  for (std::size_t k = 0; k < agg.per_category.size(); ++k)
+    per.append(counts(agg.per_category_raw[k], agg.per_category[k], agg.height, agg.width));
+  nb::object total = counts(agg.total_raw, agg.total, agg.height, agg.width);
+  return nb::make_tuple(total, per, ranges_of(*scenes), warnings);
+}
+
+// An amortized view (api/view.h) of Python columns.
+struct PyView {
+  std::unique_ptr<PythonJob> job;
+  std::unique_ptr<View> view;
+  PyView(Context& ctx, const std::map<std::string, std::string>& options, const nb::dict& columns,
+         const std::map<std::string, std::vector<std::string>>& categories, int width, int height)
+      : job(std::make_unique<PythonJob>(ctx, options, columns, categories)) {
+    nb::gil_scoped_release release;
+    std::lock_guard<std::mutex> lock(ctx.mutex);
+    ctx.session.tables[job->key] = job->table;
+    std::ostringstream err;
+    ProgressLine quiet{false, err, {}};
+    prepare_render(job->job, ctx.session, quiet, err);   // checks columns and ranges as a render does
+    view = std::make_unique<View>(ctx.session, job->job, job->table, width, height);
+  }
+  ~PyView() {
+    if (!view) return;
+    nb::gil_scoped_release release;
+    std::lock_guard<std::mutex> lock(job->ctx.mutex);
+    view.reset();
+  }
+  template <class F>
+  auto locked(F f) {
+    nb::gil_scoped_release release;
+    std::lock_guard<std::mutex> lock(job->ctx.mutex);
+    job->ctx.check();
+    return f();
+  }
+};
+
+}  // namespace
+
+NB_MODULE(_core, m) {
+  m.doc() = "Amortile's library for Python (use the amortile package)";
+  nb::register_exception_translator([](const std::exception_ptr& p, void*) {
+    try {
+      std::rethrow_exception(p);
+    } catch (const InputError& e) {
+      PyErr_SetString(PyExc_ValueError, e.what());
+    } catch (const DeviceError& e) {
+      PyErr_SetString(PyExc_RuntimeError, e.what());
+    } catch (const cl::Error& e) {
+      PyErr_SetString(PyExc_RuntimeError, (std::string(e.what()) + " failed with " + cl_error_name(e.err())).c_str());
+    }
+  });
+
+  m.def("devices", [] {
+    std::vector<std::string> out;
+    for (auto& d : list_devices()) out.push_back(std::to_string(d.index) + ": " + d.label() + " (" + d.type + ", " + d.version + ")");
+    return out;
+  });
+  m.attr("weight_one") = (std::uint64_t)AT_WEIGHT_ONE;
+
+  using F32Image = nb::ndarray<const float, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
+  using F32Stack = nb::ndarray<const float, nb::ndim<3>, nb::c_contig, nb::device::cpu>;
+  auto shade_options = [](const std::string& how, const std::string& cmap, const std::string& background) {
+    ShadeOptions o;
+    o.how = parse_how(how);
+    o.cmap = cmap;
+    colormap(cmap);   // an unknown name fails here, naming the choices
+    o.background = parse_color(background);
+    return o;
+  };
+  m.def("shade", [shade_options](F32Image v, const std::string& how, const std::string& cmap, const std::string& bg) {
+    const ShadeOptions o = shade_options(how, cmap, bg);
+    const std::size_t h = v.shape(0), w = v.shape(1);
+    std::vector<float> values(v.data(), v.data() + h * w);
+    RgbaImage img;
+    {
+      nb::gil_scoped_release release;
+      img = shade(values, (int)w, (int)h, o);
+    }
+    return owned(std::move(img.pixels), {h, w, 4});
+  }, nb::arg("values"), nb::arg("how"), nb::arg("cmap"), nb::arg("background"));
+  m.def("shade_categorical", [shade_options](F32Stack v, const std::string& how, const std::string& bg) {
+    const ShadeOptions o = shade_options(how, "fire", bg);
+    const std::size_t k = v.shape(0), h = v.shape(1), w = v.shape(2);
+    if (k > 64) throw InputError(std::to_string(k) + " categories: at most 64 can be told apart by colour");
+    std::vector<std::vector<float>> per(k);
+    for (std::size_t c = 0; c < k; ++c) per[c].assign(v.data() + c * h * w, v.data() + (c + 1) * h * w);
+    RgbaImage img;
+    {
+      nb::gil_scoped_release release;
+      img = shade_categorical(per, (int)w, (int)h, category_colors(k), o);
+    }
+    return owned(std::move(img.pixels), {h, w, 4});
+  }, nb::arg("per_category"), nb::arg("how"), nb::arg("background"));
+  m.def("encode_png", [](nb::ndarray<const std::uint8_t, nb::ndim<3>, nb::c_contig, nb::device::cpu> rgba) {
+    if (rgba.shape(2) != 4) throw InputError("encode_png needs an (H, W, 4) RGBA array");
+    RgbaImage img;
+    img.height = (int)rgba.shape(0);
+    img.width = (int)rgba.shape(1);
+    img.pixels.assign(rgba.data(), rgba.data() + rgba.size());
+    const std::vector<std::uint8_t> png = encode_png(img);
+    return nb::bytes(reinterpret_cast<const char*>(png.data()), png.size());
+  });
+
+  nb::class_<Context>(m, "Context")
+      .def("__init__", [](Context* c, const std::string& device) {
+        new (c) Context();
+        c->session.device_selector = device;
+        nb::gil_scoped_release release;
+        c->session.rt();   // opens the device now: a bad selector fails here
+      }, nb::arg("device") = "")
+      .def_prop_ro("device", [](Context& c) {
+        c.check();
+        return c.session.rt().device_label();
+      })
+      .def("close", [](Context& c) {
+        nb::gil_scoped_release release;
+        std::lock_guard<std::mutex> lock(c.mutex);
+        c.session = Session{};
+        c.closed = true;
+      })
+      .def_prop_ro("closed", [](Context& c) { return c.closed; })
+      .def("aggregate", &aggregate, nb::arg("options"), nb::arg("columns"), nb::arg("categories"));
+
+  nb::class_<PyView>(m, "View")
+      .def(nb::init<Context&, const std::map<std::string, std::string>&, const nb::dict&,
+                    const std::map<std::string, std::vector<std::string>>&, int, int>(),
+           nb::arg("context"), nb::arg("options"), nb::arg("columns"), nb::arg("categories"), nb::arg("width"),
+           nb::arg("height"), nb::keep_alive<1, 2>())
+      .def("pan", [](PyView& v, double dx, double dy) { v.locked([&] { v.view->pan(dx, dy); return 0; }); })
+      .def("zoom", [](PyView& v, double f, double x, double y) {
+        v.locked([&] { v.view->zoom_about(f, x, y); return 0; });
+      })
+      .def("set_camera", [](PyView& v, double zoom, double ox, double oy) {
+        v.locked([&] { v.view->set_camera(Camera{zoom, ox, oy}); return 0; });
+      })
+      .def_prop_ro("camera", [](PyView& v) {
+        const Camera& c = v.view->camera();
+        return nb::make_tuple(c.zoom, c.off_x, c.off_y);
+      })
+      .def("set_level", [](PyView& v, int level, const std::string& mode, double fps) {
+        v.locked([&] { v.view->set_level(level, parse_mode(mode), fps); return 0; });
+      })
+      .def("refresh", [](PyView& v) { v.locked([&] { v.view->refresh(); return 0; }); })
+      .def_prop_ro("level", [](PyView& v) { return v.view->level(); })
+      .def_prop_ro("automatic", [](PyView& v) { return v.view->automatic(); })
+      .def_prop_ro("mode", [](PyView& v) { return std::string(mode_name(v.view->mode())); })
+      .def_prop_ro("target_fps", [](PyView& v) { return v.view->target_fps(); })
+      .def("ranges", [](PyView& v) { return ranges_of(v.view->scenes()); })
+      .def("render", [](PyView& v) {
+        ViewFrame f = v.locked([&] { return v.view->render(); });
+        std::vector<float> cov = v.view->coverage();
+        nb::dict info;
+        info["frame"] = f.info.frame;
+        info["level"] = f.info.level;
+        info["mode"] = std::string(mode_name(f.info.mode));
+        info["phase"] = nb::make_tuple(f.info.phase_x, f.info.phase_y);
+        info["render_ms"] = f.info.render_ms;
+        info["reconstruct_ms"] = f.info.reconstruct_ms;
+        info["total_ms"] = f.info.total_ms;
+        info["converged"] = f.converged;
+        info["camera"] = nb::make_tuple(f.camera.zoom, f.camera.off_x, f.camera.off_y);
+        const int w = v.view->width(), h = v.view->height();
+        return nb::make_tuple(owned(std::move(cov), {(std::size_t)h, (std::size_t)w}), info);
+      });
+}
