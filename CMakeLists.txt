@@ -145,7 +145,7 @@ if(nanobind_FOUND)
     file(GLOB AMORTILE_PY CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/python/amortile/*.py)
     foreach(_p ${AMORTILE_PY})
       get_filename_component(_n ${_p} NAME)
-      configure_file(${_p} ${CMAKE_BINARY_DIR}/python/amortile/${_n} COPYONLY)
+      file(CREATE_LINK ${_p} ${CMAKE_BINARY_DIR}/python/amortile/${_n} SYMBOLIC)   # edits show at once
     endforeach()
   endif()
 elseif(AMORTILE_PYTHON_MODULE STREQUAL "ON")

@@ -28,6 +28,7 @@
 #include "host/image_io.h"
 #include "raster/shade.h"
 #include "kernels/shared_types.h"
+#include "raster/layout.h"
 
 namespace nb = nanobind;
 using namespace amortile;
@@ -62,7 +63,14 @@ std::shared_ptr<const void> keep_alive(nb::handle h) {
 // The table of the given columns: float32 contiguous arrays are viewed (no copy), float64 arrays
 // (any stride) become float32 offsets from an origin (no float64 copy), as the CSV reader keeps
 // them; `categories` names a column's codes (float codes 0..n-1, NaN for missing).
-std::shared_ptr<Table> make_table(const nb::dict& columns, const std::map<std::string, std::vector<std::string>>& categories) {
+struct Doubles {
+  const double* data;
+  std::size_t n;
+  std::ptrdiff_t stride;
+};
+
+std::shared_ptr<Table> make_table(const nb::dict& columns, const std::map<std::string, std::vector<std::string>>& categories,
+                                  std::map<std::size_t, Doubles>* doubles = nullptr) {
   auto t = std::make_shared<Table>();
   t->source = "<python>";
   bool first = true;
@@ -80,6 +88,7 @@ std::shared_ptr<Table> make_table(const nb::dict& columns, const std::map<std::s
     } else if (nb::try_cast(value, f64, false)) {
       n = f64.shape(0);
       set_values(c, f64.data(), n, f64.stride(0));
+      if (doubles) (*doubles)[t->columns.size()] = {f64.data(), n, f64.stride(0)};
     } else {
       throw InputError("column '" + c.name + "' must be a 1-D float32 (contiguous) or float64 array");
     }
@@ -117,6 +126,7 @@ struct PythonJob {
   RenderJob job;
   std::shared_ptr<Table> table;
   std::string key;
+  std::map<std::size_t, Doubles> doubles;   // the float64 source of a table column (valid during the call)
   PythonJob(Context& c, const std::map<std::string, std::string>& options, const nb::dict& columns,
             const std::map<std::string, std::vector<std::string>>& categories)
       : ctx(c) {
@@ -127,7 +137,7 @@ struct PythonJob {
           name == "camera-path")
         throw InputError("option '" + name + "' is not for the Python module");
     job = validate_render(options_of(options, data), false);
-    table = make_table(columns, categories);
+    table = make_table(columns, categories, &doubles);
     table->source = "the table";
     key = table_key(job);
   }
@@ -157,6 +167,30 @@ nb::object counts(const std::vector<std::uint64_t>& raw, const std::vector<float
   return nb::cast(owned(std::vector<float>(coverage), {(std::size_t)h, (std::size_t)w}));
 }
 
+// float64 columns drawn on one axis: offsets that keep Datashader's cell of every double value on
+// that axis (layout.h snap_to_axis), so that a native render is exact for any float64 data.
+void snap_float64(PythonJob& pj, const PreparedJob& p) {
+  if (pj.doubles.empty()) return;
+  const Scene scene = p.scenes->build({});
+  std::vector<const AxisMap*> maps;
+  for (const AxisMap& m : scene.maps) maps.push_back(&m);
+  for (const PcpAxis& a : scene.axes) maps.push_back(&a.y);
+  std::map<int, int> uses;
+  for (const AxisMap* m : maps) ++uses[m->column];
+  const PlotSpec& spec = p.scenes->spec();
+  for (const AxisMap* m : maps) {
+    auto d = pj.doubles.find((std::size_t)m->column);
+    if (d == pj.doubles.end() || uses[m->column] != 1) continue;
+    for (std::size_t k = 0; k < spec.columns.size(); ++k)
+      if (pj.table->column_index(spec.columns[k]) == (std::size_t)m->column) {
+        const auto [lo, hi] = p.scenes->ranges()[k];
+        snap_to_axis(pj.table->columns[(std::size_t)m->column], d->second.data, d->second.n, d->second.stride, lo, hi,
+                     m->ncells);
+        break;
+      }
+  }
+}
+
 // Renders a job natively: (total, [per category], ranges, warnings); arrays with row 0 = the top.
 nb::tuple aggregate(Context& ctx, const std::map<std::string, std::string>& options, const nb::dict& columns,
                     const std::map<std::string, std::vector<std::string>>& categories) {
@@ -172,6 +206,7 @@ nb::tuple aggregate(Context& ctx, const std::map<std::string, std::string>& opti
     std::ostringstream err;
     ProgressLine quiet{false, err, {}};
     PreparedJob p = prepare_render(pj.job, ctx.session, quiet, err);
+    snap_float64(pj, p);
     agg = render_aggregate(pj.job, ctx.session, p, quiet);
     warnings = p.scenes->warnings();
     scenes = std::move(p.scenes);

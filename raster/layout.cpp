@@ -20,6 +20,12 @@ PlotKind parse_plot(const std::string& name) {
 int default_margin(PlotKind kind) { return kind == PlotKind::Scatter ? 0 : 8; }
 
 std::pair<double, double> data_range(const Column& column) {
+  if (column.min_value <= column.max_value) {   // the values as read, in double
+    if (!std::isfinite(column.min_value) || !std::isfinite(column.max_value))
+      throw InputError("column '" + column.name + "' holds infinite values; give an explicit range");
+    if (column.min_value == column.max_value) return {column.min_value - 1.0, column.max_value + 1.0};
+    return {column.min_value, column.max_value};
+  }
   float lo = std::numeric_limits<float>::infinity(), hi = -lo;
   const float* values = column.data();
   for (std::size_t r = 0; r < column.size(); ++r) {
@@ -133,6 +139,39 @@ AxisMap make_axis(double lo, double hi, int pix0, int ncells, bool flip, int col
   }
   edges.push_back(fhi);
   return m;
+}
+
+void snap_to_axis(Column& column, const double* x, std::size_t n, std::ptrdiff_t stride, double lo, double hi,
+                  int ncells) {
+  std::vector<float> edges;
+  const AxisMap m = make_axis(lo, hi, 0, ncells, false, 0, edges, column.origin);
+  const double S = ncells / (hi - lo), T = -lo * S;   // Datashader's arithmetic (CellRule)
+  const float inf = std::numeric_limits<float>::infinity();
+  column.external = nullptr;
+  column.keep.reset();
+  column.values.resize(n);
+  bool exact = true;
+  for (std::size_t r = 0; r < n; ++r) {
+    const double v = x[(std::ptrdiff_t)r * stride];
+    const double d = v - column.origin;
+    float f = (float)d;
+    if (v == v && v >= lo && v <= hi) {
+      const double xs = v * S + T;
+      const int c = !(xs < (double)ncells) ? ncells - 1 : xs < 0 ? 0 : (int)xs;
+      const float first = edges[(std::size_t)c], next = c + 1 < ncells ? edges[(std::size_t)c + 1] : std::nextafter(m.hi, inf);
+      if (f < first) f = first;
+      if (f >= next && next > first) f = std::nextafter(next, -inf);
+      if (f < m.lo) f = m.lo;
+      if (f > m.hi) f = m.hi;
+    } else if (v == v) {
+      // Outside [lo, hi]: outside the kept floats too.
+      if (v < lo && f >= m.lo) f = std::nextafter(m.lo, -inf);
+      if (v > hi && f <= m.hi) f = std::nextafter(m.hi, inf);
+    }
+    column.values[r] = f;
+    exact &= (double)f == d || d != d;
+  }
+  column.exact = exact;
 }
 
 bool one_step_exact(const AxisMap& m, const std::vector<float>& edges) {

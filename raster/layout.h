@@ -99,6 +99,15 @@ float axis_edge(double lo, double hi, double origin, int ncells, int c);
 // subnormal intermediate results to zero, which OpenCL devices may do).
 bool one_step_exact(const AxisMap& m, const std::vector<float>& edges);
 
+// Stores the values x[r * stride] (double, NaN = missing) of a column as float32 offsets from its
+// origin that the axis [lo, hi] of `ncells` cells (make_axis's edges) puts in the cell Datashader's
+// rule gives the double value, and outside [lo, hi] exactly when the double is: the nearest offset
+// where that is in the cell, else the cell's first or last float. Exact for this one axis whatever
+// the values' digits (a column on several axes of other sizes stays exact on this one only); where
+// a cell holds no float at all (cells finer than the offsets' resolution) the nearest is kept.
+void snap_to_axis(Column& column, const double* x, std::size_t n, std::ptrdiff_t stride, double lo, double hi,
+                  int ncells);
+
 // NaN-ignoring min/max of a column, widened by +-1 when it is a single value (or all NaN: 0..1).
 std::pair<double, double> data_range(const Column& column);
 

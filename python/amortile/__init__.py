@@ -141,6 +141,16 @@ def _raw(source, name):
     raise ValueError(f"unknown column {name!r}; the source has: {', '.join(map(str, _names(source))) or 'no columns'}")
 
 
+def _columns(source, names):
+    """{canonical name: float32/float64 array} of the named columns (2-D arrays: c0, c1, ...)."""
+    out = {}
+    for n in names:
+        raw = _raw(source, n)
+        key = f"c{int(n) if not isinstance(n, str) else int(n[1:])}" if isinstance(source, np.ndarray) else str(n)
+        out[key] = _numeric(key, raw)
+    return out
+
+
 def _numeric(name, col):
     """A float32 or float64 1-D array for the library: float32 and float64 as they are (no copy where
     contiguous), other numbers converted to float64, datetimes to int64 nanoseconds (as Datashader)."""
@@ -249,7 +259,8 @@ class Canvas:
 
     def _scatter(self, source, x, y, agg, point_size):
         kind, column = _reduction(agg)
-        cols = {x: _numeric(x, _raw(source, x)), y: _numeric(y, _raw(source, y))}
+        cols = _columns(source, [x, y])
+        x, y = list(cols) if len(cols) == 2 else (list(cols)[0],) * 2
         cats = {}
         options = {"plot": "scatter", "x": x, "y": y, "size": self._size(), "margin": "0",
                    "point-size": _float_text(point_size)}
@@ -272,6 +283,7 @@ class Canvas:
         """Counts of the rows (x, y) per pixel: an xarray.DataArray (dims (y, x), y ascending, uint32;
         float32 coverage for point_size > 1), or with count_cat dims (y, x, column)."""
         kind, column, cols, cats, options = self._scatter(source, x, y, agg, point_size)
+        x, y = options["x"], options["y"]
         total, per, ranges, _ = self.device._ctx.aggregate(options, cols, cats)
         xr_, yr_ = ranges[x], ranges[y]
         if kind == "count_cat":
@@ -302,19 +314,27 @@ class Canvas:
         if self.x_range is not None and tuple(self.x_range) != (xs[0], xs[-1]):
             raise NotImplementedError("line(axis=1) spans the x positions exactly: give x_range=None or "
                                       f"({xs[0]}, {xs[-1]})")
-        cols = {c: _numeric(c, _raw(source, c)) for c in y}
-        if self.y_range is not None:
-            yr_ = self.y_range
-        else:
-            lo = min(float(np.nanmin(a)) if np.isfinite(a).any() else np.inf for a in cols.values())
-            hi = max(float(np.nanmax(a)) if np.isfinite(a).any() else -np.inf for a in cols.values())
-            if not lo <= hi:
-                raise ValueError("the y columns hold no values: give the canvas a y_range")
-            yr_ = (lo, hi)
-        options = {"plot": "pcp", "columns": ",".join(y), "size": self._size(), "margin": "0",
+        cols = _columns(source, y)
+        yr_ = self._line_range(cols)
+        options = {"plot": "pcp", "columns": ",".join(cols), "size": self._size(), "margin": "0",
                    "line-width": _float_text(line_width), "y-range": _range_text(yr_, "y_range")}
         total, _, _, _ = self.device._ctx.aggregate(options, cols, {})
         return _data_array(_up(total), "x", "y", (float(xs[0]), float(xs[-1])), yr_)
+
+    def _line_range(self, cols):
+        """The y range of parallel coordinates: the canvas's, else the columns' min..max. A canvas range
+        must hold every value: Datashader clips the lines that leave it, this renderer drops them."""
+        lo = min((float(np.nanmin(a)) for a in cols.values() if np.isfinite(a).any()), default=np.inf)
+        hi = max((float(np.nanmax(a)) for a in cols.values() if np.isfinite(a).any()), default=-np.inf)
+        if self.y_range is None:
+            if not lo <= hi:
+                raise ValueError("the y columns hold no values: give the canvas a y_range")
+            return (lo, hi)
+        if lo <= hi and (lo < self.y_range[0] or hi > self.y_range[1]):
+            raise NotImplementedError(
+                f"line(axis=1) with y_range={self.y_range}: the columns span {lo}..{hi}; Datashader clips the "
+                "lines that leave the range, amortile would drop them: give y_range=None or one that holds them")
+        return self.y_range
 
     def splom(self, source, columns, agg=None, point_size=1):
         """Every pair i < j of `columns` (x = column i, y = column j) in the lower-left triangle of a
@@ -323,8 +343,8 @@ class Canvas:
         kind, column = _reduction(agg)
         if kind != "count" or column is not None:
             raise NotImplementedError("splom() aggregates with count() only")
-        cols = {c: _numeric(c, _raw(source, c)) for c in columns}
-        options = {"plot": "splom", "columns": ",".join(columns), "size": self._size(),
+        cols = _columns(source, columns)
+        options = {"plot": "splom", "columns": ",".join(cols), "size": self._size(),
                    "point-size": _float_text(point_size)}
         total, _, ranges, _ = self.device._ctx.aggregate(options, cols, {})
         out = _up(total)
@@ -392,19 +412,17 @@ class View:
             kind, column, cols, cats, options = canvas._scatter(source, x, y, agg, point_size)
             if kind == "count_cat":
                 raise NotImplementedError("an amortized View draws count() (count_cat: Canvas.points)")
-            self._axes = (x, y)
+            self._axes = (options["x"], options["y"])
         elif plot == "line":
-            cols = {c: _numeric(c, _raw(source, c)) for c in y}
-            lo = min(float(np.nanmin(a)) for a in cols.values())
-            hi = max(float(np.nanmax(a)) for a in cols.values())
-            yr_ = canvas.y_range if canvas.y_range is not None else (lo, hi)
-            options = {"plot": "pcp", "columns": ",".join(y), "size": canvas._size(), "margin": "0",
+            cols = _columns(source, y)
+            yr_ = canvas._line_range(cols)
+            options = {"plot": "pcp", "columns": ",".join(cols), "size": canvas._size(), "margin": "0",
                        "line-width": _float_text(line_width), "y-range": _range_text(yr_, "y_range")}
             cats = {}
             self._axes = None
         elif plot == "splom":
-            cols = {c: _numeric(c, _raw(source, c)) for c in columns}
-            options = {"plot": "splom", "columns": ",".join(columns), "size": canvas._size(),
+            cols = _columns(source, columns)
+            options = {"plot": "splom", "columns": ",".join(cols), "size": canvas._size(),
                        "point-size": _float_text(point_size)}
             cats = {}
             self._axes = None
