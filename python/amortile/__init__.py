@@ -376,6 +376,11 @@ class Image:
     def _repr_png_(self):
         return bytes(_core.encode_png(self.data))
 
+    def save(self, path):
+        """Writes the image as a PNG file."""
+        with open(path, "wb") as f:
+            f.write(self._repr_png_())
+
     def to_pil(self):
         from PIL import Image as PILImage
         return PILImage.fromarray(self.data, "RGBA")
