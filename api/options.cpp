@@ -22,6 +22,7 @@ const std::vector<OptionSpec>& render_options() {
       {"columns", "A,B,...", "splom / pcp: the columns, in order"},
       {"x-range", "MIN,MAX", "scatter: x range (default: the data's min..max; both ends inclusive; numbers or ISO dates)"},
       {"y-range", "MIN,MAX", "scatter: y range (default: the data's min..max); pcp: one range for every axis (default: each column's own)"},
+      {"ranges", "MIN,MAX;MIN,MAX;...", "splom / pcp: each column's range, in --columns order (default: each column's data)"},
       {"size", "WxH", "image size in pixels (default 800x600)"},
       {"margin", "PX", "blank border around each plot area (default 0 for scatter, 8 for splom and pcp)"},
       {"point-size", "PX", "point diameter in pixels; 1 bins each point into its pixel (default 1)"},
@@ -244,6 +245,7 @@ RenderJob validate_render(const OptionMap& o, bool needs_output) {
     j.spec.columns = {j.x, j.y};
     if (o.count("x-range")) j.spec.x_range = parse_range("x-range", get("x-range"));
     if (o.count("y-range")) j.spec.y_range = parse_range("y-range", get("y-range"));
+    if (o.count("ranges")) throw InputError("--ranges applies to --plot splom and pcp; scatter takes --x-range and --y-range");
   } else {
     if (!o.count("columns")) throw InputError("--plot " + j.plot_name + " needs --columns A,B,... (two or more)");
     j.spec.columns = split(get("columns"), ',');
@@ -254,6 +256,13 @@ RenderJob validate_render(const OptionMap& o, bool needs_output) {
       throw InputError(std::string("--x-range and --y-range apply to --plot scatter only") +
                        (j.spec.kind == PlotKind::Pcp ? " (pcp takes --y-range: one range for every axis)" : ""));
     if (o.count("y-range")) j.spec.y_range = parse_range("y-range", get("y-range"));
+    if (o.count("ranges")) {
+      if (o.count("y-range")) throw InputError("give --ranges or --y-range, not both");
+      for (const std::string& r : split(get("ranges"), ';')) j.spec.column_ranges.push_back(parse_range("ranges", r));
+      if (j.spec.column_ranges.size() != j.spec.columns.size())
+        throw InputError("--ranges gives " + std::to_string(j.spec.column_ranges.size()) + " ranges for " +
+                         std::to_string(j.spec.columns.size()) + " --columns; give one MIN,MAX per column, separated by ';'");
+    }
   }
   j.shade.how = parse_how(get("how", "eq_hist"));
   j.shade.cmap = get("cmap", "fire");

@@ -97,7 +97,7 @@ namespace {
 // Fills the column from n values get(r) (double, NaN = missing) in two passes: the range, then the
 // float32 offsets from the origin it chooses.
 template <class Get>
-void store_values(Column& out, std::size_t n, Get get) {
+void store_values(Column& out, std::size_t n, Get get, double given_origin = std::numeric_limits<double>::quiet_NaN()) {
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
   bool float_exact = true;   // every value a float32 as it is: origin 0 changes nothing
   bool infinite = false;
@@ -110,7 +110,7 @@ void store_values(Column& out, std::size_t n, Get get) {
     infinite |= std::isinf(v);
     float_exact &= (double)(float)v == v || v != v;
   }
-  out.origin = float_exact || !(lo <= hi) ? 0.0 : choose_origin(lo, hi);
+  out.origin = given_origin == given_origin ? given_origin : float_exact || !(lo <= hi) ? 0.0 : choose_origin(lo, hi);
   // (With an infinite value, data_range sees it among the stored values and refuses the range.)
   out.min_value = lo <= hi && !infinite ? lo : std::numeric_limits<double>::quiet_NaN();
   out.max_value = lo <= hi && !infinite ? hi : std::numeric_limits<double>::quiet_NaN();
@@ -126,8 +126,8 @@ void store_values(Column& out, std::size_t n, Get get) {
 }
 }  // namespace
 
-void set_values(Column& column, const double* values, std::size_t n, std::ptrdiff_t stride) {
-  store_values(column, n, [&](std::size_t r) { return values[(std::ptrdiff_t)r * stride]; });
+void set_values(Column& column, const double* values, std::size_t n, std::ptrdiff_t stride, double origin) {
+  store_values(column, n, [&](std::size_t r) { return values[(std::ptrdiff_t)r * stride]; }, origin);
 }
 
 void set_values(Column& column, const std::vector<double>& values) {

@@ -72,8 +72,11 @@ struct Table {
 double choose_origin(double lo, double hi);
 // Sets the column's origin, values and exact flag from values in double (NaN = missing).
 void set_values(Column& column, const std::vector<double>& values);
-// The same from n doubles `stride` elements apart (no copy of them is made).
-void set_values(Column& column, const double* values, std::size_t n, std::ptrdiff_t stride = 1);
+// The same from n doubles `stride` elements apart (no copy of them is made). `origin`, when given
+// (not NaN), is used instead of the one the values would choose: shards of one column (MPI ranks,
+// Dask partitions) take the whole column's, so that every value gets the offset it gets in one table.
+void set_values(Column& column, const double* values, std::size_t n, std::ptrdiff_t stride = 1,
+                double origin = std::numeric_limits<double>::quiet_NaN());
 
 // An ISO 8601 date or date-time in seconds since the Unix epoch (proleptic Gregorian calendar):
 // YYYY-MM-DD, optionally followed by 'T' or a space and hh:mm or hh:mm:ss, optionally with a

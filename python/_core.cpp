@@ -29,6 +29,7 @@
 #include "raster/shade.h"
 #include "kernels/shared_types.h"
 #include "raster/layout.h"
+#include "raster/raster_pass.h"
 
 namespace nb = nanobind;
 using namespace amortile;
@@ -69,8 +70,10 @@ struct Doubles {
   std::ptrdiff_t stride;
 };
 
+using Origins = std::map<std::string, double>;
+
 std::shared_ptr<Table> make_table(const nb::dict& columns, const std::map<std::string, std::vector<std::string>>& categories,
-                                  std::map<std::size_t, Doubles>* doubles = nullptr) {
+                                  std::map<std::size_t, Doubles>* doubles = nullptr, const Origins& origins = {}) {
   auto t = std::make_shared<Table>();
   t->source = "<python>";
   bool first = true;
@@ -87,7 +90,8 @@ std::shared_ptr<Table> make_table(const nb::dict& columns, const std::map<std::s
       c.keep = keep_alive(value);
     } else if (nb::try_cast(value, f64, false)) {
       n = f64.shape(0);
-      set_values(c, f64.data(), n, f64.stride(0));
+      const auto o = origins.find(c.name);
+      set_values(c, f64.data(), n, f64.stride(0), o == origins.end() ? std::numeric_limits<double>::quiet_NaN() : o->second);
       if (doubles) (*doubles)[t->columns.size()] = {f64.data(), n, f64.stride(0)};
     } else {
       throw InputError("column '" + c.name + "' must be a 1-D float32 (contiguous) or float64 array");
@@ -128,7 +132,7 @@ struct PythonJob {
   std::string key;
   std::map<std::size_t, Doubles> doubles;   // the float64 source of a table column (valid during the call)
   PythonJob(Context& c, const std::map<std::string, std::string>& options, const nb::dict& columns,
-            const std::map<std::string, std::vector<std::string>>& categories)
+            const std::map<std::string, std::vector<std::string>>& categories, const Origins& origins = {})
       : ctx(c) {
     c.check();
     const std::string data = "<python table " + std::to_string(++g_table_id) + ">";
@@ -137,7 +141,7 @@ struct PythonJob {
           name == "camera-path")
         throw InputError("option '" + name + "' is not for the Python module");
     job = validate_render(options_of(options, data), false);
-    table = make_table(columns, categories, &doubles);
+    table = make_table(columns, categories, &doubles, origins);
     table->source = "the table";
     key = table_key(job);
   }
@@ -192,9 +196,12 @@ void snap_float64(PythonJob& pj, const PreparedJob& p) {
 }
 
 // Renders a job natively: (total, [per category], ranges, warnings); arrays with row 0 = the top.
+// raw: the fixed-point integers themselves (uint64, AT_WEIGHT_ONE = one point), for sums of shards
+// that must stay exact; origins: the float64 columns' origins (shards of one column take the whole's).
 nb::tuple aggregate(Context& ctx, const std::map<std::string, std::string>& options, const nb::dict& columns,
-                    const std::map<std::string, std::vector<std::string>>& categories) {
-  PythonJob pj(ctx, options, columns, categories);
+                    const std::map<std::string, std::vector<std::string>>& categories, const Origins& origins,
+                    bool raw) {
+  PythonJob pj(ctx, options, columns, categories, origins);
   Aggregate agg;
   std::unique_ptr<SceneBuilder> scenes;
   std::vector<std::string> warnings;
@@ -212,9 +219,12 @@ nb::tuple aggregate(Context& ctx, const std::map<std::string, std::string>& opti
     scenes = std::move(p.scenes);
   }
   nb::list per;
+  const std::size_t h = (std::size_t)agg.height, w = (std::size_t)agg.width;
   for (std::size_t k = 0; k < agg.per_category.size(); ++k)
-    per.append(counts(agg.per_category_raw[k], agg.per_category[k], agg.height, agg.width));
-  nb::object total = counts(agg.total_raw, agg.total, agg.height, agg.width);
+    per.append(raw ? nb::cast(owned(std::move(agg.per_category_raw[k]), {h, w}))
+                   : counts(agg.per_category_raw[k], agg.per_category[k], agg.height, agg.width));
+  nb::object total = raw ? nb::cast(owned(std::move(agg.total_raw), {h, w}))
+                         : counts(agg.total_raw, agg.total, agg.height, agg.width);
   return nb::make_tuple(total, per, ranges_of(*scenes), warnings);
 }
 
@@ -270,6 +280,15 @@ NB_MODULE(_core, m) {
     return out;
   });
   m.attr("weight_one") = (std::uint64_t)AT_WEIGHT_ONE;
+  m.def("choose_origin", &choose_origin, "the origin a column of values in [lo, hi] that are not all float32 gets");
+  // Raw fixed-point sums -> what aggregate() returns: uint32 counts when whole, else float32 coverage.
+  m.def("from_raw", [](nb::ndarray<const std::uint64_t, nb::ndim<2>, nb::c_contig, nb::device::cpu> a) {
+    const std::size_t h = a.shape(0), w = a.shape(1);
+    std::vector<std::uint64_t> raw(a.data(), a.data() + h * w);
+    std::vector<float> cov(raw.size());
+    to_coverage(raw.data(), raw.size(), cov.data());
+    return counts(raw, cov, (int)h, (int)w);
+  });
 
   using F32Image = nb::ndarray<const float, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
   using F32Stack = nb::ndarray<const float, nb::ndim<3>, nb::c_contig, nb::device::cpu>;
@@ -333,7 +352,8 @@ NB_MODULE(_core, m) {
         c.closed = true;
       })
       .def_prop_ro("closed", [](Context& c) { return c.closed; })
-      .def("aggregate", &aggregate, nb::arg("options"), nb::arg("columns"), nb::arg("categories"));
+      .def("aggregate", &aggregate, nb::arg("options"), nb::arg("columns"), nb::arg("categories"),
+           nb::arg("origins") = Origins{}, nb::arg("raw") = false);
 
   nb::class_<PyView>(m, "View")
       .def(nb::init<Context&, const std::map<std::string, std::string>&, const nb::dict&,

@@ -218,6 +218,7 @@ SceneBuilder::SceneBuilder(const Table& table, PlotSpec spec) : table_(table), s
     std::optional<std::pair<double, double>> given;
     if (spec_.kind == PlotKind::Scatter) given = k == 0 ? spec_.x_range : spec_.y_range;
     if (spec_.kind == PlotKind::Pcp) given = spec_.y_range;   // one range for every axis, as Datashader's line(axis=1)
+    if (spec_.kind != PlotKind::Scatter && !spec_.column_ranges.empty()) given = spec_.column_ranges.at(k);
     from_data |= !given;
     ranges_.push_back(given ? *given : data_range(table_.columns[cols_[k]]));
     origins_.push_back(table_.columns[cols_[k]].origin);

@@ -18,6 +18,7 @@ struct PlotSpec {
   PlotKind kind = PlotKind::Scatter;
   std::vector<std::string> columns;   // scatter: {x, y}; splom / pcp: two or more
   std::optional<std::pair<double, double>> x_range, y_range;   // scatter; pcp: y_range for every axis
+  std::vector<std::pair<double, double>> column_ranges;         // splom / pcp: each column's (empty: none given)
   int width = 800, height = 600;
   int margin = -1;                    // -1: the layout's default (default_margin)
   float point_size = 1.0f;            // native pixels; 1 = bin into the pixel that holds the point

@@ -282,6 +282,8 @@ class Canvas:
     def points(self, source, x, y, agg=None, point_size=1):
         """Counts of the rows (x, y) per pixel: an xarray.DataArray (dims (y, x), y ascending, uint32;
         float32 coverage for point_size > 1), or with count_cat dims (y, x, column)."""
+        if _is_dask(source):
+            return _dask_points(self, source, x, y, agg, point_size)
         kind, column, cols, cats, options = self._scatter(source, x, y, agg, point_size)
         x, y = options["x"], options["y"]
         total, per, ranges, _ = self.device._ctx.aggregate(options, cols, cats)
@@ -314,6 +316,8 @@ class Canvas:
         if self.x_range is not None and tuple(self.x_range) != (xs[0], xs[-1]):
             raise NotImplementedError("line(axis=1) spans the x positions exactly: give x_range=None or "
                                       f"({xs[0]}, {xs[-1]})")
+        if _is_dask(source):
+            return _dask_line(self, source, xs, y, line_width)
         cols = _columns(source, y)
         yr_ = self._line_range(cols)
         options = {"plot": "pcp", "columns": ",".join(cols), "size": self._size(), "margin": "0",
@@ -321,11 +325,14 @@ class Canvas:
         total, _, _, _ = self.device._ctx.aggregate(options, cols, {})
         return _data_array(_up(total), "x", "y", (float(xs[0]), float(xs[-1])), yr_)
 
-    def _line_range(self, cols):
+    def _line_range(self, cols, span=None):
         """The y range of parallel coordinates: the canvas's, else the columns' min..max. A canvas range
         must hold every value: Datashader clips the lines that leave it, this renderer drops them."""
-        lo = min((float(np.nanmin(a)) for a in cols.values() if np.isfinite(a).any()), default=np.inf)
-        hi = max((float(np.nanmax(a)) for a in cols.values() if np.isfinite(a).any()), default=-np.inf)
+        if span is None:
+            lo = min((float(np.nanmin(a)) for a in cols.values() if np.isfinite(a).any()), default=np.inf)
+            hi = max((float(np.nanmax(a)) for a in cols.values() if np.isfinite(a).any()), default=-np.inf)
+        else:
+            lo, hi = span
         if self.y_range is None:
             if not lo <= hi:
                 raise ValueError("the y columns hold no values: give the canvas a y_range")
@@ -343,16 +350,153 @@ class Canvas:
         kind, column = _reduction(agg)
         if kind != "count" or column is not None:
             raise NotImplementedError("splom() aggregates with count() only")
-        cols = _columns(source, columns)
-        options = {"plot": "splom", "columns": ",".join(cols), "size": self._size(),
-                   "point-size": _float_text(point_size)}
-        total, _, ranges, _ = self.device._ctx.aggregate(options, cols, {})
+        if _is_dask(source):
+            total, ranges = _dask_splom(self, source, columns, point_size)
+        else:
+            cols = _columns(source, columns)
+            options = {"plot": "splom", "columns": ",".join(cols), "size": self._size(),
+                       "point-size": _float_text(point_size)}
+            total, _, ranges, _ = self.device._ctx.aggregate(options, cols, {})
         out = _up(total)
         if _xr is None:
             return out
         h, w = out.shape
         return _xr.DataArray(out, dims=["y", "x"], coords={"x": np.arange(w), "y": np.arange(h)},
                              attrs={"columns": list(columns), "ranges": {k: tuple(v) for k, v in ranges.items()}})
+
+
+# ---- Dask: each partition's integer aggregate on the worker that holds it, summed in a tree ------
+
+def _is_dask(source):
+    return type(source).__module__.split(".")[0] in ("dask", "dask_expr") and hasattr(source, "to_delayed")
+
+
+def _partition_stats(pdf, index, names):
+    """Per column of one partition: (finite min, finite max, whether every value is a float32 as it is)."""
+    try:
+        out = []
+        for n in names:
+            a = _numeric(n, _raw(pdf, n))
+            fin = a[np.isfinite(a)]
+            exact = a.dtype == np.float32 or bool(np.all((a.astype(np.float32).astype(np.float64) == a) | np.isnan(a)))
+            out.append((float(fin.min()) if fin.size else np.inf, float(fin.max()) if fin.size else -np.inf, exact))
+        return out
+    except Exception as e:
+        raise type(e)(f"partition {index}: {e}") from e
+
+
+def _dask_stats(ddf, names):
+    """Per column, over all partitions: (min, max) of the values and the origin the whole column gets
+    in one table (0 when every value is a float32 as it is), so that every partition maps and stores its
+    rows as one table would."""
+    import dask
+    parts = dask.compute(*[dask.delayed(_partition_stats)(p, i, names) for i, p in enumerate(ddf.to_delayed())])
+    stats = {}
+    for k, n in enumerate(names):
+        lo = min(p[k][0] for p in parts)
+        hi = max(p[k][1] for p in parts)
+        exact = all(p[k][2] for p in parts)
+        origin = 0.0 if exact or not lo <= hi else _core.choose_origin(lo, hi)
+        stats[n] = (lo if lo <= hi else np.nan, hi if lo <= hi else np.nan, origin)
+    return stats
+
+
+def _data_span(lo, hi, name):
+    # The library's data_range: min..max, widened by 1 both ways when it is one value.
+    if not lo <= hi:
+        raise ValueError(f"column {name!r} has no values: give the canvas a range")
+    return (lo - 1.0, hi + 1.0) if lo == hi else (lo, hi)
+
+
+def _partition_raw(pdf, index, selector, options, names, origins, count_column, cat):
+    """One partition's fixed-point aggregate (uint64; with count_cat (K, H, W)), on the worker."""
+    try:
+        cols = _columns(pdf, names)
+        if count_column is not None:
+            mask = np.isnan(_numeric(count_column, _raw(pdf, count_column)))
+            x = names[0]
+            cols[x] = np.where(mask, np.nan, cols[x]).astype(cols[x].dtype, copy=False)
+        cats = {}
+        if cat is not None:
+            column, names_ = cat
+            col = pdf[column]
+            codes = pd_codes(col, names_)
+            cols[column] = codes
+            cats[column] = names_
+        total, per, _, _ = _device(selector)._ctx.aggregate(options, cols, cats, origins, True)
+        return np.stack(per) if cat is not None else total
+    except Exception as e:
+        raise type(e)(f"partition {index}: {e}") from e
+
+
+def pd_codes(col, categories):
+    """Codes of a column's values in `categories` (NaN for missing or unknown values)."""
+    import pandas as pd
+    codes = pd.Categorical(np.asarray(col.astype(object) if hasattr(col, "astype") else col),
+                           categories=categories).codes
+    f = codes.astype(np.float32)
+    f[codes < 0] = np.nan
+    return f
+
+
+def _dask_sum(ddf, canvas, options, names, origins, count_column=None, cat=None):
+    import dask
+    parts = [dask.delayed(_partition_raw)(p, i, canvas.device.selector, options, names, origins, count_column, cat)
+             for i, p in enumerate(ddf.to_delayed())]
+    while len(parts) > 1:   # a tree of pairwise integer sums, as Datashader reduces Dask partitions
+        parts = [dask.delayed(np.add)(parts[i], parts[i + 1]) if i + 1 < len(parts) else parts[i]
+                 for i in range(0, len(parts), 2)]
+    return parts[0].compute()
+
+
+def _dask_points(canvas, ddf, x, y, agg, point_size):
+    kind, column = _reduction(agg)
+    x, y = str(x), str(y)
+    stats = _dask_stats(ddf, [x, y])
+    xr_ = canvas.x_range or _data_span(stats[x][0], stats[x][1], x)
+    yr_ = canvas.y_range or _data_span(stats[y][0], stats[y][1], y)
+    options = {"plot": "scatter", "x": x, "y": y, "size": canvas._size(), "margin": "0",
+               "point-size": _float_text(point_size), "x-range": _range_text(xr_, "x_range"),
+               "y-range": _range_text(yr_, "y_range")}
+    origins = {n: stats[n][2] for n in (x, y)}
+    count_column = column if kind == "count" and column is not None and column not in (x, y) else None
+    cat = None
+    if kind == "count_cat":
+        col = ddf[column]
+        if str(col.dtype) == "category":
+            names = [str(c) for c in col.cat.as_known().cat.categories]
+        else:
+            names = sorted(str(v) for v in col.dropna().unique().compute())
+        cat = (column, names)
+        options["color-by"] = column
+    raw = _dask_sum(ddf, canvas, options, [x, y], origins, count_column, cat)
+    if cat is not None:
+        stack = np.stack([_up(_core.from_raw(np.ascontiguousarray(r))) for r in raw], axis=-1)
+        return _data_array(stack, x, y, xr_, yr_, (column, cat[1]))
+    return _data_array(_up(_core.from_raw(raw)), x, y, xr_, yr_)
+
+
+def _dask_line(canvas, ddf, xs, y, line_width):
+    y = [str(c) for c in y]
+    stats = _dask_stats(ddf, y)
+    finite = [(stats[c][0], stats[c][1]) for c in y if stats[c][0] <= stats[c][1]]
+    span = (min(a for a, _ in finite), max(b for _, b in finite)) if finite else (np.inf, -np.inf)
+    yr_ = canvas._line_range({}, span)
+    options = {"plot": "pcp", "columns": ",".join(y), "size": canvas._size(), "margin": "0",
+               "line-width": _float_text(line_width), "y-range": _range_text(yr_, "y_range")}
+    raw = _dask_sum(ddf, canvas, options, y, {c: stats[c][2] for c in y})
+    return _data_array(_up(_core.from_raw(raw)), "x", "y", (float(xs[0]), float(xs[-1])), yr_)
+
+
+def _dask_splom(canvas, ddf, columns, point_size):
+    columns = [str(c) for c in columns]
+    stats = _dask_stats(ddf, columns)
+    ranges = {c: _data_span(stats[c][0], stats[c][1], c) for c in columns}
+    options = {"plot": "splom", "columns": ",".join(columns), "size": canvas._size(),
+               "point-size": _float_text(point_size),
+               "ranges": ";".join(_range_text(ranges[c], "range") for c in columns)}
+    raw = _dask_sum(ddf, canvas, options, columns, {c: stats[c][2] for c in columns})
+    return _core.from_raw(raw), ranges
 
 
 # ---- shading ---------------------------------------------------------------------------------
