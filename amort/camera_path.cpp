@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "host/error.h"
+#include "host/parse.h"
 
 namespace amortile {
 
@@ -27,7 +28,9 @@ std::vector<CameraStep> parse_camera_path(const std::string& text, const std::st
     if (!s.is_object()) throw InputError(where + " is not an object");
     for (auto it = s.begin(); it != s.end(); ++it)
       if (it.key() != "frames" && it.key() != "pan_px" && it.key() != "zoom" && it.key() != "about_px")
-        throw InputError(where + ": unknown field \"" + it.key() + "\"; use frames, pan_px, zoom, about_px");
+        throw InputError(where + ": unknown field \"" + it.key() + "\"" +
+                         did_you_mean(it.key(), {"frames", "pan_px", "zoom", "about_px"}) +
+                         "; use frames, pan_px, zoom, about_px");
     CameraStep c;
     c.about_x = width / 2.0;
     c.about_y = height / 2.0;

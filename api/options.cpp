@@ -61,13 +61,21 @@ const std::vector<OptionSpec>& render_options() {
 OptionMap parse_option_list(const std::string& command, const std::vector<std::string>& args,
                             const std::vector<OptionSpec>& list) {
   std::map<std::string, const OptionSpec*> specs;
-  for (auto& s : list) specs[s.name] = &s;
+  std::vector<std::string> names;
+  for (auto& s : list) {
+    specs[s.name] = &s;
+    names.push_back(s.name);
+  }
   OptionMap out;
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
-    if (a.rfind("--", 0) != 0)
-      throw InputError(command + ": unexpected argument '" + a + "'; options start with --, see `amortile " +
+    if (a.rfind("--", 0) != 0) {
+      // "-out": a dash short of an option.
+      const std::string hint =
+          a.size() > 1 && a[0] == '-' ? did_you_mean(a.substr(1, a.find('=') - 1), names, "--") : "";
+      throw InputError(command + ": unexpected argument '" + a + "'" + hint + "; options start with --, see `amortile " +
                        command + " --help`");
+    }
     std::string name = a.substr(2), value;
     bool has_value = false;
     if (auto eq = name.find('='); eq != std::string::npos) {
@@ -77,7 +85,8 @@ OptionMap parse_option_list(const std::string& command, const std::vector<std::s
     }
     auto it = specs.find(name);
     if (it == specs.end())
-      throw InputError(command + ": unknown option '--" + name + "'; see `amortile " + command + " --help`");
+      throw InputError(command + ": unknown option '--" + name + "'" + did_you_mean(name, names, "--") +
+                       "; see `amortile " + command + " --help`");
     if (it->second->value) {
       if (!has_value) {
         if (i + 1 >= args.size()) throw InputError("--" + name + " needs a value: " + it->second->value);

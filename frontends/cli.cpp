@@ -17,6 +17,7 @@
 #include "host/cl_runtime.h"
 #include "host/error.h"
 #include "host/image_io.h"
+#include "host/parse.h"
 
 namespace amortile {
 
@@ -124,7 +125,11 @@ int run_batch(const std::string& path, const OptionMap& global, std::ostream& er
   const auto base = std::filesystem::path(path).parent_path();
   std::vector<RenderJob> jobs;
   std::set<std::string> known;
-  for (auto& s : render_options()) known.insert(s.name);
+  std::vector<std::string> job_keys;   // what a job may name (not "device")
+  for (auto& s : render_options()) {
+    known.insert(s.name);
+    if (std::string(s.name) != "device") job_keys.push_back(s.name);
+  }
   for (std::size_t i = 0; i < doc.size(); ++i) {
     const auto& job = doc[i];
     if (!job.is_object()) throw InputError("batch job " + std::to_string(i) + " in '" + path + "' is not an object");
@@ -132,7 +137,8 @@ int run_batch(const std::string& path, const OptionMap& global, std::ostream& er
     for (auto it = job.begin(); it != job.end(); ++it) {
       if (!known.count(it.key()) || it.key() == "device")
         throw InputError("batch job " + std::to_string(i) + " in '" + path + "': unknown option \"" + it.key() +
-                         "\"" + (it.key() == "device" ? " (give --device to `amortile batch`)" : "") +
+                         "\"" +
+                         (it.key() == "device" ? " (give --device to `amortile batch`)" : did_you_mean(it.key(), job_keys)) +
                          "; the options are those of `amortile render --help`");
       std::string v = json_value_to_option(it.key(), it.value(), i);
       if (v == "\x01" "false") continue;
@@ -255,7 +261,9 @@ int run_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
       if (!rest.empty()) throw InputError("devices takes no arguments");
       return run_devices(out);
     }
-    throw InputError("unknown command '" + command + "'; use render, batch, compare, serve or devices (see amortile --help)");
+    throw InputError("unknown command '" + command + "'" +
+                     did_you_mean(command, {"render", "batch", "compare", "serve", "devices"}) +
+                     "; use render, batch, compare, serve or devices (see amortile --help)");
   } catch (const InputError& e) {
     err << "amortile: error: " << e.what() << "\n";
     return kExitBadInput;

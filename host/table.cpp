@@ -43,6 +43,7 @@
 #include "host/table.h"
 
 #include "host/error.h"
+#include "host/parse.h"
 
 #include <sys/stat.h>
 #include <zlib.h>
@@ -76,7 +77,9 @@ std::size_t Table::column_index(const std::string& name) const {
     have += columns[i].name;
   }
   if (columns.empty()) have = "(no columns)";
-  throw InputError("unknown column '" + name + "' in " + source + "; it has: " + have);
+  std::vector<std::string> names;
+  for (const Column& c : columns) names.push_back(c.name);
+  throw InputError("unknown column '" + name + "' in " + source + did_you_mean(name, names) + "; it has: " + have);
 }
 
 double choose_origin(double lo, double hi) {
@@ -627,7 +630,7 @@ bool csv_pass(const char* data, std::size_t size, const RecordReader& body, cons
       }
       throw InputError(csv_where(source, line) + "expected " + std::to_string(ncols) + " fields, found " +
                        std::to_string(reader.fields_read()) +
-                       " (use the option to skip bad rows to drop such rows)");
+                       " (give --bad-rows skip to drop such rows)");
     }
     if (check_bytes) {
       std::string bad;
@@ -642,7 +645,7 @@ bool csv_pass(const char* data, std::size_t size, const RecordReader& body, cons
           continue;
         }
         throw InputError(csv_where(source, line) + column_label(names[bad_col], bad_col) + ": " + bad +
-                         " (use the option to skip bad rows to drop such rows)");
+                         " (give --bad-rows skip to drop such rows)");
       }
     }
     for (std::size_t c = 0; c < ncols; ++c) {

@@ -101,6 +101,8 @@ TEST(CliErrors, EveryBadInputNamesTheProblemExitsNonZeroAndWritesNothing) {
     std::ofstream(scratch() / "bad" / "path-million.json") << "[{\"frames\": 1000000}]";
     std::ofstream(scratch() / "bad" / "path-far.json") << "[{\"frames\": 1000, \"zoom\": 1.5}]";
     std::ofstream(scratch() / "bad" / "path-huge.json") << "[{\"frames\": 3, \"zoom\": 1e999}]";
+    std::ofstream(scratch() / "bad" / "path-typo.json") << "[{\"frames\": 3, \"zom\": 2}]";
+    std::ofstream(scratch() / "bad" / "jobs-key.json") << "[{\"data\": \"x.csv\", \"colour-by\": \"species\"}]";
   }
   const std::string iris = "--data " + kData + "iris.csv --plot scatter --x sepal_length --y sepal_width";
   struct Case { std::string args, env; int code; std::vector<std::string> says; };
@@ -159,6 +161,19 @@ TEST(CliErrors, EveryBadInputNamesTheProblemExitsNonZeroAndWritesNothing) {
       {"render " + iris + " --amort 2 --frame-out /proc/f%03d.png", "", 1, {"--frame-out: cannot write"}},
       {"batch nope.json", "", 1, {"nope.json"}},
       {"frobnicate", "", 1, {"unknown command"}},
+      // Near misses get a suggestion; far ones do not (checked below).
+      {"render " + iris + " --colour-by species", "", 1, {"unknown option '--colour-by' (did you mean '--color-by'?)"}},
+      {"render " + iris + " --aggregat x.npy", "", 1, {"(did you mean '--aggregate'?)"}},
+      {"render " + iris + " -out x.png", "", 1, {"unexpected argument '-out' (did you mean '--out'?)"}},
+      {"render --data " + kData + "iris.csv --x sepal_lenght --y sepal_width", "", 1,
+       {"unknown column 'sepal_lenght'", "(did you mean 'sepal_length'?)", "it has: sepal_length"}},
+      {"render " + iris + " --color-by Species", "", 1, {"unknown column 'Species'", "(did you mean 'species'?)"}},
+      {"render --data " + kData + "iris.csv --plot pcp --columns sepal_length,petal_widht", "", 1,
+       {"(did you mean 'petal_width'?)"}},
+      {"batch bad/jobs-key.json", "", 1, {"batch job 0", "unknown option \"colour-by\" (did you mean 'color-by'?)"}},
+      {"rendr --data x.csv", "", 1, {"unknown command 'rendr' (did you mean 'render'?)"}},
+      {"render " + iris + " --amort 2 --camera-path bad/path-typo.json", "", 1, {"unknown field \"zom\" (did you mean 'zoom'?)"}},
+      {"render --data bad/malformed.csv --plot scatter --x a --y b", "", 1, {"malformed.csv:3", "give --bad-rows skip"}},
   };
   for (auto& c : cases) {
     fs::remove(scratch() / "out.png");
@@ -172,6 +187,13 @@ TEST(CliErrors, EveryBadInputNamesTheProblemExitsNonZeroAndWritesNothing) {
     EXPECT_FALSE(fs::exists(scratch() / "out.png")) << args;
     EXPECT_FALSE(fs::exists(scratch() / "out.npy")) << args;
     EXPECT_EQ(r.err.find("terminate"), std::string::npos) << args;
+  }
+  for (const std::string& far : std::vector<std::string>{
+           "render " + iris + " --frobnicate 3 --out out.png",
+           "render --data " + kData + "iris.csv --x length --y sepal_width --out out.png", "frobnicate"}) {
+    CliRun r = run_cli_bin(far);
+    EXPECT_EQ(r.code, 1) << far;
+    EXPECT_EQ(r.err.find("did you mean"), std::string::npos) << far << ": " << r.err;
   }
 }
 

@@ -2,6 +2,7 @@
 #include "host/table.h"
 
 #include "host/error.h"
+#include "host/parse.h"
 
 #include <gtest/gtest.h>
 #include <zlib.h>
@@ -423,6 +424,59 @@ TEST(TableCsv, UnknownColumn) {
   expect_input_error([&] { t.column_index("z"); }, {"unknown column 'z' in cols.csv; it has: a, b"});
 }
 
+// The optimal string alignment distance, against values worked by hand.
+TEST(TableNames, EditDistance) {
+  using amortile::edit_distance;
+  EXPECT_EQ(edit_distance("", ""), 0u);
+  EXPECT_EQ(edit_distance("", "abc"), 3u);
+  EXPECT_EQ(edit_distance("abc", ""), 3u);
+  EXPECT_EQ(edit_distance("kitten", "sitting"), 3u);   // k->s, e->i, +g
+  EXPECT_EQ(edit_distance("flaw", "lawn"), 2u);        // -f, +n
+  EXPECT_EQ(edit_distance("ab", "ba"), 1u);            // one transposition
+  EXPECT_EQ(edit_distance("sepal_lenght", "sepal_length"), 1u);
+  EXPECT_EQ(edit_distance("ca", "abc"), 3u);           // OSA edits no substring twice (Damerau proper: 2)
+  EXPECT_EQ(edit_distance("Species", "species"), 0u);  // case is ignored
+  EXPECT_EQ(edit_distance("colour-by", "color-by"), 1u);
+}
+
+// "did you mean" only for near misses: distance <= max(1, size / 3) and less than the size.
+TEST(TableNames, UnknownColumnSuggestsTheClosest) {
+  Table t = csv("sepal_length,sepal_width,petal_length,species\n1,2,3,x\n", "iris.csv");
+  expect_input_error([&] { t.column_index("sepal_lenght"); },
+                     {"unknown column 'sepal_lenght' in iris.csv (did you mean 'sepal_length'?); it has: sepal_length, "
+                      "sepal_width, petal_length, species"});
+  expect_input_error([&] { t.column_index("Species"); }, {"(did you mean 'species'?)"});
+  expect_input_error([&] { t.column_index("sepal_widht"); }, {"(did you mean 'sepal_width'?)"});
+  // Two at the same distance: both, in the table's order.
+  Table u = csv("day1,day2,hour\n1,2,3\n", "u.csv");
+  expect_input_error([&] { u.column_index("day"); }, {"(did you mean 'day1' or 'day2'?)"});
+  auto message = [&](const Table& table, const std::string& name) {
+    try {
+      table.column_index(name);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("(no error)");
+  };
+  expect_input_error([&] { t.column_index("sepal_len"); }, {"(did you mean 'sepal_length'?)"});   // 3 edits, 9 / 3
+  for (const char* far : {"delay", "sepal", "z", "sepal_l"}) {   // sepal_l: 5 edits from sepal_length, more than 7 / 3
+    const std::string msg = message(t, far);
+    EXPECT_NE(msg.find("unknown column"), std::string::npos) << msg;
+    EXPECT_EQ(msg.find("did you mean"), std::string::npos) << far << ": " << msg;
+  }
+  EXPECT_EQ(amortile::did_you_mean("aggregat", {"out", "aggregate", "summary"}, "--"), " (did you mean '--aggregate'?)");
+  EXPECT_EQ(amortile::did_you_mean("x", {"x-range", "y"}, "--"), "");
+  EXPECT_EQ(amortile::did_you_mean("ab", {"ba", "abc", "xy"}), " (did you mean 'ba' or 'abc'?)");
+}
+
+// The bad-row messages name the option that skips such rows.
+TEST(TableCsv, BadRowMessagesNameTheOption) {
+  EXPECT_NE(csv_error("a,b\n1,2\n3\n").find("t.csv:3: expected 2 fields, found 1 (give --bad-rows skip to drop such rows)"),
+            std::string::npos)
+      << csv_error("a,b\n1,2\n3\n");
+  EXPECT_NE(csv_error("a,b\n1,2\n3,\x01\n").find("(give --bad-rows skip to drop such rows)"), std::string::npos)
+      << csv_error("a,b\n1,2\n3,\x01\n");
+}
 // ---------------------------------------------------------------------------------------------
 // Missing values spelled as words, warnings, dates
 
