@@ -32,6 +32,7 @@ const std::vector<OptionSpec>& render_options() {
       {"background", "COLOR|transparent", "#rrggbb, #rrggbbaa, a colour name or transparent (default)"},
       {"out", "FILE", "image to write: .png, .tif/.tiff or .exr"},
       {"aggregate", "FILE.npy", "write the native accumulation: float32 (H, W), row 0 = top, 1.0 = one point"},
+      {"summary", "FILE.json", "write what was drawn (rows drawn and dropped, ranges, size, level, colours) as JSON"},
       {"bad-rows", "error|skip", "malformed CSV rows: stop with an error (default) or skip and count them"},
       {"na-values", "A,B,...", "CSV texts read as missing values, besides pandas' defaults (NA, NaN, null, N/A, ...)"},
       {"device", "INDEX|NAME", "OpenCL device (default $AMORTILE_DEVICE, else the first GPU, else the first CPU)"},
@@ -268,11 +269,13 @@ RenderJob validate_render(const OptionMap& o, bool needs_output) {
   j.color_by = get("color-by");
   j.out = get("out");
   j.aggregate = get("aggregate");
+  j.summary = get("summary");
   const bool seq = o.count("amort") || o.count("frames") || o.count("camera-path") || o.count("frame-out") || o.count("log");
-  if (needs_output && j.out.empty() && j.aggregate.empty() && !seq)
-    throw InputError("render needs --out FILE (.png, .tif, .exr) and/or --aggregate FILE.npy");
+  if (needs_output && j.out.empty() && j.aggregate.empty() && j.summary.empty() && !seq)
+    throw InputError("render needs --out FILE (.png, .tif, .exr), --aggregate FILE.npy and/or --summary FILE.json");
   if (!j.out.empty()) check_output_path("out", j.out, {".png", ".tif", ".tiff", ".exr"});
   if (!j.aggregate.empty()) check_output_path("aggregate", j.aggregate, {".npy"});
+  if (!j.summary.empty()) check_output_path("summary", j.summary, {".json"});
   j.owner_name = get("owner", "auto");
   if (j.owner_name == "auto") j.raster.owner = Owner::Auto;
   else if (j.owner_name == "private") j.raster.owner = Owner::Private;
@@ -327,8 +330,9 @@ RenderJob validate_render(const OptionMap& o, bool needs_output) {
   else throw InputError("--phase-anchor '" + anchor + "': use world or screen");
   if (j.sequence() && !j.color_by.empty())
     throw InputError("--color-by cannot be combined with amortized sequences (--amort, --frames) yet");
-  if (needs_output && j.sequence() && j.out.empty() && j.aggregate.empty() && j.frame_out.empty() && j.log.empty())
-    throw InputError("an amortized sequence needs --out, --aggregate, --frame-out or --log");
+  if (needs_output && j.sequence() && j.out.empty() && j.aggregate.empty() && j.frame_out.empty() && j.log.empty() &&
+      j.summary.empty())
+    throw InputError("an amortized sequence needs --out, --aggregate, --frame-out, --log or --summary");
   return j;
 }
 

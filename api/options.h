@@ -44,6 +44,7 @@ struct RenderJob {
   std::string x, y, color_by;
   ShadeOptions shade;
   std::string out, aggregate;
+  std::string summary;   // --summary FILE.json: what was drawn (api/summary.h)
   RasterConfig raster;
   TableLimits limits;
   std::string owner_name = "auto";

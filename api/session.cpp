@@ -10,6 +10,7 @@
 #include "amort/amortizer.h"
 #include "amort/camera_path.h"
 #include "amort/controller.h"
+#include "api/summary.h"
 #include "host/error.h"
 #include "host/image_io.h"
 #include "raster/shade.h"
@@ -30,9 +31,10 @@ struct StageTimer {
   }
 };
 
-// An amortized (or native, level 1) sequence of frames through the Amortizer.
-void run_sequence(const RenderJob& j, const SceneBuilder& scenes, const DeviceTable& dt, RasterPass& pass,
-                  Runtime& rt, ProgressLine& progress, std::ostream& err) {
+// An amortized (or native, level 1) sequence of frames through the Amortizer; returns how the last
+// frame was drawn.
+DrawnLevel run_sequence(const RenderJob& j, const SceneBuilder& scenes, const DeviceTable& dt, RasterPass& pass,
+                        Runtime& rt, ProgressLine& progress, std::ostream& err) {
   (void)err;
   const int W = j.spec.width, H = j.spec.height;
   int level = j.level > 0 ? j.level : 1;
@@ -49,11 +51,13 @@ void run_sequence(const RenderJob& j, const SceneBuilder& scenes, const DeviceTa
   while ((long)cameras.size() < frames) cameras.push_back(cameras.empty() ? Camera{} : cameras.back());
   for (long f = 0; f < frames; ++f) scenes.build(cameras[f]);   // a camera that goes too far fails now
   Amortizer amortizer(rt, pass, dt, scenes, j.anchor);
+  FrameInfo last;
   std::ostringstream log;
   log << "frame,level,mode,phase_x,phase_y,render_ms,reconstruct_ms,total_ms,controller_ms,next_level\n";
   std::vector<std::uint64_t> acc;
   for (long f = 0; f < frames; ++f) {
     FrameInfo info = amortizer.render(cameras[f], level, j.mode);
+    last = info;
     // The controller is fed the whole frame (raster + reconstruction) and picks the next level.
     if (controller) level = controller->feed(info.total_ms);
     log << info.frame << "," << info.level << "," << mode_name(info.mode) << "," << info.phase_x << ","
@@ -69,6 +73,8 @@ void run_sequence(const RenderJob& j, const SceneBuilder& scenes, const DeviceTa
   if (!j.out.empty()) write_image(j.out, shade(total, W, H, j.shade));
   if (!j.aggregate.empty()) write_npy_f32(j.aggregate, total.data(), H, W);
   if (!j.log.empty()) write_file_atomic(j.log, log.str());
+  return {true, j.auto_level, last.level, last.mode, frames,
+          j.camera_path.empty() ? std::nullopt : std::optional<Camera>(cameras[frames - 1])};
 }
 
 }  // namespace
@@ -152,9 +158,10 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err, Prepare
   RasterPass* pass = &session.pass(j);
   timer.mark("kernels");
   if (j.sequence()) {
-    run_sequence(j, scenes, *dt, *pass, rt, progress, err);
+    const DrawnLevel drawn = run_sequence(j, scenes, *dt, *pass, rt, progress, err);
     timer.mark("sequence");
     progress.done();
+    report_summary(j, *prepared, drawn, err);
     return;
   }
   const Lattice lat = native_lattice(j.spec.width, j.spec.height);
@@ -187,6 +194,8 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err, Prepare
   if (!j.aggregate.empty()) write_npy_f32(j.aggregate, total.data(), j.spec.height, j.spec.width);
   timer.mark("write");
   progress.done();
+  report_summary(j, *prepared, DrawnLevel{}, err);
+  timer.mark("summary");
 }
 
 }  // namespace amortile

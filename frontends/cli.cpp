@@ -142,8 +142,8 @@ int run_batch(const std::string& path, const OptionMap& global, std::ostream& er
                          "; the options are those of `amortile render --help`");
       std::string v = json_value_to_option(it.key(), it.value(), i);
       if (v == "\x01" "false") continue;
-      if ((it.key() == "data" || it.key() == "out" || it.key() == "aggregate") && !v.empty() &&
-          std::filesystem::path(v).is_relative())
+      const bool file = it.key() == "data" || it.key() == "out" || it.key() == "aggregate" || it.key() == "summary";
+      if (file && !v.empty() && std::filesystem::path(v).is_relative())
         v = (base / v).string();
       o[it.key()] = v;
     }

@@ -83,7 +83,7 @@ const std::vector<OptionSpec>& serve_only_options() {
 // The server's own options and those of `amortile render` that describe the plot (no outputs).
 std::vector<OptionSpec> serve_options() {
   std::vector<OptionSpec> all;
-  const std::set<std::string> skip = {"out", "aggregate", "frames", "frame-out", "camera-path", "log", "timings", "size"};
+  const std::set<std::string> skip = {"out", "aggregate", "summary", "frames", "frame-out", "camera-path", "log", "timings", "size"};
   for (auto& s : render_options())
     if (!skip.count(s.name)) all.push_back(s);
   for (auto& s : serve_only_options()) all.push_back(s);

@@ -318,6 +318,42 @@ bool parse_time(std::string_view s, double& seconds) {
   return true;
 }
 
+std::string format_time(double seconds) {
+  char buf[64];
+  // Years 0000..9999: -62167219200 .. 253402300799 s.
+  if (!(seconds >= -62167219200.0 && seconds < 253402300800.0)) {
+    std::snprintf(buf, sizeof buf, "%.17g", seconds);
+    return buf;
+  }
+  double whole_d = std::floor(seconds);
+  long long micro = std::llround((seconds - whole_d) * 1e6);
+  if (micro >= 1000000) {
+    whole_d += 1;
+    micro -= 1000000;
+  }
+  const auto whole = (long long)whole_d;
+  long long days = whole / 86400, secs = whole % 86400;
+  if (secs < 0) {
+    secs += 86400;
+    days -= 1;
+  }
+  namespace ch = std::chrono;
+  const ch::year_month_day ymd{ch::sys_days{ch::days{days}}};
+  const int n = std::snprintf(buf, sizeof buf, "%04d-%02u-%02u", int(ymd.year()), unsigned(ymd.month()),
+                              unsigned(ymd.day()));
+  std::string out(buf, std::size_t(n));
+  if (secs == 0 && micro == 0) return out;
+  std::snprintf(buf, sizeof buf, "T%02lld:%02lld:%02lld", secs / 3600, secs % 3600 / 60, secs % 60);
+  out += buf;
+  if (micro) {
+    std::snprintf(buf, sizeof buf, ".%06lld", micro);
+    std::string f = buf;
+    while (f.back() == '0') f.pop_back();
+    out += f;
+  }
+  return out + "Z";
+}
+
 namespace {
 
 // ---------------------------------------------------------------------------------------------

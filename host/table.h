@@ -67,6 +67,10 @@ void set_values(Column& column, const std::vector<double>& values);
 // offset: UTC). Years 0000-9999, months, days (leap years too), hours 00-23, minutes and seconds
 // 00-59 are checked. The whole text must match (no blanks); returns false otherwise.
 bool parse_time(std::string_view text, double& seconds);
+// Seconds since the Unix epoch as ISO 8601 text that parse_time reads back: YYYY-MM-DD at a
+// midnight, else YYYY-MM-DDThh:mm:ssZ with the fraction of a second to the microsecond (trailing
+// zeros dropped). Outside years 0000-9999 (or not finite): the number, as %.17g writes it.
+std::string format_time(double seconds);
 
 // Loads by extension: .csv, .csv.gz (also .gz), .npy. Throws InputError naming file, line and column.
 Table load_table(const std::string& path, const LoadOptions& options = {});

@@ -6,6 +6,8 @@
 #include <filesystem>
 #include <fstream>
 #include <cstring>
+#include <nlohmann/json.hpp>
+#include <random>
 #include <set>
 #include <sstream>
 #include <unistd.h>
@@ -174,6 +176,10 @@ TEST(CliErrors, EveryBadInputNamesTheProblemExitsNonZeroAndWritesNothing) {
       {"rendr --data x.csv", "", 1, {"unknown command 'rendr' (did you mean 'render'?)"}},
       {"render " + iris + " --amort 2 --camera-path bad/path-typo.json", "", 1, {"unknown field \"zom\" (did you mean 'zoom'?)"}},
       {"render --data bad/malformed.csv --plot scatter --x a --y b", "", 1, {"malformed.csv:3", "give --bad-rows skip"}},
+      // --summary is an output as the others are.
+      {"render " + iris + " --summary s.txt", "", 1, {"--summary 's.txt': unknown extension '.txt'", ".json"}},
+      {"render " + iris + " --summary nodir/s.json", "", 1, {"--summary 'nodir/s.json'", "does not exist"}},
+      {"render " + iris + " --summary /proc/s.json", "", 1, {"--summary: cannot write"}},
   };
   for (auto& c : cases) {
     fs::remove(scratch() / "out.png");
@@ -188,6 +194,7 @@ TEST(CliErrors, EveryBadInputNamesTheProblemExitsNonZeroAndWritesNothing) {
     EXPECT_FALSE(fs::exists(scratch() / "out.npy")) << args;
     EXPECT_EQ(r.err.find("terminate"), std::string::npos) << args;
   }
+  EXPECT_FALSE(fs::exists(scratch() / "s.txt"));
   for (const std::string& far : std::vector<std::string>{
            "render " + iris + " --frobnicate 3 --out out.png",
            "render --data " + kData + "iris.csv --x length --y sepal_width --out out.png", "frobnicate"}) {
@@ -533,4 +540,239 @@ TEST(CliAmortized, AutoLevelLogsWhatTheControllerWasFedAndReplays) {
     EXPECT_NE(bad.err.find(needle), std::string::npos) << args << ": " << bad.err;
     EXPECT_FALSE(fs::exists(scratch() / "x.png")) << args;
   }
+}
+
+// ---------------------------------------------------------------------------------------------
+// What was drawn: the summary line and --summary FILE.json
+
+namespace {
+
+nlohmann::json read_json(const fs::path& p) { return nlohmann::json::parse(slurp(p)); }
+
+std::string hex(const amortile::Rgba& c) {
+  char buf[8];
+  std::snprintf(buf, sizeof buf, "#%02x%02x%02x", c.r, c.g, c.b);
+  return buf;
+}
+
+double aggregate_sum(const fs::path& p) {
+  double sum = 0;
+  for (float v : read_aggregate(p)) sum += v;
+  return sum;
+}
+
+// Ten rows whose fate under --x-range 0,10 --y-range 0,10 is known by hand: 5 in the ranges, 3 with a
+// missing value (one of them also out of range: missing counts first), 2 out of range; both ends of
+// a range are inside it.
+void write_sum_csv(const fs::path& p) {
+  std::ofstream(p) << "u,v,kind\n"
+                      "1,1,a\n"       // drawn
+                      "2,2,b\n"       // drawn
+                      "NA,3,a\n"      // missing
+                      "4,,b\n"        // missing
+                      "5,5,\n"        // drawn; without a category under --color-by
+                      "100,5,a\n"     // out of range (x)
+                      "3,-50,b\n"     // out of range (y)
+                      "10,10,a\n"     // drawn: the upper ends
+                      "0,0,b\n"       // drawn: the lower ends
+                      "NA,-50,a\n";   // missing, and out of range too
+}
+
+// Six rows, four with a missing value: SPLOM draws three of those in part, PCP two.
+void write_part_csv(const fs::path& p) {
+  std::ofstream(p) << "p,q,r\n"
+                      "1,2,3\n"      // drawn
+                      "NA,2,3\n"     // missing; SPLOM (q, r), PCP q-r
+                      "1,NA,3\n"     // missing; SPLOM (p, r), no PCP segment
+                      "NA,NA,3\n"    // missing; nothing
+                      "4,5,6\n"      // drawn
+                      "2,3,NA\n";    // missing; SPLOM (p, q), PCP p-q
+}
+
+}  // namespace
+
+TEST(CliSummary, HandCountedRowsMissingAndOutOfRange) {
+  write_sum_csv(scratch() / "sum.csv");
+  const std::string base = "render --data sum.csv --x u --y v --x-range 0,10 --y-range 0,10 --size 10x10";
+  CliRun r = run_cli_bin(base + " --aggregate sum.npy --summary sum.json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("amortile: scatter of sum.csv: 10 rows read, 5 drawn, 3 missing, 2 out of range; "
+                       "x u 0..10, y v 0..10; 10x10, native\n"),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(aggregate_sum(scratch() / "sum.npy"), 5.0);   // what the summary says was drawn, was
+  nlohmann::json j = read_json(scratch() / "sum.json");
+  EXPECT_EQ(j["data"], "sum.csv");
+  EXPECT_EQ(j["plot"], "scatter");
+  EXPECT_EQ(j["rows"]["read"], 10);
+  EXPECT_EQ(j["rows"]["drawn"], 5);
+  EXPECT_EQ(j["rows"]["missing"], 3);
+  EXPECT_EQ(j["rows"]["out_of_range"], 2);
+  EXPECT_EQ(j["rows"]["partly_drawn"], 0);
+  EXPECT_EQ(j["rows"]["skipped_malformed"], 0);
+  ASSERT_EQ(j["axes"].size(), 2u);
+  EXPECT_EQ(j["axes"][0]["axis"], "x");
+  EXPECT_EQ(j["axes"][0]["column"], "u");
+  EXPECT_EQ(j["axes"][0]["min"], 0.0);
+  EXPECT_EQ(j["axes"][0]["max"], 10.0);
+  EXPECT_EQ(j["axes"][0]["given"], true);
+  EXPECT_EQ(j["axes"][1]["axis"], "y");
+  EXPECT_EQ(j["width"], 10);
+  EXPECT_EQ(j["height"], 10);
+  EXPECT_EQ(j["level"]["amortized"], false);
+  EXPECT_TRUE(j["color_by"].is_null());
+
+  // --color-by: a row without a category is missing; the rows drawn by category and their colours.
+  fs::remove(scratch() / "sum.json");
+  r = run_cli_bin(base + " --color-by kind --aggregate sum.npy --summary sum.json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto colors = amortile::category_colors(2);
+  EXPECT_NE(r.err.find("10 rows read, 4 drawn, 4 missing, 2 out of range;"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("; kind: a " + hex(colors[0]) + ", b " + hex(colors[1]) + "\n"), std::string::npos) << r.err;
+  EXPECT_EQ(aggregate_sum(scratch() / "sum.npy"), 4.0);
+  j = read_json(scratch() / "sum.json");
+  EXPECT_EQ(j["rows"]["drawn"], 4);
+  EXPECT_EQ(j["rows"]["missing"], 4);
+  EXPECT_EQ(j["color_by"]["column"], "kind");
+  ASSERT_EQ(j["color_by"]["categories"].size(), 2u);
+  EXPECT_EQ(j["color_by"]["categories"][0]["name"], "a");
+  EXPECT_EQ(j["color_by"]["categories"][0]["color"], hex(colors[0]));
+  EXPECT_EQ(j["color_by"]["categories"][0]["rows"], 2);   // rows 1 and 8
+  EXPECT_EQ(j["color_by"]["categories"][1]["name"], "b");
+  EXPECT_EQ(j["color_by"]["categories"][1]["rows"], 2);   // rows 2 and 9
+
+  // --quiet: no line, the file all the same; --summary alone is output enough.
+  fs::remove(scratch() / "sum.json");
+  r = run_cli_bin(base + " --quiet --summary sum.json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err, "");
+  EXPECT_EQ(read_json(scratch() / "sum.json")["rows"]["drawn"], 5);
+}
+
+// Random rows, counted here from the numbers written: the same counts, and the aggregate's total.
+TEST(CliSummary, CountsMatchAnIndependentCount) {
+  std::ofstream f(scratch() / "rand.csv");
+  f << "x,y\n";
+  std::mt19937 rng(17);
+  std::size_t drawn = 0, missing = 0, out = 0;
+  for (int i = 0; i < 3000; ++i) {
+    const int x = int(rng() % 141) - 20, y = int(rng() % 141) - 20;   // -20..120 against 0..100
+    const bool nx = rng() % 20 == 0, ny = rng() % 25 == 0;
+    f << (nx ? "NA" : std::to_string(x)) << "," << (ny ? "" : std::to_string(y)) << "\n";
+    if (nx || ny) ++missing;
+    else if (x < 0 || x > 100 || y < 0 || y > 100) ++out;
+    else ++drawn;
+  }
+  f.close();
+  CliRun r = run_cli_bin("render --data rand.csv --x x --y y --x-range 0,100 --y-range 0,100 --size 64x48 "
+                         "--aggregate rand.npy --summary rand.json --quiet");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = read_json(scratch() / "rand.json");
+  EXPECT_EQ(j["rows"]["read"], 3000);
+  EXPECT_EQ(j["rows"]["drawn"], drawn);
+  EXPECT_EQ(j["rows"]["missing"], missing);
+  EXPECT_EQ(j["rows"]["out_of_range"], out);
+  EXPECT_GT(missing, 100u);
+  EXPECT_GT(out, 500u);
+  EXPECT_EQ(aggregate_sum(scratch() / "rand.npy"), double(drawn));
+}
+
+// SPLOM and PCP draw a row with a missing value in part: SPLOM in the panels of any two present
+// columns, PCP on the segments between two adjacent present axes.
+TEST(CliSummary, SplomAndPcpRowsDrawnInPart) {
+  write_part_csv(scratch() / "part.csv");
+  for (auto [plot, part] : std::vector<std::pair<std::string, int>>{{"splom", 3}, {"pcp", 2}}) {
+    CliRun r = run_cli_bin("render --data part.csv --plot " + plot + " --columns p,q,r --size 60x60 --summary part.json");
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.err.find(plot + " of part.csv: 6 rows read, 2 drawn, 4 missing, 0 out of range (" + std::to_string(part) +
+                         " of them drawn in part); p 1..4, q 2..5, r 3..6; 60x60, native"),
+              std::string::npos)
+        << r.err;
+    const nlohmann::json j = read_json(scratch() / "part.json");
+    EXPECT_EQ(j["plot"], plot);
+    EXPECT_EQ(j["rows"]["drawn"], 2);
+    EXPECT_EQ(j["rows"]["missing"], 4);
+    EXPECT_EQ(j["rows"]["partly_drawn"], part) << plot;
+    ASSERT_EQ(j["axes"].size(), 3u);
+    EXPECT_FALSE(j["axes"][0].contains("axis"));
+    EXPECT_EQ(j["axes"][2]["column"], "r");
+    EXPECT_EQ(j["axes"][2]["min"], 3.0);
+    EXPECT_EQ(j["axes"][2]["max"], 6.0);
+    EXPECT_EQ(j["axes"][2]["given"], false);
+  }
+  // The PCP row "1,NA,3" alone draws nothing, "NA,2,3" alone draws a segment: the rule counted above.
+  std::ofstream(scratch() / "part1.csv") << "p,q,r\n1,2,3\n4,5,6\n1,NA,3\n";
+  std::ofstream(scratch() / "part2.csv") << "p,q,r\n1,2,3\n4,5,6\n";
+  CliRun a = run_cli_bin("render --data part1.csv --plot pcp --columns p,q,r --size 60x60 --aggregate p1.npy --quiet");
+  CliRun b = run_cli_bin("render --data part2.csv --plot pcp --columns p,q,r --size 60x60 --aggregate p2.npy --quiet");
+  ASSERT_EQ(a.code + b.code, 0) << a.err << b.err;
+  EXPECT_TRUE(slurp(scratch() / "p1.npy") == slurp(scratch() / "p2.npy"));
+}
+
+// Time columns give their ranges as dates; amortized renders their level, frames and camera; a
+// batch writes each job's summary beside the jobs file.
+TEST(CliSummary, DatesLevelsCamerasAndBatch) {
+  std::ofstream(scratch() / "when.csv") << "when,v\n2024-03-01,1\n2024-03-02T06:00:00Z,2\n2024-03-03T12:00:00Z,3\n";
+  CliRun r = run_cli_bin("render --data when.csv --x when --y v --size 40x30 --summary when.json --out when.png");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("x when 2024-03-01..2024-03-03T12:00:00Z, y v 1..3;"), std::string::npos) << r.err;
+  nlohmann::json j = read_json(scratch() / "when.json");
+  EXPECT_EQ(j["axes"][0]["time"], true);
+  EXPECT_EQ(j["axes"][0]["min"], 19783.0 * 86400);   // 2024-03-01: 19723 days to 2024-01-01, + 31 + 29
+  EXPECT_EQ(j["axes"][0]["max"], 19785.0 * 86400 + 12 * 3600);
+  EXPECT_EQ(j["axes"][0]["min_text"], "2024-03-01");
+  EXPECT_EQ(j["axes"][0]["max_text"], "2024-03-03T12:00:00Z");
+  EXPECT_FALSE(j["axes"][1].contains("min_text"));
+  r = run_cli_bin("render --data when.csv --x when --y v --size 40x30 --x-range 2024-03-01,2024-03-02T12:00:00Z --out when.png");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("3 rows read, 2 drawn, 0 missing, 1 out of range; x when 2024-03-01..2024-03-02T12:00:00Z"),
+            std::string::npos)
+      << r.err;
+
+  const std::string pcp = "render --data " + kData + "flights-100k.csv --plot pcp --columns day,hour,delay --size 97x61";
+  r = run_cli_bin(pcp + " --amort 2 --out am.png --summary am.json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("97x61, amortized level 2 isotropic, 4 frames\n"), std::string::npos) << r.err;
+  j = read_json(scratch() / "am.json");
+  EXPECT_EQ(j["level"]["amortized"], true);
+  EXPECT_EQ(j["level"]["level"], 2);
+  EXPECT_EQ(j["level"]["mode"], "isotropic");
+  EXPECT_EQ(j["level"]["frames"], 4);
+  EXPECT_EQ(j["level"]["auto"], false);
+  EXPECT_FALSE(j["level"].contains("camera"));
+  EXPECT_EQ(j["rows"]["read"], 100000);
+  std::ofstream(scratch() / "sum-path.json") << R"([{"frames": 3, "pan_px": [2, 1]}, {"frames": 2, "zoom": 2, "about_px": [0, 0]}])";
+  r = run_cli_bin(pcp + " --amort 3 --mode horizontal --camera-path sum-path.json --out am.png --summary am.json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  // Pans of (2, 1) three times, then two zooms by 2 about (0, 0): offset (6, 3) * 4, zoom 4.
+  EXPECT_NE(r.err.find("amortized level 3 horizontal, 5 frames, last camera zoom 4 offset 24,12 px\n"), std::string::npos)
+      << r.err;
+  j = read_json(scratch() / "am.json");
+  EXPECT_EQ(j["level"]["camera"]["zoom"], 4.0);
+  EXPECT_EQ(j["level"]["camera"]["offset_px"], nlohmann::json::parse("[24.0, 12.0]"));
+  r = run_cli_bin(pcp + " --amort auto --target-fps 5000 --min-level 2 --max-level 3 --frames 6 --out am.png --summary am.json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  j = read_json(scratch() / "am.json");
+  EXPECT_EQ(j["level"]["auto"], true);
+  EXPECT_EQ(j["level"]["frames"], 6);
+  EXPECT_NE(r.err.find("amortized auto, last level " + std::to_string(j["level"]["level"].get<int>())), std::string::npos)
+      << r.err;
+
+  fs::create_directories(scratch() / "sumjobs");
+  std::ofstream(scratch() / "sumjobs" / "jobs.json")
+      << R"([{"data": "../sum.csv", "x": "u", "y": "v", "x-range": "0,10", "y-range": "0,10", "summary": "j0.json"},
+             {"data": "../part.csv", "plot": "pcp", "columns": ["p", "q", "r"], "out": "j1.png", "summary": "j1.json"}])";
+  write_sum_csv(scratch() / "sum.csv");
+  write_part_csv(scratch() / "part.csv");
+  r = run_cli_bin("batch sumjobs/jobs.json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("scatter of sumjobs/../sum.csv: 10 rows read, 5 drawn"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("pcp of sumjobs/../part.csv: 6 rows read, 2 drawn"), std::string::npos) << r.err;
+  EXPECT_EQ(read_json(scratch() / "sumjobs" / "j0.json")["rows"]["out_of_range"], 2);
+  EXPECT_EQ(read_json(scratch() / "sumjobs" / "j1.json")["rows"]["partly_drawn"], 2);
+  fs::remove(scratch() / "sumjobs" / "j0.json");
+  r = run_cli_bin("batch sumjobs/jobs.json --quiet");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err.find("rows read"), std::string::npos) << r.err;
+  EXPECT_TRUE(fs::exists(scratch() / "sumjobs" / "j0.json"));
 }

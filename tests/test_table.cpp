@@ -477,6 +477,24 @@ TEST(TableCsv, BadRowMessagesNameTheOption) {
   EXPECT_NE(csv_error("a,b\n1,2\n3,\x01\n").find("(give --bad-rows skip to drop such rows)"), std::string::npos)
       << csv_error("a,b\n1,2\n3,\x01\n");
 }
+
+TEST(TableTime, FormatTimeReadsBack) {
+  using amortile::format_time;
+  EXPECT_EQ(format_time(0), "1970-01-01");
+  EXPECT_EQ(format_time(1709296200), "2024-03-01T12:30:00Z");   // 19783 days + 45000 s
+  EXPECT_EQ(format_time(1709296200.25), "2024-03-01T12:30:00.25Z");
+  EXPECT_EQ(format_time(-1), "1969-12-31T23:59:59Z");
+  EXPECT_EQ(format_time(951782400), "2000-02-29");               // a leap day
+  EXPECT_EQ(format_time(-62167219200.0), "0000-01-01");
+  EXPECT_EQ(format_time(253402300799.0), "9999-12-31T23:59:59Z");
+  EXPECT_EQ(format_time(1e15), "1000000000000000");             // beyond year 9999: the number
+  for (double t : {0.0, 1709296200.0, 1709296200.5, -86400.0 * 365 * 300 + 17, 86399.0, 1e9 + 0.125}) {
+    double back = -1;
+    ASSERT_TRUE(amortile::parse_time(format_time(t), back)) << format_time(t);
+    EXPECT_EQ(back, t) << format_time(t);
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Missing values spelled as words, warnings, dates
 
