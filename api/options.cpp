@@ -1,5 +1,6 @@
 #include "api/options.h"
 
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -35,6 +36,7 @@ const std::vector<OptionSpec>& render_options() {
       {"summary", "FILE.json", "write what was drawn (rows drawn and dropped, ranges, size, level, colours) as JSON"},
       {"bad-rows", "error|skip", "malformed CSV rows: stop with an error (default) or skip and count them"},
       {"na-values", "A,B,...", "CSV texts read as missing values, besides pandas' defaults (NA, NaN, null, N/A, ...)"},
+      {"delimiter", "CHAR|tab", "CSV field delimiter: one character such as ';' or '|', or tab (default ',')"},
       {"device", "INDEX|NAME", "OpenCL device (default $AMORTILE_DEVICE, else the first GPU, else the first CPU)"},
       {"owner", "auto|private|atomic", "raster kernel shape (default auto: private images on CPUs)"},
       {"workers", "N", "private images / work-items of the raster pass (default: compute units)"},
@@ -156,6 +158,23 @@ std::pair<double, double> parse_range(const std::string& opt, const std::string&
   return {lo, hi};
 }
 
+static bool ends_with_nocase(const std::string& s, const std::string& suffix) {
+  if (s.size() < suffix.size()) return false;
+  for (std::size_t i = 0; i < suffix.size(); ++i)
+    if (std::tolower((unsigned char)s[s.size() - suffix.size() + i]) != std::tolower((unsigned char)suffix[i]))
+      return false;
+  return true;
+}
+
+char parse_delimiter(const std::string& text) {
+  if (text == "tab" || text == "\\t" || text == "\t") return '\t';
+  const unsigned char c = text.size() == 1 ? (unsigned char)text[0] : 0;
+  if (text.size() != 1 || c < 0x20 || c > 0x7e)
+    throw InputError("--delimiter '" + text + "' is not one character; give one such as ';' or '|', or tab");
+  if (c == '"') throw InputError("--delimiter '\"': the quote encloses fields; give another character");
+  return (char)c;
+}
+
 static constexpr long long kMaxPixels = 1ll << 28;   // 16384 x 16384
 
 std::pair<int, int> parse_size(const std::string& text) {
@@ -227,6 +246,11 @@ RenderJob validate_render(const OptionMap& o, bool needs_output) {
   if (br == "error") j.load.bad_rows = BadRows::Error;
   else if (br == "skip") j.load.bad_rows = BadRows::Skip;
   else throw InputError("--bad-rows '" + br + "': use error or skip");
+  if (o.count("delimiter")) {
+    j.load.delimiter = parse_delimiter(get("delimiter"));
+    if (ends_with_nocase(j.data, ".npy") || ends_with_nocase(j.data, ".npy.gz"))
+      throw InputError("--delimiter applies to CSV files; '" + j.data + "' is an NPY file");
+  }
   if (o.count("na-values")) {
     j.load.na_values = split(get("na-values"), ',');
     for (auto& v : j.load.na_values)

@@ -77,6 +77,8 @@ int parse_int(const std::string& opt, const std::string& text, int lo, int hi);
 std::vector<std::string> split(const std::string& s, char sep);
 std::pair<double, double> parse_range(const std::string& opt, const std::string& text);
 std::pair<int, int> parse_size(const std::string& text);
+// --delimiter: one printable ASCII character other than the quote, or "tab" / "\\t" / a tab.
+char parse_delimiter(const std::string& text);
 // Refuses an output path with another extension, in a folder that does not exist, or unwritable.
 void check_output_path(const std::string& opt, const std::string& path, const std::set<std::string>& exts);
 // A printf pattern with exactly one integer conversion (%d, %04d, ...) and no other %.

@@ -82,6 +82,7 @@ DrawnLevel run_sequence(const RenderJob& j, const SceneBuilder& scenes, const De
 std::string table_key(const RenderJob& j) {
   std::string key = j.data + (j.load.bad_rows == BadRows::Skip ? "#skip" : "#error");
   for (const std::string& v : j.load.na_values) key += "#na=" + v;
+  if (j.load.delimiter) key += std::string("#sep=") + j.load.delimiter;
   return key;
 }
 

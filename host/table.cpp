@@ -416,11 +416,21 @@ struct RawField {
   std::size_t len;
 };
 
-inline bool is_blank(char c) { return c == ' ' || c == '\t'; }
+// The end of an unquoted field: the first delimiter, CR or LF from q on. Called with a constant ','
+// for the usual file, the compiler tests the three characters in one step: with the delimiter a
+// variable, reading the first 300,000 rows of flights-3m took 16% more instructions in
+// RecordReader::read (callgrind: 216 M against 186 M; this way 188 M, a ';' file 5% more in all).
+[[gnu::always_inline]] inline const char* field_end(const char* q, const char* end, char d) {
+  while (q < end && *q != d && *q != '\n' && *q != '\r') ++q;
+  return q;
+}
 
 class RecordReader {
  public:
-  RecordReader(const char* data, std::size_t size) : p_(data), end_(data + size) {}
+  // `delimiter` separates fields (',' unless LoadOptions::delimiter says otherwise). Spaces and tabs
+  // around fields are blanks, but for the one that is the delimiter.
+  RecordReader(const char* data, std::size_t size, char delimiter = ',')
+      : p_(data), end_(data + size), delim_(delimiter) {}
 
   bool at_end() const { return p_ >= end_; }
   std::size_t line() const { return line_; }
@@ -452,6 +462,7 @@ class RecordReader {
   // fields (a record of millions of fields costs no memory); fields_read() says how many it had.
   // Call after skip_blank_lines() returned true. Returns the line the record started on.
   std::size_t read(std::vector<std::string_view>& fields, std::size_t keep = SIZE_MAX) {
+    const char d = delim_;
     const std::size_t start_line = line_;
     raw_.clear();
     scratch_.clear();
@@ -468,20 +479,19 @@ class RecordReader {
       if (q < end_ && *q == '"') {
         read_quoted(q + 1, start_line);
       } else {
-        // Unquoted: up to the next comma or line end.
+        // Unquoted: up to the next delimiter or line end.
         const char* f = p_;
-        q = f;
-        while (q < end_ && *q != ',' && *q != '\n' && *q != '\r') ++q;
+        q = d == ',' ? field_end(f, end_, ',') : field_end(f, end_, d);
         const char* fe = q;
         while (f < fe && is_blank(*f)) ++f;
         while (fe > f && is_blank(fe[-1])) --fe;
         raw_.push_back({f, 0, std::size_t(fe - f)});
         p_ = q;
       }
-      // Now at a comma, a line end or the end of input.
+      // Now at a delimiter, a line end or the end of input.
       if (p_ >= end_) break;
       char c = *p_++;
-      if (c == ',') continue;
+      if (c == d) continue;
       if (c == '\r' && p_ < end_ && *p_ == '\n') ++p_;
       ++line_;
       break;
@@ -524,7 +534,7 @@ class RecordReader {
       break;
     }
     while (q < end_ && is_blank(*q)) ++q;
-    if (q < end_ && *q != ',' && *q != '\n' && *q != '\r') {
+    if (q < end_ && *q != delim_ && *q != '\n' && *q != '\r') {
       const unsigned char u = (unsigned char)*q;
       const char* d = "0123456789abcdef";
       throw CsvError{line_, "unexpected character " +
@@ -535,8 +545,12 @@ class RecordReader {
     p_ = q;
   }
 
+  // Blanks are rare: the delimiter is looked at only for a space or a tab.
+  bool is_blank(char c) const { return (c == ' ' || c == '\t') && c != delim_; }
+
   const char* p_;
   const char* end_;
+  char delim_;
   std::size_t line_ = 1;
   std::size_t count_ = 0;
   std::vector<RawField> raw_;
@@ -623,6 +637,32 @@ std::string mostly_numeric_warning(const ColumnState& col, const std::vector<std
                     (list[0] == '-' ? "=" : " ") + list;
   if (distinct > 5) msg += ",... (" + std::to_string(distinct) + " distinct values)";
   return msg;
+}
+
+// For a header read as the one field `field`: when it is unquoted and holds ';', tabs or '|', the
+// sentence that names the delimiter the file seems to use (the one it holds most often); else "".
+std::string delimiter_hint(std::string_view field, const char* data, std::size_t size) {
+  std::less<const char*> before;
+  const bool in_input = !before(field.data(), data) && before(field.data(), data + size);
+  if (!in_input || (field.data() > data && field.data()[-1] == '"')) return "";   // quoted: one field meant
+  char best = 0;
+  std::size_t most = 0;
+  for (char c : {';', '\t', '|'}) {
+    const std::size_t n = std::size_t(std::count(field.begin(), field.end(), c));
+    if (n > most) {
+      best = c;
+      most = n;
+    }
+  }
+  if (!best) return "";
+  std::string shown;
+  for (char c : field.substr(0, 60)) shown += c == '\t' ? std::string("\\t") : std::string(1, c);
+  if (field.size() > 60) shown += "...";
+  const std::string name = best == '\t' ? "tab" : std::string("'") + best + "'";
+  const std::string option = best == '\t' ? "--delimiter tab" : std::string("--delimiter '") + best + "'";
+  return "the header is one field, '" + shown + "', holding " + name + " " + std::to_string(most) +
+         (most == 1 ? " time" : " times") + ": the file looks " + name + "-separated; give " + option +
+         " (or --delimiter ',' to read it as one column)";
 }
 
 // One pass over the data rows. `string_cols` are the columns known to be strings. Returns false
@@ -1116,7 +1156,7 @@ Table parse_csv(const char* data, std::size_t size, const std::string& source, c
   std::size_t start = 0;
   if (size >= 3 && std::memcmp(data, "\xEF\xBB\xBF", 3) == 0) start = 3;
 
-  RecordReader header_reader(data + start, size - start);
+  RecordReader header_reader(data + start, size - start, options.delimiter ? options.delimiter : ',');
   if (!header_reader.skip_blank_lines())
     throw InputError(source + ": empty file, expected a header row");
   std::vector<std::string_view> header_fields;
@@ -1129,6 +1169,10 @@ Table parse_csv(const char* data, std::size_t size, const std::string& source, c
   if (header_reader.fields_read() > kMaxColumns)
     throw InputError(csv_where(source, header_line) + "the header has " + std::to_string(header_reader.fields_read()) +
                      " fields, more than the " + std::to_string(kMaxColumns) + " columns a table may have");
+  if (!options.delimiter && header_reader.fields_read() == 1) {
+    std::string hint = delimiter_hint(header_fields[0], data, size);
+    if (!hint.empty()) throw InputError(csv_where(source, header_line) + hint);
+  }
   const bool check_bytes = !plain_ascii(data + start, size - start);
   std::vector<std::string> names;
   names.reserve(header_fields.size());

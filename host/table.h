@@ -36,6 +36,10 @@ struct LoadOptions {
   // "N/A", "#N/A", "None", ...; see host/table.cpp): compared with the field's whole text (after the
   // quotes and the blanks around it are dropped), case-sensitively, in every column.
   std::vector<std::string> na_values;
+  // The CSV field delimiter (--delimiter); 0: a comma, and a header that is one unquoted field
+  // holding ';', a tab or '|' is an error that says which delimiter to give. Spaces and tabs around
+  // fields are dropped, but for the delimiter itself.
+  char delimiter = 0;
 };
 
 struct Table {

@@ -2,6 +2,7 @@
 // OpenCL implementations (separate processes), every bad input, batch, help.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <zlib.h>
 
 #include <filesystem>
 #include <fstream>
@@ -104,6 +105,8 @@ TEST(CliErrors, EveryBadInputNamesTheProblemExitsNonZeroAndWritesNothing) {
     std::ofstream(scratch() / "bad" / "path-far.json") << "[{\"frames\": 1000, \"zoom\": 1.5}]";
     std::ofstream(scratch() / "bad" / "path-huge.json") << "[{\"frames\": 3, \"zoom\": 1e999}]";
     std::ofstream(scratch() / "bad" / "path-typo.json") << "[{\"frames\": 3, \"zom\": 2}]";
+    std::ofstream(scratch() / "bad" / "semicolon.csv") << "a;b\n1;2\n";
+    std::ofstream(scratch() / "bad" / "tabs.csv") << "a\tb\n1\t2\n";
     std::ofstream(scratch() / "bad" / "jobs-key.json") << "[{\"data\": \"x.csv\", \"colour-by\": \"species\"}]";
   }
   const std::string iris = "--data " + kData + "iris.csv --plot scatter --x sepal_length --y sepal_width";
@@ -176,6 +179,15 @@ TEST(CliErrors, EveryBadInputNamesTheProblemExitsNonZeroAndWritesNothing) {
       {"rendr --data x.csv", "", 1, {"unknown command 'rendr' (did you mean 'render'?)"}},
       {"render " + iris + " --amort 2 --camera-path bad/path-typo.json", "", 1, {"unknown field \"zom\" (did you mean 'zoom'?)"}},
       {"render --data bad/malformed.csv --plot scatter --x a --y b", "", 1, {"malformed.csv:3", "give --bad-rows skip"}},
+      // Delimiters.
+      {"render --data bad/semicolon.csv --x a --y b", "", 1,
+       {"semicolon.csv:1: the header is one field, 'a;b'", "give --delimiter ';'"}},
+      {"render --data bad/tabs.csv --x a --y b", "", 1, {"tabs.csv:1:", "give --delimiter tab"}},
+      {"render --data bad/semicolon.csv --x a --y b --delimiter ';;'", "", 1, {"--delimiter ';;' is not one character"}},
+      {"render --data bad/semicolon.csv --x a --y b --delimiter ''", "", 1, {"--delimiter '' is not one character"}},
+      {"render --data bad/semicolon.csv --x a --y b --delimiter '\"'", "", 1, {"--delimiter '\"'", "quote"}},
+      {"render --data bad/x.npy --x c0 --y c1 --delimiter ';'", "", 1, {"--delimiter applies to CSV files", "x.npy"}},
+      {"render --data bad/semicolon.csv --x a --y c --delimiter ';'", "", 1, {"unknown column 'c'", "it has: a, b"}},
       // --summary is an output as the others are.
       {"render " + iris + " --summary s.txt", "", 1, {"--summary 's.txt': unknown extension '.txt'", ".json"}},
       {"render " + iris + " --summary nodir/s.json", "", 1, {"--summary 'nodir/s.json'", "does not exist"}},
@@ -775,4 +787,46 @@ TEST(CliSummary, DatesLevelsCamerasAndBatch) {
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_EQ(r.err.find("rows read"), std::string::npos) << r.err;
   EXPECT_TRUE(fs::exists(scratch() / "sumjobs" / "j0.json"));
+}
+
+// --delimiter end to end: the same picture from a ';'-, a tab- and a gzip ';'-separated copy of a
+// comma file; in a batch, a job with another delimiter reads its own table of the same file.
+TEST(CliData, DelimiterEndToEnd) {
+  const std::string text = slurp(kData + "iris.csv");
+  auto with = [&](char d) {
+    std::string t = text;
+    for (char& c : t)
+      if (c == ',') c = d;
+    return t;
+  };
+  std::ofstream(scratch() / "iris-semi.csv") << with(';');
+  std::ofstream(scratch() / "iris-tab.csv") << with('\t');
+  {
+    const std::string semi = with(';');
+    gzFile g = gzopen((scratch() / "iris-semi.csv.gz").c_str(), "wb");
+    ASSERT_NE(g, nullptr);
+    gzwrite(g, semi.data(), unsigned(semi.size()));
+    gzclose(g);
+  }
+  const std::string view = " --x petal_length --y sepal_width --color-by species --size 60x40 --quiet";
+  CliRun ref = run_cli_bin("render --data " + kData + "iris.csv" + view + " --out d0.png");
+  ASSERT_EQ(ref.code, 0) << ref.err;
+  int k = 1;
+  for (auto [file, delim] : std::vector<std::pair<std::string, std::string>>{
+           {"iris-semi.csv", "';'"}, {"iris-tab.csv", "tab"}, {"iris-tab.csv", "'\\t'"}, {"iris-semi.csv.gz", "';'"}}) {
+    std::string out = "d";   // (not "d" + to_string: GCC 12 warns -Wrestrict on it, wrongly)
+    out += std::to_string(k++) + ".png";
+    CliRun r = run_cli_bin("render --data " + file + " --delimiter " + delim + view + " --out " + out);
+    ASSERT_EQ(r.code, 0) << file << " " << delim << ": " << r.err;
+    EXPECT_TRUE(slurp(scratch() / out) == slurp(scratch() / "d0.png")) << file << " " << delim;
+  }
+  // A job that reads the file as ';'-separated and one that reads it as one column (--delimiter ',').
+  std::ofstream(scratch() / "delim-jobs.json")
+      << R"([{"data": "iris-semi.csv", "delimiter": ";", "x": "petal_length", "y": "sepal_width", "summary": "dj0.json"},
+             {"data": "iris-semi.csv", "delimiter": ",", "plot": "scatter", "x": "sepal_length;sepal_width;petal_length;petal_width;species",
+              "y": "sepal_length;sepal_width;petal_length;petal_width;species", "summary": "dj1.json"}])";
+  CliRun b = run_cli_bin("batch delim-jobs.json --quiet");
+  ASSERT_EQ(b.code, 0) << b.err;
+  EXPECT_EQ(read_json(scratch() / "dj0.json")["rows"]["drawn"], 150);
+  EXPECT_EQ(read_json(scratch() / "dj1.json")["axes"][0]["column"], "sepal_length;sepal_width;petal_length;petal_width;species");
 }

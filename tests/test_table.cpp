@@ -478,6 +478,110 @@ TEST(TableCsv, BadRowMessagesNameTheOption) {
       << csv_error("a,b\n1,2\n3,\x01\n");
 }
 
+// ---------------------------------------------------------------------------------------------
+// Delimiters
+
+LoadOptions with_delimiter(char d) {
+  LoadOptions o;
+  o.delimiter = d;
+  return o;
+}
+
+TEST(TableDelimiter, SemicolonTabPipeAndSpace) {
+  for (char d : {';', '\t', '|', ' '}) {
+    const std::string sep(1, d);
+    const std::string text = "a" + sep + "b" + sep + "s\n1" + sep + "2.5" + sep + "x\n3" + sep + sep + "y\n" + "-4" + sep +
+                             "1e3" + sep + "x\n";
+    Table t = csv(text, "t.csv", with_delimiter(d));
+    ASSERT_EQ(t.columns.size(), 3u) << int(d);
+    ASSERT_EQ(t.rows, 3u) << int(d);
+    EXPECT_EQ(t.column("a").values, (std::vector<float>{1, 3, -4})) << int(d);
+    EXPECT_EQ(t.column("b").values[0], 2.5f) << int(d);
+    EXPECT_TRUE(is_nan(t.column("b").values[1])) << int(d);   // an empty field between two delimiters
+    EXPECT_EQ(t.column("b").values[2], 1000.0f) << int(d);
+    EXPECT_EQ(t.column("s").categories, (std::vector<std::string>{"x", "y"})) << int(d);
+  }
+  // Tab-separated: spaces around fields are still blanks, and a tab is never one.
+  Table t = csv("a\tb\tc\n 1 \t\t 3\n", "t.tsv", with_delimiter('\t'));
+  EXPECT_EQ(t.column("a").values[0], 1.0f);
+  EXPECT_TRUE(is_nan(t.column("b").values[0]));
+  EXPECT_EQ(t.column("c").values[0], 3.0f);
+  // Commas are data under another delimiter (here: a string column "1,5").
+  Table c = csv("a;b\n1,5;2\n", "t.csv", with_delimiter(';'));
+  EXPECT_EQ(c.column("a").categories, (std::vector<std::string>{"1,5"}));
+  EXPECT_EQ(c.column("b").values[0], 2.0f);
+  // The field count is checked against the header's, in the delimiter's fields.
+  const std::string msg = csv_error("a;b\n1;2\n3\n", with_delimiter(';'));
+  EXPECT_NE(msg.find("t.csv:3: expected 2 fields, found 1"), std::string::npos) << msg;
+}
+
+TEST(TableDelimiter, QuotedFieldsHoldTheDelimiter) {
+  Table t = csv("\"a;1\";b\n\"x;y\" ; 2\n\"say \"\"hi\"\";\";\n\"\"\"q\";3\n", "t.csv", with_delimiter(';'));
+  ASSERT_EQ(t.columns.size(), 2u);
+  EXPECT_EQ(t.columns[0].name, "a;1");
+  ASSERT_EQ(t.rows, 3u);
+  EXPECT_EQ(t.columns[0].categories, (std::vector<std::string>{"\"q", "say \"hi\";", "x;y"}));
+  EXPECT_EQ(t.column("b").values[0], 2.0f);
+  EXPECT_TRUE(is_nan(t.column("b").values[1]));   // "say ""hi"";" then an empty field
+  EXPECT_EQ(t.column("b").values[2], 3.0f);
+  // After a closing quote comes the delimiter (or the line end), not a comma.
+  const std::string msg = csv_error("a;b\n\"x\",2\n", with_delimiter(';'));
+  EXPECT_NE(msg.find("t.csv:2: unexpected character ','"), std::string::npos) << msg;
+}
+
+// A column that turns into strings late makes the reader parse the file again: with the delimiter.
+TEST(TableDelimiter, ReparseKeepsTheDelimiter) {
+  std::string text = "n|s\n";
+  for (int i = 0; i < 1000; ++i) text += std::to_string(i) + "|" + (i == 999 ? "word" : std::to_string(i % 3)) + "\n";
+  Table t = csv(text, "t.csv", with_delimiter('|'));
+  ASSERT_EQ(t.rows, 1000u);
+  EXPECT_EQ(t.column("n").values[998], 998.0f);
+  ASSERT_TRUE(t.column("s").categorical());
+  EXPECT_EQ(t.column("s").categories, (std::vector<std::string>{"0", "1", "2", "word"}));
+  EXPECT_EQ(t.column("s").values[5], 2.0f);   // "2"
+}
+
+TEST(TableDelimiter, GzipFilesToo) {
+  std::string text = "a;b\n";
+  for (int i = 0; i < 3000; ++i) text += std::to_string(i) + ";" + std::to_string(2 * i) + "\n";
+  const std::string path = write_gz("semi.csv.gz", text);
+  Table t = amortile::load_table(path, with_delimiter(';'));
+  ASSERT_EQ(t.rows, 3000u);
+  EXPECT_EQ(t.column("b").values[2999], 5998.0f);
+  expect_input_error([&] { amortile::load_table(path); }, {path + ":1: the header is one field, 'a;b'", "--delimiter ';'"});
+}
+
+// Without --delimiter, a header that is one unquoted field holding ';', tabs or '|' is an error that
+// names the delimiter to give; a quoted one, or one read with --delimiter ',', is one column.
+TEST(TableDelimiter, OneFieldHeaderSuggestsTheDelimiter) {
+  std::string msg = csv_error("day;hour;delay\n1;2;3\n");
+  EXPECT_NE(msg.find("t.csv:1: the header is one field, 'day;hour;delay', holding ';' 2 times: the file looks "
+                     "';'-separated; give --delimiter ';'"),
+            std::string::npos)
+      << msg;
+  msg = csv_error("day\thour\tdelay\n1\t2\t3\n");
+  EXPECT_NE(msg.find("'day\\thour\\tdelay', holding tab 2 times: the file looks tab-separated; give --delimiter tab"),
+            std::string::npos)
+      << msg;
+  msg = csv_error("a|b\n1|2\n");
+  EXPECT_NE(msg.find("holding '|' 1 time: the file looks '|'-separated; give --delimiter '|'"), std::string::npos) << msg;
+  // Mostly one, a little of another: the one it holds most.
+  msg = csv_error("a;b;c|d\n");
+  EXPECT_NE(msg.find("give --delimiter ';'"), std::string::npos) << msg;
+  // A header only, and a UTF-8 byte order mark: the same.
+  EXPECT_NE(csv_error("\xEF\xBB\xBF" "a;b\n").find("give --delimiter ';'"), std::string::npos);
+  // No error: quoted, an explicit comma, more than one field, or nothing that looks like a delimiter.
+  Table q = csv("\"a;b\"\n1\n");
+  EXPECT_EQ(q.columns[0].name, "a;b");
+  Table e = csv("a;b\nx;y\n", "t.csv", with_delimiter(','));
+  ASSERT_EQ(e.columns.size(), 1u);
+  EXPECT_EQ(e.columns[0].categories, (std::vector<std::string>{"x;y"}));
+  Table two = csv("a;b,c\n1,2\n");
+  EXPECT_EQ(two.columns[0].name, "a;b");
+  Table one = csv("value\n1\n");
+  EXPECT_EQ(one.columns[0].name, "value");
+}
+
 TEST(TableTime, FormatTimeReadsBack) {
   using amortile::format_time;
   EXPECT_EQ(format_time(0), "1970-01-01");
