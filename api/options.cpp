@@ -1,9 +1,13 @@
 #include "api/options.h"
 
+#include <unistd.h>
+
 #include <cctype>
+#include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <sstream>
 
@@ -194,7 +198,8 @@ static std::string extension_of(const std::string& path) {
   return e;
 }
 
-void check_output_path(const std::string& opt, const std::string& path, const std::set<std::string>& exts) {
+void check_output_path(const std::string& opt, const std::string& path, const std::set<std::string>& exts,
+                       bool create_folder) {
   std::string e = extension_of(path);
   if (!exts.count(e)) {
     std::string list;
@@ -204,6 +209,18 @@ void check_output_path(const std::string& opt, const std::string& path, const st
   auto dir = std::filesystem::path(path).parent_path();
   if (dir.empty()) dir = ".";
   std::error_code ec;
+  if (create_folder && !std::filesystem::is_directory(dir, ec)) {
+    // Made before the first write (make_output_folder): its nearest existing ancestor must take it.
+    std::filesystem::path up = dir;
+    while (!up.empty() && !std::filesystem::exists(up, ec)) up = up.parent_path();
+    if (up.empty()) up = ".";
+    if (!std::filesystem::is_directory(up, ec))
+      throw InputError("--" + opt + " '" + path + "': '" + up.string() + "' is not a folder");
+    if (::access(up.c_str(), W_OK | X_OK) != 0)
+      throw InputError("--" + opt + " '" + path + "': cannot create folder '" + dir.string() + "' in '" + up.string() +
+                       "': " + std::strerror(errno));
+    return;
+  }
   if (!std::filesystem::is_directory(dir, ec))
     throw InputError("--" + opt + " '" + path + "': folder '" + dir.string() + "' does not exist; create it first");
   try {
@@ -211,6 +228,14 @@ void check_output_path(const std::string& opt, const std::string& path, const st
   } catch (const InputError& e) {
     throw InputError("--" + opt + ": " + e.what());
   }
+}
+
+void make_output_folder(const std::string& opt, const std::string& path) {
+  const auto dir = std::filesystem::path(path).parent_path();
+  std::error_code ec;
+  if (dir.empty() || std::filesystem::is_directory(dir, ec)) return;
+  if (!std::filesystem::create_directories(dir, ec) && ec)
+    throw InputError("--" + opt + " '" + path + "': cannot create folder '" + dir.string() + "': " + ec.message());
 }
 
 std::string frame_path(const std::string& pattern, long frame) {
@@ -339,7 +364,7 @@ RenderJob validate_render(const OptionMap& o, bool needs_output) {
   j.frame_out = get("frame-out");
   if (!j.frame_out.empty()) {
     check_frame_pattern(j.frame_out);
-    check_output_path("frame-out", frame_path(j.frame_out, 0), {".png", ".tif", ".tiff", ".exr"});
+    check_output_path("frame-out", frame_path(j.frame_out, 0), {".png", ".tif", ".tiff", ".exr"}, true);
   }
   j.camera_path = get("camera-path");
   if (o.count("frames") && !o.count("amort") && j.camera_path.empty())

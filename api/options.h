@@ -80,7 +80,11 @@ std::pair<int, int> parse_size(const std::string& text);
 // --delimiter: one printable ASCII character other than the quote, or "tab" / "\\t" / a tab.
 char parse_delimiter(const std::string& text);
 // Refuses an output path with another extension, in a folder that does not exist, or unwritable.
-void check_output_path(const std::string& opt, const std::string& path, const std::set<std::string>& exts);
+// create_folder: a missing folder is made later (make_output_folder), so it must only be creatable.
+void check_output_path(const std::string& opt, const std::string& path, const std::set<std::string>& exts,
+                       bool create_folder = false);
+// Creates the folder of `path` and its parents where missing; throws InputError naming `opt`.
+void make_output_folder(const std::string& opt, const std::string& path);
 // A printf pattern with exactly one integer conversion (%d, %04d, ...) and no other %.
 std::string frame_path(const std::string& pattern, long frame);
 

@@ -51,6 +51,7 @@ DrawnLevel run_sequence(const RenderJob& j, const SceneBuilder& scenes, const De
   while ((long)cameras.size() < frames) cameras.push_back(cameras.empty() ? Camera{} : cameras.back());
   for (long f = 0; f < frames; ++f) scenes.build(cameras[f]);   // a camera that goes too far fails now
   Amortizer amortizer(rt, pass, dt, scenes, j.anchor);
+  if (!j.frame_out.empty()) make_output_folder("frame-out", frame_path(j.frame_out, 0));
   FrameInfo last;
   std::ostringstream log;
   log << "frame,level,mode,phase_x,phase_y,render_ms,reconstruct_ms,total_ms,controller_ms,next_level\n";

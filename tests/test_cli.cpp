@@ -108,6 +108,7 @@ TEST(CliErrors, EveryBadInputNamesTheProblemExitsNonZeroAndWritesNothing) {
     std::ofstream(scratch() / "bad" / "semicolon.csv") << "a;b\n1;2\n";
     std::ofstream(scratch() / "bad" / "tabs.csv") << "a\tb\n1\t2\n";
     std::ofstream(scratch() / "bad" / "jobs-key.json") << "[{\"data\": \"x.csv\", \"colour-by\": \"species\"}]";
+    std::ofstream(scratch() / "bad" / "afile") << "not a folder";
   }
   const std::string iris = "--data " + kData + "iris.csv --plot scatter --x sepal_length --y sepal_width";
   struct Case { std::string args, env; int code; std::vector<std::string> says; };
@@ -192,6 +193,9 @@ TEST(CliErrors, EveryBadInputNamesTheProblemExitsNonZeroAndWritesNothing) {
       {"render " + iris + " --summary s.txt", "", 1, {"--summary 's.txt': unknown extension '.txt'", ".json"}},
       {"render " + iris + " --summary nodir/s.json", "", 1, {"--summary 'nodir/s.json'", "does not exist"}},
       {"render " + iris + " --summary /proc/s.json", "", 1, {"--summary: cannot write"}},
+      // --frame-out makes its folder, where a folder can be made.
+      {"render " + iris + " --amort 2 --frame-out 'bad/afile/f%02d.png'", "", 1, {"--frame-out", "'bad/afile' is not a folder"}},
+      {"render " + iris + " --amort 2 --frame-out 'bad/afile/sub/f%02d.png'", "", 1, {"'bad/afile' is not a folder"}},
   };
   for (auto& c : cases) {
     fs::remove(scratch() / "out.png");
@@ -207,6 +211,8 @@ TEST(CliErrors, EveryBadInputNamesTheProblemExitsNonZeroAndWritesNothing) {
     EXPECT_EQ(r.err.find("terminate"), std::string::npos) << args;
   }
   EXPECT_FALSE(fs::exists(scratch() / "s.txt"));
+  EXPECT_FALSE(fs::exists(scratch() / "bad" / "afile" / "f00.png"));
+  // Far from every name: no suggestion.
   for (const std::string& far : std::vector<std::string>{
            "render " + iris + " --frobnicate 3 --out out.png",
            "render --data " + kData + "iris.csv --x length --y sepal_width --out out.png", "frobnicate"}) {
@@ -829,4 +835,38 @@ TEST(CliData, DelimiterEndToEnd) {
   ASSERT_EQ(b.code, 0) << b.err;
   EXPECT_EQ(read_json(scratch() / "dj0.json")["rows"]["drawn"], 150);
   EXPECT_EQ(read_json(scratch() / "dj1.json")["axes"][0]["column"], "sepal_length;sepal_width;petal_length;petal_width;species");
+}
+
+// A positive pan_px moves the picture right and down, by whole native pixels per frame; --amort 1
+// with a camera path renders the native image of its last camera, which an amortized render of the
+// same path equals once the camera has rested a cycle. --frame-out makes its folder.
+TEST(CliAmortized, PanMovesThePictureRightAndDownAndAmort1IsTheNativeLastView) {
+  const int W = 97, H = 61;
+  const std::string base = "render --data " + kData + "flights-100k.csv --x distance --y delay --size 97x61 --quiet";
+  std::ofstream(scratch() / "pan.json") << R"([{"frames": 2, "pan_px": [3, 2]}])";
+  std::ofstream(scratch() / "pan-rest.json") << R"([{"frames": 2, "pan_px": [3, 2]}, {"frames": 9}])";
+  CliRun n = run_cli_bin(base + " --aggregate pan-native.npy");
+  CliRun a1 = run_cli_bin(base + " --amort 1 --camera-path pan.json --aggregate pan-a1.npy");
+  CliRun a1r = run_cli_bin(base + " --amort 1 --camera-path pan-rest.json --aggregate pan-a1r.npy");
+  CliRun a3 = run_cli_bin(base + " --amort 3 --camera-path pan-rest.json --aggregate pan-a3.npy --frame-out 'made/deeper/f%02d.png'");
+  ASSERT_EQ(n.code + a1.code + a1r.code + a3.code, 0) << n.err << a1.err << a1r.err << a3.err;
+  const std::vector<float> native = read_aggregate(scratch() / "pan-native.npy"), moved = read_aggregate(scratch() / "pan-a1.npy");
+  ASSERT_EQ(native.size(), std::size_t(W * H));
+  ASSERT_EQ(moved.size(), native.size());
+  // Two frames of (3, 2): the native picture 6 pixels to the right and 4 down, nothing where it came from.
+  double kept = 0;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const float want = x >= 6 && y >= 4 ? native[(y - 4) * W + (x - 6)] : 0.0f;
+      ASSERT_EQ(moved[y * W + x], want) << x << "," << y;
+      kept += want;
+    }
+  EXPECT_GT(kept, 1000.0);
+  EXPECT_TRUE(slurp(scratch() / "pan-a1r.npy") == slurp(scratch() / "pan-a1.npy"));   // the rest holds the camera
+  EXPECT_TRUE(slurp(scratch() / "pan-a3.npy") == slurp(scratch() / "pan-a1.npy"));    // 9 = 3 x 3 frames at rest
+  for (int f = 0; f < 11; ++f) {
+    char name[16];
+    std::snprintf(name, sizeof name, "f%02d.png", f);
+    EXPECT_TRUE(fs::exists(scratch() / "made" / "deeper" / name)) << name;
+  }
 }
