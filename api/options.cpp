@@ -1,8 +1,13 @@
 #include "api/options.h"
 
+#include <unistd.h>
+
+#include <cctype>
+#include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <sstream>
 
@@ -34,8 +39,10 @@ const std::vector<OptionSpec>& render_options() {
       {"out", "FILE", "image to write: .png, .tif/.tiff or .exr"},
       {"axes", nullptr, "draw axes around the plot: frame, ticks, labels, column names, colour bar or legend (the plot's pixels stay as they are)"},
       {"aggregate", "FILE.npy", "write the native accumulation: float32 (H, W), row 0 = top, 1.0 = one point"},
+      {"summary", "FILE.json", "write what was drawn (rows drawn and dropped, ranges, size, level, colours) as JSON"},
       {"bad-rows", "error|skip", "malformed CSV rows: stop with an error (default) or skip and count them"},
       {"na-values", "A,B,...", "CSV texts read as missing values, besides pandas' defaults (NA, NaN, null, N/A, ...)"},
+      {"delimiter", "CHAR|tab", "CSV field delimiter: one character such as ';' or '|', or tab (default ',')"},
       {"device", "INDEX|NAME", "OpenCL device (default $AMORTILE_DEVICE, else the first GPU, else the first CPU)"},
       {"owner", "auto|private|atomic", "raster kernel shape (default auto: private images on CPUs)"},
       {"workers", "N", "private images / work-items of the raster pass (default: compute units)"},
@@ -63,13 +70,21 @@ const std::vector<OptionSpec>& render_options() {
 OptionMap parse_option_list(const std::string& command, const std::vector<std::string>& args,
                             const std::vector<OptionSpec>& list) {
   std::map<std::string, const OptionSpec*> specs;
-  for (auto& s : list) specs[s.name] = &s;
+  std::vector<std::string> names;
+  for (auto& s : list) {
+    specs[s.name] = &s;
+    names.push_back(s.name);
+  }
   OptionMap out;
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
-    if (a.rfind("--", 0) != 0)
-      throw InputError(command + ": unexpected argument '" + a + "'; options start with --, see `amortile " +
+    if (a.rfind("--", 0) != 0) {
+      // "-out": a dash short of an option.
+      const std::string hint =
+          a.size() > 1 && a[0] == '-' ? did_you_mean(a.substr(1, a.find('=') - 1), names, "--") : "";
+      throw InputError(command + ": unexpected argument '" + a + "'" + hint + "; options start with --, see `amortile " +
                        command + " --help`");
+    }
     std::string name = a.substr(2), value;
     bool has_value = false;
     if (auto eq = name.find('='); eq != std::string::npos) {
@@ -79,7 +94,8 @@ OptionMap parse_option_list(const std::string& command, const std::vector<std::s
     }
     auto it = specs.find(name);
     if (it == specs.end())
-      throw InputError(command + ": unknown option '--" + name + "'; see `amortile " + command + " --help`");
+      throw InputError(command + ": unknown option '--" + name + "'" + did_you_mean(name, names, "--") +
+                       "; see `amortile " + command + " --help`");
     if (it->second->value) {
       if (!has_value) {
         if (i + 1 >= args.size()) throw InputError("--" + name + " needs a value: " + it->second->value);
@@ -148,6 +164,23 @@ std::pair<double, double> parse_range(const std::string& opt, const std::string&
   return {lo, hi};
 }
 
+static bool ends_with_nocase(const std::string& s, const std::string& suffix) {
+  if (s.size() < suffix.size()) return false;
+  for (std::size_t i = 0; i < suffix.size(); ++i)
+    if (std::tolower((unsigned char)s[s.size() - suffix.size() + i]) != std::tolower((unsigned char)suffix[i]))
+      return false;
+  return true;
+}
+
+char parse_delimiter(const std::string& text) {
+  if (text == "tab" || text == "\\t" || text == "\t") return '\t';
+  const unsigned char c = text.size() == 1 ? (unsigned char)text[0] : 0;
+  if (text.size() != 1 || c < 0x20 || c > 0x7e)
+    throw InputError("--delimiter '" + text + "' is not one character; give one such as ';' or '|', or tab");
+  if (c == '"') throw InputError("--delimiter '\"': the quote encloses fields; give another character");
+  return (char)c;
+}
+
 static constexpr long long kMaxPixels = 1ll << 28;   // 16384 x 16384
 
 std::pair<int, int> parse_size(const std::string& text) {
@@ -167,7 +200,8 @@ static std::string extension_of(const std::string& path) {
   return e;
 }
 
-void check_output_path(const std::string& opt, const std::string& path, const std::set<std::string>& exts) {
+void check_output_path(const std::string& opt, const std::string& path, const std::set<std::string>& exts,
+                       bool create_folder) {
   std::string e = extension_of(path);
   if (!exts.count(e)) {
     std::string list;
@@ -177,6 +211,18 @@ void check_output_path(const std::string& opt, const std::string& path, const st
   auto dir = std::filesystem::path(path).parent_path();
   if (dir.empty()) dir = ".";
   std::error_code ec;
+  if (create_folder && !std::filesystem::is_directory(dir, ec)) {
+    // Made before the first write (make_output_folder): its nearest existing ancestor must take it.
+    std::filesystem::path up = dir;
+    while (!up.empty() && !std::filesystem::exists(up, ec)) up = up.parent_path();
+    if (up.empty()) up = ".";
+    if (!std::filesystem::is_directory(up, ec))
+      throw InputError("--" + opt + " '" + path + "': '" + up.string() + "' is not a folder");
+    if (::access(up.c_str(), W_OK | X_OK) != 0)
+      throw InputError("--" + opt + " '" + path + "': cannot create folder '" + dir.string() + "' in '" + up.string() +
+                       "': " + std::strerror(errno));
+    return;
+  }
   if (!std::filesystem::is_directory(dir, ec))
     throw InputError("--" + opt + " '" + path + "': folder '" + dir.string() + "' does not exist; create it first");
   try {
@@ -184,6 +230,14 @@ void check_output_path(const std::string& opt, const std::string& path, const st
   } catch (const InputError& e) {
     throw InputError("--" + opt + ": " + e.what());
   }
+}
+
+void make_output_folder(const std::string& opt, const std::string& path) {
+  const auto dir = std::filesystem::path(path).parent_path();
+  std::error_code ec;
+  if (dir.empty() || std::filesystem::is_directory(dir, ec)) return;
+  if (!std::filesystem::create_directories(dir, ec) && ec)
+    throw InputError("--" + opt + " '" + path + "': cannot create folder '" + dir.string() + "': " + ec.message());
 }
 
 std::string frame_path(const std::string& pattern, long frame) {
@@ -219,6 +273,11 @@ RenderJob validate_render(const OptionMap& o, bool needs_output) {
   if (br == "error") j.load.bad_rows = BadRows::Error;
   else if (br == "skip") j.load.bad_rows = BadRows::Skip;
   else throw InputError("--bad-rows '" + br + "': use error or skip");
+  if (o.count("delimiter")) {
+    j.load.delimiter = parse_delimiter(get("delimiter"));
+    if (ends_with_nocase(j.data, ".npy") || ends_with_nocase(j.data, ".npy.gz"))
+      throw InputError("--delimiter applies to CSV files; '" + j.data + "' is an NPY file");
+  }
   if (o.count("na-values")) {
     j.load.na_values = split(get("na-values"), ',');
     for (auto& v : j.load.na_values)
@@ -271,11 +330,13 @@ RenderJob validate_render(const OptionMap& o, bool needs_output) {
   j.color_by = get("color-by");
   j.out = get("out");
   j.aggregate = get("aggregate");
+  j.summary = get("summary");
   const bool seq = o.count("amort") || o.count("frames") || o.count("camera-path") || o.count("frame-out") || o.count("log");
-  if (needs_output && j.out.empty() && j.aggregate.empty() && !seq)
-    throw InputError("render needs --out FILE (.png, .tif, .exr) and/or --aggregate FILE.npy");
+  if (needs_output && j.out.empty() && j.aggregate.empty() && j.summary.empty() && !seq)
+    throw InputError("render needs --out FILE (.png, .tif, .exr), --aggregate FILE.npy and/or --summary FILE.json");
   if (!j.out.empty()) check_output_path("out", j.out, {".png", ".tif", ".tiff", ".exr"});
   if (!j.aggregate.empty()) check_output_path("aggregate", j.aggregate, {".npy"});
+  if (!j.summary.empty()) check_output_path("summary", j.summary, {".json"});
   j.owner_name = get("owner", "auto");
   if (j.owner_name == "auto") j.raster.owner = Owner::Auto;
   else if (j.owner_name == "private") j.raster.owner = Owner::Private;
@@ -316,7 +377,7 @@ RenderJob validate_render(const OptionMap& o, bool needs_output) {
   j.frame_out = get("frame-out");
   if (!j.frame_out.empty()) {
     check_frame_pattern(j.frame_out);
-    check_output_path("frame-out", frame_path(j.frame_out, 0), {".png", ".tif", ".tiff", ".exr"});
+    check_output_path("frame-out", frame_path(j.frame_out, 0), {".png", ".tif", ".tiff", ".exr"}, true);
   }
   j.camera_path = get("camera-path");
   if (o.count("frames") && !o.count("amort") && j.camera_path.empty())
@@ -331,8 +392,9 @@ RenderJob validate_render(const OptionMap& o, bool needs_output) {
   else throw InputError("--phase-anchor '" + anchor + "': use world or screen");
   if (j.sequence() && !j.color_by.empty())
     throw InputError("--color-by cannot be combined with amortized sequences (--amort, --frames) yet");
-  if (needs_output && j.sequence() && j.out.empty() && j.aggregate.empty() && j.frame_out.empty() && j.log.empty())
-    throw InputError("an amortized sequence needs --out, --aggregate, --frame-out or --log");
+  if (needs_output && j.sequence() && j.out.empty() && j.aggregate.empty() && j.frame_out.empty() && j.log.empty() &&
+      j.summary.empty())
+    throw InputError("an amortized sequence needs --out, --aggregate, --frame-out, --log or --summary");
   if (needs_output && j.axes && j.out.empty() && j.frame_out.empty())
     j.warnings.push_back("--axes draws on images, and no image is written: give --out or --frame-out (--aggregate is the plot's accumulation, without axes)");
   return j;

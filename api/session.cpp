@@ -10,6 +10,7 @@
 #include "amort/amortizer.h"
 #include "amort/camera_path.h"
 #include "amort/controller.h"
+#include "api/summary.h"
 #include "host/error.h"
 #include "host/image_io.h"
 #include "raster/axes.h"
@@ -31,9 +32,10 @@ struct StageTimer {
   }
 };
 
-// An amortized (or native, level 1) sequence of frames through the Amortizer.
-void run_sequence(const RenderJob& j, const PreparedJob& prepared, const DeviceTable& dt, RasterPass& pass,
-                  Runtime& rt, ProgressLine& progress, std::ostream& err) {
+// An amortized (or native, level 1) sequence of frames through the Amortizer; returns how the last
+// frame was drawn.
+DrawnLevel run_sequence(const RenderJob& j, const PreparedJob& prepared, const DeviceTable& dt, RasterPass& pass,
+                        Runtime& rt, ProgressLine& progress, std::ostream& err) {
   (void)err;
   const SceneBuilder& scenes = *prepared.scenes;
   const int W = j.spec.width, H = j.spec.height;
@@ -56,11 +58,14 @@ void run_sequence(const RenderJob& j, const PreparedJob& prepared, const DeviceT
   while ((long)cameras.size() < frames) cameras.push_back(cameras.empty() ? Camera{} : cameras.back());
   for (long f = 0; f < frames; ++f) scenes.build(cameras[f]);   // a camera that goes too far fails now
   Amortizer amortizer(rt, pass, dt, scenes, j.anchor);
+  if (!j.frame_out.empty()) make_output_folder("frame-out", frame_path(j.frame_out, 0));
+  FrameInfo last;
   std::ostringstream log;
   log << "frame,level,mode,phase_x,phase_y,render_ms,reconstruct_ms,total_ms,controller_ms,next_level\n";
   std::vector<std::uint64_t> acc;
   for (long f = 0; f < frames; ++f) {
     FrameInfo info = amortizer.render(cameras[f], level, j.mode);
+    last = info;
     // The controller is fed the whole frame (raster + reconstruction) and picks the next level.
     if (controller) level = controller->feed(info.total_ms);
     log << info.frame << "," << info.level << "," << mode_name(info.mode) << "," << info.phase_x << ","
@@ -75,6 +80,8 @@ void run_sequence(const RenderJob& j, const PreparedJob& prepared, const DeviceT
   if (!j.out.empty()) write_image(j.out, image_of(total, cameras[frames - 1]));
   if (!j.aggregate.empty()) write_npy_f32(j.aggregate, total.data(), H, W);
   if (!j.log.empty()) write_file_atomic(j.log, log.str());
+  return {true, j.auto_level, last.level, last.mode, frames,
+          j.camera_path.empty() ? std::nullopt : std::optional<Camera>(cameras[frames - 1])};
 }
 
 }  // namespace
@@ -99,6 +106,7 @@ RgbaImage decorated(const RenderJob& j, const PreparedJob& p, const Camera& came
 std::string table_key(const RenderJob& j) {
   std::string key = j.data + (j.load.bad_rows == BadRows::Skip ? "#skip" : "#error");
   for (const std::string& v : j.load.na_values) key += "#na=" + v;
+  if (j.load.delimiter) key += std::string("#sep=") + j.load.delimiter;
   return key;
 }
 
@@ -210,9 +218,10 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err, Prepare
   RasterPass* pass = &session.pass(j);
   timer.mark("kernels");
   if (j.sequence()) {
-    run_sequence(j, *prepared, *dt, *pass, rt, progress, err);
+    const DrawnLevel drawn = run_sequence(j, *prepared, *dt, *pass, rt, progress, err);
     timer.mark("sequence");
     progress.done();
+    report_summary(j, *prepared, drawn, err);
     return;
   }
   Aggregate agg = render_aggregate(j, session, *prepared, progress);
@@ -231,6 +240,8 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err, Prepare
   if (!j.aggregate.empty()) write_npy_f32(j.aggregate, total.data(), j.spec.height, j.spec.width);
   timer.mark("write");
   progress.done();
+  report_summary(j, *prepared, DrawnLevel{}, err);
+  timer.mark("summary");
 }
 
 }  // namespace amortile

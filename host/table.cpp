@@ -43,6 +43,7 @@
 #include "host/table.h"
 
 #include "host/error.h"
+#include "host/parse.h"
 
 #include <sys/stat.h>
 #include <zlib.h>
@@ -76,7 +77,9 @@ std::size_t Table::column_index(const std::string& name) const {
     have += columns[i].name;
   }
   if (columns.empty()) have = "(no columns)";
-  throw InputError("unknown column '" + name + "' in " + source + "; it has: " + have);
+  std::vector<std::string> names;
+  for (const Column& c : columns) names.push_back(c.name);
+  throw InputError("unknown column '" + name + "' in " + source + did_you_mean(name, names) + "; it has: " + have);
 }
 
 double choose_origin(double lo, double hi) {
@@ -324,6 +327,42 @@ bool parse_time(std::string_view s, double& seconds) {
   return true;
 }
 
+std::string format_time(double seconds) {
+  char buf[64];
+  // Years 0000..9999: -62167219200 .. 253402300799 s.
+  if (!(seconds >= -62167219200.0 && seconds < 253402300800.0)) {
+    std::snprintf(buf, sizeof buf, "%.17g", seconds);
+    return buf;
+  }
+  double whole_d = std::floor(seconds);
+  long long micro = std::llround((seconds - whole_d) * 1e6);
+  if (micro >= 1000000) {
+    whole_d += 1;
+    micro -= 1000000;
+  }
+  const auto whole = (long long)whole_d;
+  long long days = whole / 86400, secs = whole % 86400;
+  if (secs < 0) {
+    secs += 86400;
+    days -= 1;
+  }
+  namespace ch = std::chrono;
+  const ch::year_month_day ymd{ch::sys_days{ch::days{days}}};
+  const int n = std::snprintf(buf, sizeof buf, "%04d-%02u-%02u", int(ymd.year()), unsigned(ymd.month()),
+                              unsigned(ymd.day()));
+  std::string out(buf, std::size_t(n));
+  if (secs == 0 && micro == 0) return out;
+  std::snprintf(buf, sizeof buf, "T%02lld:%02lld:%02lld", secs / 3600, secs % 3600 / 60, secs % 60);
+  out += buf;
+  if (micro) {
+    std::snprintf(buf, sizeof buf, ".%06lld", micro);
+    std::string f = buf;
+    while (f.back() == '0') f.pop_back();
+    out += f;
+  }
+  return out + "Z";
+}
+
 namespace {
 
 // ---------------------------------------------------------------------------------------------
@@ -386,11 +425,21 @@ struct RawField {
   std::size_t len;
 };
 
-inline bool is_blank(char c) { return c == ' ' || c == '\t'; }
+// The end of an unquoted field: the first delimiter, CR or LF from q on. Called with a constant ','
+// for the usual file, the compiler tests the three characters in one step: with the delimiter a
+// variable, reading the first 300,000 rows of flights-3m took 16% more instructions in
+// RecordReader::read (callgrind: 216 M against 186 M; this way 188 M, a ';' file 5% more in all).
+[[gnu::always_inline]] inline const char* field_end(const char* q, const char* end, char d) {
+  while (q < end && *q != d && *q != '\n' && *q != '\r') ++q;
+  return q;
+}
 
 class RecordReader {
  public:
-  RecordReader(const char* data, std::size_t size) : p_(data), end_(data + size) {}
+  // `delimiter` separates fields (',' unless LoadOptions::delimiter says otherwise). Spaces and tabs
+  // around fields are blanks, but for the one that is the delimiter.
+  RecordReader(const char* data, std::size_t size, char delimiter = ',')
+      : p_(data), end_(data + size), delim_(delimiter) {}
 
   bool at_end() const { return p_ >= end_; }
   std::size_t line() const { return line_; }
@@ -422,6 +471,7 @@ class RecordReader {
   // fields (a record of millions of fields costs no memory); fields_read() says how many it had.
   // Call after skip_blank_lines() returned true. Returns the line the record started on.
   std::size_t read(std::vector<std::string_view>& fields, std::size_t keep = SIZE_MAX) {
+    const char d = delim_;
     const std::size_t start_line = line_;
     raw_.clear();
     scratch_.clear();
@@ -438,20 +488,19 @@ class RecordReader {
       if (q < end_ && *q == '"') {
         read_quoted(q + 1, start_line);
       } else {
-        // Unquoted: up to the next comma or line end.
+        // Unquoted: up to the next delimiter or line end.
         const char* f = p_;
-        q = f;
-        while (q < end_ && *q != ',' && *q != '\n' && *q != '\r') ++q;
+        q = d == ',' ? field_end(f, end_, ',') : field_end(f, end_, d);
         const char* fe = q;
         while (f < fe && is_blank(*f)) ++f;
         while (fe > f && is_blank(fe[-1])) --fe;
         raw_.push_back({f, 0, std::size_t(fe - f)});
         p_ = q;
       }
-      // Now at a comma, a line end or the end of input.
+      // Now at a delimiter, a line end or the end of input.
       if (p_ >= end_) break;
       char c = *p_++;
-      if (c == ',') continue;
+      if (c == d) continue;
       if (c == '\r' && p_ < end_ && *p_ == '\n') ++p_;
       ++line_;
       break;
@@ -494,7 +543,7 @@ class RecordReader {
       break;
     }
     while (q < end_ && is_blank(*q)) ++q;
-    if (q < end_ && *q != ',' && *q != '\n' && *q != '\r') {
+    if (q < end_ && *q != delim_ && *q != '\n' && *q != '\r') {
       const unsigned char u = (unsigned char)*q;
       const char* d = "0123456789abcdef";
       throw CsvError{line_, "unexpected character " +
@@ -505,8 +554,12 @@ class RecordReader {
     p_ = q;
   }
 
+  // Blanks are rare: the delimiter is looked at only for a space or a tab.
+  bool is_blank(char c) const { return (c == ' ' || c == '\t') && c != delim_; }
+
   const char* p_;
   const char* end_;
+  char delim_;
   std::size_t line_ = 1;
   std::size_t count_ = 0;
   std::vector<RawField> raw_;
@@ -595,6 +648,32 @@ std::string mostly_numeric_warning(const ColumnState& col, const std::vector<std
   return msg;
 }
 
+// For a header read as the one field `field`: when it is unquoted and holds ';', tabs or '|', the
+// sentence that names the delimiter the file seems to use (the one it holds most often); else "".
+std::string delimiter_hint(std::string_view field, const char* data, std::size_t size) {
+  std::less<const char*> before;
+  const bool in_input = !before(field.data(), data) && before(field.data(), data + size);
+  if (!in_input || (field.data() > data && field.data()[-1] == '"')) return "";   // quoted: one field meant
+  char best = 0;
+  std::size_t most = 0;
+  for (char c : {';', '\t', '|'}) {
+    const std::size_t n = std::size_t(std::count(field.begin(), field.end(), c));
+    if (n > most) {
+      best = c;
+      most = n;
+    }
+  }
+  if (!best) return "";
+  std::string shown;
+  for (char c : field.substr(0, 60)) shown += c == '\t' ? std::string("\\t") : std::string(1, c);
+  if (field.size() > 60) shown += "...";
+  const std::string name = best == '\t' ? "tab" : std::string("'") + best + "'";
+  const std::string option = best == '\t' ? "--delimiter tab" : std::string("--delimiter '") + best + "'";
+  return "the header is one field, '" + shown + "', holding " + name + " " + std::to_string(most) +
+         (most == 1 ? " time" : " times") + ": the file looks " + name + "-separated; give " + option +
+         " (or --delimiter ',' to read it as one column)";
+}
+
 // One pass over the data rows. `string_cols` are the columns known to be strings. Returns false
 // when a column that had stored values turned out to be a string column: `string_cols` is then
 // updated, and the pass must be repeated.
@@ -636,7 +715,7 @@ bool csv_pass(const char* data, std::size_t size, const RecordReader& body, cons
       }
       throw InputError(csv_where(source, line) + "expected " + std::to_string(ncols) + " fields, found " +
                        std::to_string(reader.fields_read()) +
-                       " (use the option to skip bad rows to drop such rows)");
+                       " (give --bad-rows skip to drop such rows)");
     }
     if (check_bytes) {
       std::string bad;
@@ -651,7 +730,7 @@ bool csv_pass(const char* data, std::size_t size, const RecordReader& body, cons
           continue;
         }
         throw InputError(csv_where(source, line) + column_label(names[bad_col], bad_col) + ": " + bad +
-                         " (use the option to skip bad rows to drop such rows)");
+                         " (give --bad-rows skip to drop such rows)");
       }
     }
     for (std::size_t c = 0; c < ncols; ++c) {
@@ -1086,7 +1165,7 @@ Table parse_csv(const char* data, std::size_t size, const std::string& source, c
   std::size_t start = 0;
   if (size >= 3 && std::memcmp(data, "\xEF\xBB\xBF", 3) == 0) start = 3;
 
-  RecordReader header_reader(data + start, size - start);
+  RecordReader header_reader(data + start, size - start, options.delimiter ? options.delimiter : ',');
   if (!header_reader.skip_blank_lines())
     throw InputError(source + ": empty file, expected a header row");
   std::vector<std::string_view> header_fields;
@@ -1099,6 +1178,10 @@ Table parse_csv(const char* data, std::size_t size, const std::string& source, c
   if (header_reader.fields_read() > kMaxColumns)
     throw InputError(csv_where(source, header_line) + "the header has " + std::to_string(header_reader.fields_read()) +
                      " fields, more than the " + std::to_string(kMaxColumns) + " columns a table may have");
+  if (!options.delimiter && header_reader.fields_read() == 1) {
+    std::string hint = delimiter_hint(header_fields[0], data, size);
+    if (!hint.empty()) throw InputError(csv_where(source, header_line) + hint);
+  }
   const bool check_bytes = !plain_ascii(data + start, size - start);
   std::vector<std::string> names;
   names.reserve(header_fields.size());

@@ -23,8 +23,8 @@ struct Column {
   // otherwise values[r] is the nearest float32 to the offset, 2^-24 of the spread or finer.
   double origin = 0.0;
   bool exact = true;
-  // The finite values' min and max as read, in double (NaN when unknown: data_range then takes
-  // them from the stored values).
+  // The finite values' min and max as read, in double (NaN when unknown; data_range takes them from
+  // the stored values unless the column is exact).
   double min_value = std::numeric_limits<double>::quiet_NaN(), max_value = std::numeric_limits<double>::quiet_NaN();
   // A time column: a CSV column of ISO 8601 dates or date-times (parse_time), its values seconds
   // since 1970-01-01T00:00:00Z (UTC, leap seconds not counted, as Unix time); never categorical.
@@ -48,6 +48,10 @@ struct LoadOptions {
   // "N/A", "#N/A", "None", ...; see host/table.cpp): compared with the field's whole text (after the
   // quotes and the blanks around it are dropped), case-sensitively, in every column.
   std::vector<std::string> na_values;
+  // The CSV field delimiter (--delimiter); 0: a comma, and a header that is one unquoted field
+  // holding ';', a tab or '|' is an error that says which delimiter to give. Spaces and tabs around
+  // fields are dropped, but for the delimiter itself.
+  char delimiter = 0;
 };
 
 struct Table {
@@ -84,6 +88,10 @@ void set_values(Column& column, const double* values, std::size_t n, std::ptrdif
 // offset: UTC). Years 0000-9999, months, days (leap years too), hours 00-23, minutes and seconds
 // 00-59 are checked. The whole text must match (no blanks); returns false otherwise.
 bool parse_time(std::string_view text, double& seconds);
+// Seconds since the Unix epoch as ISO 8601 text that parse_time reads back: YYYY-MM-DD at a
+// midnight, else YYYY-MM-DDThh:mm:ssZ with the fraction of a second to the microsecond (trailing
+// zeros dropped). Outside years 0000-9999 (or not finite): the number, as %.17g writes it.
+std::string format_time(double seconds);
 
 // Loads by extension: .csv, .csv.gz (also .gz), .npy. Throws InputError naming file, line and column.
 Table load_table(const std::string& path, const LoadOptions& options = {});

@@ -2,6 +2,7 @@
 #include "host/table.h"
 
 #include "host/error.h"
+#include "host/parse.h"
 
 #include <gtest/gtest.h>
 #include <zlib.h>
@@ -421,6 +422,181 @@ TEST(TableCsv, HundredMegabyteLines) {
 TEST(TableCsv, UnknownColumn) {
   Table t = csv("a,b\n1,2\n", "cols.csv");
   expect_input_error([&] { t.column_index("z"); }, {"unknown column 'z' in cols.csv; it has: a, b"});
+}
+
+// The optimal string alignment distance, against values worked by hand.
+TEST(TableNames, EditDistance) {
+  using amortile::edit_distance;
+  EXPECT_EQ(edit_distance("", ""), 0u);
+  EXPECT_EQ(edit_distance("", "abc"), 3u);
+  EXPECT_EQ(edit_distance("abc", ""), 3u);
+  EXPECT_EQ(edit_distance("kitten", "sitting"), 3u);   // k->s, e->i, +g
+  EXPECT_EQ(edit_distance("flaw", "lawn"), 2u);        // -f, +n
+  EXPECT_EQ(edit_distance("ab", "ba"), 1u);            // one transposition
+  EXPECT_EQ(edit_distance("sepal_lenght", "sepal_length"), 1u);
+  EXPECT_EQ(edit_distance("ca", "abc"), 3u);           // OSA edits no substring twice (Damerau proper: 2)
+  EXPECT_EQ(edit_distance("Species", "species"), 0u);  // case is ignored
+  EXPECT_EQ(edit_distance("colour-by", "color-by"), 1u);
+}
+
+// "did you mean" only for near misses: distance <= max(1, size / 3) and less than the size.
+TEST(TableNames, UnknownColumnSuggestsTheClosest) {
+  Table t = csv("sepal_length,sepal_width,petal_length,species\n1,2,3,x\n", "iris.csv");
+  expect_input_error([&] { t.column_index("sepal_lenght"); },
+                     {"unknown column 'sepal_lenght' in iris.csv (did you mean 'sepal_length'?); it has: sepal_length, "
+                      "sepal_width, petal_length, species"});
+  expect_input_error([&] { t.column_index("Species"); }, {"(did you mean 'species'?)"});
+  expect_input_error([&] { t.column_index("sepal_widht"); }, {"(did you mean 'sepal_width'?)"});
+  // Two at the same distance: both, in the table's order.
+  Table u = csv("day1,day2,hour\n1,2,3\n", "u.csv");
+  expect_input_error([&] { u.column_index("day"); }, {"(did you mean 'day1' or 'day2'?)"});
+  auto message = [&](const Table& table, const std::string& name) {
+    try {
+      table.column_index(name);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("(no error)");
+  };
+  expect_input_error([&] { t.column_index("sepal_len"); }, {"(did you mean 'sepal_length'?)"});   // 3 edits, 9 / 3
+  for (const char* far : {"delay", "sepal", "z", "sepal_l"}) {   // sepal_l: 5 edits from sepal_length, more than 7 / 3
+    const std::string msg = message(t, far);
+    EXPECT_NE(msg.find("unknown column"), std::string::npos) << msg;
+    EXPECT_EQ(msg.find("did you mean"), std::string::npos) << far << ": " << msg;
+  }
+  EXPECT_EQ(amortile::did_you_mean("aggregat", {"out", "aggregate", "summary"}, "--"), " (did you mean '--aggregate'?)");
+  EXPECT_EQ(amortile::did_you_mean("x", {"x-range", "y"}, "--"), "");
+  EXPECT_EQ(amortile::did_you_mean("ab", {"ba", "abc", "xy"}), " (did you mean 'ba' or 'abc'?)");
+}
+
+// The bad-row messages name the option that skips such rows.
+TEST(TableCsv, BadRowMessagesNameTheOption) {
+  EXPECT_NE(csv_error("a,b\n1,2\n3\n").find("t.csv:3: expected 2 fields, found 1 (give --bad-rows skip to drop such rows)"),
+            std::string::npos)
+      << csv_error("a,b\n1,2\n3\n");
+  EXPECT_NE(csv_error("a,b\n1,2\n3,\x01\n").find("(give --bad-rows skip to drop such rows)"), std::string::npos)
+      << csv_error("a,b\n1,2\n3,\x01\n");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Delimiters
+
+LoadOptions with_delimiter(char d) {
+  LoadOptions o;
+  o.delimiter = d;
+  return o;
+}
+
+TEST(TableDelimiter, SemicolonTabPipeAndSpace) {
+  for (char d : {';', '\t', '|', ' '}) {
+    const std::string sep(1, d);
+    const std::string text = "a" + sep + "b" + sep + "s\n1" + sep + "2.5" + sep + "x\n3" + sep + sep + "y\n" + "-4" + sep +
+                             "1e3" + sep + "x\n";
+    Table t = csv(text, "t.csv", with_delimiter(d));
+    ASSERT_EQ(t.columns.size(), 3u) << int(d);
+    ASSERT_EQ(t.rows, 3u) << int(d);
+    EXPECT_EQ(t.column("a").values, (std::vector<float>{1, 3, -4})) << int(d);
+    EXPECT_EQ(t.column("b").values[0], 2.5f) << int(d);
+    EXPECT_TRUE(is_nan(t.column("b").values[1])) << int(d);   // an empty field between two delimiters
+    EXPECT_EQ(t.column("b").values[2], 1000.0f) << int(d);
+    EXPECT_EQ(t.column("s").categories, (std::vector<std::string>{"x", "y"})) << int(d);
+  }
+  // Tab-separated: spaces around fields are still blanks, and a tab is never one.
+  Table t = csv("a\tb\tc\n 1 \t\t 3\n", "t.tsv", with_delimiter('\t'));
+  EXPECT_EQ(t.column("a").values[0], 1.0f);
+  EXPECT_TRUE(is_nan(t.column("b").values[0]));
+  EXPECT_EQ(t.column("c").values[0], 3.0f);
+  // Commas are data under another delimiter (here: a string column "1,5").
+  Table c = csv("a;b\n1,5;2\n", "t.csv", with_delimiter(';'));
+  EXPECT_EQ(c.column("a").categories, (std::vector<std::string>{"1,5"}));
+  EXPECT_EQ(c.column("b").values[0], 2.0f);
+  // The field count is checked against the header's, in the delimiter's fields.
+  const std::string msg = csv_error("a;b\n1;2\n3\n", with_delimiter(';'));
+  EXPECT_NE(msg.find("t.csv:3: expected 2 fields, found 1"), std::string::npos) << msg;
+}
+
+TEST(TableDelimiter, QuotedFieldsHoldTheDelimiter) {
+  Table t = csv("\"a;1\";b\n\"x;y\" ; 2\n\"say \"\"hi\"\";\";\n\"\"\"q\";3\n", "t.csv", with_delimiter(';'));
+  ASSERT_EQ(t.columns.size(), 2u);
+  EXPECT_EQ(t.columns[0].name, "a;1");
+  ASSERT_EQ(t.rows, 3u);
+  EXPECT_EQ(t.columns[0].categories, (std::vector<std::string>{"\"q", "say \"hi\";", "x;y"}));
+  EXPECT_EQ(t.column("b").values[0], 2.0f);
+  EXPECT_TRUE(is_nan(t.column("b").values[1]));   // "say ""hi"";" then an empty field
+  EXPECT_EQ(t.column("b").values[2], 3.0f);
+  // After a closing quote comes the delimiter (or the line end), not a comma.
+  const std::string msg = csv_error("a;b\n\"x\",2\n", with_delimiter(';'));
+  EXPECT_NE(msg.find("t.csv:2: unexpected character ','"), std::string::npos) << msg;
+}
+
+// A column that turns into strings late makes the reader parse the file again: with the delimiter.
+TEST(TableDelimiter, ReparseKeepsTheDelimiter) {
+  std::string text = "n|s\n";
+  for (int i = 0; i < 1000; ++i) text += std::to_string(i) + "|" + (i == 999 ? "word" : std::to_string(i % 3)) + "\n";
+  Table t = csv(text, "t.csv", with_delimiter('|'));
+  ASSERT_EQ(t.rows, 1000u);
+  EXPECT_EQ(t.column("n").values[998], 998.0f);
+  ASSERT_TRUE(t.column("s").categorical());
+  EXPECT_EQ(t.column("s").categories, (std::vector<std::string>{"0", "1", "2", "word"}));
+  EXPECT_EQ(t.column("s").values[5], 2.0f);   // "2"
+}
+
+TEST(TableDelimiter, GzipFilesToo) {
+  std::string text = "a;b\n";
+  for (int i = 0; i < 3000; ++i) text += std::to_string(i) + ";" + std::to_string(2 * i) + "\n";
+  const std::string path = write_gz("semi.csv.gz", text);
+  Table t = amortile::load_table(path, with_delimiter(';'));
+  ASSERT_EQ(t.rows, 3000u);
+  EXPECT_EQ(t.column("b").values[2999], 5998.0f);
+  expect_input_error([&] { amortile::load_table(path); }, {path + ":1: the header is one field, 'a;b'", "--delimiter ';'"});
+}
+
+// Without --delimiter, a header that is one unquoted field holding ';', tabs or '|' is an error that
+// names the delimiter to give; a quoted one, or one read with --delimiter ',', is one column.
+TEST(TableDelimiter, OneFieldHeaderSuggestsTheDelimiter) {
+  std::string msg = csv_error("day;hour;delay\n1;2;3\n");
+  EXPECT_NE(msg.find("t.csv:1: the header is one field, 'day;hour;delay', holding ';' 2 times: the file looks "
+                     "';'-separated; give --delimiter ';'"),
+            std::string::npos)
+      << msg;
+  msg = csv_error("day\thour\tdelay\n1\t2\t3\n");
+  EXPECT_NE(msg.find("'day\\thour\\tdelay', holding tab 2 times: the file looks tab-separated; give --delimiter tab"),
+            std::string::npos)
+      << msg;
+  msg = csv_error("a|b\n1|2\n");
+  EXPECT_NE(msg.find("holding '|' 1 time: the file looks '|'-separated; give --delimiter '|'"), std::string::npos) << msg;
+  // Mostly one, a little of another: the one it holds most.
+  msg = csv_error("a;b;c|d\n");
+  EXPECT_NE(msg.find("give --delimiter ';'"), std::string::npos) << msg;
+  // A header only, and a UTF-8 byte order mark: the same.
+  EXPECT_NE(csv_error("\xEF\xBB\xBF" "a;b\n").find("give --delimiter ';'"), std::string::npos);
+  // No error: quoted, an explicit comma, more than one field, or nothing that looks like a delimiter.
+  Table q = csv("\"a;b\"\n1\n");
+  EXPECT_EQ(q.columns[0].name, "a;b");
+  Table e = csv("a;b\nx;y\n", "t.csv", with_delimiter(','));
+  ASSERT_EQ(e.columns.size(), 1u);
+  EXPECT_EQ(e.columns[0].categories, (std::vector<std::string>{"x;y"}));
+  Table two = csv("a;b,c\n1,2\n");
+  EXPECT_EQ(two.columns[0].name, "a;b");
+  Table one = csv("value\n1\n");
+  EXPECT_EQ(one.columns[0].name, "value");
+}
+
+TEST(TableTime, FormatTimeReadsBack) {
+  using amortile::format_time;
+  EXPECT_EQ(format_time(0), "1970-01-01");
+  EXPECT_EQ(format_time(1709296200), "2024-03-01T12:30:00Z");   // 19783 days + 45000 s
+  EXPECT_EQ(format_time(1709296200.25), "2024-03-01T12:30:00.25Z");
+  EXPECT_EQ(format_time(-1), "1969-12-31T23:59:59Z");
+  EXPECT_EQ(format_time(951782400), "2000-02-29");               // a leap day
+  EXPECT_EQ(format_time(-62167219200.0), "0000-01-01");
+  EXPECT_EQ(format_time(253402300799.0), "9999-12-31T23:59:59Z");
+  EXPECT_EQ(format_time(1e15), "1000000000000000");             // beyond year 9999: the number
+  for (double t : {0.0, 1709296200.0, 1709296200.5, -86400.0 * 365 * 300 + 17, 86399.0, 1e9 + 0.125}) {
+    double back = -1;
+    ASSERT_TRUE(amortile::parse_time(format_time(t), back)) << format_time(t);
+    EXPECT_EQ(back, t) << format_time(t);
+  }
 }
 
 // ---------------------------------------------------------------------------------------------

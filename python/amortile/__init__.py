@@ -192,6 +192,20 @@ def _categorical(name, col):
     return f, cats
 
 
+def _array_span(a, name):
+    """A column's range as the library takes it from the data: min..max of its finite values, widened
+    by 1 both ways when that is one value."""
+    if a.size == 0:
+        raise ValueError("the table has no rows: there is nothing to draw and no range to draw it on")
+    fin = a[np.isfinite(a)] if not np.isfinite(a).all() else a
+    if np.isinf(a).any():
+        raise ValueError(f"column {name!r} holds infinite values; give an explicit range")
+    if fin.size == 0:
+        return (0.0, 1.0)
+    lo, hi = float(fin.min()), float(fin.max())
+    return (lo - 1.0, hi + 1.0) if lo == hi else (lo, hi)
+
+
 def _float_text(v):
     return repr(float(v))
 
@@ -264,10 +278,9 @@ class Canvas:
         cats = {}
         options = {"plot": "scatter", "x": x, "y": y, "size": self._size(), "margin": "0",
                    "point-size": _float_text(point_size)}
-        if self.x_range is not None:
-            options["x-range"] = _range_text(self.x_range, "x_range")
-        if self.y_range is not None:
-            options["y-range"] = _range_text(self.y_range, "y_range")
+        # Ranges from the data as Datashader takes them: the values' own min and max, in double.
+        options["x-range"] = _range_text(self.x_range or _array_span(cols[x], x), "x_range")
+        options["y-range"] = _range_text(self.y_range or _array_span(cols[y], y), "y_range")
         if kind == "count" and column is not None and column not in (x, y):
             # count(column): rows where that column is NaN are not drawn.
             mask = np.isnan(_numeric(column, _raw(source, column)))
@@ -355,7 +368,8 @@ class Canvas:
         else:
             cols = _columns(source, columns)
             options = {"plot": "splom", "columns": ",".join(cols), "size": self._size(),
-                       "point-size": _float_text(point_size)}
+                       "point-size": _float_text(point_size),
+                       "ranges": ";".join(_range_text(_array_span(a, c), "range") for c, a in cols.items())}
             total, _, ranges, _ = self.device._ctx.aggregate(options, cols, {})
         out = _up(total)
         if _xr is None:
@@ -572,7 +586,8 @@ class View:
         elif plot == "splom":
             cols = _columns(source, columns)
             options = {"plot": "splom", "columns": ",".join(cols), "size": canvas._size(),
-                       "point-size": _float_text(point_size)}
+                       "point-size": _float_text(point_size),
+                       "ranges": ";".join(_range_text(_array_span(a, c), "range") for c, a in cols.items())}
             cats = {}
             self._axes = None
         else:
