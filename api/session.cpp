@@ -52,13 +52,13 @@ DrawnLevel run_sequence(const RenderJob& j, const SceneBuilder& scenes, const De
   for (long f = 0; f < frames; ++f) scenes.build(cameras[f]);   // a camera that goes too far fails now
   Amortizer amortizer(rt, pass, dt, scenes, j.anchor);
   if (!j.frame_out.empty()) make_output_folder("frame-out", frame_path(j.frame_out, 0));
-  FrameInfo last;
+  FrameInfo last_frame;   // (the loop's `last` says whether a frame is the last)
   std::ostringstream log;
   log << "frame,level,mode,phase_x,phase_y,render_ms,reconstruct_ms,total_ms,controller_ms,next_level\n";
   std::vector<std::uint64_t> acc;
   for (long f = 0; f < frames; ++f) {
     FrameInfo info = amortizer.render(cameras[f], level, j.mode);
-    last = info;
+    last_frame = info;
     // The controller is fed the whole frame (raster + reconstruction) and picks the next level.
     if (controller) level = controller->feed(info.total_ms);
     log << info.frame << "," << info.level << "," << mode_name(info.mode) << "," << info.phase_x << ","
@@ -74,7 +74,7 @@ DrawnLevel run_sequence(const RenderJob& j, const SceneBuilder& scenes, const De
   if (!j.out.empty()) write_image(j.out, shade(total, W, H, j.shade));
   if (!j.aggregate.empty()) write_npy_f32(j.aggregate, total.data(), H, W);
   if (!j.log.empty()) write_file_atomic(j.log, log.str());
-  return {true, j.auto_level, last.level, last.mode, frames,
+  return {true, j.auto_level, last_frame.level, last_frame.mode, frames,
           j.camera_path.empty() ? std::nullopt : std::optional<Camera>(cameras[frames - 1])};
 }
 
