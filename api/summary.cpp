@@ -24,11 +24,11 @@ RowCounts count_rows(const Table& table, PlotKind kind, const std::vector<int>& 
     const Column& c = table.columns[(std::size_t)columns[k]];
     std::vector<float> edges;
     const AxisMap m = make_axis(ranges[k].first, ranges[k].second, 0, 1, false, 0, edges, c.origin);
-    values[k] = c.values.data();
+    values[k] = c.data();
     lo[k] = m.lo;
     hi[k] = m.hi;
   }
-  const float* cat = cat_column >= 0 ? table.columns[(std::size_t)cat_column].values.data() : nullptr;
+  const float* cat = cat_column >= 0 ? table.columns[(std::size_t)cat_column].data() : nullptr;
   auto in = [&](std::size_t k, std::size_t r) { return values[k][r] >= lo[k] && values[k][r] <= hi[k]; };
   for (std::size_t r = 0; r < table.rows; ++r) {
     bool all_ok = true;
@@ -89,6 +89,8 @@ RenderSummary summarize_render(const RenderJob& job, const PreparedJob& prepared
     if (spec.kind == PlotKind::Scatter) {
       a.axis.assign(1, k == 0 ? 'x' : 'y');
       a.given = (k == 0 ? spec.x_range : spec.y_range).has_value();
+    } else {
+      a.given = !spec.column_ranges.empty() || (spec.kind == PlotKind::Pcp && spec.y_range.has_value());
     }
     if (!a.given && !column.exact) {
       // A range from the data is an origin plus float32 offsets, which resolve 2^-24 of the largest

@@ -103,20 +103,15 @@ template <class Get>
 void store_values(Column& out, std::size_t n, Get get, double given_origin = std::numeric_limits<double>::quiet_NaN()) {
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
   bool float_exact = true;   // every value a float32 as it is: origin 0 changes nothing
-  bool infinite = false;
   for (std::size_t r = 0; r < n; ++r) {
     const double v = get(r);
     if (std::isfinite(v)) {
       lo = std::min(lo, v);
       hi = std::max(hi, v);
     }
-    infinite |= std::isinf(v);
     float_exact &= (double)(float)v == v || v != v;
   }
   out.origin = given_origin == given_origin ? given_origin : float_exact || !(lo <= hi) ? 0.0 : choose_origin(lo, hi);
-  // (With an infinite value, data_range sees it among the stored values and refuses the range.)
-  out.min_value = lo <= hi && !infinite ? lo : std::numeric_limits<double>::quiet_NaN();
-  out.max_value = lo <= hi && !infinite ? hi : std::numeric_limits<double>::quiet_NaN();
   out.values.resize(n);
   bool exact = true;
   for (std::size_t r = 0; r < n; ++r) {

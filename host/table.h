@@ -23,9 +23,6 @@ struct Column {
   // otherwise values[r] is the nearest float32 to the offset, 2^-24 of the spread or finer.
   double origin = 0.0;
   bool exact = true;
-  // The finite values' min and max as read, in double (NaN when unknown; data_range takes them from
-  // the stored values unless the column is exact).
-  double min_value = std::numeric_limits<double>::quiet_NaN(), max_value = std::numeric_limits<double>::quiet_NaN();
   // A time column: a CSV column of ISO 8601 dates or date-times (parse_time), its values seconds
   // since 1970-01-01T00:00:00Z (UTC, leap seconds not counted, as Unix time); never categorical.
   bool time = false;

@@ -20,14 +20,6 @@ PlotKind parse_plot(const std::string& name) {
 int default_margin(PlotKind kind) { return kind == PlotKind::Scatter ? 0 : 8; }
 
 std::pair<double, double> data_range(const Column& column) {
-  // The values as read, in double, where the offsets hold them exactly (else the stored offsets'
-  // range, so that the extreme values stay inside it).
-  if (column.exact && column.min_value <= column.max_value) {
-    if (!std::isfinite(column.min_value) || !std::isfinite(column.max_value))
-      throw InputError("column '" + column.name + "' holds infinite values; give an explicit range");
-    if (column.min_value == column.max_value) return {column.min_value - 1.0, column.max_value + 1.0};
-    return {column.min_value, column.max_value};
-  }
   float lo = std::numeric_limits<float>::infinity(), hi = -lo;
   const float* values = column.data();
   for (std::size_t r = 0; r < column.size(); ++r) {

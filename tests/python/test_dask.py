@@ -66,8 +66,8 @@ def test_a_local_cluster_of_processes_gives_the_same_bits(whole):
 
 def test_a_failing_partition_names_itself():
     df = frame()
-    bad = df.astype({"y": object})
-    bad.loc[15000, "y"] = "oops"                                    # in the last of 3 partitions only
-    ddf = dd.from_pandas(bad, npartitions=3)
+    parts = [df.iloc[:7000], df.iloc[7000:14000], df.iloc[14000:].astype({"y": object})]
+    parts[2].iloc[5, parts[2].columns.get_loc("y")] = "oops"       # strings in the last partition only
+    ddf = dd.from_delayed([dask.delayed(p) for p in parts], meta=df.iloc[:0], verify_meta=False)
     with dask.config.set(scheduler="threads"), pytest.raises(ValueError, match="partition 2"):
         amortile.Canvas(plot_width=50, plot_height=50, x_range=(-3, 3), y_range=(-1, 1)).points(ddf, "x", "y")
