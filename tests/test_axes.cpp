@@ -341,7 +341,7 @@ TEST(AxesImage, LabelsAreDrawnWhereTheTicksAre) {
   EXPECT_LT(out.image.pixels[((std::size_t)(out.plot_y + 100) * out.image.width + out.plot_x + 400) * 4], 128);
 }
 
-TEST(AxesImage, AmortizedFramesAndBatchGetTheSameAxes) {
+TEST(AxesImage, AmortizedFramesGetTheNativeImagesAxes) {
   // The last frame of a converged amortized sequence is the native image, axes included.
   Session session;
   const fs::path d = scratch();

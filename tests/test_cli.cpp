@@ -387,6 +387,28 @@ TEST(CliData, DatesInRangesAndMissingWords) {
   EXPECT_NE(notdate.err.find("--x-range '2024-02-30' is not a number"), std::string::npos) << notdate.err;
 }
 
+TEST(CliBatch, AxesInABatchJobAreTheSingleRendersAxes) {
+  {
+    std::ofstream f(scratch() / "axes-jobs.json");
+    f << R"([{"data": ")" << kData << R"(iris.csv", "x": "sepal_length", "y": "petal_length", "size": "120x90",
+              "axes": true, "out": "ba.png"},
+             {"data": ")" << kData << R"(iris.csv", "x": "sepal_length", "y": "petal_length", "size": "120x90",
+              "axes": false, "out": "bn.png"}])";
+  }
+  CliRun b = run_cli_bin("batch axes-jobs.json --quiet");
+  ASSERT_EQ(b.code, 0) << b.err;
+  const std::string iris = "render --data " + kData + "iris.csv --x sepal_length --y petal_length --size 120x90 --quiet";
+  ASSERT_EQ(run_cli_bin(iris + " --axes --out sa.png").code, 0);
+  ASSERT_EQ(run_cli_bin(iris + " --out sn.png").code, 0);
+  EXPECT_EQ(slurp(scratch() / "ba.png"), slurp(scratch() / "sa.png"));
+  EXPECT_EQ(slurp(scratch() / "bn.png"), slurp(scratch() / "sn.png"));
+  EXPECT_NE(slurp(scratch() / "ba.png"), slurp(scratch() / "bn.png"));
+  const amortile::RgbaImage with = amortile::read_image((scratch() / "ba.png").string()),
+                            without = amortile::read_image((scratch() / "bn.png").string());
+  EXPECT_GT(with.width, without.width);
+  EXPECT_GT(with.height, without.height);
+}
+
 TEST(CliBatch, JobsShareOneProcessAndMatchSingleRenders) {
   {
     std::ofstream f(scratch() / "jobs.json");
