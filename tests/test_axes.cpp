@@ -3,6 +3,8 @@
 // and the aggregate unchanged by the decorations (scatter, SPLOM, PCP, amortized frames, batch).
 #include <gtest/gtest.h>
 
+#include "tests/test_files.h"
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -43,20 +45,11 @@ std::vector<std::string> labels(const AxisTicks& a) {
 }
 
 fs::path scratch() {
-  static fs::path dir = [] {
-    fs::path d = fs::temp_directory_path() / ("amortile-axes-" + std::to_string(::getpid()));
-    fs::create_directories(d);
-    return d;
-  }();
+  static const fs::path dir = test_files::scratch_dir("amortile-axes-");
   return dir;
 }
 
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
+using test_files::slurp;
 
 // Renders a job in this process (the command line's own path) and returns nothing; files are in
 // scratch().
@@ -82,19 +75,28 @@ std::pair<int, int> find_inside(const RgbaImage& big, const RgbaImage& small) {
   return {-1, -1};
 }
 
+// A scatter of columns a and b of `t` at w x h, at rest.
+struct Scatter {
+  SceneBuilder sb;
+  Scene scene;
+  Scatter(const Table& t, int w, int h) : sb(t, spec(w, h)), scene(sb.build({})) {}
+  static PlotSpec spec(int w, int h) {
+    PlotSpec s;
+    s.columns = {"a", "b"};
+    s.width = w;
+    s.height = h;
+    return s;
+  }
+};
+
 }  // namespace
 
 TEST(AxesTicks, HandComputedScatterTicks) {
   // x: 0..100 on 800 columns: a tick every 80 px asks for a step of 10; y: -1..1 on 600 rows at
   // 48 px asks for 0.16 -> 0.2.
   const Table t = csv_table("a,b\n0,-1\n100,1\n");
-  PlotSpec spec;
-  spec.columns = {"a", "b"};
-  spec.width = 800;
-  spec.height = 600;
-  SceneBuilder sb(t, spec);
-  const Scene s = sb.build({});
-  const auto axes = scene_ticks(s, sb, t, 12, 80);
+  const Scatter sc(t, 800, 600);
+  const auto axes = scene_ticks(sc.scene, sc.sb, t, 12, 80);
   const AxisTicks& x = find_axis(axes, AxisTicks::Dir::X);
   EXPECT_EQ(x.step, 10);
   EXPECT_EQ(labels(x), (std::vector<std::string>{"0", "10", "20", "30", "40", "50", "60", "70", "80", "90", "100"}));
@@ -182,12 +184,8 @@ TEST(AxesTicks, CalendarTicksForTimeColumns) {
 TEST(AxesTicks, LabelsKeepTheirDigitsWithAnOffset) {
   // Values near 1e15 spread over 1: labels relative to the first tick, the offset said once.
   const Table t = csv_table("a,b\n1000000000000000,0\n1000000000000001,1\n");
-  PlotSpec spec;
-  spec.columns = {"a", "b"};
-  spec.width = 500;
-  spec.height = 100;
-  SceneBuilder sb(t, spec);
-  const AxisTicks x = find_axis(scene_ticks(sb.build({}), sb, t, 12, 80), AxisTicks::Dir::X);
+  const Scatter sc(t, 500, 100);
+  const AxisTicks x = find_axis(scene_ticks(sc.scene, sc.sb, t, 12, 80), AxisTicks::Dir::X);
   EXPECT_EQ(x.offset, "1e+15");
   EXPECT_EQ(labels(x), (std::vector<std::string>{"+0.0", "+0.2", "+0.4", "+0.6", "+0.8", "+1.0"}));
   for (std::size_t k = 0; k < x.ticks.size(); ++k) EXPECT_NEAR(x.ticks[k].pos, 100.0 * k, 1e-6);
@@ -306,14 +304,10 @@ TEST(AxesImage, LabelsAreDrawnWhereTheTicksAre) {
   // A white background: every tick label's box below the plot holds dark ink, and the gaps between
   // the labels hold none.
   const Table t = csv_table("a,b\n0,0\n100,10\n50,5\n");
-  PlotSpec spec;
-  spec.columns = {"a", "b"};
-  spec.width = 400;
-  spec.height = 200;
-  SceneBuilder sb(t, spec);
-  const Scene s = sb.build({});
+  const Scatter sc(t, 400, 200);
+  const Scene& s = sc.scene;
   const int font = axes_font_px(400, 200);
-  const auto axes = scene_ticks(s, sb, t, font);
+  const auto axes = scene_ticks(s, sc.sb, t, font);
   Decorations deco;
   deco.background = Rgba{255, 255, 255, 255};
   const RgbaImage plot = blank_image(400, 200, 255);

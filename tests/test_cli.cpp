@@ -1,6 +1,8 @@
 // The command-line program end to end: determinism across thread counts, work-group sizes and
 // OpenCL implementations (separate processes), every bad input, batch, help.
 #include <gtest/gtest.h>
+
+#include "tests/test_files.h"
 #include <sys/wait.h>
 #include <zlib.h>
 
@@ -30,20 +32,11 @@ struct CliRun {
 };
 
 fs::path scratch() {
-  static fs::path dir = [] {
-    fs::path d = fs::temp_directory_path() / ("amortile-cli-" + std::to_string(::getpid()));
-    fs::create_directories(d);
-    return d;
-  }();
+  static const fs::path dir = test_files::scratch_dir("amortile-cli-");
   return dir;
 }
 
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
+using test_files::slurp;
 
 // Runs the amortile binary with `env` prepended (VAR=value ...), in the scratch folder.
 CliRun run_cli_bin(const std::string& args, const std::string& env = "") {
