@@ -380,6 +380,25 @@ TEST(CliData, DatesInRangesAndMissingWords) {
   EXPECT_NE(notdate.err.find("--x-range '2024-02-30' is not a number"), std::string::npos) << notdate.err;
 }
 
+TEST(CliProgress, ProgressOnlyOnATerminal) {
+  // Under a pseudo-terminal (util-linux `script`) the load, upload and render show a line rewritten
+  // in place; with stderr a file (every other test) no progress is written at all.
+  if (std::system("command -v script > /dev/null 2>&1") != 0) GTEST_SKIP() << "no `script` to make a terminal";
+  const std::string render = std::string("'") + AMORTILE_BIN + "' render --data " + kData +
+                             "flights-100k.csv --plot pcp --columns day,hour --size 120x60 --out tty.png";
+  const std::string cmd = "cd '" + scratch().string() + "' && POCL_CACHE_DIR='" AMORTILE_BUILD_DIR "/pocl-cache' script -qec \"" +
+                          render + "\" tty.log > /dev/null 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  const std::string tty = slurp(scratch() / "tty.log");
+  EXPECT_NE(tty.find("\rloading "), std::string::npos) << tty;
+  EXPECT_NE(tty.find("\rrendering "), std::string::npos) << tty;
+  EXPECT_NE(tty.find("rows read"), std::string::npos) << tty;   // the summary after it
+  CliRun plain = run_cli_bin("render --data " + kData + "flights-100k.csv --plot pcp --columns day,hour --size 120x60 --out tty.png");
+  EXPECT_EQ(plain.code, 0);
+  EXPECT_EQ(plain.err.find('\r'), std::string::npos) << plain.err;
+  EXPECT_NE(plain.err.find("rows read"), std::string::npos);
+}
+
 TEST(CliBatch, AxesInABatchJobAreTheSingleRendersAxes) {
   {
     std::ofstream f(scratch() / "axes-jobs.json");
