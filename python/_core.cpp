@@ -185,6 +185,7 @@ void snap_float64(PythonJob& pj, const PreparedJob& p) {
   for (const AxisMap* m : maps) {
     auto d = pj.doubles.find((std::size_t)m->column);
     if (d == pj.doubles.end() || uses[m->column] != 1) continue;
+    if (pj.table->columns[(std::size_t)m->column].exact) continue;   // its offsets are its values already
     for (std::size_t k = 0; k < spec.columns.size(); ++k)
       if (pj.table->column_index(spec.columns[k]) == (std::size_t)m->column) {
         const auto [lo, hi] = p.scenes->ranges()[k];
