@@ -4,11 +4,13 @@
 
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <random>
 #include <set>
+#include <thread>
 #include <tuple>
 
 #include "amort/amortizer.h"
@@ -849,7 +851,14 @@ TEST(Soak, TenThousandFramesKeepMemoryAndBuffersFlat) {
       a.render(cam, level, mode);
       if (f % 100 == 99) {
         rt().queue().finish();
-        const long live = rt().live_buffers();
+        long live = rt().live_buffers();
+        // OpenCL frees a released buffer when its implementation gets to it (PoCL: on another thread,
+        // later under AddressSanitizer): a buffer released but not yet freed is not a leak, so let
+        // the frees land (at most a second) before counting against the warm-up's.
+        for (int i = 0; i < 100 && f >= warm && live > warm_buffers; ++i) {
+          std::this_thread::sleep_for(std::chrono::milliseconds(10));
+          live = rt().live_buffers();
+        }
         const std::size_t rss = resident_bytes();
         if (f < warm) {
           warm_buffers = std::max(warm_buffers, live);
