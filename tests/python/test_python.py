@@ -100,6 +100,17 @@ def test_points_equal_datashader(dtype):
         assert ours.attrs["x_range"] == pytest.approx(theirs.attrs["x_range"])
         assert ours.attrs["y_range"] == pytest.approx(theirs.attrs["y_range"])
     assert int(ours.values.sum()) == 0
+    if dtype == np.float64:
+        # Values a double's ulp either side of cell edges, which their float32 offsets cannot tell
+        # apart: each must still land in its own cell.
+        lo, hi, n = 0.1, 1.1, 97
+        edges = lo + np.arange(1, n) * ((hi - lo) / n)
+        x = np.concatenate([np.nextafter(edges, -np.inf), edges, np.nextafter(edges, np.inf), [lo, hi]])
+        edge_df = pd.DataFrame({"x": x, "y": np.full(x.size, 0.5)})
+        ours = amortile.Canvas(plot_width=n, plot_height=3, x_range=(lo, hi), y_range=(0, 1)).points(edge_df, "x", "y")
+        theirs = ds.Canvas(plot_width=n, plot_height=3, x_range=(lo, hi), y_range=(0, 1)).points(edge_df, "x", "y",
+                                                                                                agg=ds.count())
+        np.testing.assert_array_equal(ours.values, theirs.values)
 
 
 @needs_ds
