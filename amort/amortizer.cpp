@@ -1,5 +1,7 @@
 #include "amort/amortizer.h"
 
+#include "host/error.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -14,20 +16,40 @@ static double ms_since(Clock::time_point t) {
 
 Amortizer::Amortizer(Runtime& rt, RasterPass& raster, const DeviceTable& table, const SceneBuilder& scenes,
                      PhaseAnchor anchor, bool bucket_points)
-    : rt_(rt), raster_(raster), table_(table), scenes_(scenes), reconstruct_(rt), anchor_(anchor),
+    : rt_(rt), raster_(raster), table_(&table), scenes_(&scenes), reconstruct_(rt), anchor_(anchor),
       width_(scenes.spec().width), height_(scenes.spec().height), bucket_points_(bucket_points), buckets_(rt), segments_(rt) {
   const std::size_t n = (std::size_t)width_ * height_;
   try {
     for (int k = 0; k < 2; ++k) {
       acc_[k] = rt.buffer(CL_MEM_READ_WRITE, n * sizeof(std::uint64_t));
       pos_[k] = rt.buffer(CL_MEM_READ_WRITE, n * sizeof(WorldPos));
+      scl_[k] = rt.buffer(CL_MEM_READ_WRITE, n * sizeof(float));
     }
+    tiles_w_ = (width_ + AT_CHANGE_TILE - 1) / AT_CHANGE_TILE;
+    tiles_h_ = (height_ + AT_CHANGE_TILE - 1) / AT_CHANGE_TILE;
+    const std::vector<cl_int> zeros((std::size_t)tiles_w_ * tiles_h_ + 1, 0);
+    flags_ = rt.buffer(CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, zeros.size() * sizeof(cl_int),
+                       const_cast<cl_int*>(zeros.data()));
+    const std::vector<cl_int> no_stamps(n, 0);
+    stamps_ = rt.buffer(CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, n * sizeof(cl_int), const_cast<cl_int*>(no_stamps.data()));
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "allocating the amortization buffers");
   }
 }
 
 void Amortizer::refresh() { history_ = false; }
+
+void Amortizer::set_scene(const DeviceTable& table, const SceneBuilder& scenes) {
+  if (scenes.spec().width != width_ || scenes.spec().height != height_)
+    throw InputError("set_scene: the new scene is " + std::to_string(scenes.spec().width) + "x" +
+                     std::to_string(scenes.spec().height) + ", the amortizer's " + std::to_string(width_) + "x" +
+                     std::to_string(height_));
+  table_ = &table;
+  scenes_ = &scenes;
+  have_scene_ = false;
+  buckets_.invalidate();
+  segments_.invalidate();
+}
 
 static int floor_mod(long long v, int m) {
   long long r = v % m;
@@ -54,7 +76,7 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   }
   const Lattice lat = frame_lattice(width_, height_, shape, sx, sy);
   if (!have_scene_ || !(scene_camera_ == camera)) {
-    scene_ = scenes_.build(camera);
+    scene_ = scenes_->build(camera);
     scene_camera_ = camera;
     have_scene_ = true;
   }
@@ -67,7 +89,7 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   if (bucket_points_ && shape.ax * shape.ay > 1 && scene_.primitive == Scene::Primitive::Points && scene_.size == 1.0f) {
     bucketed = buckets_.serves(camera, shape);
     if (!bucketed && settled) {
-      bucketed = buckets_.build(table_, scene_, camera, shape);
+      bucketed = buckets_.build(*table_, scene_, camera, shape);
       ++sorts_;
     }
   }
@@ -76,13 +98,13 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   if (bucket_points_ && scene_.primitive == Scene::Primitive::Lines && scene_.size == 0.0f) {
     segs = segments_.serves(camera);
     if (!segs && settled) {
-      segs = segments_.build(table_, scene_, camera);
+      segs = segments_.build(*table_, scene_, camera);
       ++sorts_;
     }
   }
   const cl::Buffer& u = bucketed ? buckets_.render(raster_, camera, lat)
                         : segs   ? segments_.render(raster_, scene_, camera, lat)
-                                 : raster_.render_device(table_, scene_, lat);
+                                 : raster_.render_device(*table_, scene_, lat);
   rt_.queue().finish();
   const double render_ms = ms_since(t0);
 
@@ -102,17 +124,52 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   p.history = history_ ? 1 : 0;
   p.ring_x = ring_x_;
   p.ring_y = ring_y_;
+  p.rule = (int)rule_;
+  p.scale_tol = scale_tol_;
+  p.fill = bilinear_fill_ ? 1 : 0;
+  p.clamp = clamp_ ? 1 : 0;
+  p.tiles_w = tiles_w_;
+  p.tiles_h = tiles_h_;
+  const int stamp = (int)(frame_ % 0x7ffffffe) + 1;
+  const bool robust = rule_ == ReconRule::Robust;
+  p.detect = robust && detect_ && history_ ? 1 : 0;
+  p.stamp = stamp;
+  p.episode = episode_;
+  bool changed = false;
   const double pdx = camera.off_x - prev_camera_.off_x, pdy = camera.off_y - prev_camera_.off_y;
   const bool whole = history_ && camera.zoom == prev_camera_.zoom && pdx == std::floor(pdx) && pdy == std::floor(pdy) &&
                      std::abs(pdx) < width_ && std::abs(pdy) < height_;
   if (!whole) {
     run_offsets_.clear();
     run_length_ = 0;
+    episode_ = 0;   // the ping-pong kernel writes no stamps (and B unrotated): a later change starts anew
   }
   run_offsets_.emplace_back(camera.off_x, camera.off_y);
   ++run_length_;
   const std::size_t cycle = (std::size_t)shape.ax * shape.ay;
   while (run_offsets_.size() > cycle) run_offsets_.pop_front();
+  if (whole && p.detect) {
+    // Samples that differ from the pixels' own earlier ones: the scene changed there. This frame
+    // drops the history around them, and every pixel is drawn for a cycle (a pixel holding its own,
+    // now stale, sample is not one the lattice-only kernel fixes).
+    ReconParams d = p;
+    d.ring_x = floor_mod((long long)ring_x_ + (long long)pdx, width_);
+    d.ring_y = floor_mod((long long)ring_y_ + (long long)pdy, height_);
+    d.shift_x = (int)pdx;
+    d.shift_y = (int)pdy;
+    if (reconstruct_.detect(u, acc_[cur_], pos_[cur_], scl_[cur_], flags_, d)) {
+      // Pixels written since the change was first found (within the cycle after it) show the scene
+      // as it is: a drop keeps them, so that the view is exact a cycle after the last change.
+      if (episode_ == 0 || frame_ - last_change_ >= (long)cycle) episode_ = stamp;
+      last_change_ = frame_;
+      p.drop_stamp = stamp;
+      p.episode = episode_;
+      changed = true;
+      ++changes_;
+      run_offsets_.assign(1, {camera.off_x, camera.off_y});
+      run_length_ = 1;
+    }
+  }
   if (whole) {
     // M_t is a translation by whole pixels: move the ring and update in place, writing only what changes.
     const int dx = (int)pdx, dy = (int)pdy;
@@ -140,18 +197,21 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
                            L + R < width_ && T + B < height_;
     if (converged) {
       const int mid = width_ - L - R;
-      reconstruct_.run_still(u, acc_[cur_], pos_[cur_], p, 0, 0, L, height_);
-      reconstruct_.run_still(u, acc_[cur_], pos_[cur_], p, width_ - R, 0, R, height_);
-      reconstruct_.run_still(u, acc_[cur_], pos_[cur_], p, L, 0, mid, T);
-      reconstruct_.run_still(u, acc_[cur_], pos_[cur_], p, L, height_ - B, mid, B);
-      reconstruct_.run_converged(u, acc_[cur_], pos_[cur_], p);
+      auto still = [&](int x0, int y0, int w, int h) {
+        reconstruct_.run_still(u, acc_[cur_], pos_[cur_], scl_[cur_], flags_, stamps_, p, x0, y0, w, h);
+      };
+      still(0, 0, L, height_);
+      still(width_ - R, 0, R, height_);
+      still(L, 0, mid, T);
+      still(L, height_ - B, mid, B);
+      reconstruct_.run_converged(u, acc_[cur_], pos_[cur_], scl_[cur_], p);
     } else {
-      reconstruct_.run_still(u, acc_[cur_], pos_[cur_], p);
+      reconstruct_.run_still(u, acc_[cur_], pos_[cur_], scl_[cur_], flags_, stamps_, p);
     }
     rt_.queue().finish();
   } else {
     const int next = 1 - cur_;
-    reconstruct_.run(u, acc_[cur_], pos_[cur_], p, acc_[next], pos_[next]);
+    reconstruct_.run(u, acc_[cur_], pos_[cur_], scl_[cur_], p, acc_[next], pos_[next], scl_[next]);
     rt_.queue().finish();
     cur_ = next;
     ring_x_ = ring_y_ = 0;   // B is written unrotated
@@ -168,6 +228,7 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   info.render_ms = render_ms;
   info.reconstruct_ms = ms_since(t1);
   info.total_ms = ms_since(t0);
+  info.change_detected = changed;
   return info;
 }
 

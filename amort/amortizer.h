@@ -27,6 +27,9 @@ struct FrameInfo {
   Mode mode = Mode::Isotropic;
   int phase_x = 0, phase_y = 0;
   double render_ms = 0, reconstruct_ms = 0, total_ms = 0;
+  // Robust rule: this frame's samples differed from the history at the same place (a scene change
+  // the caller did not announce); the changed regions' history is dropped on the next frame.
+  bool change_detected = false;
 };
 
 class Amortizer {
@@ -47,6 +50,29 @@ class Amortizer {
   std::vector<float> coverage();
   // Drops the history: the next frame is a first frame.
   void refresh();
+  // The reconstruction rule (default robust) and, for robust, how far (relative) a history sample's
+  // scale may be from the current one and still count as taken at it (default kScaleTolerance: any
+  // change of scale counts), and whether still frames look for samples that changed (default on).
+  // (bench_cases, flights-100k 240x136 a = 4, history at another scale clamped: tolerance 0 and 0.02
+  // gave the best SSIM on every zoom case, 0.05 and 0.15 lost scatter frames below bilinear.)
+  static constexpr float kScaleTolerance = 0.0f;
+  void set_rule(ReconRule rule) { rule_ = rule; }
+  ReconRule rule() const { return rule_; }
+  void set_scale_tolerance(float tol) { scale_tol_ = tol; }
+  void set_change_detection(bool on) { detect_ = on; }
+  // Robust: fill pixels without usable history with the bilinear interpolation of the lattice
+  // instead of the nearest sample. Off by default: measured worse (bench_cases --fill bilinear:
+  // density interpolated between point samples loses to the nearest sample after eq_hist).
+  void set_bilinear_fill(bool on) { bilinear_fill_ = on; }
+  // Robust: history taken at another scale kept, clamped to the range of the current lattice samples
+  // around it (on), or dropped for the current frame's nearest sample (off).
+  void set_scale_clamp(bool on) { clamp_ = on; }
+  // A new table or scene of the same size (rows filtered or appended, another point size): the
+  // history is kept (the robust rule's change detection clears what changed under a still camera;
+  // call refresh() as well to drop it all). Both must outlive the amortizer or the next set_scene.
+  void set_scene(const DeviceTable& table, const SceneBuilder& scenes);
+  // Frames whose samples changed under a still camera, so far.
+  long changes_detected() const { return changes_; }
 
   int width() const { return width_; }
   int height() const { return height_; }
@@ -61,12 +87,23 @@ class Amortizer {
  private:
   Runtime& rt_;
   RasterPass& raster_;
-  const DeviceTable& table_;
-  const SceneBuilder& scenes_;
+  const DeviceTable* table_;
+  const SceneBuilder* scenes_;
   ReconstructPass reconstruct_;
   PhaseAnchor anchor_;
   int width_, height_;
-  cl::Buffer acc_[2], pos_[2];   // ping-pong: [cur_] is the last output
+  cl::Buffer acc_[2], pos_[2], scl_[2];   // ping-pong: [cur_] is the last output
+  cl::Buffer flags_;                      // change tiles + 1 summary slot (ReconParams.detect)
+  cl::Buffer stamps_;                     // per ring cell, the frame stamp that last wrote it
+  int episode_ = 0;                       // the stamp of the frame that first found the current change (0: none)
+  long last_change_ = 0;                  // the frame that last found one
+  int tiles_w_ = 0, tiles_h_ = 0;
+  ReconRule rule_ = ReconRule::Robust;
+  float scale_tol_ = kScaleTolerance;
+  bool detect_ = true;
+  bool bilinear_fill_ = false;
+  bool clamp_ = true;
+  long changes_ = 0;
   int cur_ = 0;
   bool history_ = false;
   Camera prev_camera_;

@@ -27,10 +27,11 @@ std::vector<CameraStep> parse_camera_path(const std::string& text, const std::st
     const std::string where = "camera path '" + source + "', step " + std::to_string(i);
     if (!s.is_object()) throw InputError(where + " is not an object");
     for (auto it = s.begin(); it != s.end(); ++it)
-      if (it.key() != "frames" && it.key() != "pan_px" && it.key() != "zoom" && it.key() != "about_px")
+      if (it.key() != "frames" && it.key() != "pan_px" && it.key() != "zoom" && it.key() != "about_px" &&
+          it.key() != "refresh")
         throw InputError(where + ": unknown field \"" + it.key() + "\"" +
-                         did_you_mean(it.key(), {"frames", "pan_px", "zoom", "about_px"}) +
-                         "; use frames, pan_px, zoom, about_px");
+                         did_you_mean(it.key(), {"frames", "pan_px", "zoom", "about_px", "refresh"}) +
+                         "; use frames, pan_px, zoom, about_px, refresh");
     CameraStep c;
     c.about_x = width / 2.0;
     c.about_y = height / 2.0;
@@ -54,6 +55,10 @@ std::vector<CameraStep> parse_camera_path(const std::string& text, const std::st
       c.zoom = s["zoom"].get<double>();
       if (!std::isfinite(c.zoom) || c.zoom < 0.1 || c.zoom > 10)
         throw InputError(where + ": \"zoom\" " + s["zoom"].dump() + " must be a factor per frame in 0.1..10");
+    }
+    if (s.contains("refresh")) {
+      if (!s["refresh"].is_boolean()) throw InputError(where + ": \"refresh\" must be true or false");
+      c.refresh = s["refresh"].get<bool>();
     }
     total += c.frames;
     if (total > kMaxFrames)
@@ -86,6 +91,13 @@ std::vector<Camera> camera_frames(const std::vector<CameraStep>& steps) {
       if (s.zoom != 1.0) c.zoom_about(s.zoom, s.about_x, s.about_y);
       out.push_back(c);
     }
+  return out;
+}
+
+std::vector<bool> refresh_frames(const std::vector<CameraStep>& steps) {
+  std::vector<bool> out;
+  for (const auto& s : steps)
+    for (long f = 0; f < s.frames; ++f) out.push_back(s.refresh && f == 0);
   return out;
 }
 

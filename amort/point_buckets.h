@@ -23,6 +23,9 @@ class PointBuckets {
   // Draws the class that frame lattice `lat` samples, for `camera`, through `raster`.
   const cl::Buffer& render(RasterPass& raster, const Camera& camera, const Lattice& lat);
 
+  // Forget the buckets (the table or scene changed): the next build sorts again.
+  void invalidate() { valid_ = false; }
+
   std::size_t entries() const { return offsets_.empty() ? 0 : offsets_.back(); }
 
  private:

@@ -3,16 +3,31 @@
 #include <cmath>
 #include <limits>
 
+#include "host/error.h"
+
 namespace amortile {
 
+const char* rule_name(ReconRule r) { return r == ReconRule::Paper ? "paper" : "robust"; }
+
+ReconRule parse_rule(const std::string& name) {
+  if (name == "paper") return ReconRule::Paper;
+  if (name == "robust") return ReconRule::Robust;
+  throw InputError("--reconstruct '" + name + "': use robust (the default) or paper");
+}
+
 void reconstruct_cpu(const std::vector<std::uint64_t>& u, const std::vector<std::uint64_t>& a,
-                     const std::vector<WorldPos>& ap, const ReconParams& p, std::vector<std::uint64_t>& b,
-                     std::vector<WorldPos>& bp) {
+                     const std::vector<WorldPos>& ap, const std::vector<float>& as, const ReconParams& p,
+                     std::vector<std::uint64_t>& b, std::vector<WorldPos>& bp, std::vector<float>& bs) {
   const Lattice& l = p.lat;
   const int W = l.native_w, H = l.native_h;
   const float inf = std::numeric_limits<float>::infinity();
   b.assign((std::size_t)W * H, 0);
   bp.assign((std::size_t)W * H, WorldPos{inf, inf});
+  bs.assign((std::size_t)W * H, 0.0f);
+  auto scale_ok = [&](float s) {
+    const float d = s - p.world_sx;
+    return (d < 0.0f ? -d : d) <= p.scale_tol * p.world_sx;
+  };
   auto world = [&](int x, int y) {
     return WorldPos{((float)x + 0.5f) * p.world_sx + p.world_ox, ((float)y + 0.5f) * p.world_sy + p.world_oy};
   };
@@ -28,6 +43,7 @@ void reconstruct_cpu(const std::vector<std::uint64_t>& u, const std::vector<std:
       if (have_c && cx == x && cy == y) {
         b[i] = uc;
         bp[i] = w;
+        bs[i] = p.world_sx;
         continue;
       }
       WorldPos wc = have_c ? world(cx, cy) : WorldPos{inf, inf};
@@ -38,6 +54,7 @@ void reconstruct_cpu(const std::vector<std::uint64_t>& u, const std::vector<std:
       }
       float dh = inf;
       long h = -1;
+      bool off_scale = false;
       if (p.history) {
         float qx = ((float)x + 0.5f) * p.prev_sx + p.prev_ox;
         float qy = ((float)y + 0.5f) * p.prev_sy + p.prev_oy;
@@ -46,14 +63,18 @@ void reconstruct_cpu(const std::vector<std::uint64_t>& u, const std::vector<std:
           float ex = ap[h].x - w.x, ey = ap[h].y - w.y;
           dh = ex * ex + ey * ey;
           if (!(dh < inf)) dh = inf;
+          off_scale = p.rule && !scale_ok(as[h]);
+          if (off_scale && !p.clamp) dh = inf;
         }
       }
       if (dc <= dh) {
-        b[i] = uc;
+        b[i] = p.rule && p.fill && !(dh < inf) ? at_bilinear(l, u.data(), x, y) : uc;
         bp[i] = wc;
+        bs[i] = p.world_sx;
       } else {
-        b[i] = a[h];
+        b[i] = off_scale ? at_lattice_clamp(l, u.data(), x, y, a[h]) : a[h];
         bp[i] = ap[h];
+        bs[i] = as[h];
       }
     }
   }
@@ -61,7 +82,8 @@ void reconstruct_cpu(const std::vector<std::uint64_t>& u, const std::vector<std:
 
 ReconstructPass::ReconstructPass(Runtime& rt)
     : rt_(rt), kernel_(rt.kernel("reconstruct.cl", "reconstruct")), still_(rt.kernel("reconstruct.cl", "reconstruct_still")),
-      converged_(rt.kernel("reconstruct.cl", "reconstruct_converged")) {
+      converged_(rt.kernel("reconstruct.cl", "reconstruct_converged")),
+      detect_(rt.kernel("reconstruct.cl", "reconstruct_detect")) {
   params_ = rt.buffer(CL_MEM_READ_ONLY, sizeof(ReconParams));
 }
 
@@ -92,7 +114,8 @@ void ReconstructPass::prepare(const ReconParams& p) {
 }
 
 void ReconstructPass::launch(cl::Kernel& k, const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap,
-                             const ReconParams& p, const cl::Buffer* b, const cl::Buffer* bp, int x0, int y0, int w,
+                             const cl::Buffer& as, const ReconParams& p, const cl::Buffer* b, const cl::Buffer* bp,
+                             const cl::Buffer* bs, const cl::Buffer* flags, const cl::Buffer* stamps, int x0, int y0, int w,
                              int h) {
   if (w < 0) {
     x0 = y0 = 0;
@@ -104,32 +127,38 @@ void ReconstructPass::launch(cl::Kernel& k, const cl::Buffer& u, const cl::Buffe
   q.x_end = x0 + w;
   try {
     prepare(q);
-    // Both kernels take (u, a, ap, params, near_x, near_y) first; the ping-pong one also (b, bp).
+    // Both kernels take (u, a, ap, as, params, near_x, near_y) first; then the ping-pong one
+    // (b, bp, bs), the in-place one the change flags.
     k.setArg(0, u);
     k.setArg(1, a);
     k.setArg(2, ap);
-    k.setArg(3, params_);
-    k.setArg(4, near_x_);
-    k.setArg(5, near_y_);
-    if (b) k.setArg(6, *b);
-    if (bp) k.setArg(7, *bp);
+    k.setArg(3, as);
+    k.setArg(4, params_);
+    k.setArg(5, near_x_);
+    k.setArg(6, near_y_);
+    if (b) k.setArg(7, *b);
+    if (bp) k.setArg(8, *bp);
+    if (bs) k.setArg(9, *bs);
+    if (flags) k.setArg(7, *flags);
+    if (stamps) k.setArg(8, *stamps);
     rt_.queue().enqueueNDRangeKernel(k, cl::NDRange(x0, y0), cl::NDRange(round_up(w, 64), h), cl::NDRange(64, 1));
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "reconstructing a frame on " + rt_.device_label());
   }
 }
 
-void ReconstructPass::run(const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap, const ReconParams& p,
-                          cl::Buffer& b, cl::Buffer& bp) {
-  launch(kernel_, u, a, ap, p, &b, &bp);
+void ReconstructPass::run(const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap, const cl::Buffer& as,
+                          const ReconParams& p, cl::Buffer& b, cl::Buffer& bp, cl::Buffer& bs) {
+  launch(kernel_, u, a, ap, as, p, &b, &bp, &bs, nullptr, nullptr);
 }
 
-void ReconstructPass::run_still(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, const ReconParams& p, int x0,
-                                int y0, int w, int h) {
-  launch(still_, u, a, ap, p, nullptr, nullptr, x0, y0, w, h);
+void ReconstructPass::run_still(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, cl::Buffer& as, cl::Buffer& flags,
+                                cl::Buffer& stamps, const ReconParams& p, int x0, int y0, int w, int h) {
+  launch(still_, u, a, ap, as, p, nullptr, nullptr, nullptr, &flags, &stamps, x0, y0, w, h);
 }
 
-void ReconstructPass::run_converged(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, const ReconParams& p) {
+void ReconstructPass::run_converged(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, cl::Buffer& as,
+                                    const ReconParams& p) {
   try {
     ReconParams q = p;
     q.x_end = p.lat.native_w;
@@ -137,12 +166,36 @@ void ReconstructPass::run_converged(const cl::Buffer& u, cl::Buffer& a, cl::Buff
     converged_.setArg(0, u);
     converged_.setArg(1, a);
     converged_.setArg(2, ap);
-    converged_.setArg(3, params_);
+    converged_.setArg(3, as);
+    converged_.setArg(4, params_);
     rt_.queue().enqueueNDRangeKernel(converged_, cl::NullRange, cl::NDRange(round_up(p.lat.low_w, 64), p.lat.low_h),
                                      cl::NDRange(64, 1));
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "reconstructing a frame on " + rt_.device_label());
   }
+}
+
+bool ReconstructPass::detect(const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap, const cl::Buffer& as,
+                             cl::Buffer& flags, const ReconParams& p) {
+  cl_int last = 0;
+  try {
+    ReconParams q = p;
+    q.x_end = p.lat.native_w;
+    prepare(q);
+    detect_.setArg(0, u);
+    detect_.setArg(1, a);
+    detect_.setArg(2, ap);
+    detect_.setArg(3, as);
+    detect_.setArg(4, params_);
+    detect_.setArg(5, flags);
+    rt_.queue().enqueueNDRangeKernel(detect_, cl::NullRange, cl::NDRange(round_up(p.lat.low_w, 64), p.lat.low_h),
+                                     cl::NDRange(64, 1));
+    rt_.queue().enqueueReadBuffer(flags, CL_TRUE, (std::size_t)p.tiles_w * p.tiles_h * sizeof(cl_int), sizeof last,
+                                  &last);
+  } catch (const cl::Error& e) {
+    rethrow_cl_error(e, "looking for scene changes on " + rt_.device_label());
+  }
+  return last == p.stamp;
 }
 
 }  // namespace amortile

@@ -25,6 +25,9 @@ class SegmentBuckets {
   // Draws them onto `lat` for `camera`, whose scene is `scene`, through `raster`.
   const cl::Buffer& render(RasterPass& raster, const Scene& scene, const Camera& camera, const Lattice& lat);
 
+  // Forget the buckets (the table or scene changed): the next build sorts again.
+  void invalidate() { valid_ = false; }
+
   std::size_t segments() const { return total_; }
   std::size_t buckets() const { return ngroups_; }
 

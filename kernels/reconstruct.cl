@@ -4,7 +4,11 @@
 // space: the nearest current sample (separable per-axis search) or its reprojected history sample;
 // ties go to the new sample, and invalid history (first frame, reprojected outside the image,
 // never written) is infinitely far. Values are copied, never blended: a static view converges to the
-// native render bit for bit. Host prepends shared_types.h.
+// native render bit for bit. The robust rule (ReconParams.rule = 1) decides the same way, but
+// history taken at another scale or in a changed region is invalid, and a pixel without usable
+// history takes the bilinear interpolation of its lattice samples instead of the nearest one.
+// Every pixel also keeps the scale it was sampled at (sc: world units per pixel). Host prepends
+// shared_types.h.
 
 // near_x[x] = (the nearest lattice column to x, its lattice index), near_y likewise for rows: the
 // separable search, tabulated on the host by at_nearest_sample (-1: none).
@@ -56,6 +60,41 @@ static inline int at_ring_cell(const ReconParams p, int x, int y) {
   return cy * p.lat.native_w + cx;
 }
 
+// Robust rule: a history sample taken at another scale (zoom) is invalid.
+static inline int at_scale_ok(const ReconParams p, float s) {
+  const float d = s - p.world_sx;
+  return (d < 0.0f ? -d : d) <= p.scale_tol * p.world_sx;
+}
+
+// Robust rule, in-place kernel: the pixel's change tile or one of its neighbours was marked with
+// drop_stamp (a sample there changed while the camera stood still): its history is invalid.
+static inline int at_dropped(const ReconParams p, __global const int* flags, int x, int y) {
+  if (p.drop_stamp <= 0) return 0;
+  const int tx = x / AT_CHANGE_TILE, ty = y / AT_CHANGE_TILE;
+  for (int j = ty - 1; j <= ty + 1; ++j)
+    for (int i = tx - 1; i <= tx + 1; ++i)
+      if (i >= 0 && j >= 0 && i < p.tiles_w && j < p.tiles_h && flags[j * p.tiles_w + i] == p.drop_stamp) return 1;
+  return 0;
+}
+
+// A sample that lands on a pixel holding its own earlier sample (same world position and scale)
+// with another value: the scene changed there. Marks its tile and the grid's summary slot.
+static inline void at_detect(const ReconParams p, __global int* flags, int x, int y, ulong old_v, float2 old_w,
+                             float old_s, ulong v, float2 w) {
+  if (p.detect && old_w.x == w.x && old_w.y == w.y && old_s == p.world_sx && old_v != v) {
+    flags[(y / AT_CHANGE_TILE) * p.tiles_w + x / AT_CHANGE_TILE] = p.stamp;
+    atomic_max(&flags[p.tiles_w * p.tiles_h], p.stamp);
+  }
+}
+
+// The value a pixel takes from the current frame when it is not a sample: the nearest sample's, or
+// (robust) where it has no usable history at all (dh infinite) the bilinear interpolation of the
+// lattice instead of a block.
+static inline ulong at_current_value(const ReconParams p, __global const ulong* u, const AtCurrent c, int x, int y,
+                                     float dh) {
+  return p.rule && p.fill && !(dh < INFINITY) ? at_bilinear(p.lat, u, x, y) : c.uc;
+}
+
 // Both kernels' start: this work-item's native pixel (x, y), index i, and its current sample c.
 #define AT_RECON_PIXEL(p, W, H, x, y, i, c)                                  \
   const ReconParams p = params[0];                                           \
@@ -66,30 +105,35 @@ static inline int at_ring_cell(const ReconParams p, int x, int y) {
   const AtCurrent c = at_current(p, u, near_x, near_y, x, y);
 
 __kernel void reconstruct(__global const ulong* u, __global const ulong* a, __global const float2* ap,
-                          __global const ReconParams* params, __global const int2* near_x,
-                          __global const int2* near_y, __global ulong* b, __global float2* bp) {
+                          __global const float* as, __global const ReconParams* params, __global const int2* near_x,
+                          __global const int2* near_y, __global ulong* b, __global float2* bp, __global float* bs) {
   AT_RECON_PIXEL(p, W, H, x, y, i, c)
   if (c.is_sample) {
     b[i] = c.uc;
     bp[i] = c.w;
+    bs[i] = p.world_sx;
     return;
   }
   float dh = INFINITY;
-  int h = -1;
+  int h = -1, off_scale = 0;
   if (p.history) {
     const float qx = ((float)x + 0.5f) * p.prev_sx + p.prev_ox;
     const float qy = ((float)y + 0.5f) * p.prev_sy + p.prev_oy;
     if (qx >= 0.0f && qy >= 0.0f && qx < (float)W && qy < (float)H) {
       h = at_ring_cell(p, (int)qx, (int)qy);
       dh = at_history_distance(ap[h], c.w);
+      off_scale = p.rule && !at_scale_ok(p, as[h]);
+      if (off_scale && !p.clamp) dh = INFINITY;
     }
   }
   if (c.dc <= dh) {
-    b[i] = c.uc;
+    b[i] = at_current_value(p, u, c, x, y, dh);
     bp[i] = c.wc;
+    bs[i] = p.world_sx;
   } else {
-    b[i] = a[h];
+    b[i] = off_scale ? at_lattice_clamp(p.lat, u, x, y, a[h]) : a[h];
     bp[i] = ap[h];
+    bs[i] = as[h];
   }
 }
 
@@ -101,21 +145,32 @@ __kernel void reconstruct(__global const ulong* u, __global const ulong* a, __gl
 // keeps its history; with none, it already holds 0 at infinity.) Launched over the whole image or
 // over rectangles of it (global offsets).
 __kernel void reconstruct_still(__global const ulong* u, __global ulong* acc, __global float2* pos,
-                                __global const ReconParams* params, __global const int2* near_x,
-                                __global const int2* near_y) {
+                                __global float* sc, __global const ReconParams* params, __global const int2* near_x,
+                                __global const int2* near_y, __global int* flags, __global int* st) {
   const ReconParams p0 = params[0];
   if ((int)get_global_id(0) >= p0.x_end) return;   // the rectangle's padding to whole work-groups
   AT_RECON_PIXEL(p, W, H, x, y, i, c)
   (void)i;
   const int cell = at_ring_cell(p, x, y);
   const int px = x - p.shift_x, py = y - p.shift_y;
-  const int valid = p.history && px >= 0 && py >= 0 && px < W && py < H;
+  int valid = p.history && px >= 0 && py >= 0 && px < W && py < H;
   if (c.is_sample) {
     acc[cell] = c.uc;
     pos[cell] = c.w;
-  } else if (!valid || (c.dc < INFINITY && c.dc <= at_history_distance(pos[cell], c.w))) {
-    acc[cell] = c.uc;
+    sc[cell] = p.world_sx;
+    st[cell] = p.stamp;
+    return;
+  }
+  const int off_scale = valid && p.rule && !at_scale_ok(p, sc[cell]);
+  if (valid && p.rule && ((off_scale && !p.clamp) || (at_dropped(p, flags, x, y) && st[cell] < p.episode))) valid = 0;
+  const float dh = valid ? at_history_distance(pos[cell], c.w) : INFINITY;
+  if (!valid || (c.dc < INFINITY && c.dc <= dh)) {
+    acc[cell] = at_current_value(p, u, c, x, y, dh);
     pos[cell] = c.wc;
+    sc[cell] = p.world_sx;
+    st[cell] = p.stamp;
+  } else if (off_scale) {
+    acc[cell] = at_lattice_clamp(p.lat, u, x, y, acc[cell]);
   }
 }
 
@@ -125,7 +180,7 @@ __kernel void reconstruct_still(__global const ulong* u, __global ulong* acc, __
 // pixels are written: one work-item per sample instead of one per native pixel. Equal to
 // reconstruct_still in that state (tested).
 __kernel void reconstruct_converged(__global const ulong* u, __global ulong* acc, __global float2* pos,
-                                    __global const ReconParams* params) {
+                                    __global float* sc, __global const ReconParams* params) {
   const ReconParams p = params[0];
   const int s = (int)get_global_id(0), t = (int)get_global_id(1);
   if (s >= p.lat.low_w || t >= p.lat.low_h) return;
@@ -134,4 +189,21 @@ __kernel void reconstruct_converged(__global const ulong* u, __global ulong* acc
   const int cell = at_ring_cell(p, x, y);
   acc[cell] = u[t * p.lat.low_w + s];
   pos[cell] = at_world(p, x, y);
+  sc[cell] = p.world_sx;
+}
+
+// Change detection alone, before a frame's reconstruction (robust rule): every lattice sample that
+// lands on a pixel holding its own earlier sample with another value marks its tile (at_detect),
+// so that the same frame's reconstruction can drop the history around it. Writes flags only.
+__kernel void reconstruct_detect(__global const ulong* u, __global const ulong* acc, __global const float2* pos,
+                                 __global const float* sc, __global const ReconParams* params, __global int* flags) {
+  const ReconParams p = params[0];
+  const int s = (int)get_global_id(0), t = (int)get_global_id(1);
+  if (s >= p.lat.low_w || t >= p.lat.low_h) return;
+  const int x = p.lat.phase_x + s * p.lat.stride_x, y = p.lat.phase_y + t * p.lat.stride_y;
+  if (x >= p.lat.native_w || y >= p.lat.native_h) return;
+  const int px = x - p.shift_x, py = y - p.shift_y;
+  if (!(p.history && px >= 0 && py >= 0 && px < p.lat.native_w && py < p.lat.native_h)) return;
+  const int cell = at_ring_cell(p, x, y);
+  at_detect(p, flags, x, y, acc[cell], pos[cell], sc[cell], u[t * p.lat.low_w + s], at_world(p, x, y));
 }

@@ -103,8 +103,30 @@ typedef struct {
   at_int ring_x, ring_y;
   at_int shift_x, shift_y;
   at_int x_end;                    // a rectangle launch's end column (exclusive; set by the host)
-  at_int pad0, pad1;
+  // The rule (amort/reconstruct.h ReconRule): 0 the paper's, 1 robust. Robust: a history sample is
+  // invalid when taken at another scale (its world units per pixel differ from world_sx by more
+  // than scale_tol * world_sx) or, in the in-place kernel, when its change tile or a neighbour of it
+  // holds drop_stamp (> 0); with `fill`, a pixel left without usable history takes the integer
+  // bilinear interpolation of its four lattice samples instead of the nearest one.
+  at_int rule;
+  at_float scale_tol;
+  // Change detection (robust, reconstruct_detect before an in-place frame): a sample landing on a
+  // pixel that holds its own earlier sample (same world position and scale) with another value
+  // marks the pixel's AT_CHANGE_TILE-square tile with `stamp` and raises the grid's last slot
+  // (index tiles_w * tiles_h) to it.
+  at_int detect, stamp, drop_stamp;
+  at_int tiles_w, tiles_h;
+  at_int fill;   // robust: a pixel without usable history takes 0 the nearest sample, 1 the bilinear estimate
+  // Robust: a history sample taken at another scale is 0 dropped, 1 kept with its value clamped to
+  // the range of the current lattice samples around the pixel (at_lattice_clamp).
+  at_int clamp;
+  // Robust, in-place kernel: a dropped tile's pixel keeps its history when it was written at or
+  // after `episode` (the stamp of the frame that first found the change: written since, it shows the
+  // scene as it is now). Each write stamps its pixel with `stamp`.
+  at_int episode;
 } ReconParams;
+
+#define AT_CHANGE_TILE 16
 
 // ---- the footprint contract --------------------------------------------------------------------
 
@@ -215,6 +237,62 @@ AT_INLINE at_int at_nearest_sample(at_int x, at_int stride, at_int phase, at_int
   }
   if (c >= n) c -= stride;
   return c < 0 ? -1 : c;
+}
+
+// The integer bilinear interpolation of this frame's lattice samples at native pixel (x, y) (the
+// robust reconstruction rule's estimate): along each axis the two samples around x (both the
+// nearest one past the first or last sample inside [0, n)) weighted by their distances in whole
+// pixels, rounded to nearest; 0 when the lattice has no sample inside. Exact integers: the same
+// on every device. (Samples are below 2^56 and the weights' product at most stride_x * stride_y.)
+AT_INLINE void at_bilinear_axis(at_int x, at_int stride, at_int phase, at_int n, at_int* s0, at_int* s1,
+                                at_int* w1) {
+  const at_int m = phase < n ? (n - phase + stride - 1) / stride : 0;   // samples inside [0, n)
+  const at_int rel = x - phase;
+  *s0 = *s1 = m > 0 ? 0 : -1;
+  *w1 = 0;
+  if (m <= 0 || rel <= 0) return;
+  const at_int s = rel / stride;
+  if (s >= m - 1) {
+    *s0 = *s1 = m - 1;
+    return;
+  }
+  *s0 = s;
+  *s1 = s + 1;
+  *w1 = rel - s * stride;
+}
+
+AT_INLINE at_acc at_bilinear(Lattice l, AT_GLOBAL const at_acc* u, at_int x, at_int y) {
+  at_int x0, x1, wx, y0, y1, wy;
+  at_bilinear_axis(x, l.stride_x, l.phase_x, l.native_w, &x0, &x1, &wx);
+  at_bilinear_axis(y, l.stride_y, l.phase_y, l.native_h, &y0, &y1, &wy);
+  if (x0 < 0 || y0 < 0) return 0;
+  const at_acc sx = (at_acc)l.stride_x, sy = (at_acc)l.stride_y, bx = (at_acc)wx, by = (at_acc)wy;
+  const at_acc u00 = u[y0 * l.low_w + x0], u10 = u[y0 * l.low_w + x1];
+  const at_acc u01 = u[y1 * l.low_w + x0], u11 = u[y1 * l.low_w + x1];
+  const at_acc v = (u00 * (sx - bx) + u10 * bx) * (sy - by) + (u01 * (sx - bx) + u11 * bx) * by;
+  const at_acc d = sx * sy;
+  return (v + d / 2) / d;
+}
+
+// v clamped to the range of the lattice samples around (x, y): the (up to) four that at_bilinear
+// weighs and a ring of one more sample on each side (at most 4 x 4); v when the lattice has none.
+AT_INLINE at_acc at_lattice_clamp(Lattice l, AT_GLOBAL const at_acc* u, at_int x, at_int y, at_acc v) {
+  at_int x0, x1, wx, y0, y1, wy;
+  at_bilinear_axis(x, l.stride_x, l.phase_x, l.native_w, &x0, &x1, &wx);
+  at_bilinear_axis(y, l.stride_y, l.phase_y, l.native_h, &y0, &y1, &wy);
+  if (x0 < 0 || y0 < 0) return v;
+  const at_int mx = (l.native_w - l.phase_x + l.stride_x - 1) / l.stride_x;
+  const at_int my = (l.native_h - l.phase_y + l.stride_y - 1) / l.stride_y;
+  const at_int xa = x0 > 0 ? x0 - 1 : 0, xb = x1 + 1 < mx ? x1 + 1 : mx - 1;
+  const at_int ya = y0 > 0 ? y0 - 1 : 0, yb = y1 + 1 < my ? y1 + 1 : my - 1;
+  at_acc lo = u[y0 * l.low_w + x0], hi = lo;
+  for (at_int j = ya; j <= yb; ++j)
+    for (at_int i = xa; i <= xb; ++i) {
+      const at_acc w = u[j * l.low_w + i];
+      lo = w < lo ? w : lo;
+      hi = w > hi ? w : hi;
+    }
+  return v < lo ? lo : v > hi ? hi : v;
 }
 
 // Lattice membership and the U index of native pixel (x, y); -1 when it is not a sample this frame.
@@ -382,7 +460,7 @@ static_assert(sizeof(PcpAxis) == 48, "PcpAxis layout");
 static_assert(sizeof(Lattice) == 32, "Lattice layout");
 static_assert(sizeof(RasterParams) == 76, "RasterParams layout");
 static_assert(sizeof(AtHitHead) == 8, "AtHitHead layout");
-static_assert(sizeof(ReconParams) == 96, "ReconParams layout");
+static_assert(sizeof(ReconParams) == 128, "ReconParams layout");
 static_assert(sizeof(AtLineWalk) == 40, "AtLineWalk layout");
 static_assert(sizeof(AtLineEntry) == 16, "AtLineEntry layout");
 #endif

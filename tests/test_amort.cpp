@@ -15,6 +15,7 @@
 
 #include "amort/amortizer.h"
 #include "amort/camera_path.h"
+#include "amort/cases.h"
 #include "amort/reconstruct.h"
 #include "amort/sampling.h"
 #include "host/error.h"
@@ -112,7 +113,8 @@ TEST(Reconstruct, KernelEqualsTwinOnRandomInputs) {
   std::mt19937 rng(20261214);
   ReconstructPass pass(rt());
   const float inf = std::numeric_limits<float>::infinity();
-  for (int trial = 0; trial < 12; ++trial) {
+  for (int trial = 0; trial < 16; ++trial) {
+    const int rule = (trial / 2) % 2;   // paper, robust
     int W = 17 + rng() % 90, H = 9 + rng() % 70;
     int ax = 1 + rng() % 7, ay = 1 + rng() % 7;
     Lattice lat = frame_lattice(W, H, {ax, ay}, rng() % ax, rng() % ay);
@@ -133,6 +135,15 @@ TEST(Reconstruct, KernelEqualsTwinOnRandomInputs) {
     p.prev_oy = still ? 0.0f : (float)(rng() % 9) - 4.0f;
     if (still) p.prev_sx = p.prev_sy = 1.0f;
     p.history = trial % 4 != 0;
+    p.rule = rule;
+    p.scale_tol = trial % 3 == 0 ? 0.0f : 0.1f;
+    p.clamp = (trial / 2) % 2;   // off-scale history dropped, or clamped to the lattice's range (below 10000)
+    // History scales: most the current one, some 5% off (within 0.1), some 30% off.
+    std::vector<float> as(n);
+    for (auto& s : as) {
+      const int k = rng() % 10;
+      s = p.world_sx * (k < 6 ? 1.0f : k < 8 ? 1.05f : 1.3f);
+    }
     // History positions: missing, NaN, far off, or near the world position of the pixel they were
     // taken at (then history wins against a farther current sample).
     std::uniform_real_distribution<float> pos(-5.0f, (float)W + 5.0f), jitter(-0.3f, 0.3f);
@@ -149,15 +160,27 @@ TEST(Reconstruct, KernelEqualsTwinOnRandomInputs) {
     }
     std::vector<std::uint64_t> b_cpu;
     std::vector<WorldPos> bp_cpu;
-    reconstruct_cpu(u, a, ap, p, b_cpu, bp_cpu);
-    cl::Buffer U = on_device(u), A = on_device(a), AP = on_device(ap);
-    cl::Buffer B(rt().context(), CL_MEM_READ_WRITE, n * 8), BP(rt().context(), CL_MEM_READ_WRITE, n * 8);
-    pass.run(U, A, AP, p, B, BP);
+    std::vector<float> bs_cpu;
+    reconstruct_cpu(u, a, ap, as, p, b_cpu, bp_cpu, bs_cpu);
+    cl::Buffer U = on_device(u), A = on_device(a), AP = on_device(ap), AS = on_device(as);
+    cl::Buffer B(rt().context(), CL_MEM_READ_WRITE, n * 8), BP(rt().context(), CL_MEM_READ_WRITE, n * 8),
+        BS(rt().context(), CL_MEM_READ_WRITE, n * 4);
+    pass.run(U, A, AP, AS, p, B, BP, BS);
     std::vector<std::uint64_t> b(n);
     std::vector<WorldPos> bp(n);
+    std::vector<float> bs(n);
     rt().queue().enqueueReadBuffer(B, CL_TRUE, 0, n * 8, b.data());
     rt().queue().enqueueReadBuffer(BP, CL_TRUE, 0, n * 8, bp.data());
+    rt().queue().enqueueReadBuffer(BS, CL_TRUE, 0, n * 4, bs.data());
     EXPECT_EQ(count_diff(b, b_cpu), 0u) << "trial " << trial;
+    EXPECT_TRUE(bs == bs_cpu) << "trial " << trial;
+    if (rule == 1 && p.history) {
+      // Robust: history taken at a scale off by more than the tolerance is never used as it is
+      // (dropped, or clamped into the range of U's values, all below 10000).
+      std::size_t stale_used = 0;
+      for (std::size_t i = 0; i < n; ++i) stale_used += b[i] >= 10000 && std::abs(bs[i] - p.world_sx) > p.scale_tol * p.world_sx;
+      EXPECT_EQ(stale_used, 0u) << "trial " << trial;
+    }
     std::size_t pos_diff = 0, first = n;
     for (std::size_t i = 0; i < n; ++i)
       if (std::memcmp(&bp[i], &bp_cpu[i], 8) != 0) { ++pos_diff; if (first == n) first = i; }
@@ -196,7 +219,7 @@ TEST(Reconstruct, InPlaceStillCameraEqualsTheTwin) {
   std::mt19937 rng(7);
   ReconstructPass pass(rt());
   const float inf = std::numeric_limits<float>::infinity();
-  for (int trial = 0; trial < 8; ++trial) {
+  for (int trial = 0; trial < 10; ++trial) {
     int W = 13 + rng() % 80, H = 7 + rng() % 60, ax = 1 + rng() % 6, ay = 1 + rng() % 6;
     Lattice lat = frame_lattice(W, H, {ax, ay}, rng() % ax, rng() % ay);
     std::size_t n = (std::size_t)W * H, nl = (std::size_t)lat.low_w * lat.low_h;
@@ -210,6 +233,13 @@ TEST(Reconstruct, InPlaceStillCameraEqualsTheTwin) {
     p.world_oy = (float)(rng() % 5);
     p.prev_sx = p.prev_sy = 1.0f;
     p.history = 1;
+    p.rule = trial % 2;
+    p.scale_tol = 0.02f;
+    p.tiles_w = (W + AT_CHANGE_TILE - 1) / AT_CHANGE_TILE;
+    p.tiles_h = (H + AT_CHANGE_TILE - 1) / AT_CHANGE_TILE;
+    std::vector<float> as(n);
+    for (auto& s : as) s = rng() % 4 ? 1.0f : 1.25f;
+    std::vector<cl_int> flags((std::size_t)p.tiles_w * p.tiles_h + 1, 0);
     std::uniform_real_distribution<float> jitter(-1.5f, 1.5f);
     for (std::size_t i = 0; i < n; ++i) {
       float wx = ((float)(i % W) + 0.5f) + p.world_ox, wy = ((float)(i / W) + 0.5f) + p.world_oy;
@@ -219,15 +249,21 @@ TEST(Reconstruct, InPlaceStillCameraEqualsTheTwin) {
     }
     std::vector<std::uint64_t> b_cpu;
     std::vector<WorldPos> bp_cpu;
-    reconstruct_cpu(u, a, ap, p, b_cpu, bp_cpu);
-    cl::Buffer U = on_device(u), A = on_device(a), AP = on_device(ap);
-    pass.run_still(U, A, AP, p);
+    std::vector<float> bs_cpu;
+    reconstruct_cpu(u, a, ap, as, p, b_cpu, bp_cpu, bs_cpu);
+    cl::Buffer U = on_device(u), A = on_device(a), AP = on_device(ap), AS = on_device(as), F = on_device(flags);
+    std::vector<cl_int> stamps(n, 0);
+    cl::Buffer ST = on_device(stamps);
+    pass.run_still(U, A, AP, AS, F, ST, p);
     std::vector<std::uint64_t> b(n);
     std::vector<WorldPos> bp(n);
+    std::vector<float> bs(n);
     rt().queue().enqueueReadBuffer(A, CL_TRUE, 0, n * 8, b.data());
     rt().queue().enqueueReadBuffer(AP, CL_TRUE, 0, n * 8, bp.data());
-    EXPECT_EQ(count_diff(b, b_cpu), 0u) << "trial " << trial;
+    rt().queue().enqueueReadBuffer(AS, CL_TRUE, 0, n * 4, bs.data());
+    EXPECT_EQ(count_diff(b, b_cpu), 0u) << "trial " << trial << " rule " << p.rule;
     EXPECT_EQ(std::memcmp(bp.data(), bp_cpu.data(), n * 8), 0) << "trial " << trial;
+    EXPECT_TRUE(bs == bs_cpu) << "trial " << trial;
     std::size_t kept = 0;
     for (auto v : b) kept += v >= 10000;
     if (ax * ay > 1) {
@@ -253,6 +289,11 @@ TEST(Reconstruct, ConvergedStillCameraEqualsInPlaceAndTwin) {
     p.world_oy = (float)(rng() % 500) / 3.0f;
     p.prev_sx = p.prev_sy = 1.0f;
     p.history = 1;
+    p.rule = trial % 2;
+    p.tiles_w = (W + AT_CHANGE_TILE - 1) / AT_CHANGE_TILE;
+    p.tiles_h = (H + AT_CHANGE_TILE - 1) / AT_CHANGE_TILE;
+    std::vector<float> as(n, p.world_sx);
+    std::vector<cl_int> flags((std::size_t)p.tiles_w * p.tiles_h + 1, 0);
     std::vector<std::uint64_t> u(nl), a(n);
     std::vector<WorldPos> ap(n);
     for (auto& v : u) v = rng() % 5000;
@@ -263,10 +304,14 @@ TEST(Reconstruct, ConvergedStillCameraEqualsInPlaceAndTwin) {
     }
     std::vector<std::uint64_t> b_cpu;
     std::vector<WorldPos> bp_cpu;
-    reconstruct_cpu(u, a, ap, p, b_cpu, bp_cpu);
+    std::vector<float> bs_cpu;
+    reconstruct_cpu(u, a, ap, as, p, b_cpu, bp_cpu, bs_cpu);
     cl::Buffer U = on_device(u), A1 = on_device(a), AP1 = on_device(ap), A2 = on_device(a), AP2 = on_device(ap);
-    pass.run_still(U, A1, AP1, p);
-    pass.run_converged(U, A2, AP2, p);
+    cl::Buffer AS1 = on_device(as), AS2 = on_device(as), F = on_device(flags);
+    std::vector<cl_int> stamps(n, 0);
+    cl::Buffer ST = on_device(stamps);
+    pass.run_still(U, A1, AP1, AS1, F, ST, p);
+    pass.run_converged(U, A2, AP2, AS2, p);
     std::vector<std::uint64_t> b1(n), b2(n);
     std::vector<WorldPos> bp1(n), bp2(n);
     rt().queue().enqueueReadBuffer(A1, CL_TRUE, 0, n * 8, b1.data());
@@ -428,6 +473,7 @@ TEST(Amortizer, FirstFrameIsNearestNeighbourUpscalingOfTheLattice) {
   Fixture f(flights_rows(20000), spec_of("pcp", 203, 117, 0.0f));
   for (int a : {2, 3, 5}) {
     Amortizer am(rt(), f.pass, f.dt, f.scenes);
+    am.set_rule(ReconRule::Paper);
     FrameInfo info = am.render({}, a, Mode::Isotropic);
     auto out = am.accumulation();
     Lattice lat = frame_lattice(203, 117, {a, a}, info.phase_x, info.phase_y);
@@ -465,12 +511,15 @@ TEST(Amortizer, StaticViewConvergesExactlyToTheNativeRender) {
         for (Mode m : {Mode::Isotropic, Mode::Horizontal, Mode::Vertical}) {
           if (a == 1 && m != Mode::Isotropic) continue;
           if (a > 4 && m != Mode::Isotropic && W == 853) continue;   // keep the suite fast
+          for (ReconRule rule : {ReconRule::Robust, ReconRule::Paper}) {
+          if (rule == ReconRule::Paper && a != 4) continue;   // the rules differ before convergence only
           Amortizer am(rt(), f.pass, f.dt, f.scenes);
+          am.set_rule(rule);
           const int frames = m == Mode::Isotropic ? a * a : a;
           for (int k = 0; k < frames; ++k) am.render({}, a, m);
           auto out = am.accumulation();
           ASSERT_EQ(count_diff(out, native), 0u) << sc.kind << " " << sc.size << " " << W << "x" << H << " a=" << a
-                                                  << " " << mode_name(m);
+                                                  << " " << mode_name(m) << " " << rule_name(rule);
           EXPECT_TRUE(shade(to_coverage(out), W, H, so).pixels == native_img.pixels);
           if (W == 853 && a <= 4) {
             // Another cycle and a frame: the still frames that write only their lattice stay exact.
@@ -478,6 +527,7 @@ TEST(Amortizer, StaticViewConvergesExactlyToTheNativeRender) {
             ASSERT_EQ(count_diff(am.accumulation(), native), 0u) << "converged " << sc.kind << " a=" << a << " " << mode_name(m);
           }
           ++cases;
+          }
         }
     }
   EXPECT_GT(cases, 200u);
@@ -631,13 +681,16 @@ TEST(Amortizer, CameraPathsMatchTheTwinSequenceFrameByFrame) {
       {3, 0, 0, 1.05, 3, Mode::Isotropic, false}, {12, 1, 1, 1, 2, Mode::Horizontal, false},
       {6, 0, 0, 1, 4, Mode::Vertical, false},     {1, 0, 0, 1, 4, Mode::Vertical, true},
       {20, -3, 0, 1, 4, Mode::Isotropic, false}};
+  for (ReconRule rule : {ReconRule::Paper, ReconRule::Robust})
   for (auto [kind, size] : std::vector<std::pair<const char*, float>>{{"pcp", 0.0f}, {"splom", 1.0f}}) {
     const int W = 157, H = 101;
     Fixture f(flights_rows(5000), spec_of(kind, W, H, size));
     Amortizer am(rt(), f.pass, f.dt, f.scenes);
+    am.set_rule(rule);
     const float inf = std::numeric_limits<float>::infinity();
     std::vector<std::uint64_t> a((std::size_t)W * H, 0);
     std::vector<WorldPos> ap((std::size_t)W * H, WorldPos{inf, inf});
+    std::vector<float> as((std::size_t)W * H, 0.0f);
     Camera cam, prev;
     bool history = false;
     int frame = 0;
@@ -662,14 +715,20 @@ TEST(Amortizer, CameraPathsMatchTheTwinSequenceFrameByFrame) {
         p.prev_ox = (float)(prev.off_x - r * cam.off_x);
         p.prev_oy = (float)(prev.off_y - r * cam.off_y);
         p.history = history ? 1 : 0;
+        p.rule = (int)rule;
+        p.scale_tol = Amortizer::kScaleTolerance;
+        p.clamp = 1;
         std::vector<std::uint64_t> b;
         std::vector<WorldPos> bp;
-        reconstruct_cpu(u, a, ap, p, b, bp);
+        std::vector<float> bs;
+        reconstruct_cpu(u, a, ap, as, p, b, bp, bs);
         a = std::move(b);
         ap = std::move(bp);
+        as = std::move(bs);
         history = true;
         prev = cam;
-        ASSERT_EQ(count_diff(am.accumulation(), a), 0u) << kind << " frame " << frame;
+        ASSERT_EQ(count_diff(am.accumulation(), a), 0u) << rule_name(rule) << " " << kind << " frame " << frame;
+        ASSERT_FALSE(info.change_detected) << rule_name(rule) << " " << kind << " frame " << frame;
         const auto pos = am.world_positions();
         ASSERT_EQ(std::memcmp(pos.data(), ap.data(), pos.size() * sizeof(WorldPos)), 0) << kind << " frame " << frame;
         ASSERT_TRUE(am.coverage() == to_coverage(a)) << kind << " frame " << frame;
@@ -770,7 +829,12 @@ TEST(CameraPath, ParsesStepsAndRefusesNonsense) {
   EXPECT_EQ(cams[5].zoom, 2.0);
   EXPECT_EQ(cams[5].off_x, 2 * (12.0 - 10) + 10);
   EXPECT_EQ(cams[5].off_y, 2 * (0.0 - 20) + 20);
-  for (std::string bad : {"[{\"frames\": 2", "{\"frames\": 2}", "[{\"frames\": -1}]", "[{\"frames\": 2, \"zoom\": 0}]",
+  EXPECT_EQ(refresh_frames(steps), std::vector<bool>(6, false));
+  // "refresh": the step's first frame only.
+  const auto r = refresh_frames(parse_camera_path(R"([{"frames": 2}, {"frames": 3, "refresh": true}, {"frames": 1, "refresh": false}])",
+                                                  "p.json", 100, 80));
+  EXPECT_EQ(r, (std::vector<bool>{false, false, true, false, false, false}));
+  for (std::string bad : {"[{\"frames\": 2, \"refresh\": 1}]", "[{\"frames\": 2", "{\"frames\": 2}", "[{\"frames\": -1}]", "[{\"frames\": 2, \"zoom\": 0}]",
                           "[{\"frames\": 2, \"zoom\": \"x\"}]", "[{\"frames\": 2, \"pan_px\": [1]}]",
                           "[{\"frames\": 1000000}]", "[{\"frames\": 2, \"spin\": 1}]", "[{\"frames\": 1.5}]",
                           "[{\"frames\": 2, \"zoom\": NaN}]", "[{\"frames\": 2, \"zoom\": 1e400}]",
@@ -881,4 +945,118 @@ TEST(Soak, TenThousandFramesKeepMemoryAndBuffersFlat) {
   }
   rt().queue().finish();
   EXPECT_EQ(rt().live_buffers(), buffers_before);
+}
+
+namespace {
+// A hard case (amort/cases.h) at a small size: both scenes keep the full table's ranges.
+struct CaseRun {
+  Table filtered;
+  DeviceTable dt, dt_f;
+  std::unique_ptr<SceneBuilder> s0, s1, l0, l1;
+  RasterPass pass;
+  CaseRun(const Table& t, PlotSpec spec, int a)
+      : filtered(rows_at_or_below_median(t, "distance")), dt(upload_table(rt(), t)), dt_f(upload_table(rt(), filtered)),
+        pass(rt()) {
+    spec.margin = 0;
+    const SceneBuilder full(t, spec);
+    if (spec.kind == PlotKind::Scatter) {
+      spec.x_range = full.ranges()[0];
+      spec.y_range = full.ranges()[1];
+    } else {
+      spec.column_ranges = full.ranges();
+    }
+    PlotSpec low = spec;
+    low.width /= a;
+    low.height /= a;
+    s0 = std::make_unique<SceneBuilder>(t, spec);
+    s1 = std::make_unique<SceneBuilder>(filtered, spec);
+    l0 = std::make_unique<SceneBuilder>(t, low);
+    l1 = std::make_unique<SceneBuilder>(filtered, low);
+  }
+  std::vector<CaseFrameScore> run(const std::string& name, int a) {
+    const PlotSpec& s = s0->spec();
+    ShadeOptions shading;
+    shading.background = {0, 0, 0, 255};
+    return run_case(rt(), pass, {{&dt, s0.get()}, {&dt_f, s1.get()}}, {{&dt, l0.get()}, {&dt_f, l1.get()}},
+                    case_path(name, s.width, s.height, a), a, shading);
+  }
+};
+}  // namespace
+
+TEST(Cases, RobustRuleStaysAtBilinearOrAboveAndBeatsThePaperWhereItFails) {
+  // Every frame of the hard cases against the native render of the same frame (SSIM): the robust
+  // rule never more than 0.005 below the bilinear upscale of the frame's low-resolution render,
+  // and clearly above the paper's rule on the PCP zooms and the unannounced scene change, where the
+  // paper's falls below bilinear; still endings converge exactly under both rules.
+  const int a = 4;
+  for (auto [kind, size] : std::vector<std::pair<const char*, float>>{{"scatter", 1.0f}, {"pcp", 0.0f}}) {
+    CaseRun cr(flights_rows(20000), spec_of(kind, 240, 136, size), a);
+    for (const std::string name : {"still", "zoom-in-5-offcentre", "zoom-out-5-offcentre", "fast-pan", "rows-filtered"}) {
+      const auto scores = cr.run(name, a);
+      double paper = 0, robust = 0;
+      int paper_below = 0;
+      for (const auto& s : scores) {
+        EXPECT_GE(s.ssim[kRobust], s.ssim[kBilinear] - 0.005) << kind << " " << name << " frame " << s.frame;
+        paper += s.ssim[kPaper];
+        robust += s.ssim[kRobust];
+        paper_below += s.ssim[kPaper] < s.ssim[kBilinear] - 0.005;
+      }
+      EXPECT_EQ(scores.back().ssim[kRobust], 1.0) << kind << " " << name;
+      EXPECT_EQ(scores.back().ssim[kPaper], 1.0) << kind << " " << name;
+      std::printf("%s %s: mean SSIM paper %.4f robust %.4f, paper frames below bilinear %d of %zu\n", kind, name.c_str(),
+                  paper / scores.size(), robust / scores.size(), paper_below, scores.size());
+      if (std::string(kind) == "pcp" && name != "still" && name != "fast-pan") {
+        EXPECT_GT(robust, paper + 0.01 * scores.size()) << kind << " " << name;
+      }
+      if ((std::string(kind) == "pcp" && name == "zoom-in-5-offcentre") || name == "rows-filtered") {
+        EXPECT_GT(paper_below, 5) << kind << " " << name << ": the case no longer shows the paper rule's failure";
+      }
+    }
+  }
+}
+
+TEST(Amortizer, ASceneChangeUnderAStillCameraIsDetectedAndClearsWithinACycle) {
+  // Converged on the full table, then (unannounced) the filtered one: the robust rule's first frame
+  // sees samples that differ from the pixels' own earlier ones and drops the history around them;
+  // the paper's keeps showing rows that are gone. Both are exact within a cycle. Announced
+  // (refresh), nothing needs detecting.
+  const int a = 4;
+  const Table& t = flights_rows(20000);
+  CaseRun cr(t, spec_of("scatter", 200, 120, 1.0f), a);
+  const auto native_f = cr.pass.render(cr.dt_f, cr.s1->build({}), native_lattice(200, 120));
+  Amortizer paper(rt(), cr.pass, cr.dt, *cr.s0), robust(rt(), cr.pass, cr.dt, *cr.s0);
+  paper.set_rule(ReconRule::Paper);
+  for (int k = 0; k < a * a; ++k) {
+    paper.render({}, a, Mode::Isotropic);
+    EXPECT_FALSE(robust.render({}, a, Mode::Isotropic).change_detected);
+  }
+  paper.set_scene(cr.dt_f, *cr.s1);
+  robust.set_scene(cr.dt_f, *cr.s1);
+  std::vector<std::size_t> wrong_paper, wrong_robust;
+  for (int k = 0; k < a * a; ++k) {
+    EXPECT_FALSE(paper.render({}, a, Mode::Isotropic).change_detected);
+    const FrameInfo info = robust.render({}, a, Mode::Isotropic);
+    if (k == 0) {
+      EXPECT_TRUE(info.change_detected);
+    }
+    wrong_paper.push_back(count_diff(paper.accumulation(), native_f));
+    wrong_robust.push_back(count_diff(robust.accumulation(), native_f));
+  }
+  // Later frames of the cycle find more old samples (the first frame's lattice saw only some tiles).
+  EXPECT_GE(robust.changes_detected(), 2);
+  EXPECT_LT(robust.changes_detected(), a * a);
+  for (int k = 2; k < a * a - 1; ++k) EXPECT_LT(wrong_robust[k], wrong_paper[k]) << "frame " << k;
+  EXPECT_EQ(wrong_paper.back(), 0u);
+  EXPECT_EQ(wrong_robust.back(), 0u);
+  // Announced: refresh drops everything, the next frame is a first frame.
+  Amortizer announced(rt(), cr.pass, cr.dt, *cr.s0);
+  for (int k = 0; k < a * a; ++k) announced.render({}, a, Mode::Isotropic);
+  announced.set_scene(cr.dt_f, *cr.s1);
+  announced.refresh();
+  EXPECT_FALSE(announced.render({}, a, Mode::Isotropic).change_detected);
+  // A scene of another size is refused.
+  PlotSpec other = cr.s1->spec();
+  other.width = 100;
+  const SceneBuilder small(cr.filtered, other);
+  EXPECT_THROW(robust.set_scene(cr.dt_f, small), InputError);
 }

@@ -101,7 +101,10 @@ class View:
             h = header(m)
             self.frames.append((h, m))
             if self.ack:
-                await self.send(t="ack", seq=h["seq"])
+                try:
+                    await self.send(t="ack", seq=h["seq"])
+                except websockets.ConnectionClosed:
+                    pass   # the server closed after what is still queued here (an error it sent): read on
             return h
 
     async def error(self, containing=""):

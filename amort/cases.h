@@ -1,0 +1,58 @@
+#pragma once
+// The amortization's hard cases (paper §4.1.3, §4.2; issue "where the method fails"), as camera
+// paths with scene changes, and a runner that scores every frame of the paper's and the robust
+// reconstruction against the native render of the same frame, beside the bilinear and FSR upscales
+// of that frame's low-resolution native render. bench_cases charts them; tests bound them.
+#include <string>
+#include <vector>
+
+#include "amort/amortizer.h"
+#include "host/table.h"
+#include "raster/shade.h"
+
+namespace amortile {
+
+struct CaseFrame {
+  Camera camera;
+  int scene = 0;           // which of the runner's scenes is shown
+  bool announce = false;   // the caller says the scene changed (Amortizer::refresh) at this frame
+};
+
+// Every case name, in chart order.
+const std::vector<std::string>& case_names();
+// The camera path of case `name` at W x H and level a (isotropic). Throws InputError naming the
+// choices for an unknown name.
+std::vector<CaseFrame> case_path(const std::string& name, int width, int height, int a);
+// How many scenes a case shows (scene changes need a second one).
+int case_scenes(const std::string& name);
+
+enum CaseMethod { kPaper = 0, kRobust, kBilinear, kFsr, kCaseMethods };
+const char* case_method_name(int m);   // "paper", "robust", "bilinear", "fsr"
+
+struct CaseFrameScore {
+  int frame = 0;
+  double ssim[kCaseMethods] = {};
+  double de76[kCaseMethods] = {};
+  double ms[kCaseMethods] = {};   // amortized: raster + reconstruction; baselines: low render + shade + upscale
+};
+
+// The scene-change cases' second table: the rows whose `column` value lies at or below its median
+// (a region of the plot empties, the rest stays). Throws InputError for an unknown column.
+Table rows_at_or_below_median(const Table& table, const std::string& column);
+
+struct CaseScene {
+  const DeviceTable* table;
+  const SceneBuilder* scenes;
+};
+
+// Runs `path` through two amortizers (paper, robust) at level a, isotropic, and the baselines;
+// shading `shading` on every image (the amortized ones from their accumulations). Scene k of the
+// path is scenes[k]; low_scenes[k] is the same scene laid out at (W / a) x (H / a) for the baselines
+// (W and H divisible by a).
+std::vector<CaseFrameScore> run_case(Runtime& rt, RasterPass& pass, const std::vector<CaseScene>& scenes,
+                                     const std::vector<CaseScene>& low_scenes, const std::vector<CaseFrame>& path,
+                                     int a, const ShadeOptions& shading,
+                                     float scale_tol = Amortizer::kScaleTolerance, bool bilinear_fill = false,
+                                     bool scale_clamp = true);
+
+}  // namespace amortile
