@@ -45,7 +45,10 @@
 #include "host/error.h"
 #include "host/parse.h"
 
+#include <fcntl.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
+#include <unistd.h>
 #include <zlib.h>
 
 #include <algorithm>
@@ -111,6 +114,9 @@ void store_values(Column& out, std::size_t n, Get get, double given_origin = std
     }
     float_exact &= (double)(float)v == v || v != v;
   }
+  out.seen.all_float32 = float_exact;
+  out.seen.lo = lo;
+  out.seen.hi = hi;
   out.origin = given_origin == given_origin ? given_origin : float_exact || !(lo <= hi) ? 0.0 : choose_origin(lo, hi);
   out.values.resize(n);
   bool exact = true;
@@ -433,11 +439,14 @@ class RecordReader {
  public:
   // `delimiter` separates fields (',' unless LoadOptions::delimiter says otherwise). Spaces and tabs
   // around fields are blanks, but for the one that is the delimiter.
-  RecordReader(const char* data, std::size_t size, char delimiter = ',')
-      : p_(data), end_(data + size), delim_(delimiter) {}
+  RecordReader(const char* data, std::size_t size, char delimiter = ',', std::size_t first_line = 1)
+      : p_(data), end_(data + size), delim_(delimiter), line_(first_line) {}
 
   bool at_end() const { return p_ >= end_; }
   std::size_t line() const { return line_; }
+  const char* position() const { return p_; }
+  // The quotes read as quotes so far (opening, closing, escaped): all the input's when it is RFC 4180.
+  std::size_t quotes() const { return quotes_; }
 
   // Skips lines that are empty or hold only spaces and tabs. Returns false at the end of input.
   bool skip_blank_lines() {
@@ -522,6 +531,7 @@ class RecordReader {
       }
       line_ += std::size_t(std::count(q, quote, '\n'));
       if (quote + 1 < end_ && quote[1] == '"') {
+        quotes_ += 2;
         // An escaped quote: keep the text so far and one quote.
         scratch_.append(seg, std::size_t(quote + 1 - seg));
         escaped = true;
@@ -535,6 +545,7 @@ class RecordReader {
         raw_.push_back({seg, 0, std::size_t(quote - seg)});
       }
       q = quote + 1;
+      quotes_ += 2;   // the opening and the closing one
       break;
     }
     while (q < end_ && is_blank(*q)) ++q;
@@ -557,6 +568,7 @@ class RecordReader {
   char delim_;
   std::size_t line_ = 1;
   std::size_t count_ = 0;
+  std::size_t quotes_ = 0;
   std::vector<RawField> raw_;
   std::string scratch_;
 };
@@ -674,7 +686,8 @@ std::string delimiter_hint(std::string_view field, const char* data, std::size_t
 // updated, and the pass must be repeated.
 bool csv_pass(const char* data, std::size_t size, const RecordReader& body, const std::string& source,
               const LoadOptions& options, const std::vector<std::string>& names, std::vector<bool>& string_cols,
-              std::size_t row_hint, bool check_bytes, Table& table) {
+              std::size_t row_hint, bool check_bytes, Table& table, const std::vector<double>* origins = nullptr,
+              std::size_t* quotes = nullptr) {
   const std::size_t ncols = names.size();
   std::vector<ColumnState> cols(ncols);
   std::deque<std::string> owned;  // string values unescaped from quoted fields
@@ -811,6 +824,7 @@ bool csv_pass(const char* data, std::size_t size, const RecordReader& body, cons
     ++rows;
   }
   if (retry) return false;
+  if (quotes) *quotes = reader.quotes();
 
   for (std::size_t c = 0; c < ncols; ++c) {
     if (!cols[c].is_string && cols[c].range_line) {
@@ -828,10 +842,13 @@ bool csv_pass(const char* data, std::size_t size, const RecordReader& body, cons
     out.name = names[c];
     if (!col.is_string) {
       out.time = col.time;
-      set_values(out, col.values);
+      set_values(out, col.values.data(), col.values.size(), 1, origins && c < origins->size() ? (*origins)[c] : kNaNd);
+      out.seen.numbers = col.number;
+      out.seen.times = col.time;
       col.values = std::vector<double>();
       continue;
     }
+    out.seen.text = true;
     // Sorted dictionary; remap first-appearance ids to sorted ranks.
     const std::size_t k = col.names.size();
     std::vector<std::uint32_t> order(k);
@@ -1140,23 +1157,39 @@ T load_le(const unsigned char* p) {
   return v;
 }
 
+// Rows [begin, end) of an array of `rows` rows.
 template <class T>
-void npy_convert(const unsigned char* data, std::size_t rows, std::size_t cols, bool fortran, Table& t) {
+void npy_convert(const unsigned char* data, std::size_t rows, std::size_t cols, bool fortran, Table& t,
+                 std::size_t begin, std::size_t end, const std::vector<double>& origins) {
   for (std::size_t c = 0; c < cols; ++c) {
-    store_values(t.columns[c], rows, [&](std::size_t r) {
+    store_values(t.columns[c], end - begin, [&](std::size_t i) {
+      const std::size_t r = begin + i;
       const std::size_t k = fortran ? c * rows + r : r * cols + c;
       return double(load_le<T>(data + k * sizeof(T)));
-    });
+    }, c < origins.size() ? origins[c] : kNaNd);
   }
 }
+
+struct NpyLayout {
+  NpyKind kind = NpyKind::F;
+  std::size_t item = 0, rows = 0, cols = 0;
+  bool fortran = false;
+  std::size_t data_start = 0;
+};
 
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
 
-Table parse_csv(const char* data, std::size_t size, const std::string& source, const LoadOptions& options) {
-  Table table;
-  table.source = source;
+namespace {
+// The header of a CSV, checked: its column names and a reader positioned after it.
+struct ParsedHeader {
+  RecordReader body;
+  std::vector<std::string> names;
+  std::size_t start;   // after the byte order mark
+};
+
+ParsedHeader parse_header(const char* data, std::size_t size, const std::string& source, const LoadOptions& options) {
   std::size_t start = 0;
   if (size >= 3 && std::memcmp(data, "\xEF\xBB\xBF", 3) == 0) start = 3;
 
@@ -1177,15 +1210,12 @@ Table parse_csv(const char* data, std::size_t size, const std::string& source, c
     std::string hint = delimiter_hint(header_fields[0], data, size);
     if (!hint.empty()) throw InputError(csv_where(source, header_line) + hint);
   }
-  const bool check_bytes = !plain_ascii(data + start, size - start);
   std::vector<std::string> names;
   names.reserve(header_fields.size());
   for (std::size_t i = 0; i < header_fields.size(); ++i) {
-    if (check_bytes) {
-      std::string bad = bad_bytes(header_fields[i]);
-      if (!bad.empty())
-        throw InputError(csv_where(source, header_line) + "header field " + std::to_string(i + 1) + ": " + bad);
-    }
+    std::string bad = bad_bytes(header_fields[i]);
+    if (!bad.empty())
+      throw InputError(csv_where(source, header_line) + "header field " + std::to_string(i + 1) + ": " + bad);
     if (header_fields[i].empty())
       names.push_back("column_" + std::to_string(i + 1));
     else
@@ -1201,22 +1231,88 @@ Table parse_csv(const char* data, std::size_t size, const std::string& source, c
       }
     }
   }
+  return {header_reader, std::move(names), start};
+}
+}  // namespace
 
-  table.columns.reserve(names.size());
+Table parse_csv(const char* data, std::size_t size, const std::string& source, const LoadOptions& options) {
+  Table table;
+  table.source = source;
+  ParsedHeader h = parse_header(data, size, source, options);
+  const bool check_bytes = !plain_ascii(data + h.start, size - h.start);
+  table.columns.reserve(h.names.size());
   // A row count estimate for reserving: the number of line feeds (an upper bound, give or take
   // quoted newlines and a last line without one).
   const std::size_t row_hint =
-      std::size_t(std::count(data + start, data + size, '\n')) + 1;
-  std::vector<bool> string_cols(names.size(), false);
-  while (!csv_pass(data, size, header_reader, source, options, names, string_cols, row_hint, check_bytes, table)) {
+      std::size_t(std::count(data + h.start, data + size, '\n')) + 1;
+  std::vector<bool> string_cols(h.names.size(), false);
+  while (!csv_pass(data, size, h.body, source, options, h.names, string_cols, row_hint, check_bytes, table)) {
   }
   return table;
+}
+
+CsvHeader read_csv_header(const char* data, std::size_t size, const std::string& source, const LoadOptions& options) {
+  ParsedHeader h = parse_header(data, size, source, options);
+  return {std::size_t(h.body.position() - data), h.body.line(), h.names.size()};
+}
+
+std::size_t csv_record_start(const char* data, std::size_t size, std::size_t pos, bool in_quotes) {
+  if (pos >= size) return size;
+  if (pos > 0 && data[pos - 1] == '\n' && !in_quotes) return pos;
+  for (std::size_t i = pos; i < size; ++i) {
+    if (data[i] == '"') in_quotes = !in_quotes;
+    else if (data[i] == '\n' && !in_quotes) return i + 1;
+  }
+  return size;
+}
+
+Table parse_csv_part(const char* data, std::size_t size, const std::string& source, const LoadOptions& options,
+                     std::size_t begin, std::size_t end, std::size_t first_line, const PartAgreement& agreed) {
+  ParsedHeader h = parse_header(data, size, source, options);
+  Table table;
+  table.source = source;
+  const std::size_t ncols = h.names.size();
+  if (!agreed.text.empty() && agreed.text.size() != ncols) throw std::logic_error("parse_csv_part: agreement of another table");
+  end = std::min(end, size);
+  begin = std::min(std::max(begin, std::size_t(h.body.position() - data)), end);
+  const RecordReader body(data + begin, end - begin, options.delimiter ? options.delimiter : ',', first_line);
+  const bool check_bytes = !plain_ascii(data + begin, end - begin);
+  const std::size_t row_hint = std::size_t(std::count(data + begin, data + end, '\n')) + 1;
+  std::vector<bool> string_cols(ncols, false);
+  for (std::size_t c = 0; c < agreed.text.size(); ++c) string_cols[c] = agreed.text[c] != 0;
+  std::size_t quotes = 0;
+  while (!csv_pass(data, size, body, source, options, h.names, string_cols, row_hint, check_bytes, table,
+                   agreed.origins.empty() ? nullptr : &agreed.origins, &quotes)) {
+  }
+  // A quote inside an unquoted field (5" for inches) is data, so counting quotes from the start of
+  // the body does not tell whether a byte is inside a quoted field: the cut may have fallen inside one.
+  const bool whole = begin == std::size_t(h.body.position() - data) && end == size;
+  if (!whole && quotes != std::size_t(std::count(data + begin, data + end, '"'))) {
+    const std::size_t last = first_line + std::size_t(std::count(data + begin, data + end, '\n'));
+    throw InputError(source + ": lines " + std::to_string(first_line) + "-" + std::to_string(last) +
+                     " hold a quote inside an unquoted field; such a file cannot be cut into parts at record "
+                     "boundaries by counting quotes: read it in one process (one rank), or quote that field");
+  }
+  return table;
+}
+
+void recode_categories(Column& column, const std::vector<std::string>& all) {
+  std::vector<float> code(column.categories.size());
+  for (std::size_t k = 0; k < column.categories.size(); ++k) {
+    auto it = std::lower_bound(all.begin(), all.end(), column.categories[k]);
+    if (it == all.end() || *it != column.categories[k]) throw std::logic_error("recode_categories: not a superset");
+    code[k] = float(it - all.begin());
+  }
+  for (float& v : column.values)
+    if (v == v) v = code[(std::size_t)v];
+  column.categories = all;
 }
 
 // NPY: versions 1.0, 2.0 and 3.0; little-endian (or one-byte) bool, integer and float dtypes;
 // 1-D arrays (one column) and 2-D arrays (rows x columns), in C or Fortran (column-major) order.
 // Columns are named c0, c1, ...
-Table parse_npy(const char* data, std::size_t size, const std::string& source) {
+namespace {
+NpyLayout npy_layout(const char* data, std::size_t size, const std::string& source) {
   const auto* u = reinterpret_cast<const unsigned char*>(data);
   if (size < 10 || std::memcmp(data, "\x93NUMPY", 6) != 0)
     throw InputError(source + ": not an NPY file (bad magic; expected \\x93NUMPY)");
@@ -1281,41 +1377,73 @@ Table parse_npy(const char* data, std::size_t size, const std::string& source) {
                      ") of '" + d + "' needs " + need + " bytes, the file has " + std::to_string(have));
   }
 
+  return {kind, item, rows, cols, h.fortran && h.shape.size() == 2, data_start};
+}
+
+Table npy_table(const char* data, const std::string& source, const NpyLayout& l, std::size_t begin, std::size_t end,
+                const std::vector<double>& origins) {
+  const auto* u = reinterpret_cast<const unsigned char*>(data);
+  const NpyKind kind = l.kind;
+  const std::size_t item = l.item, rows = l.rows, cols = l.cols;
+  const bool f = l.fortran;
   Table t;
   t.source = source;
-  t.rows = rows;
+  t.rows = end - begin;
   t.columns.resize(cols);
-  for (std::size_t c = 0; c < cols; ++c) t.columns[c].name = "c" + std::to_string(c);
-  const unsigned char* p = u + data_start;
-  const bool f = h.fortran && h.shape.size() == 2;
+  for (std::size_t c = 0; c < cols; ++c) {
+    char name[24];   // (not "c" + std::to_string(c): GCC 12's -Wrestrict misfires on it here)
+    std::snprintf(name, sizeof name, "c%zu", c);
+    t.columns[c].name = name;
+  }
+  const unsigned char* p = u + l.data_start;
   switch (kind) {
     case NpyKind::F:
       if (item == 4)
-        npy_convert<float>(p, rows, cols, f, t);
+        npy_convert<float>(p, rows, cols, f, t, begin, end, origins);
       else
-        npy_convert<double>(p, rows, cols, f, t);
+        npy_convert<double>(p, rows, cols, f, t, begin, end, origins);
       break;
     case NpyKind::I:
-      if (item == 1) npy_convert<std::int8_t>(p, rows, cols, f, t);
-      if (item == 2) npy_convert<std::int16_t>(p, rows, cols, f, t);
-      if (item == 4) npy_convert<std::int32_t>(p, rows, cols, f, t);
-      if (item == 8) npy_convert<std::int64_t>(p, rows, cols, f, t);
+      if (item == 1) npy_convert<std::int8_t>(p, rows, cols, f, t, begin, end, origins);
+      if (item == 2) npy_convert<std::int16_t>(p, rows, cols, f, t, begin, end, origins);
+      if (item == 4) npy_convert<std::int32_t>(p, rows, cols, f, t, begin, end, origins);
+      if (item == 8) npy_convert<std::int64_t>(p, rows, cols, f, t, begin, end, origins);
       break;
     case NpyKind::U:
-      if (item == 1) npy_convert<std::uint8_t>(p, rows, cols, f, t);
-      if (item == 2) npy_convert<std::uint16_t>(p, rows, cols, f, t);
-      if (item == 4) npy_convert<std::uint32_t>(p, rows, cols, f, t);
-      if (item == 8) npy_convert<std::uint64_t>(p, rows, cols, f, t);
+      if (item == 1) npy_convert<std::uint8_t>(p, rows, cols, f, t, begin, end, origins);
+      if (item == 2) npy_convert<std::uint16_t>(p, rows, cols, f, t, begin, end, origins);
+      if (item == 4) npy_convert<std::uint32_t>(p, rows, cols, f, t, begin, end, origins);
+      if (item == 8) npy_convert<std::uint64_t>(p, rows, cols, f, t, begin, end, origins);
       break;
     case NpyKind::B:
       for (std::size_t c = 0; c < cols; ++c) {
         std::vector<float>& v = t.columns[c].values;
-        v.resize(rows);
-        for (std::size_t r = 0; r < rows; ++r) v[r] = p[f ? c * rows + r : r * cols + c] ? 1.0f : 0.0f;
+        v.resize(end - begin);
+        for (std::size_t r = begin; r < end; ++r) v[r - begin] = p[f ? c * rows + r : r * cols + c] ? 1.0f : 0.0f;
+        t.columns[c].seen.lo = 0;
+        t.columns[c].seen.hi = 1;
       }
       break;
   }
   return t;
+}
+}  // namespace
+
+Table parse_npy(const char* data, std::size_t size, const std::string& source) {
+  const NpyLayout l = npy_layout(data, size, source);
+  return npy_table(data, source, l, 0, l.rows, {});
+}
+
+std::size_t npy_rows(const char* data, std::size_t size, const std::string& source) {
+  return npy_layout(data, size, source).rows;
+}
+
+Table parse_npy_part(const char* data, std::size_t size, const std::string& source, std::size_t begin,
+                     std::size_t end, const PartAgreement& agreed) {
+  const NpyLayout l = npy_layout(data, size, source);
+  end = std::min(end, l.rows);
+  begin = std::min(begin, end);
+  return npy_table(data, source, l, begin, end, agreed.origins);
 }
 
 namespace {
@@ -1343,6 +1471,47 @@ Table parse_table(const char* data, std::size_t size, const std::string& source,
 Table load_table(const std::string& path, const LoadOptions& options) {
   const Kind kind = kind_of(path);   // before reading: an unknown extension reads nothing
   return parse_kind(kind, read_file(path), path, options);
+}
+
+FileBytes::FileBytes(const std::string& path) {
+  const Kind kind = kind_of(path);
+  npy_ = kind == Kind::Npy || kind == Kind::NpyGz;
+  if (kind == Kind::Gz || kind == Kind::NpyGz) {
+    owned_ = gunzip(read_file(path), path);
+    data_ = owned_.data();
+    size_ = owned_.size();
+    return;
+  }
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) {
+    const int err = errno;
+    throw InputError("cannot open '" + path + "': " + std::strerror(err));
+  }
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+    ::close(fd);
+    // Not a regular file (a pipe, a folder): read as load_table reads it, or fail as it fails.
+    owned_ = read_file(path);
+    data_ = owned_.data();
+    size_ = owned_.size();
+    return;
+  }
+  size_ = std::size_t(st.st_size);
+  if (size_ > 0) {
+    map_ = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE, fd, 0);
+    if (map_ == MAP_FAILED) {
+      const int err = errno;
+      ::close(fd);
+      map_ = nullptr;
+      throw InputError("cannot map '" + path + "': " + std::strerror(err));
+    }
+    data_ = static_cast<const char*>(map_);
+  }
+  ::close(fd);
+}
+
+FileBytes::~FileBytes() {
+  if (map_) ::munmap(map_, size_);
 }
 
 }  // namespace amortile

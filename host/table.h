@@ -13,6 +13,18 @@
 
 namespace amortile {
 
+// What a read saw of one column, in double, before the float32 offsets: what parts of one table read
+// apart (MPI ranks, each with its share of the file) agree on to store their values as one read of
+// the whole file would (the same column types, origins and so the same offsets).
+struct ColumnSeen {
+  bool text = false;          // read as a string column
+  bool numbers = false;       // a number was read (CSV)
+  bool times = false;         // a date was read (CSV)
+  bool all_float32 = true;    // every value read is a float32 as it is (then the origin is 0)
+  double lo = std::numeric_limits<double>::infinity();   // the finite values' min and max
+  double hi = -std::numeric_limits<double>::infinity();
+};
+
 struct Column {
   std::string name;
   std::vector<float> values;              // one per row, an offset from `origin`; NaN = missing
@@ -31,6 +43,7 @@ struct Column {
   const float* external = nullptr;
   std::size_t external_rows = 0;
   std::shared_ptr<const void> keep{};
+  ColumnSeen seen{};   // set by the file readers
   const float* data() const { return external ? external : values.data(); }
   std::size_t size() const { return external ? external_rows : values.size(); }
   bool categorical() const { return !categories.empty(); }
@@ -98,5 +111,67 @@ Table parse_csv(const char* data, std::size_t size, const std::string& source, c
 Table parse_npy(const char* data, std::size_t size, const std::string& source);
 // Bytes of a file named `source`, read by its extension as load_table reads the file.
 Table parse_table(const char* data, std::size_t size, const std::string& source, const LoadOptions& options = {});
+
+// ---------------------------------------------------------------------------------------------
+// Parts of one file read apart (an MPI rank's share), each a Table of its rows, that together are
+// the table load_table reads: the same rows, and once the parts have agreed on what they saw
+// (Column::seen: a column is text when any part read text, or numbers in one and dates in another;
+// its origin is the one the whole column's range chooses), the same float32 values and category
+// codes. Cutting and agreeing is the caller's (frontends/mpi.cpp); these read.
+
+// What the parts agreed on (each empty: as the part reads it).
+struct PartAgreement {
+  std::vector<char> text;         // per column: read it as a string column
+  std::vector<double> origins;    // per column: the origin (NaN: the part's own choice)
+};
+
+// A file's bytes, mapped (.csv, .npy: only the pages read are loaded) or decompressed whole into
+// memory (.gz: a gzip stream cannot be entered in the middle, so every part decompresses all of it).
+class FileBytes {
+ public:
+  explicit FileBytes(const std::string& path);   // throws InputError
+  ~FileBytes();
+  FileBytes(const FileBytes&) = delete;
+  FileBytes& operator=(const FileBytes&) = delete;
+  const char* data() const { return data_; }
+  std::size_t size() const { return size_; }
+  bool npy() const { return npy_; }
+
+ private:
+  const char* data_ = nullptr;
+  std::size_t size_ = 0;
+  void* map_ = nullptr;
+  std::vector<char> owned_;
+  bool npy_ = false;
+};
+
+// A CSV's header: the byte its body starts at and that byte's line (1-based). Throws as
+// parse_csv does for a bad header.
+struct CsvHeader {
+  std::size_t body = 0;
+  std::size_t body_line = 1;
+  std::size_t columns = 0;
+};
+CsvHeader read_csv_header(const char* data, std::size_t size, const std::string& source,
+                          const LoadOptions& options = {});
+// The first record start at or after byte `pos` (>= the body's start): `pos` itself when it follows
+// a line feed outside quotes, else the byte after the next line feed outside quotes (size when there
+// is none). `in_quotes`: whether `pos` is inside a quoted field, i.e. an odd number of quotes lies
+// between the body's start and `pos` (exact for RFC 4180 files, whose quotes all open, close or
+// escape; parse_csv_part detects the others).
+std::size_t csv_record_start(const char* data, std::size_t size, std::size_t pos, bool in_quotes);
+// The records in bytes [begin, end) of the CSV (begin and end record starts or the end of the file),
+// `first_line` being the line of `begin`: a Table as parse_csv reads, with the header's columns.
+// Throws InputError, and for a quote inside an unquoted field (with which quote counts do not tell
+// where records start) an error that says to run the file in one part.
+Table parse_csv_part(const char* data, std::size_t size, const std::string& source, const LoadOptions& options,
+                     std::size_t begin, std::size_t end, std::size_t first_line, const PartAgreement& agreed = {});
+// The rows of an NPY file, and rows [begin, end) of it as a Table (names c0, c1, ...).
+std::size_t npy_rows(const char* data, std::size_t size, const std::string& source);
+Table parse_npy_part(const char* data, std::size_t size, const std::string& source, std::size_t begin,
+                     std::size_t end, const PartAgreement& agreed = {});
+// Recodes a string column read in part to the codes of `all`, the sorted categories of every part
+// (a superset of the column's own).
+void recode_categories(Column& column, const std::vector<std::string>& all);
 
 }  // namespace amortile

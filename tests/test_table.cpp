@@ -1200,3 +1200,103 @@ TEST(TableData, Flights100k) {
 }
 
 }  // namespace
+
+// Parts of a CSV read apart (an MPI rank's share, host/table.h parse_csv_part): cut at every byte of
+// the body, moved to the next record start by counting quotes, the two parts hold the whole file's
+// rows, with the whole's values once they take its column types and origins, and the lines of
+// messages are the file's.
+TEST(TableCsvParts, CutAtEveryByteTheTwoPartsAreTheWhole) {
+  const std::string text =
+      "x,label,t,w\n"
+      "1.5,\"two\nlines, and \"\"quotes\"\"\",2024-01-01,1700000000.25\n"
+      "\n"
+      "nan,plain,2024-01-02T10:00:00Z,1700000100.5\r\n"
+      ",\"\",,1700000200.75\n"
+      "-3,\"a,b\",2024-01-03,\n"
+      "4.25,z,2024-01-04,1700000300\n";
+  const std::string src = "parts.csv";
+  const amortile::Table whole = amortile::parse_csv(text.data(), text.size(), src);
+  const amortile::CsvHeader h = amortile::read_csv_header(text.data(), text.size(), src);
+  amortile::PartAgreement agreed;
+  for (const auto& c : whole.columns) {
+    agreed.text.push_back(c.seen.text);
+    agreed.origins.push_back(c.origin);
+  }
+  for (std::size_t cut = h.body; cut <= text.size(); ++cut) {
+    const bool in_quotes = std::count(text.begin() + (long)h.body, text.begin() + (long)cut, '"') % 2 == 1;
+    const std::size_t s = amortile::csv_record_start(text.data(), text.size(), cut, in_quotes);
+    const std::size_t line = h.body_line + (std::size_t)std::count(text.begin() + (long)h.body, text.begin() + (long)s, '\n');
+    const amortile::Table a = amortile::parse_csv_part(text.data(), text.size(), src, {}, h.body, s, h.body_line, agreed);
+    const amortile::Table b = amortile::parse_csv_part(text.data(), text.size(), src, {}, s, text.size(), line, agreed);
+    ASSERT_EQ(a.rows + b.rows, whole.rows) << "cut at " << cut;
+    for (std::size_t c = 0; c < whole.columns.size(); ++c) {
+      for (std::size_t r = 0; r < whole.rows; ++r) {
+        const float v = r < a.rows ? a.columns[c].values[r] : b.columns[c].values[r - a.rows];
+        const float w = whole.columns[c].values[r];
+        if (c == 1) continue;   // the label's codes are each part's own until recode_categories
+        ASSERT_TRUE(v == w || (v != v && w != w)) << "cut at " << cut << ", column " << c << ", row " << r;
+      }
+    }
+  }
+  // The labels: every part's categories together, recoded, are the whole's codes.
+  const std::size_t cut = text.find("nan,");
+  amortile::Table a = amortile::parse_csv_part(text.data(), text.size(), src, {}, h.body, cut, h.body_line, agreed);
+  amortile::Table b = amortile::parse_csv_part(text.data(), text.size(), src, {}, cut, text.size(), 5, agreed);
+  amortile::recode_categories(a.columns[1], whole.columns[1].categories);
+  amortile::recode_categories(b.columns[1], whole.columns[1].categories);
+  std::vector<float> joined = a.columns[1].values;
+  joined.insert(joined.end(), b.columns[1].values.begin(), b.columns[1].values.end());
+  ASSERT_EQ(joined.size(), whole.columns[1].values.size());
+  for (std::size_t r = 0; r < joined.size(); ++r) {
+    const float w = whole.columns[1].values[r];
+    EXPECT_TRUE(joined[r] == w || (joined[r] != joined[r] && w != w)) << "row " << r;
+  }
+  // A bad record in the second part names its line in the file.
+  const std::string bad = text + "1,2\n";
+  try {
+    amortile::parse_csv_part(bad.data(), bad.size(), src, {}, cut, bad.size(), 5, agreed);
+    FAIL() << "no error";
+  } catch (const amortile::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("parts.csv:9: expected 4 fields, found 2"), std::string::npos) << e.what();
+  }
+}
+
+TEST(TableCsvParts, AQuoteInsideAnUnquotedFieldStopsACut) {
+  const std::string text = "x,size\n1,5\"\n2,6\n3,7\n";
+  const amortile::CsvHeader h = amortile::read_csv_header(text.data(), text.size(), "inch.csv");
+  EXPECT_EQ(amortile::parse_csv_part(text.data(), text.size(), "inch.csv", {}, h.body, text.size(), 2).rows, 3u);
+  try {
+    amortile::parse_csv_part(text.data(), text.size(), "inch.csv", {}, h.body, text.find("3,"), 2);
+    FAIL() << "no error";
+  } catch (const amortile::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("inch.csv: lines 2-4 hold a quote inside an unquoted field"), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(TableNpyParts, RowRangesAreTheWholesRows) {
+  // A 2-D float64 array in Fortran order, written by hand: 5 rows, 2 columns.
+  std::string header = "{'descr': '<f8', 'fortran_order': True, 'shape': (5, 2), }";
+  while ((10 + header.size() + 1) % 64) header += ' ';
+  header += '\n';
+  std::string npy = std::string("\x93NUMPY\x01\x00", 8);
+  npy += char(header.size() & 0xff);
+  npy += char(header.size() >> 8);
+  npy += header;
+  const double v[10] = {1e6 + 0.1, 1e6 + 0.2, 1e6 + 0.3, 1e6 + 0.4, 1e6 + 0.5, 1, 2, NAN, 4, 5};
+  npy.append(reinterpret_cast<const char*>(v), sizeof v);
+  const amortile::Table whole = amortile::parse_npy(npy.data(), npy.size(), "f.npy");
+  EXPECT_EQ(amortile::npy_rows(npy.data(), npy.size(), "f.npy"), 5u);
+  amortile::PartAgreement agreed;
+  for (const auto& c : whole.columns) agreed.origins.push_back(c.origin);
+  const amortile::Table part = amortile::parse_npy_part(npy.data(), npy.size(), "f.npy", 2, 4, agreed);
+  ASSERT_EQ(part.rows, 2u);
+  for (std::size_t c = 0; c < 2; ++c) {
+    EXPECT_EQ(part.columns[c].origin, whole.columns[c].origin);
+    for (std::size_t r = 0; r < 2; ++r) {
+      const float a = part.columns[c].values[r], b = whole.columns[c].values[r + 2];
+      EXPECT_TRUE(a == b || (a != a && b != b));
+    }
+  }
+  EXPECT_EQ(amortile::parse_npy_part(npy.data(), npy.size(), "f.npy", 5, 9).rows, 0u);
+}
