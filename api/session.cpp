@@ -208,8 +208,6 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err, Prepare
   timer.mark("load");
   const std::string& key = prepared->key;
   const Table* table = prepared->table.get();
-  const int cat_column = prepared->cat_column;
-  const std::size_t ncat = prepared->ncat;
   timer.mark("layout");
   Runtime& rt = session.rt();
   timer.mark("device");
@@ -225,23 +223,28 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err, Prepare
     return;
   }
   Aggregate agg = render_aggregate(j, session, *prepared, progress);
+  timer.mark("render");
+  write_render(j, *prepared, agg, err);
+  timer.mark("shade+write+summary");
+}
+
+void write_render(const RenderJob& j, const PreparedJob& prepared, const Aggregate& agg, std::ostream& err,
+                  const RowCounts* rows) {
+  ProgressLine progress{!j.quiet && isatty(fileno(stderr)) != 0, err, {}};
   RgbaImage image;
   ShadeScale scale;
   if (!j.out.empty()) {
-    image = cat_column < 0 ? shade(agg.total, j.spec.width, j.spec.height, j.shade, &scale)
-                           : shade_categorical(agg.per_category, j.spec.width, j.spec.height, category_colors(ncat),
-                                               j.shade, &scale);
-    image = decorated(j, *prepared, {}, std::move(image), &scale);
+    image = prepared.cat_column < 0
+                ? shade(agg.total, j.spec.width, j.spec.height, j.shade, &scale)
+                : shade_categorical(agg.per_category, j.spec.width, j.spec.height, category_colors(prepared.ncat),
+                                    j.shade, &scale);
+    image = decorated(j, prepared, {}, std::move(image), &scale);
   }
-  const std::vector<float>& total = agg.total;
-  timer.mark("render+shade");
   progress.show("writing ...");
   if (!j.out.empty()) write_image(j.out, image);
-  if (!j.aggregate.empty()) write_npy_f32(j.aggregate, total.data(), j.spec.height, j.spec.width);
-  timer.mark("write");
+  if (!j.aggregate.empty()) write_npy_f32(j.aggregate, agg.total.data(), j.spec.height, j.spec.width);
   progress.done();
-  report_summary(j, *prepared, DrawnLevel{}, err);
-  timer.mark("summary");
+  report_summary(j, prepared, DrawnLevel{}, err, rows);
 }
 
 }  // namespace amortile

@@ -82,6 +82,11 @@ Aggregate render_aggregate(const RenderJob& job, Session& session, const Prepare
 // the --color-by legend), or `plot` as it is without --axes.
 RgbaImage decorated(const RenderJob& job, const PreparedJob& prepared, const Camera& camera, RgbaImage plot,
                     const ShadeScale* scale);
+struct RowCounts;
+// Shades a native aggregate and writes the job's outputs (--out, --aggregate, --summary) and its
+// summary line; rows: the rows counted elsewhere (the sums over MPI ranks), null: from the table.
+void write_render(const RenderJob& job, const PreparedJob& prepared, const Aggregate& aggregate, std::ostream& err,
+                  const RowCounts* rows = nullptr);
 // Renders one job and writes its outputs (prepared: from prepare_render, else prepared here).
 void run_render(const RenderJob& job, Session& session, std::ostream& err, PreparedJob* prepared = nullptr);
 

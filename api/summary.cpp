@@ -68,7 +68,8 @@ static const char* plot_name(PlotKind kind) {
   return kind == PlotKind::Scatter ? "scatter" : kind == PlotKind::Splom ? "splom" : "pcp";
 }
 
-RenderSummary summarize_render(const RenderJob& job, const PreparedJob& prepared, const DrawnLevel& level) {
+RenderSummary summarize_render(const RenderJob& job, const PreparedJob& prepared, const DrawnLevel& level,
+                               const RowCounts* rows) {
   const Table& table = *prepared.table;
   const SceneBuilder& scenes = *prepared.scenes;
   const PlotSpec& spec = scenes.spec();
@@ -102,7 +103,7 @@ RenderSummary summarize_render(const RenderJob& job, const PreparedJob& prepared
     }
     s.axes.push_back(a);
   }
-  s.rows = count_rows(table, spec.kind, cols, scenes.ranges(), prepared.cat_column, prepared.ncat);
+  s.rows = rows ? *rows : count_rows(table, spec.kind, cols, scenes.ranges(), prepared.cat_column, prepared.ncat);
   if (prepared.cat_column >= 0) {
     s.color_by = job.color_by;
     const Column& c = table.columns[(std::size_t)prepared.cat_column];
@@ -194,9 +195,10 @@ std::string summary_line(const RenderSummary& s) {
   return o;
 }
 
-void report_summary(const RenderJob& job, const PreparedJob& prepared, const DrawnLevel& level, std::ostream& err) {
+void report_summary(const RenderJob& job, const PreparedJob& prepared, const DrawnLevel& level, std::ostream& err,
+                    const RowCounts* rows) {
   if (job.quiet && job.summary.empty()) return;
-  const RenderSummary s = summarize_render(job, prepared, level);
+  const RenderSummary s = summarize_render(job, prepared, level, rows);
   if (!job.summary.empty()) write_file_atomic(job.summary, to_json(s).dump(2) + "\n");
   if (!job.quiet) err << "amortile: " << summary_line(s) << "\n";
 }

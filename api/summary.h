@@ -75,7 +75,9 @@ struct RenderSummary {
   std::vector<Category> categories;
 };
 
-RenderSummary summarize_render(const RenderJob& job, const PreparedJob& prepared, const DrawnLevel& level);
+// rows: the rows counted elsewhere (the sums over MPI ranks' parts); null: counted from the table.
+RenderSummary summarize_render(const RenderJob& job, const PreparedJob& prepared, const DrawnLevel& level,
+                               const RowCounts* rows = nullptr);
 nlohmann::json to_json(const RenderSummary& summary);
 // One line without a newline, e.g. "scatter of iris.csv: 150 rows read, 150 drawn, 0 missing, 0 out
 // of range; x petal_length 1..6.9, y petal_width 0.1..2.5; 800x600, native".
@@ -84,6 +86,7 @@ std::string summary_line(const RenderSummary& summary);
 std::string hex_color(const Rgba& color);
 
 // After a render: the line on `err` (unless job.quiet) and job.summary written (atomically).
-void report_summary(const RenderJob& job, const PreparedJob& prepared, const DrawnLevel& level, std::ostream& err);
+void report_summary(const RenderJob& job, const PreparedJob& prepared, const DrawnLevel& level, std::ostream& err,
+                    const RowCounts* rows = nullptr);
 
 }  // namespace amortile

@@ -214,16 +214,17 @@ SceneBuilder::SceneBuilder(const Table& table, PlotSpec spec) : table_(table), s
     if (spec_.kind == PlotKind::Pcp) given = spec_.y_range;   // one range for every axis, as Datashader's line(axis=1)
     if (spec_.kind != PlotKind::Scatter && !spec_.column_ranges.empty()) given = spec_.column_ranges.at(k);
     from_data |= !given;
-    ranges_.push_back(given ? *given : data_range(table_.columns[cols_[k]]));
+    ranges_.push_back(given ? *given : spec_.whole ? spec_.whole->ranges.at(k) : data_range(table_.columns[cols_[k]]));
     origins_.push_back(table_.columns[cols_[k]].origin);
   }
-  if (table_.rows == 0) {
+  const std::size_t rows = spec_.whole ? spec_.whole->rows : table_.rows;
+  if (rows == 0) {
     const std::string why =
         table_.skipped_rows ? " (every data row, " + std::to_string(table_.skipped_rows) + " in all, was skipped as malformed)"
                             : " (a header and no data rows)";
     if (from_data)
       throw InputError(table_.source + ": no rows" + why + "; there is nothing to draw and no range to draw it on");
-    warnings_.push_back(table_.source + ": no rows" + why + "; the image is empty");
+    if (!spec_.whole) warnings_.push_back(table_.source + ": no rows" + why + "; the image is empty");
   }
   const char* axis_names[2] = {"--x-range", "--y-range"};
   for (std::size_t k = 0; k < cols_.size() && table_.rows > 0; ++k) {
@@ -232,7 +233,7 @@ SceneBuilder::SceneBuilder(const Table& table, PlotSpec spec) : table_(table), s
       warnings_.push_back("column '" + c.name + "' holds strings (" + std::to_string(c.categories.size()) +
                           " distinct); its axis draws their codes 0.." + std::to_string(c.categories.size() - 1) +
                           " in sorted order");
-    if (spec_.kind != PlotKind::Scatter) continue;
+    if (spec_.kind != PlotKind::Scatter || spec_.whole) continue;
     const auto [lo, hi] = ranges_[k];
     bool any = false, some = false;
     double vlo = 0, vhi = 0;

@@ -23,6 +23,15 @@ struct PlotSpec {
   int margin = -1;                    // -1: the layout's default (default_margin)
   float point_size = 1.0f;            // native pixels; 1 = bin into the pixel that holds the point
   float line_width = 0.0f;            // native pixels; 0 = aliased 1-pixel lines
+  // Set when the table is one part of a larger one (an MPI rank's share of a file): the whole
+  // table's rows and each column's data_range over the whole table (in the order of `columns`),
+  // used where no range is given. The warnings about the data (no rows, a range that holds none of a
+  // column) are then the caller's to make about the whole.
+  struct Whole {
+    std::size_t rows = 0;
+    std::vector<std::pair<double, double>> ranges;
+  };
+  std::optional<Whole> whole;
 };
 
 int default_margin(PlotKind kind);
