@@ -106,9 +106,31 @@ add_custom_command(
   DEPENDS ${AMORTILE_WEB} ${CMAKE_SOURCE_DIR}/cmake/embed.cmake
   COMMENT "Embedding the web page" VERBATIM)
 file(GLOB AMORTILE_FRONTENDS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/frontends/*.cpp)
+# MPI (Debian's Open MPI, libopenmpi-dev): `mpirun -n N amortile render ...` splits the table between
+# the ranks (frontends/mpi.cpp). AUTO builds it where CMake finds MPI; without it the program is the
+# same but for that file.
+set(AMORTILE_MPI AUTO CACHE STRING "Build the MPI front end: ON, OFF or AUTO")
+if(NOT AMORTILE_MPI STREQUAL "OFF")
+  if(AMORTILE_MPI STREQUAL "ON")
+    find_package(MPI REQUIRED COMPONENTS CXX)
+  else()
+    find_package(MPI COMPONENTS CXX)
+  endif()
+endif()
+if(NOT MPI_CXX_FOUND)
+  list(FILTER AMORTILE_FRONTENDS EXCLUDE REGEX "/frontends/mpi\\.cpp$")
+  if(NOT AMORTILE_MPI STREQUAL "OFF")
+    message(STATUS "No MPI: `amortile` is built without its MPI front end (apt-get install libopenmpi-dev openmpi-bin)")
+  endif()
+endif()
 add_executable(amortile ${AMORTILE_FRONTENDS} ${AMORTILE_WEB_EMBEDDED})
 target_link_libraries(amortile PRIVATE Boost::headers Threads::Threads)
 target_link_libraries(amortile PRIVATE amortile_core)
+if(MPI_CXX_FOUND)
+  # The C API only (OMPI_SKIP_MPICXX: not Open MPI's deprecated C++ bindings).
+  target_compile_definitions(amortile PRIVATE AMORTILE_WITH_MPI OMPI_SKIP_MPICXX MPICH_SKIP_MPICXX)
+  target_link_libraries(amortile PRIVATE MPI::MPI_CXX)
+endif()
 
 if(AMORTILE_BENCH)
   file(GLOB AMORTILE_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/*.cpp)
@@ -180,6 +202,14 @@ if(AMORTILE_TESTS)
     endforeach()
   else()
     message(WARNING "no ${AMORTILE_PYTHON}: the server's pytest and browser tests are not registered; run .ci/install-deps")
+  endif()
+  # MPI end to end (tests/mpi): `mpirun -n 1|2|4 amortile render` against one process, bit for bit,
+  # and ranks that fail. Root is allowed (CI runs as root); more ranks than cores (--oversubscribe).
+  if(MPI_CXX_FOUND AND EXISTS ${AMORTILE_PYTHON})
+    add_test(NAME mpi_tests COMMAND ${AMORTILE_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_SOURCE_DIR}/tests/mpi
+             WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+    set_tests_properties(mpi_tests PROPERTIES
+      ENVIRONMENT "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;AMORTILE_DEVICE=;AMORTILE=$<TARGET_FILE:amortile>;MPIEXEC=${MPIEXEC_EXECUTABLE};OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
   endif()
   # The Python module's tests, on the module built here (Datashader comparisons where it is installed).
   if(TARGET _core)

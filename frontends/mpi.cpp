@@ -1,0 +1,581 @@
+#include "frontends/mpi.h"
+
+#include <mpi.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <climits>
+#include <cmath>
+#include <csignal>
+#include <cstdint>
+#include <cstdlib>
+#include <cstring>
+#include <functional>
+#include <iostream>
+#include <limits>
+#include <map>
+#include <sstream>
+#include <thread>
+
+#include "api/session.h"
+#include "api/summary.h"
+#include "frontends/cli.h"
+#include "host/cl_runtime.h"
+#include "host/error.h"
+#include "host/table.h"
+#include "raster/raster_pass.h"
+
+// How a render runs on N ranks (every step is the same code on every rank):
+//   1. Each rank checks the options, maps the file and finds its share: rows [r*R/N, (r+1)*R/N) of an
+//      NPY; of a CSV, the records that start in its byte range [r*S/N, (r+1)*S/N) of the body, the
+//      cut moved to the next record start. Whether a cut byte is inside a quoted field follows from
+//      the number of quotes before it (an exclusive scan of each range's count); the line numbers in
+//      messages from the newlines before the share (another scan).
+//   2. Each rank reads its records; the ranks agree on what they saw of every column (a reduction of
+//      Column::seen: text anywhere makes a string column, as numbers in one part and dates in
+//      another do; the origin is the one the whole column's min/max chooses) and read again where
+//      that changes their reading. String columns take the sorted union of every part's categories.
+//      So every row gets the float32 offset and category code one process reading the file gives it.
+//   3. Ranges from the data: a reduction of each plotted column's min/max; then every rank lays out
+//      the same scene and renders its rows' 64-bit fixed-point aggregate, which MPI_Reduce sums
+//      (MPI_UINT64_T, MPI_SUM: exact, in any order) onto rank 0, with the row counts of the summary.
+//   4. Rank 0 shades and writes, through the code a single process uses.
+// Failure: each step ends with every rank reporting to rank 0 (its outcome, or the error that names
+// its file and line); rank 0 prints the errors and tells every rank to stop, so no rank waits in a
+// collective for one that has failed, and rank 0 writes nothing. A rank that does not report within
+// AMORTILE_MPI_TIMEOUT seconds (it hangs) is named and the job aborted; one that dies is Open MPI's
+// to notice (mpirun ends the job and names it). Every wait on another rank has that deadline.
+
+namespace amortile {
+
+namespace {
+
+constexpr int kTagStatus = 7001;
+constexpr std::size_t kMaxMessage = 4000;
+
+// An error already reported by rank 0: every rank returns its exit code.
+struct RanksFailed {
+  int code;
+};
+
+struct Outcome {
+  int code = kExitOk;
+  std::string message;
+};
+
+// Runs f, turning what it throws into an outcome, as run_cli turns it into a message.
+Outcome attempt(const std::function<void()>& f) {
+  try {
+    f();
+    return {};
+  } catch (const InputError& e) {
+    return {kExitBadInput, std::string("error: ") + e.what()};
+  } catch (const DeviceError& e) {
+    return {kExitDevice, std::string("device error: ") + e.what()};
+  } catch (const cl::Error& e) {
+    return {kExitDevice, std::string("device error: ") + e.what() + " failed with " + cl_error_name(e.err())};
+  } catch (const std::bad_alloc&) {
+    return {kExitDevice, "error: out of host memory; use a smaller --size or a smaller table"};
+  } catch (const std::exception& e) {
+    return {kExitDevice, std::string("error: ") + e.what()};
+  }
+}
+
+// An integer from the environment (tests: AMORTILE_TEST_MPI_*), -1 when unset.
+long env_long(const char* name) {
+  const char* v = std::getenv(name);
+  return v && *v ? std::strtol(v, nullptr, 10) : -1;
+}
+
+class Ranks {
+ public:
+  Ranks(std::ostream& err) : err_(err) {
+    MPI_Comm_rank(MPI_COMM_WORLD, &rank_);
+    MPI_Comm_size(MPI_COMM_WORLD, &size_);
+    const char* t = std::getenv("AMORTILE_MPI_TIMEOUT");
+    if (t && *t) {
+      char* end = nullptr;
+      timeout_s_ = std::strtod(t, &end);
+      if (*end || !(timeout_s_ > 0)) {
+        if (rank_ == 0) err_ << "amortile: error: AMORTILE_MPI_TIMEOUT='" << t << "' is not a number of seconds > 0\n";
+        MPI_Abort(MPI_COMM_WORLD, kExitBadInput);
+      }
+    }
+  }
+  int rank() const { return rank_; }
+  int size() const { return size_; }
+  bool root() const { return rank_ == 0; }
+
+  // Runs this rank's part of a step, then every rank learns whether every rank succeeded; throws
+  // RanksFailed on every rank when one did not (rank 0 has printed why).
+  void step(const char* what, const std::function<void()>& f) {
+    if (env_long("AMORTILE_TEST_MPI_HANG") == rank_ && std::string(what) == "render") pause();   // a rank that hangs
+    agree(what, attempt(f));
+  }
+
+  // Waits for a non-blocking operation, at most the timeout; aborts the job naming `what` after it.
+  void wait(MPI_Request& request, const std::string& what) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s_);
+    for (;;) {
+      int done = 0;
+      MPI_Test(&request, &done, MPI_STATUS_IGNORE);
+      if (done) return;
+      if (std::chrono::steady_clock::now() > deadline)
+        abort_job("rank " + std::to_string(rank_) + ": " + what + " did not complete in " + seconds() +
+                  " (another rank hangs or died)");
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    }
+  }
+
+  // Collectives with the deadline.
+  template <class T>
+  void allreduce(T* data, int n, MPI_Datatype type, MPI_Op op, const std::string& what) {
+    MPI_Request r;
+    MPI_Iallreduce(MPI_IN_PLACE, data, n, type, op, MPI_COMM_WORLD, &r);
+    wait(r, what);
+  }
+  // Each rank's exclusive prefix sum of `value` (0 on rank 0).
+  std::uint64_t exscan(std::uint64_t value, const std::string& what) {
+    std::uint64_t out = 0;
+    MPI_Request r;
+    MPI_Iexscan(&value, &out, 1, MPI_UINT64_T, MPI_SUM, MPI_COMM_WORLD, &r);
+    wait(r, what);
+    return rank_ == 0 ? 0 : out;
+  }
+  // Sums `data` over the ranks into rank 0's (in place there), in pieces of at most 2^26 values.
+  void sum_to_root(std::vector<std::uint64_t>& data, const std::string& what) {
+    const std::size_t piece = std::size_t(1) << 26;
+    for (std::size_t at = 0; at < data.size(); at += piece) {
+      const int n = (int)std::min(piece, data.size() - at);
+      MPI_Request r;
+      MPI_Ireduce(root() ? MPI_IN_PLACE : data.data() + at, data.data() + at, n, MPI_UINT64_T, MPI_SUM, 0,
+                  MPI_COMM_WORLD, &r);
+      wait(r, what);
+    }
+  }
+  // Every rank's bytes, in rank order.
+  std::vector<std::string> allgather(const std::string& mine, const std::string& what) {
+    if (mine.size() > (std::size_t)INT_MAX) throw InputError(what + ": more than 2 GB to exchange");
+    std::vector<int> sizes((std::size_t)size_);
+    int n = (int)mine.size();
+    MPI_Request r;
+    MPI_Iallgather(&n, 1, MPI_INT, sizes.data(), 1, MPI_INT, MPI_COMM_WORLD, &r);
+    wait(r, what);
+    std::vector<int> offsets((std::size_t)size_);
+    long long total = 0;
+    for (int i = 0; i < size_; ++i) {
+      offsets[(std::size_t)i] = (int)total;
+      total += sizes[(std::size_t)i];
+    }
+    if (total > INT_MAX) throw InputError(what + ": more than 2 GB to exchange");
+    std::string all((std::size_t)total, '\0');
+    MPI_Iallgatherv(mine.data(), n, MPI_CHAR, all.data(), sizes.data(), offsets.data(), MPI_CHAR, MPI_COMM_WORLD, &r);
+    wait(r, what);
+    std::vector<std::string> out;
+    for (int i = 0; i < size_; ++i) out.push_back(all.substr((std::size_t)offsets[(std::size_t)i], (std::size_t)sizes[(std::size_t)i]));
+    return out;
+  }
+
+ private:
+  std::string seconds() const {
+    std::ostringstream o;
+    o << timeout_s_ << " s (AMORTILE_MPI_TIMEOUT)";
+    return o.str();
+  }
+
+  [[noreturn]] void abort_job(const std::string& why) {
+    err_ << "amortile: error: " << why << "; aborting the job, nothing was written\n" << std::flush;
+    MPI_Abort(MPI_COMM_WORLD, kExitDevice);
+    std::_Exit(kExitDevice);
+  }
+
+  // Every rank sends its outcome to rank 0, which prints the failures and sends every rank the
+  // verdict (the largest exit code). Point to point with a deadline, so that a rank that never
+  // arrives is named rather than waited for.
+  void agree(const char* what, const Outcome& mine) {
+    int verdict = mine.code;
+    if (!root()) {
+      std::string msg = std::to_string(mine.code) + ":" + mine.message.substr(0, kMaxMessage);
+      MPI_Request r;
+      MPI_Isend(msg.data(), (int)msg.size(), MPI_CHAR, 0, kTagStatus, MPI_COMM_WORLD, &r);
+      wait(r, std::string("reporting the end of step '") + what + "' to rank 0");
+    } else {
+      std::vector<std::string> bufs((std::size_t)size_, std::string(kMaxMessage + 16, '\0'));
+      std::vector<MPI_Request> reqs((std::size_t)size_, MPI_REQUEST_NULL);
+      for (int i = 1; i < size_; ++i)
+        MPI_Irecv(bufs[(std::size_t)i].data(), (int)bufs[(std::size_t)i].size(), MPI_CHAR, i, kTagStatus,
+                  MPI_COMM_WORLD, &reqs[(std::size_t)i]);
+      std::vector<Outcome> all((std::size_t)size_);
+      all[0] = mine;
+      std::vector<char> done((std::size_t)size_, 0);
+      done[0] = 1;
+      const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s_);
+      int left = size_ - 1;
+      while (left > 0) {
+        for (int i = 1; i < size_; ++i) {
+          if (done[(std::size_t)i]) continue;
+          int flag = 0;
+          MPI_Status st;
+          MPI_Test(&reqs[(std::size_t)i], &flag, &st);
+          if (!flag) continue;
+          int n = 0;
+          MPI_Get_count(&st, MPI_CHAR, &n);
+          const std::string text = bufs[(std::size_t)i].substr(0, (std::size_t)n);
+          const std::size_t colon = text.find(':');
+          all[(std::size_t)i] = {std::atoi(text.substr(0, colon).c_str()), text.substr(colon + 1)};
+          done[(std::size_t)i] = 1;
+          --left;
+        }
+        if (left == 0) break;
+        if (std::chrono::steady_clock::now() > deadline) {
+          std::string missing;
+          for (int i = 1; i < size_; ++i)
+            if (!done[(std::size_t)i]) missing += (missing.empty() ? "" : ", ") + std::to_string(i);
+          print_failures(all, done);
+          abort_job(std::string(left > 1 ? "ranks " : "rank ") + missing + " did not finish step '" + what +
+                    "' in " + seconds() + ": it hangs or died");
+        }
+        std::this_thread::sleep_for(std::chrono::microseconds(200));
+      }
+      for (const Outcome& o : all) verdict = std::max(verdict, o.code);
+      if (verdict != kExitOk) print_failures(all, done);
+    }
+    MPI_Request r;
+    MPI_Ibcast(&verdict, 1, MPI_INT, 0, MPI_COMM_WORLD, &r);
+    wait(r, std::string("the verdict of rank 0 on step '") + what + "'");
+    if (verdict != kExitOk) throw RanksFailed{verdict};
+  }
+
+  // One line per distinct message, naming the ranks that gave it (all of them: said so).
+  void print_failures(const std::vector<Outcome>& all, const std::vector<char>& done) {
+    std::vector<std::pair<std::string, std::vector<int>>> groups;
+    for (int i = 0; i < size_; ++i) {
+      const Outcome& o = all[(std::size_t)i];
+      if (!done[(std::size_t)i] || o.code == kExitOk) continue;
+      auto it = std::find_if(groups.begin(), groups.end(), [&](const auto& g) { return g.first == o.message; });
+      if (it == groups.end()) groups.push_back({o.message, {i}});
+      else it->second.push_back(i);
+    }
+    for (const auto& [message, ranks] : groups) {
+      // "error: ..." -> "error: rank 1: ..."
+      const std::size_t colon = message.find(": ");
+      if ((int)ranks.size() == size_) {   // the same on every rank: as one process says it
+        err_ << "amortile: " << message << "\n";
+        continue;
+      }
+      std::string who = ranks.size() == 1 ? "rank " : "ranks ";
+      for (std::size_t k = 0; k < ranks.size(); ++k) who += (k ? ", " : "") + std::to_string(ranks[k]);
+      err_ << "amortile: " << message.substr(0, colon + 2) << who << " of " << size_ << ": " << message.substr(colon + 2)
+           << "\n";
+    }
+    err_ << std::flush;
+  }
+
+  std::ostream& err_;
+  int rank_ = 0, size_ = 1;
+  double timeout_s_ = 600;
+};
+
+// A stream that drops what it is given (the other ranks' copies of rank 0's messages).
+struct NullStream : std::ostream {
+  struct Buf : std::streambuf {
+    int overflow(int c) override { return c; }
+  } buf;
+  NullStream() : std::ostream(&buf) {}
+};
+
+// ---------------------------------------------------------------------------------------------
+// Step 1 and 2: this rank's share of the table, agreed with the others'.
+
+// [r*n/N, (r+1)*n/N) of n, without overflow.
+std::pair<std::uint64_t, std::uint64_t> share(std::uint64_t n, int r, int N) {
+  auto at = [&](int k) { return (std::uint64_t)((unsigned __int128)n * (unsigned)k / (unsigned)N); };
+  return {at(r), at(r + 1)};
+}
+
+std::shared_ptr<Table> read_share(Ranks& R, const RenderJob& job, std::ostream& err) {
+  std::unique_ptr<FileBytes> bytes;
+  CsvHeader header;
+  std::uint64_t quotes = 0, begin = 0, end = 0;
+  R.step("open", [&] {
+    bytes = std::make_unique<FileBytes>(job.data);
+    if (bytes->npy()) {
+      std::tie(begin, end) = share(npy_rows(bytes->data(), bytes->size(), job.data), R.rank(), R.size());
+      return;
+    }
+    header = read_csv_header(bytes->data(), bytes->size(), job.data, job.load);
+    std::tie(begin, end) = share(bytes->size() - header.body, R.rank(), R.size());
+    begin += header.body;
+    end += header.body;
+    quotes = (std::uint64_t)std::count(bytes->data() + begin, bytes->data() + end, '"');
+  });
+  const char* data = bytes->data();
+  const std::size_t size = bytes->size();
+  std::size_t first_line = 0;
+  if (!bytes->npy()) {
+    // The cuts moved to record starts: each rank finds its own start and its successor's, the same
+    // byte the successor finds.
+    const std::uint64_t before = R.exscan(quotes, "counting the quotes before each share");
+    const std::size_t start = R.rank() == 0 ? header.body : csv_record_start(data, size, begin, before & 1);
+    const std::size_t stop = R.rank() + 1 == R.size() ? size : csv_record_start(data, size, end, (before + quotes) & 1);
+    begin = start;
+    end = std::max<std::size_t>(start, stop);
+    const std::uint64_t lines = (std::uint64_t)std::count(data + begin, data + end, '\n');
+    first_line = header.body_line + R.exscan(lines, "counting the lines before each share");
+  }
+  auto table = std::make_shared<Table>();
+  PartAgreement agreed;
+  auto read = [&] {
+    *table = bytes->npy() ? parse_npy_part(data, size, job.data, begin, end, agreed)
+                          : parse_csv_part(data, size, job.data, job.load, begin, end, first_line, agreed);
+  };
+  R.step("read", read);
+
+  // What every part saw of every column.
+  const std::size_t ncols = table->columns.size();
+  std::vector<int> flags(4 * ncols);   // text, numbers, times, not all float32 (MAX)
+  std::vector<double> span(2 * ncols);  // lo, -hi (MIN)
+  for (std::size_t c = 0; c < ncols; ++c) {
+    const ColumnSeen& s = table->columns[c].seen;
+    flags[4 * c] = s.text;
+    flags[4 * c + 1] = s.numbers;
+    flags[4 * c + 2] = s.times;
+    flags[4 * c + 3] = !s.all_float32;
+    span[2 * c] = s.lo;
+    span[2 * c + 1] = -s.hi;
+  }
+  R.allreduce(flags.data(), (int)flags.size(), MPI_INT, MPI_MAX, "agreeing on the column types");
+  R.allreduce(span.data(), (int)span.size(), MPI_DOUBLE, MPI_MIN, "agreeing on the column ranges");
+  agreed.text.assign(ncols, 0);
+  agreed.origins.assign(ncols, std::numeric_limits<double>::quiet_NaN());
+  bool again = false;
+  for (std::size_t c = 0; c < ncols; ++c) {
+    const Column& col = table->columns[c];
+    agreed.text[c] = flags[4 * c] || (flags[4 * c + 1] && flags[4 * c + 2]);   // as one reader would decide
+    const double lo = span[2 * c], hi = -span[2 * c + 1];
+    if (!agreed.text[c]) agreed.origins[c] = flags[4 * c + 3] && lo <= hi ? choose_origin(lo, hi) : 0.0;
+    again |= (agreed.text[c] != 0) != col.seen.text || (!agreed.text[c] && agreed.origins[c] != col.origin);
+  }
+  int any_again = again;
+  R.allreduce(&any_again, 1, MPI_INT, MPI_MAX, "agreeing whether to read again");
+  if (any_again) R.step("read again", read);
+
+  // Category codes: the sorted union of every part's strings.
+  std::string mine;
+  for (std::size_t c = 0; c < ncols; ++c) {
+    if (!agreed.text[c]) continue;
+    for (const std::string& s : table->columns[c].categories) mine += s + '\0';
+    mine += '\x01';   // (bad_bytes refuses control bytes in fields: neither can be in a category)
+  }
+  if (!mine.empty()) {
+    const std::vector<std::string> all = R.allgather(mine, "exchanging the categories");
+    std::vector<std::vector<std::string>> cats(ncols);
+    for (const std::string& part : all) {
+      std::size_t at = 0;
+      for (std::size_t c = 0; c < ncols; ++c) {
+        if (!agreed.text[c]) continue;
+        for (;;) {
+          if (part[at] == '\x01') {
+            ++at;
+            break;
+          }
+          const std::size_t z = part.find('\0', at);
+          cats[c].push_back(part.substr(at, z - at));
+          at = z + 1;
+        }
+      }
+    }
+    R.step("categories", [&] {
+      for (std::size_t c = 0; c < ncols; ++c) {
+        if (!agreed.text[c]) continue;
+        std::sort(cats[c].begin(), cats[c].end());
+        cats[c].erase(std::unique(cats[c].begin(), cats[c].end()), cats[c].end());
+        if (cats[c].size() > (std::size_t(1) << 24))
+          throw InputError(job.data + ": column '" + table->columns[c].name + "' has more than " +
+                           std::to_string(std::size_t(1) << 24) +
+                           " distinct strings; their codes would not be exact as float32");
+        recode_categories(table->columns[c], cats[c]);
+      }
+    });
+  }
+  // Exactness and time columns are the whole column's.
+  std::vector<int> facts(2 * ncols);   // not exact, time (MAX)
+  for (std::size_t c = 0; c < ncols; ++c) {
+    facts[2 * c] = !table->columns[c].exact;
+    facts[2 * c + 1] = table->columns[c].seen.times;
+  }
+  R.allreduce(facts.data(), (int)facts.size(), MPI_INT, MPI_MAX, "agreeing on the columns' exactness");
+  for (std::size_t c = 0; c < ncols; ++c) {
+    table->columns[c].exact = !facts[2 * c];
+    table->columns[c].time = !agreed.text[c] && facts[2 * c + 1];
+  }
+  // The reader's warnings are about this rank's lines.
+  for (const std::string& w : table->warnings) err << "amortile: warning: rank " << R.rank() << ": " << w << "\n";
+  table->warnings.clear();
+  return table;
+}
+
+// Whether the k-th column of the job's plot has a range given (else it comes from the data).
+bool range_given(const PlotSpec& spec, std::size_t k) {
+  if (spec.kind == PlotKind::Scatter) return (k == 0 ? spec.x_range : spec.y_range).has_value();
+  return !spec.column_ranges.empty() || (spec.kind == PlotKind::Pcp && spec.y_range.has_value());
+}
+
+// Step 3's first half: the whole table's rows, and the data ranges of the plotted columns
+// (data_range over every part: min/max of the float32 offsets, the origin added, a single value widened).
+PlotSpec::Whole whole_table(Ranks& R, const RenderJob& job, const Table& table) {
+  const std::vector<std::string>& names = job.spec.columns;
+  std::vector<std::size_t> cols;
+  R.step("columns", [&] {
+    for (const std::string& n : names) cols.push_back(table.column_index(n));
+  });
+  std::vector<double> span(2 * cols.size());   // lo, -hi of the offsets (MIN)
+  for (std::size_t k = 0; k < cols.size(); ++k) {
+    const Column& c = table.columns[cols[k]];
+    float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+    for (std::size_t r = 0; r < c.size(); ++r) {
+      const float v = c.data()[r];
+      if (v != v) continue;
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+    }
+    span[2 * k] = lo;
+    span[2 * k + 1] = -(double)hi;
+  }
+  R.allreduce(span.data(), (int)span.size(), MPI_DOUBLE, MPI_MIN, "agreeing on the data ranges");
+  std::uint64_t rows = table.rows;
+  R.allreduce(&rows, 1, MPI_UINT64_T, MPI_SUM, "counting the rows");
+  PlotSpec::Whole whole;
+  whole.rows = rows;
+  R.step("ranges", [&] {
+    for (std::size_t k = 0; k < cols.size(); ++k) {
+      const Column& c = table.columns[cols[k]];
+      const double lo = span[2 * k], hi = -span[2 * k + 1];
+      std::pair<double, double> r{0.0, 1.0};
+      if (lo <= hi) {
+        if (!std::isfinite(lo) || !std::isfinite(hi)) {
+          if (!range_given(job.spec, k))
+            throw InputError("column '" + c.name + "' holds infinite values; give an explicit range");
+        } else {
+          const double dlo = c.origin + lo, dhi = c.origin + hi;
+          r = dlo == dhi ? std::pair<double, double>{dlo - 1.0, dhi + 1.0} : std::pair<double, double>{dlo, dhi};
+        }
+      }
+      whole.ranges.push_back(r);
+    }
+  });
+  return whole;
+}
+
+// The counts as one vector for the reduction, and back.
+std::vector<std::uint64_t> flatten(const RowCounts& n) {
+  std::vector<std::uint64_t> v{n.read, n.skipped, n.drawn, n.missing, n.out_of_range, n.partly_drawn};
+  v.insert(v.end(), n.per_category.begin(), n.per_category.end());
+  return v;
+}
+RowCounts unflatten(const std::vector<std::uint64_t>& v) {
+  RowCounts n;
+  n.read = v[0];
+  n.skipped = v[1];
+  n.drawn = v[2];
+  n.missing = v[3];
+  n.out_of_range = v[4];
+  n.partly_drawn = v[5];
+  n.per_category.assign(v.begin() + 6, v.end());
+  return n;
+}
+
+int mpi_render(Ranks& R, const std::vector<std::string>& args, std::ostream& err) {
+  NullStream quiet_stream;
+  std::ostream& rank_err = R.root() ? err : quiet_stream;
+  RenderJob job;
+  Session session;
+  R.step("options", [&] {
+    OptionMap o = parse_options("render", args);
+    job = validate_render(o);
+    if (o.count("device")) session.device_selector = o["device"];
+    if (job.sequence())
+      throw InputError("amortized sequences (--amort, --frames, --camera-path, --frame-out, --log) do not run under "
+                       "mpirun yet; render natively, or without mpirun");
+  });
+  const bool quiet = job.quiet;
+  job.quiet = true;   // the summary, and the count of malformed rows, are rank 0's, of the whole table
+  std::shared_ptr<Table> table = read_share(R, job, err);
+  job.spec.whole = whole_table(R, job, *table);
+  PreparedJob prepared;
+  Aggregate agg;
+  RowCounts rows;
+  session.tables[table_key(job)] = table;
+  R.step("prepare", [&] {
+    ProgressLine none{false, err, {}};
+    prepared = prepare_render(job, session, none, rank_err);
+  });
+  R.step("render", [&] {
+    ProgressLine none{false, err, {}};
+    agg = render_aggregate(job, session, prepared, none);
+    std::vector<int> cols;
+    for (const std::string& n : job.spec.columns) cols.push_back((int)table->column_index(n));
+    rows = count_rows(*table, job.spec.kind, cols, prepared.scenes->ranges(), prepared.cat_column, prepared.ncat);
+  });
+  if (env_long("AMORTILE_TEST_MPI_KILL") == R.rank()) std::raise(SIGKILL);   // a rank that dies
+  // Step 3's second half: the sums on rank 0.
+  std::vector<std::uint64_t> counts = flatten(rows);
+  R.sum_to_root(counts, "summing the row counts");
+  if (prepared.cat_column < 0) {
+    R.sum_to_root(agg.total_raw, "summing the aggregates");
+  } else {
+    for (auto& raw : agg.per_category_raw) R.sum_to_root(raw, "summing the aggregates");
+  }
+  R.step("write", [&] {
+    if (!R.root()) return;
+    if (prepared.cat_column >= 0) {
+      std::fill(agg.total_raw.begin(), agg.total_raw.end(), 0);
+      for (std::size_t k = 0; k < agg.per_category_raw.size(); ++k) {
+        for (std::size_t i = 0; i < agg.total_raw.size(); ++i) agg.total_raw[i] += agg.per_category_raw[k][i];
+        agg.per_category[k] = to_coverage(agg.per_category_raw[k]);
+      }
+    }
+    agg.total = to_coverage(agg.total_raw);
+    rows = unflatten(counts);
+    job.quiet = quiet;
+    if (rows.skipped && !quiet) err << "amortile: skipped " << rows.skipped << " malformed rows of " << job.data << "\n";
+    write_render(job, prepared, agg, err, &rows);
+  });
+  return kExitOk;
+}
+
+}  // namespace
+
+bool launched_by_mpirun() {
+  return std::getenv("OMPI_COMM_WORLD_SIZE") != nullptr || std::getenv("PMIX_RANK") != nullptr;
+}
+
+int run_mpi_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
+  MPI_Init(&argc, &argv);
+  int code = kExitOk;
+  {
+    Ranks R(err);
+    std::vector<std::string> args(argv + 1, argv + argc);
+    const bool help = std::find(args.begin(), args.end(), "--help") != args.end() ||
+                      std::find(args.begin(), args.end(), "-h") != args.end();
+    try {
+      if (!args.empty() && args[0] == "render" && !help) {
+        code = mpi_render(R, std::vector<std::string>(args.begin() + 1, args.end()), err);
+      } else {
+        // Anything else is one process's work: rank 0 does it, the others return its exit code.
+        NullStream none;
+        if (R.root()) code = run_cli(argc, argv, out, err);
+        MPI_Request r;
+        MPI_Ibcast(&code, 1, MPI_INT, 0, MPI_COMM_WORLD, &r);
+        MPI_Wait(&r, MPI_STATUS_IGNORE);
+      }
+    } catch (const RanksFailed& f) {
+      code = f.code;
+    }
+  }
+  MPI_Finalize();
+  return code;
+}
+
+}  // namespace amortile

@@ -1,0 +1,229 @@
+"""`mpirun -n N amortile render ...` against one process's `amortile render` of the same table: the
+same image, aggregate and summary line, bit for bit, on 1, 2 and 4 ranks (oversubscribed on this
+2-core machine), with cuts that fall inside quoted multi-line CSV fields and inside runs of missing
+values, ranks with no rows, and parts that see different column types and categories. And ranks
+that fail: a malformed row on one rank, a rank that dies, one that hangs."""
+import gzip
+import os
+import shutil
+import struct
+import subprocess
+
+import numpy as np
+import pytest
+
+AMORTILE = os.environ.get("AMORTILE", os.path.join(os.path.dirname(__file__), "../../build/amortile"))
+MPIRUN = os.environ.get("MPIEXEC") or shutil.which("mpirun")
+if not MPIRUN:
+    pytest.skip("no mpirun (apt-get install openmpi-bin)", allow_module_level=True)
+RANKS = (1, 2, 4)
+TIMEOUT = 120   # seconds for one command: a hang fails the test instead of the suite
+# Each rank's own PoCL would start a thread per core: 4 ranks on 2 cores are slow enough.
+ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1", OMPI_MCA_rmaps_base_oversubscribe="1")
+
+
+def single(*args):
+    env = {k: v for k, v in ENV.items() if not k.startswith(("OMPI_COMM_WORLD", "PMIX_"))}
+    return subprocess.run([AMORTILE, "render", *args], capture_output=True, text=True, env=env, timeout=TIMEOUT)
+
+
+def mpi(n, *args, env=None):
+    return subprocess.run([MPIRUN, "--oversubscribe", "--allow-run-as-root", "-n", str(n), AMORTILE, "render", *args],
+                          capture_output=True, text=True, env=dict(ENV, **(env or {})), timeout=TIMEOUT)
+
+
+def cuts(path, n):
+    """The byte offsets where n ranks cut the body of a CSV (frontends/mpi.cpp share)."""
+    data = open(path, "rb").read()
+    body = data.index(b"\n") + 1
+    return data, body, [body + (len(data) - body) * k // n for k in range(1, n)]
+
+
+def quoted_at(data, body, pos):
+    return data[body:pos].count(b'"') % 2 == 1
+
+
+def write_csv(path):
+    """Fixed-width records, so that the cuts' places are known: x, y, a quoted label with a newline,
+    a comma and an escaped quote in it, a category, a large-offset column, a time column. Runs of
+    NaN rows around every cut of 2 and 4 ranks; cuts inside the quoted labels."""
+    rng = np.random.default_rng(7)
+    m = 1001
+    recs = []
+    for i in range(m):
+        # w: a large offset whose range differs from part to part (so does each part's own origin)
+        x, y, w = rng.normal(0, 2), rng.uniform(-1, 1), 1.7e9 + i * 86.4 + rng.uniform(0, 50)
+        recs.append([f"{x:9.4f}", f"{y:9.4f}", f"{w:18.4f}"])
+    header = "x,y,label,kind,w,when\n"
+    rec_len = len(",".join(recs[0])) + len(',"lab\nel, ""q"" 0000",k0,2024-01-01T00:00:00Z\n')
+    body_len = m * rec_len
+    nan_rows = set()
+    for n in (2, 4):
+        for k in range(1, n):
+            at = body_len * k // n // rec_len
+            nan_rows.update(range(at - 3, at + 4))
+    lines = [header]
+    for i, (x, y, w) in enumerate(recs):
+        if i in nan_rows:
+            x, y = f"{'nan':>9}", f"{'':>9}"
+        # Labels, categories and dates that differ from part to part too.
+        lines.append(f'{x},{y},"lab\nel, ""q"" {i * 37 // m:04d}",k{(i * 5 // m + 3 * (i % 2)) % 5},{w},'
+                     f'2024-01-{1 + i * 28 // m:02d}T{i % 24:02d}:00:00Z\n')
+    text = "".join(lines)
+    assert len(text) == len(header) + body_len
+    open(path, "w").write(text)
+    data, body, c2 = cuts(path, 2)
+    _, _, c4 = cuts(path, 4)
+    assert any(quoted_at(data, body, c) for c in c2 + c4), "no cut inside a quoted field"
+    starts = [body + i * rec_len for i in range(m)]
+    for c in c2 + c4:
+        row = max(i for i, s in enumerate(starts) if s <= c)
+        assert row in nan_rows and c != starts[row]   # inside a record of a run of missing values
+
+
+def write_npy(path, a):
+    a = np.ascontiguousarray(a)
+    np.save(path, a)
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("mpi")
+    f = {"csv": str(d / "t.csv"), "npy": str(d / "t.npy"), "tiny": str(d / "tiny.csv"), "npy3": str(d / "t3.npy")}
+    write_csv(f["csv"])
+    with open(f["csv"], "rb") as src, gzip.open(str(d / "t.csv.gz"), "wb") as dst:
+        dst.write(src.read())
+    f["gz"] = str(d / "t.csv.gz")
+    rng = np.random.default_rng(3)
+    a = rng.normal(0, 1, (5003, 3))
+    a[1200:1300, 1] = np.nan
+    a[:, 2] += 1e6
+    write_npy(f["npy"], a)
+    write_npy(f["npy3"], rng.normal(0, 1, (3, 2)).astype(np.float32))
+    # Two records, four ranks: two of them read none. The parts see different categories.
+    open(f["tiny"], "w").write("a,b,c\n1.5,2,zeta\n3,4.25,alpha\n")
+    # Types that only the whole file decides: numbers in the first half and text in the second; numbers
+    # and then dates (both strings as a whole); categories only in the second half.
+    n = 400
+    with open(str(d / "types.csv"), "w") as t:
+        t.write("x,y,mixed,numdate,cat\n")
+        for i in range(n):
+            mixed = str(i % 9) if i < n - 5 else "many"
+            numdate = str(i) if i < n // 2 else f"2024-02-{1 + i % 28:02d}"
+            cat = "" if i < n // 2 else f"c{i % 4}"
+            t.write(f"{i * 0.37 % 11:.3f},{(i * i) % 17},{mixed},{numdate},{cat}\n")
+    f["types"] = str(d / "types.csv")
+    f["dir"] = str(d)
+    return f
+
+
+SCENES = {
+    "scatter": ["--x", "x", "--y", "y", "--size", "96x64"],
+    "scatter-offset": ["--x", "w", "--y", "x", "--size", "80x50", "--how", "linear"],
+    "scatter-time": ["--x", "when", "--y", "y", "--size", "70x40"],
+    "scatter-cat": ["--x", "x", "--y", "y", "--size", "64x64", "--color-by", "kind"],
+    "scatter-label": ["--x", "label", "--y", "y", "--size", "64x48"],
+    "scatter-label-cat": ["--x", "y", "--y", "x", "--size", "64x48", "--color-by", "label"],
+    "splom": ["--plot", "splom", "--columns", "x,y,w", "--size", "120x120"],
+    "pcp": ["--plot", "pcp", "--columns", "x,y,w,kind", "--size", "150x80"],
+    "pcp-wide": ["--plot", "pcp", "--columns", "y,x,w", "--size", "150x80", "--line-width", "1.5"],
+}
+
+
+def same(tmp_path, data, args, ranks=RANKS, name="r"):
+    ref_png, ref_npy, ref_json = (str(tmp_path / f"{name}-1p.{e}") for e in ("png", "npy", "json"))
+    r = single("--data", data, *args, "--out", ref_png, "--aggregate", ref_npy, "--summary", ref_json)
+    assert r.returncode == 0, r.stderr
+    for n in ranks:
+        png, npy, js = (str(tmp_path / f"{name}-{n}.{e}") for e in ("png", "npy", "json"))
+        m = mpi(n, "--data", data, *args, "--out", png, "--aggregate", npy, "--summary", js)
+        assert m.returncode == 0, m.stderr
+        assert open(png, "rb").read() == open(ref_png, "rb").read(), f"{n} ranks: another image"
+        assert open(npy, "rb").read() == open(ref_npy, "rb").read(), f"{n} ranks: another aggregate"
+        assert open(js).read() == open(ref_json).read(), f"{n} ranks: another summary"
+        assert m.stderr.splitlines()[-1] == r.stderr.splitlines()[-1], "another summary line"
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_csv_cut_inside_quoted_fields_and_missing_runs(files, tmp_path, scene):
+    same(tmp_path, files["csv"], SCENES[scene])
+
+
+def test_gzip_csv(files, tmp_path):
+    same(tmp_path, files["gz"], SCENES["pcp"], ranks=(2,))
+
+
+def test_npy_row_ranges(files, tmp_path):
+    same(tmp_path, files["npy"], ["--plot", "splom", "--columns", "c0,c1,c2", "--size", "90x90"])
+    same(tmp_path, files["npy"], ["--plot", "pcp", "--columns", "c0,c1,c2", "--size", "90x60"], ranks=(4,), name="p")
+
+
+def test_ranks_without_rows(files, tmp_path):
+    same(tmp_path, files["tiny"], ["--x", "a", "--y", "b", "--size", "20x20", "--color-by", "c"], ranks=(4,))
+    same(tmp_path, files["npy3"], ["--x", "c0", "--y", "c1", "--size", "20x20"], ranks=(4,), name="n")
+
+
+def test_column_types_decided_by_the_whole_file(files, tmp_path):
+    same(tmp_path, files["types"], ["--plot", "pcp", "--columns", "x,y,mixed,numdate", "--size", "60x40"], ranks=(2, 4))
+    same(tmp_path, files["types"], ["--x", "x", "--y", "y", "--color-by", "cat", "--size", "30x30"], ranks=(2,),
+         name="c")
+
+
+def test_malformed_rows_skipped_are_counted_over_every_rank(files, tmp_path):
+    path = str(tmp_path / "bad.csv")
+    rows = [f"{i % 13},{i % 7}" for i in range(300)]
+    for i in (20, 150, 280):
+        rows[i] = "1,2,3"
+    open(path, "w").write("x,y\n" + "\n".join(rows) + "\n")
+    same(tmp_path, path, ["--x", "x", "--y", "y", "--size", "16x16", "--bad-rows", "skip"], ranks=(2, 4))
+
+
+def test_a_malformed_row_on_one_rank_fails_the_run_naming_rank_and_line(files, tmp_path):
+    path = str(tmp_path / "bad.csv")
+    rows = [f"{i % 13},{i % 7}" for i in range(300)]
+    rows[280] = "1,2,3"   # line 282, in the last rank's share
+    open(path, "w").write("x,y\n" + "\n".join(rows) + "\n")
+    out = str(tmp_path / "bad.png")
+    r = single("--data", path, "--x", "x", "--y", "y", "--out", out)
+    assert r.returncode == 1 and f"{path}:282:" in r.stderr
+    m = mpi(2, "--data", path, "--x", "x", "--y", "y", "--out", out)
+    assert m.returncode == 1
+    assert f"amortile: error: rank 1 of 2: {path}:282: expected 2 fields, found 3" in m.stderr, m.stderr
+    assert not os.path.exists(out)
+
+
+def test_an_error_every_rank_makes_is_said_once(files, tmp_path):
+    m = mpi(2, "--data", files["csv"], "--x", "nope", "--y", "y", "--out", str(tmp_path / "x.png"))
+    assert m.returncode == 1
+    assert m.stderr.count("unknown column 'nope'") == 1, m.stderr
+
+
+def test_a_quote_inside_an_unquoted_field_cannot_be_cut(files, tmp_path):
+    path = str(tmp_path / "inch.csv")
+    open(path, "w").write("x,y,size\n" + "".join(f"{i},{i % 5},{i % 3}\"\n" for i in range(200)))
+    out = str(tmp_path / "inch.png")
+    assert single("--data", path, "--x", "x", "--y", "y", "--out", out).returncode == 0
+    os.remove(out)
+    m = mpi(1, "--data", path, "--x", "x", "--y", "y", "--out", out)   # one rank cuts nothing
+    assert m.returncode == 0, m.stderr
+    os.remove(out)
+    m = mpi(2, "--data", path, "--x", "x", "--y", "y", "--out", out)
+    assert m.returncode == 1 and "quote inside an unquoted field" in m.stderr, m.stderr
+    assert not os.path.exists(out)
+
+
+def test_a_rank_that_dies_fails_the_run_and_writes_nothing(files, tmp_path):
+    out = str(tmp_path / "killed.png")
+    m = mpi(2, "--data", files["csv"], *SCENES["scatter"], "--out", out, env={"AMORTILE_TEST_MPI_KILL": "1"})
+    assert m.returncode != 0
+    assert "rank 1" in m.stderr and "signal 9" in m.stderr, m.stderr
+    assert not os.path.exists(out)
+
+
+def test_a_rank_that_hangs_is_named_after_the_timeout(files, tmp_path):
+    out = str(tmp_path / "hung.png")
+    m = mpi(2, "--data", files["csv"], *SCENES["scatter"], "--out", out,
+            env={"AMORTILE_TEST_MPI_HANG": "1", "AMORTILE_MPI_TIMEOUT": "3"})
+    assert m.returncode != 0
+    assert "rank 1 did not finish step 'render' in 3 s" in m.stderr, m.stderr
+    assert not os.path.exists(out)
