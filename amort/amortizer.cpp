@@ -85,6 +85,9 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
                                  : raster_.render_device(table_, scene_, lat);
   rt_.queue().finish();
   const double render_ms = ms_since(t0);
+  const auto th = Clock::now();
+  const bool reconstructs = !lattice_hook_ || lattice_hook_(u, lat);
+  const double hook_ms = lattice_hook_ ? ms_since(th) : 0.0;
 
   const auto t1 = Clock::now();
   // Current pixel -> world: w = (p - off) / zoom. Current -> previous: M_t = MVP_{t-1} . MVP_t^-1,
@@ -113,7 +116,9 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   ++run_length_;
   const std::size_t cycle = (std::size_t)shape.ax * shape.ay;
   while (run_offsets_.size() > cycle) run_offsets_.pop_front();
-  if (whole) {
+  if (!reconstructs) {
+    // Another process reconstructs: nothing here to keep but the camera.
+  } else if (whole) {
     // M_t is a translation by whole pixels: move the ring and update in place, writing only what changes.
     const int dx = (int)pdx, dy = (int)pdy;
     ring_x_ = floor_mod((long long)ring_x_ + dx, width_);
@@ -166,7 +171,8 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   info.phase_x = sx;
   info.phase_y = sy;
   info.render_ms = render_ms;
-  info.reconstruct_ms = ms_since(t1);
+  info.hook_ms = hook_ms;
+  info.reconstruct_ms = reconstructs ? ms_since(t1) : 0.0;
   info.total_ms = ms_since(t0);
   return info;
 }

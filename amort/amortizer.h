@@ -3,6 +3,7 @@
 // resolution on a jittered lattice and reconstructed against the reprojected previous frame.
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <utility>
 #include <vector>
 
@@ -27,6 +28,7 @@ struct FrameInfo {
   Mode mode = Mode::Isotropic;
   int phase_x = 0, phase_y = 0;
   double render_ms = 0, reconstruct_ms = 0, total_ms = 0;
+  double hook_ms = 0;   // in the lattice hook (MPI: summing the ranks' frames), between the two
 };
 
 class Amortizer {
@@ -47,6 +49,13 @@ class Amortizer {
   std::vector<float> coverage();
   // Drops the history: the next frame is a first frame.
   void refresh();
+  // Called with each frame's low-resolution accumulation U (lat.low_w x lat.low_h 64-bit fixed
+  // point, on the device) after the raster and before the reconstruction: processes that each
+  // render a part of the table (MPI ranks) sum their U there, into the one process that holds the
+  // history. Returns whether this process reconstructs the frame (false: it only renders; its
+  // accumulation() is then not the frame's).
+  using LatticeHook = std::function<bool(const cl::Buffer& u, const Lattice& lat)>;
+  void set_lattice_hook(LatticeHook hook) { lattice_hook_ = std::move(hook); }
 
   int width() const { return width_; }
   int height() const { return height_; }
@@ -94,6 +103,7 @@ class Amortizer {
   long sorts_ = 0;
   PointBuckets buckets_;
   SegmentBuckets segments_;
+  LatticeHook lattice_hook_;
 };
 
 }  // namespace amortile

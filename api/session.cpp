@@ -35,7 +35,7 @@ struct StageTimer {
 // An amortized (or native, level 1) sequence of frames through the Amortizer; returns how the last
 // frame was drawn.
 DrawnLevel run_sequence(const RenderJob& j, const PreparedJob& prepared, const DeviceTable& dt, RasterPass& pass,
-                        Runtime& rt, ProgressLine& progress, std::ostream& err) {
+                        Runtime& rt, ProgressLine& progress, std::ostream& err, const SharedFrames* shared) {
   (void)err;
   const SceneBuilder& scenes = *prepared.scenes;
   const int W = j.spec.width, H = j.spec.height;
@@ -58,7 +58,9 @@ DrawnLevel run_sequence(const RenderJob& j, const PreparedJob& prepared, const D
   while ((long)cameras.size() < frames) cameras.push_back(cameras.empty() ? Camera{} : cameras.back());
   for (long f = 0; f < frames; ++f) scenes.build(cameras[f]);   // a camera that goes too far fails now
   Amortizer amortizer(rt, pass, dt, scenes, j.anchor);
-  if (!j.frame_out.empty()) make_output_folder("frame-out", frame_path(j.frame_out, 0));
+  const bool writes = !shared || shared->writes;
+  if (shared) amortizer.set_lattice_hook(shared->hook);
+  if (!j.frame_out.empty() && writes) make_output_folder("frame-out", frame_path(j.frame_out, 0));
   FrameInfo last_frame;   // (the loop's `last` says whether a frame is the last)
   std::ostringstream log;
   log << "frame,level,mode,phase_x,phase_y,render_ms,reconstruct_ms,total_ms,controller_ms,next_level\n";
@@ -72,14 +74,16 @@ DrawnLevel run_sequence(const RenderJob& j, const PreparedJob& prepared, const D
         << info.phase_y << "," << info.render_ms << "," << info.reconstruct_ms << "," << info.total_ms << ","
         << std::setprecision(17) << info.total_ms << std::setprecision(6) << "," << level << "\n";   // exact: replayable
     const bool last = f + 1 == frames;
+    if (!writes) continue;
     if (!j.frame_out.empty() || last) acc = amortizer.accumulation();
     if (!j.frame_out.empty()) write_image(frame_path(j.frame_out, f), image_of(to_coverage(acc), cameras[f]));
     progress.show("frame " + std::to_string(f + 1) + "/" + std::to_string(frames));
   }
   std::vector<float> total = to_coverage(acc);
-  if (!j.out.empty()) write_image(j.out, image_of(total, cameras[frames - 1]));
-  if (!j.aggregate.empty()) write_npy_f32(j.aggregate, total.data(), H, W);
-  if (!j.log.empty()) write_file_atomic(j.log, log.str());
+  if (!writes) total.clear();
+  else if (!j.out.empty()) write_image(j.out, image_of(total, cameras[frames - 1]));
+  if (writes && !j.aggregate.empty()) write_npy_f32(j.aggregate, total.data(), H, W);
+  if (writes && !j.log.empty()) write_file_atomic(j.log, log.str());
   return {true, j.auto_level, last_frame.level, last_frame.mode, frames,
           j.camera_path.empty() ? std::nullopt : std::optional<Camera>(cameras[frames - 1])};
 }
@@ -197,7 +201,8 @@ void Session::forget(const std::string& key) {
     it = it->first.rfind(key + "#", 0) == 0 ? device_tables.erase(it) : std::next(it);
 }
 
-void run_render(const RenderJob& j, Session& session, std::ostream& err, PreparedJob* prepared) {
+void run_render(const RenderJob& j, Session& session, std::ostream& err, PreparedJob* prepared,
+                const SharedFrames* shared) {
   ProgressLine progress{!j.quiet && isatty(fileno(stderr)) != 0, err, {}};
   StageTimer timer{j.timings, err};
   PreparedJob own;
@@ -216,10 +221,10 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err, Prepare
   RasterPass* pass = &session.pass(j);
   timer.mark("kernels");
   if (j.sequence()) {
-    const DrawnLevel drawn = run_sequence(j, *prepared, *dt, *pass, rt, progress, err);
+    const DrawnLevel drawn = run_sequence(j, *prepared, *dt, *pass, rt, progress, err, shared);
     timer.mark("sequence");
     progress.done();
-    report_summary(j, *prepared, drawn, err);
+    if (!shared || shared->writes) report_summary(j, *prepared, drawn, err, shared ? shared->rows : nullptr);
     return;
   }
   Aggregate agg = render_aggregate(j, session, *prepared, progress);

@@ -6,6 +6,7 @@
 #include <ostream>
 #include <string>
 
+#include "amort/amortizer.h"
 #include "api/options.h"
 #include "host/cl_runtime.h"
 
@@ -87,7 +88,17 @@ struct RowCounts;
 // summary line; rows: the rows counted elsewhere (the sums over MPI ranks), null: from the table.
 void write_render(const RenderJob& job, const PreparedJob& prepared, const Aggregate& aggregate, std::ostream& err,
                   const RowCounts* rows = nullptr);
+// An amortized sequence whose frames several processes render, each from its part of the table
+// (MPI ranks): `hook` sums each frame's lattice (Amortizer::set_lattice_hook) into the one process
+// that `writes`: it alone reconstructs, writes the outputs and reports, with `rows` (the whole
+// table's row counts) in the summary.
+struct SharedFrames {
+  Amortizer::LatticeHook hook;
+  bool writes = true;
+  const RowCounts* rows = nullptr;
+};
 // Renders one job and writes its outputs (prepared: from prepare_render, else prepared here).
-void run_render(const RenderJob& job, Session& session, std::ostream& err, PreparedJob* prepared = nullptr);
+void run_render(const RenderJob& job, Session& session, std::ostream& err, PreparedJob* prepared = nullptr,
+                const SharedFrames* shared = nullptr);
 
 }  // namespace amortile
