@@ -495,9 +495,9 @@ int mpi_render(Ranks& R, const std::vector<std::string>& args, std::ostream& err
     OptionMap o = parse_options("render", args);
     job = validate_render(o);
     if (o.count("device")) session.device_selector = o["device"];
-    if (job.sequence())
-      throw InputError("amortized sequences (--amort, --frames, --camera-path, --frame-out, --log) do not run under "
-                       "mpirun yet; render natively, or without mpirun");
+    if (job.auto_level)
+      throw InputError("--amort auto does not run under mpirun: each rank would time its own frames and choose "
+                       "another level; give a fixed --amort LEVEL");
   });
   const bool quiet = job.quiet;
   job.quiet = true;   // the summary, and the count of malformed rows, are rank 0's, of the whole table
@@ -511,17 +511,44 @@ int mpi_render(Ranks& R, const std::vector<std::string>& args, std::ostream& err
     ProgressLine none{false, err, {}};
     prepared = prepare_render(job, session, none, rank_err);
   });
+  std::vector<std::uint64_t> counts;
+  R.step("count", [&] {
+    std::vector<int> cols;
+    for (const std::string& n : job.spec.columns) cols.push_back((int)table->column_index(n));
+    counts = flatten(count_rows(*table, job.spec.kind, cols, prepared.scenes->ranges(), prepared.cat_column,
+                                prepared.ncat));
+  });
+  R.sum_to_root(counts, "summing the row counts");
+  if (R.root()) rows = unflatten(counts);
+  if (job.sequence()) {
+    // Every rank renders the same lattice frame of its part; rank 0 sums them, reconstructs against
+    // the history it alone keeps, and writes.
+    Runtime& rt = session.rt();
+    SharedFrames shared;
+    shared.writes = R.root();
+    shared.rows = &rows;
+    shared.hook = [&](const cl::Buffer& u, const Lattice& lat) {
+      if (env_long("AMORTILE_TEST_MPI_KILL") == R.rank()) std::raise(SIGKILL);   // a rank that dies
+      std::vector<std::uint64_t> v((std::size_t)lat.low_w * (std::size_t)lat.low_h);
+      rt.queue().enqueueReadBuffer(u, CL_TRUE, 0, v.size() * sizeof(std::uint64_t), v.data());
+      R.sum_to_root(v, "summing the frames");
+      if (R.root()) rt.queue().enqueueWriteBuffer(u, CL_TRUE, 0, v.size() * sizeof(std::uint64_t), v.data());
+      return R.root();
+    };
+    if (R.root() && rows.skipped && !quiet)
+      err << "amortile: skipped " << rows.skipped << " malformed rows of " << job.data << "\n";
+    R.step("render", [&] {
+      job.quiet = quiet || !R.root();
+      run_render(job, session, R.root() ? err : rank_err, &prepared, &shared);
+    });
+    return kExitOk;
+  }
   R.step("render", [&] {
     ProgressLine none{false, err, {}};
     agg = render_aggregate(job, session, prepared, none);
-    std::vector<int> cols;
-    for (const std::string& n : job.spec.columns) cols.push_back((int)table->column_index(n));
-    rows = count_rows(*table, job.spec.kind, cols, prepared.scenes->ranges(), prepared.cat_column, prepared.ncat);
   });
   if (env_long("AMORTILE_TEST_MPI_KILL") == R.rank()) std::raise(SIGKILL);   // a rank that dies
   // Step 3's second half: the sums on rank 0.
-  std::vector<std::uint64_t> counts = flatten(rows);
-  R.sum_to_root(counts, "summing the row counts");
   if (prepared.cat_column < 0) {
     R.sum_to_root(agg.total_raw, "summing the aggregates");
   } else {
@@ -537,7 +564,6 @@ int mpi_render(Ranks& R, const std::vector<std::string>& args, std::ostream& err
       }
     }
     agg.total = to_coverage(agg.total_raw);
-    rows = unflatten(counts);
     job.quiet = quiet;
     if (rows.skipped && !quiet) err << "amortile: skipped " << rows.skipped << " malformed rows of " << job.data << "\n";
     write_render(job, prepared, agg, err, &rows);

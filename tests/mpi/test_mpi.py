@@ -227,3 +227,41 @@ def test_a_rank_that_hangs_is_named_after_the_timeout(files, tmp_path):
     assert m.returncode != 0
     assert "rank 1 did not finish step 'render' in 3 s" in m.stderr, m.stderr
     assert not os.path.exists(out)
+
+
+def test_amortized_frames_summed_and_reconstructed_on_rank_0(files, tmp_path):
+    """Every rank renders the same lattice frame of its part; rank 0 reconstructs: every frame of a
+    path that pans, zooms and rests is the single process's, and so are the last image, its
+    aggregate and the summary."""
+    path = str(tmp_path / "path.json")
+    open(path, "w").write('[{"frames": 3, "pan_px": [3, -1]}, {"frames": 3, "zoom": 1.1}, {"frames": 4}]')
+    for scene, level in (("scatter-offset", 2), ("pcp", 3), ("splom", 2)):
+        args = SCENES[scene] + ["--amort", str(level), "--camera-path", path]
+        ref = tmp_path / f"{scene}-1p"
+        ref.mkdir()
+        r = single("--data", files["csv"], *args, "--frame-out", str(ref / "f%02d.png"),
+                   "--out", str(ref / "last.png"), "--aggregate", str(ref / "last.npy"))
+        assert r.returncode == 0, r.stderr
+        for n in (2, 4):
+            d = tmp_path / f"{scene}-{n}"
+            d.mkdir()
+            m = mpi(n, "--data", files["csv"], *args, "--frame-out", str(d / "f%02d.png"),
+                    "--out", str(d / "last.png"), "--aggregate", str(d / "last.npy"))
+            assert m.returncode == 0, m.stderr
+            assert sorted(os.listdir(d)) == sorted(os.listdir(ref))
+            for f in os.listdir(ref):
+                assert (d / f).read_bytes() == (ref / f).read_bytes(), f"{scene}, {n} ranks: {f} differs"
+            assert m.stderr.splitlines()[-1] == r.stderr.splitlines()[-1]
+
+
+def test_amortized_a_rank_that_dies_mid_sequence_writes_nothing(files, tmp_path):
+    out = str(tmp_path / "killed.png")
+    m = mpi(2, "--data", files["csv"], *SCENES["scatter"], "--amort", "2", "--out", out,
+            env={"AMORTILE_TEST_MPI_KILL": "1"})
+    assert m.returncode != 0 and "signal 9" in m.stderr, m.stderr
+    assert not os.path.exists(out)
+
+
+def test_auto_level_is_refused_under_mpirun(files, tmp_path):
+    m = mpi(2, "--data", files["csv"], *SCENES["scatter"], "--amort", "auto", "--target-fps", "10", "--out", str(tmp_path / "a.png"))
+    assert m.returncode == 1 and m.stderr.count("--amort auto does not run under mpirun") == 1, m.stderr
