@@ -63,6 +63,9 @@ const char* kBatchHelp =
     "    \"out\": \"iris-splom.png\"}]\n"
     "Relative paths are relative to the folder of JOBS.json. All jobs are checked before the first runs;\n"
     "a job that fails stops the batch with its index in the message.\n"
+    "Under mpirun, {\"split\": \"rows\", \"jobs\": [...]} (the default) splits every job's table between\n"
+    "the ranks, rank 0 writing each job's outputs; \"split\": \"jobs\" gives each rank whole jobs (job i\n"
+    "to rank i mod N).\n"
     "exit codes: 0 success, 1 bad input, 2 device or runtime error\n";
 
 const char* kCompareHelp =
@@ -111,7 +114,10 @@ std::string json_value_to_option(const std::string& key, const nlohmann::json& v
   throw InputError("batch job " + std::to_string(job) + ": \"" + key + "\" has a value of the wrong type");
 }
 
-int run_batch(const std::string& path, const OptionMap& global, std::ostream& err) {
+}  // namespace
+
+BatchFile read_batch(const std::string& path, const OptionMap& global) {
+  BatchFile batch;
   std::ifstream f(path);
   if (!f) throw InputError("cannot open batch file '" + path + "'");
   nlohmann::json doc;
@@ -119,6 +125,11 @@ int run_batch(const std::string& path, const OptionMap& global, std::ostream& er
     doc = nlohmann::json::parse(f);
   } catch (const nlohmann::json::exception& e) {
     throw InputError("batch file '" + path + "' is not valid JSON: " + e.what());
+  }
+  if (doc.is_object() && doc.contains("split")) {
+    if (!doc["split"].is_string() || (doc["split"] != "rows" && doc["split"] != "jobs"))
+      throw InputError("batch file '" + path + "': \"split\" must be \"rows\" or \"jobs\" (how mpirun's ranks share the work)");
+    batch.split = doc["split"].get<std::string>();
   }
   if (doc.is_object() && doc.contains("jobs")) doc = doc["jobs"];
   if (!doc.is_array()) throw InputError("batch file '" + path + "' must hold a list of jobs (or {\"jobs\": [...]})");
@@ -154,6 +165,14 @@ int run_batch(const std::string& path, const OptionMap& global, std::ostream& er
       throw InputError("batch job " + std::to_string(i) + " in '" + path + "': " + e.what());
     }
   }
+  batch.jobs = std::move(jobs);
+  return batch;
+}
+
+namespace {
+
+int run_batch(const std::string& path, const OptionMap& global, std::ostream& err) {
+  std::vector<RenderJob> jobs = read_batch(path, global).jobs;
   Session session;
   if (global.count("device")) session.device_selector = global.at("device");
   // Every job against its table (columns, ranges, sizes, colours) before the first one runs.

@@ -111,8 +111,15 @@ class Ranks {
   // RanksFailed on every rank when one did not (rank 0 has printed why).
   void step(const char* what, const std::function<void()>& f) {
     if (env_long("AMORTILE_TEST_MPI_HANG") == rank_ && std::string(what) == "render") pause();   // a rank that hangs
-    agree(what, attempt(f));
+    Outcome o = attempt(f);
+    if (o.code != kExitOk && !context.empty()) {
+      const std::size_t colon = o.message.find(": ");
+      o.message.insert(colon + 2, context);
+    }
+    agree(what, o);
   }
+  // Put before the messages of a failed step ("batch job 2 in 'jobs.json': ").
+  std::string context;
 
   // Waits for a non-blocking operation, at most the timeout; aborts the job naming `what` after it.
   void wait(MPI_Request& request, const std::string& what) {
@@ -486,47 +493,60 @@ RowCounts unflatten(const std::vector<std::uint64_t>& v) {
   return n;
 }
 
-int mpi_render(Ranks& R, const std::vector<std::string>& args, std::ostream& err) {
+// One job of which every rank renders its part.
+struct ShareJob {
+  RenderJob job;
+  bool quiet = false;
+  PreparedJob prepared;
+  RowCounts rows;   // the whole table's (on rank 0)
+};
+
+// Steps 1 to 3's first half: the job checked, its table's share read (once per table and load
+// options: a batch's jobs share it), the layout and the row counts of the whole table.
+void prepare_share(Ranks& R, Session& session, ShareJob& s, std::ostream& err) {
   NullStream quiet_stream;
   std::ostream& rank_err = R.root() ? err : quiet_stream;
-  RenderJob job;
-  Session session;
+  RenderJob& job = s.job;
   R.step("options", [&] {
-    OptionMap o = parse_options("render", args);
-    job = validate_render(o);
-    if (o.count("device")) session.device_selector = o["device"];
     if (job.auto_level)
       throw InputError("--amort auto does not run under mpirun: each rank would time its own frames and choose "
                        "another level; give a fixed --amort LEVEL");
   });
-  const bool quiet = job.quiet;
+  s.quiet = job.quiet;
   job.quiet = true;   // the summary, and the count of malformed rows, are rank 0's, of the whole table
-  std::shared_ptr<Table> table = read_share(R, job, err);
+  std::shared_ptr<Table>& table = session.tables[table_key(job)];
+  if (!table) table = read_share(R, job, err);
   job.spec.whole = whole_table(R, job, *table);
-  PreparedJob prepared;
-  Aggregate agg;
-  RowCounts rows;
-  session.tables[table_key(job)] = table;
   R.step("prepare", [&] {
     ProgressLine none{false, err, {}};
-    prepared = prepare_render(job, session, none, rank_err);
+    s.prepared = prepare_render(job, session, none, rank_err);
   });
   std::vector<std::uint64_t> counts;
   R.step("count", [&] {
     std::vector<int> cols;
     for (const std::string& n : job.spec.columns) cols.push_back((int)table->column_index(n));
-    counts = flatten(count_rows(*table, job.spec.kind, cols, prepared.scenes->ranges(), prepared.cat_column,
-                                prepared.ncat));
+    counts = flatten(count_rows(*table, job.spec.kind, cols, s.prepared.scenes->ranges(), s.prepared.cat_column,
+                                s.prepared.ncat));
   });
   R.sum_to_root(counts, "summing the row counts");
-  if (R.root()) rows = unflatten(counts);
+  if (R.root()) s.rows = unflatten(counts);
+}
+
+// Step 3's second half and step 4: every rank renders its part, rank 0 sums, shades and writes.
+void render_share(Ranks& R, Session& session, ShareJob& s, std::ostream& err) {
+  NullStream quiet_stream;
+  std::ostream& rank_err = R.root() ? err : quiet_stream;
+  RenderJob& job = s.job;
+  PreparedJob& prepared = s.prepared;
+  if (R.root() && s.rows.skipped && !s.quiet)
+    err << "amortile: skipped " << s.rows.skipped << " malformed rows of " << job.data << "\n";
   if (job.sequence()) {
     // Every rank renders the same lattice frame of its part; rank 0 sums them, reconstructs against
     // the history it alone keeps, and writes.
     Runtime& rt = session.rt();
     SharedFrames shared;
     shared.writes = R.root();
-    shared.rows = &rows;
+    shared.rows = &s.rows;
     shared.hook = [&](const cl::Buffer& u, const Lattice& lat) {
       if (env_long("AMORTILE_TEST_MPI_KILL") == R.rank()) std::raise(SIGKILL);   // a rank that dies
       std::vector<std::uint64_t> v((std::size_t)lat.low_w * (std::size_t)lat.low_h);
@@ -535,20 +555,18 @@ int mpi_render(Ranks& R, const std::vector<std::string>& args, std::ostream& err
       if (R.root()) rt.queue().enqueueWriteBuffer(u, CL_TRUE, 0, v.size() * sizeof(std::uint64_t), v.data());
       return R.root();
     };
-    if (R.root() && rows.skipped && !quiet)
-      err << "amortile: skipped " << rows.skipped << " malformed rows of " << job.data << "\n";
     R.step("render", [&] {
-      job.quiet = quiet || !R.root();
-      run_render(job, session, R.root() ? err : rank_err, &prepared, &shared);
+      job.quiet = s.quiet || !R.root();
+      run_render(job, session, rank_err, &prepared, &shared);
     });
-    return kExitOk;
+    return;
   }
+  Aggregate agg;
   R.step("render", [&] {
     ProgressLine none{false, err, {}};
     agg = render_aggregate(job, session, prepared, none);
   });
   if (env_long("AMORTILE_TEST_MPI_KILL") == R.rank()) std::raise(SIGKILL);   // a rank that dies
-  // Step 3's second half: the sums on rank 0.
   if (prepared.cat_column < 0) {
     R.sum_to_root(agg.total_raw, "summing the aggregates");
   } else {
@@ -564,10 +582,79 @@ int mpi_render(Ranks& R, const std::vector<std::string>& args, std::ostream& err
       }
     }
     agg.total = to_coverage(agg.total_raw);
-    job.quiet = quiet;
-    if (rows.skipped && !quiet) err << "amortile: skipped " << rows.skipped << " malformed rows of " << job.data << "\n";
-    write_render(job, prepared, agg, err, &rows);
+    job.quiet = s.quiet;
+    write_render(job, prepared, agg, err, &s.rows);
   });
+}
+
+int mpi_render(Ranks& R, const std::vector<std::string>& args, std::ostream& err) {
+  ShareJob s;
+  Session session;
+  R.step("options", [&] {
+    OptionMap o = parse_options("render", args);
+    s.job = validate_render(o);
+    if (o.count("device")) session.device_selector = o["device"];
+  });
+  prepare_share(R, session, s, err);
+  render_share(R, session, s, err);
+  return kExitOk;
+}
+
+// `amortile batch JOBS.json` under mpirun: "split": "rows" (the default) renders job after job, each
+// split between the ranks as a render is, every job checked against its table before the first
+// runs; "jobs" gives rank r the jobs r, r + N, r + 2N, ..., each rendered whole by one process.
+int mpi_batch(Ranks& R, const std::vector<std::string>& args, std::ostream& err) {
+  BatchFile batch;
+  Session session;
+  std::string path;
+  OptionMap global;
+  R.step("options", [&] {
+    if (args.empty() || args[0].rfind("--", 0) == 0)
+      throw InputError("batch needs a jobs file: amortile batch JOBS.json (see --help)");
+    path = args[0];
+    global = parse_options("batch", std::vector<std::string>(args.begin() + 1, args.end()));
+    batch = read_batch(path, global);
+    if (global.count("device")) session.device_selector = global.at("device");
+  });
+  auto where = [&](std::size_t i) { return "batch job " + std::to_string(i) + " in '" + path + "': "; };
+  if (batch.split == "rows") {
+    std::vector<ShareJob> jobs(batch.jobs.size());
+    for (std::size_t i = 0; i < jobs.size(); ++i) {
+      R.context = where(i);
+      jobs[i].job = batch.jobs[i];
+      prepare_share(R, session, jobs[i], err);
+    }
+    for (std::size_t i = 0; i < jobs.size(); ++i) {
+      R.context = where(i);
+      render_share(R, session, jobs[i], err);
+    }
+    R.context.clear();
+  } else {
+    std::vector<std::size_t> mine;
+    for (std::size_t i = (std::size_t)R.rank(); i < batch.jobs.size(); i += (std::size_t)R.size()) mine.push_back(i);
+    std::vector<PreparedJob> prepared(mine.size());
+    std::size_t at = 0;
+    auto each = [&](const std::function<void(std::size_t)>& f) {
+      for (at = 0; at < mine.size(); ++at) {
+        try {
+          f(at);
+        } catch (const InputError& e) {
+          throw InputError(where(mine[at]) + e.what());
+        } catch (const DeviceError& e) {
+          throw DeviceError(where(mine[at]) + e.what());
+        }
+      }
+    };
+    R.step("prepare", [&] {
+      each([&](std::size_t k) {
+        ProgressLine none{false, err, {}};
+        prepared[k] = prepare_render(batch.jobs[mine[k]], session, none, err);
+      });
+    });
+    R.step("render", [&] { each([&](std::size_t k) { run_render(batch.jobs[mine[k]], session, err, &prepared[k]); }); });
+  }
+  if (R.root() && !global.count("quiet") && isatty(fileno(stderr)))
+    err << "amortile: " << batch.jobs.size() << " jobs done\n";
   return kExitOk;
 }
 
@@ -588,6 +675,8 @@ int run_mpi_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
     try {
       if (!args.empty() && args[0] == "render" && !help) {
         code = mpi_render(R, std::vector<std::string>(args.begin() + 1, args.end()), err);
+      } else if (!args.empty() && args[0] == "batch" && !help) {
+        code = mpi_batch(R, std::vector<std::string>(args.begin() + 1, args.end()), err);
       } else {
         // Anything else is one process's work: rank 0 does it, the others return its exit code.
         NullStream none;

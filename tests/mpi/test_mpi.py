@@ -265,3 +265,45 @@ def test_amortized_a_rank_that_dies_mid_sequence_writes_nothing(files, tmp_path)
 def test_auto_level_is_refused_under_mpirun(files, tmp_path):
     m = mpi(2, "--data", files["csv"], *SCENES["scatter"], "--amort", "auto", "--target-fps", "10", "--out", str(tmp_path / "a.png"))
     assert m.returncode == 1 and m.stderr.count("--amort auto does not run under mpirun") == 1, m.stderr
+
+
+def batch(n, jobs_file, env=None):
+    cmd = [AMORTILE, "batch", jobs_file]
+    if n:
+        cmd = [MPIRUN, "--oversubscribe", "--allow-run-as-root", "-n", str(n)] + cmd
+        env = dict(ENV, **(env or {}))
+    else:
+        env = {k: v for k, v in ENV.items() if not k.startswith(("OMPI_COMM_WORLD", "PMIX_"))}
+    return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=TIMEOUT)
+
+
+@pytest.mark.parametrize("split", ["rows", "jobs"])
+def test_batch_splits_the_rows_or_the_jobs(files, tmp_path, split):
+    import json
+    jobs = [
+        {"data": files["csv"], "plot": "pcp", "columns": ["x", "y", "w"], "size": "90x50"},
+        {"data": files["csv"], "x": "w", "y": "y", "size": "40x40", "amort": 2},
+        {"data": files["npy"], "plot": "splom", "columns": ["c0", "c1"], "size": "60x60"},
+    ]
+    outputs = {}
+    for n in (0, 2):
+        d = tmp_path / f"{split}-{n}"
+        d.mkdir()
+        doc = {"split": split, "jobs": [dict(j, out=str(d / f"j{i}.png"), aggregate=str(d / f"j{i}.npy"))
+                                        for i, j in enumerate(jobs)]}
+        (d / "jobs.json").write_text(json.dumps(doc))
+        r = batch(n, str(d / "jobs.json"))
+        assert r.returncode == 0, r.stderr
+        outputs[n] = {f: (d / f).read_bytes() for f in sorted(os.listdir(d)) if f != "jobs.json"}
+    assert len(outputs[0]) == 6 and outputs[2] == outputs[0]
+
+
+def test_batch_a_failing_job_is_named(files, tmp_path):
+    import json
+    d = tmp_path
+    doc = {"jobs": [{"data": files["csv"], "x": "x", "y": "y", "out": str(d / "a.png")},
+                    {"data": files["csv"], "x": "x", "y": "nope", "out": str(d / "b.png")}]}
+    (d / "jobs.json").write_text(json.dumps(doc))
+    r = batch(2, str(d / "jobs.json"))
+    assert r.returncode == 1 and f"batch job 1 in '{d / 'jobs.json'}': unknown column 'nope'" in r.stderr, r.stderr
+    assert not os.path.exists(d / "a.png")   # every job is checked before the first runs
