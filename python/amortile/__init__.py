@@ -11,6 +11,7 @@ aggregates are the command line's `--aggregate` bits, and Datashader's for point
 from __future__ import annotations
 
 import threading
+import uuid
 
 import numpy as np
 
@@ -404,7 +405,10 @@ def _dask_stats(ddf, names):
     in one table (0 when every value is a float32 as it is), so that every partition maps and stores its
     rows as one table would."""
     import dask
-    parts = dask.compute(*[dask.delayed(_partition_stats)(p, i, names) for i, p in enumerate(ddf.to_delayed())])
+    run = uuid.uuid4().hex
+    parts = _compute("reading the partitions' ranges", [
+        dask.delayed(_partition_stats)(p, i, names, dask_key_name=f"amortile-ranges-partition-{i}-{run}")
+        for i, p in enumerate(ddf.to_delayed())])
     stats = {}
     for k, n in enumerate(names):
         lo = min(p[k][0] for p in parts)
@@ -455,12 +459,42 @@ def pd_codes(col, categories):
 
 def _dask_sum(ddf, canvas, options, names, origins, count_column=None, cat=None):
     import dask
-    parts = [dask.delayed(_partition_raw)(p, i, canvas.device.selector, options, names, origins, count_column, cat)
-             for i, p in enumerate(ddf.to_delayed())]
+    run = uuid.uuid4().hex
+    each = [dask.delayed(_partition_raw)(p, i, canvas.device.selector, options, names, origins, count_column, cat,
+                                         dask_key_name=f"amortile-render-partition-{i}-{run}")
+            for i, p in enumerate(ddf.to_delayed())]
+    parts = each
     while len(parts) > 1:   # a tree of pairwise integer sums, as Datashader reduces Dask partitions
         parts = [dask.delayed(np.add)(parts[i], parts[i + 1]) if i + 1 < len(parts) else parts[i]
                  for i in range(0, len(parts), 2)]
-    return parts[0].compute()
+    return _compute("rendering the partitions", parts[:1], each)[0]
+
+
+def _compute(what, tasks, partitions=None):
+    """dask.compute of the tasks (by default each one a partition's), with a worker that died said in
+    so many words: distributed's KilledWorker (the scheduler gave up retrying a task on other workers)
+    becomes a RuntimeError that names the task and the partition whose work it was (the one of
+    `partitions`, the per-partition tasks, that needs it: loading the partition or rendering it)."""
+    import dask
+    try:
+        return dask.compute(*tasks)
+    except Exception as e:
+        if type(e).__name__ != "KilledWorker":
+            raise
+        key = e.args[0] if e.args else None
+        which = _partitions_needing(key, tasks if partitions is None else partitions)
+        on = f" partition {which[0]}" if len(which) == 1 else f" partitions {which}" if which else " the partitions"
+        raise RuntimeError(f"a Dask worker died while {what}: the task {key!r}, the work of{on}, killed "
+                           f"every worker that ran it, so nothing was rendered ({e})") from e
+
+
+def _partitions_needing(key, tasks):
+    """The indices of the tasks whose graphs hold `key`."""
+    from dask.optimization import cull
+    dsk = {}
+    for t in tasks:
+        dsk.update(dict(t.__dask_graph__()))
+    return [i for i, t in enumerate(tasks) if key in cull(dsk, [t.key])[0]]
 
 
 def _dask_points(canvas, ddf, x, y, agg, point_size):

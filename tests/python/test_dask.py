@@ -1,5 +1,8 @@
 """Dask: each partition's integer aggregate rendered where it lies and summed in a tree gives the bits
 of the whole table rendered at once, on the threaded scheduler and on a LocalCluster of processes."""
+import os
+import signal
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -71,3 +74,25 @@ def test_a_failing_partition_names_itself():
     ddf = dd.from_delayed([dask.delayed(p) for p in parts], meta=df.iloc[:0], verify_meta=False)
     with dask.config.set(scheduler="threads"), pytest.raises(ValueError, match="partition 2"):
         amortile.Canvas(plot_width=50, plot_height=50, x_range=(-3, 3), y_range=(-1, 1)).points(ddf, "x", "y")
+
+
+def test_a_worker_that_dies_fails_the_render_with_a_clear_error_and_no_hang():
+    distributed = pytest.importorskip("distributed")
+    df = frame()
+    # Partition 1's task ends the worker process that runs it (os._exit: importable on every worker),
+    # as a worker killed while loading its partition (out of memory) would be.
+    parts = [dask.delayed(df.iloc[:10000]), dask.delayed(os._exit)(17)]
+    ddf = dd.from_delayed(parts, meta=df.iloc[:0], verify_meta=False)
+    # The scheduler retries a task whose worker died on another worker (allowed-failures times) while
+    # the nanny restarts the dead one. The alarm fails the test instead of hanging the suite.
+    signal.signal(signal.SIGALRM, lambda *_: pytest.fail("the render hangs after a worker died"))
+    signal.alarm(120)
+    try:
+        with dask.config.set({"distributed.scheduler.allowed-failures": 1}), \
+                distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
+                                         dashboard_address=None) as cl, distributed.Client(cl):
+            with pytest.raises(RuntimeError, match=r"a Dask worker died while reading the partitions' ranges: "
+                                                   r"the task .*_exit.*, the work of partition 1, killed"):
+                amortile.Canvas(plot_width=50, plot_height=50, x_range=(-3, 3), y_range=(-1, 1)).points(ddf, "x", "y")
+    finally:
+        signal.alarm(0)
