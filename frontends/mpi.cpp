@@ -11,12 +11,15 @@
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <functional>
 #include <iostream>
 #include <limits>
 #include <map>
 #include <sstream>
 #include <thread>
+
+#include <nlohmann/json.hpp>
 
 #include "api/session.h"
 #include "api/summary.h"
@@ -46,6 +49,10 @@
 // collective for one that has failed, and rank 0 writes nothing. A rank that does not report within
 // AMORTILE_MPI_TIMEOUT seconds (it hangs) is named and the job aborted; one that dies is Open MPI's
 // to notice (mpirun ends the job and names it). Every wait on another rank has that deadline.
+// Timing (benchmarks, bench/mpi_scaling.py): with AMORTILE_MPI_TIMES=FILE.json rank 0 writes how long
+// each step took (on rank 0: a step ends when the slowest rank has reported), each rank's own time in
+// it, and the sums of the aggregates (the wait for the slowest rank apart from the reduction), each
+// followed, for comparison, by the same reduction again into a scratch buffer, timed apart.
 
 namespace amortile {
 
@@ -93,6 +100,7 @@ class Ranks {
   Ranks(std::ostream& err) : err_(err) {
     MPI_Comm_rank(MPI_COMM_WORLD, &rank_);
     MPI_Comm_size(MPI_COMM_WORLD, &size_);
+    if (const char* p = std::getenv("AMORTILE_MPI_TIMES")) times_path_ = p;
     const char* t = std::getenv("AMORTILE_MPI_TIMEOUT");
     if (t && *t) {
       char* end = nullptr;
@@ -111,12 +119,15 @@ class Ranks {
   // RanksFailed on every rank when one did not (rank 0 has printed why).
   void step(const char* what, const std::function<void()>& f) {
     if (env_long("AMORTILE_TEST_MPI_HANG") == rank_ && std::string(what) == "render") pause();   // a rank that hangs
+    const auto t0 = std::chrono::steady_clock::now();
     Outcome o = attempt(f);
+    if (timing()) own_s_[what] += since(t0);
     if (o.code != kExitOk && !context.empty()) {
       const std::size_t colon = o.message.find(": ");
       o.message.insert(colon + 2, context);
     }
     agree(what, o);
+    if (timing()) step_s_[what] += since(t0);
   }
   // Put before the messages of a failed step ("batch job 2 in 'jobs.json': ").
   std::string context;
@@ -151,15 +162,57 @@ class Ranks {
     return rank_ == 0 ? 0 : out;
   }
   // Sums `data` over the ranks into rank 0's (in place there), in pieces of at most 2^26 values.
+  // A barrier with the deadline first waits for the slowest rank; with every rank there the
+  // reduction is then a blocking MPI_Reduce, which cannot wait for a rank that hangs (a rank that
+  // dies, mpirun ends the job). A non-blocking one, tested between sleeps of 200 us, took 615 ms
+  // for a 1920x1080 aggregate on 2 ranks here; MPI_Reduce 20-27 ms.
   void sum_to_root(std::vector<std::uint64_t>& data, const std::string& what) {
-    const std::size_t piece = std::size_t(1) << 26;
-    for (std::size_t at = 0; at < data.size(); at += piece) {
-      const int n = (int)std::min(piece, data.size() - at);
-      MPI_Request r;
-      MPI_Ireduce(root() ? MPI_IN_PLACE : data.data() + at, data.data() + at, n, MPI_UINT64_T, MPI_SUM, 0,
-                  MPI_COMM_WORLD, &r);
-      wait(r, what);
+    MPI_Request r;
+    auto t = std::chrono::steady_clock::now();
+    MPI_Ibarrier(MPI_COMM_WORLD, &r);
+    wait(r, what);
+    if (timing()) {
+      sums_[what].barrier_s += since(t);
+      t = std::chrono::steady_clock::now();
     }
+    const std::size_t piece = std::size_t(1) << 26;
+    auto each_piece = [&](const std::function<void(std::uint64_t*, int)>& f) {
+      for (std::size_t at = 0; at < data.size(); at += piece) f(data.data() + at, (int)std::min(piece, data.size() - at));
+    };
+    each_piece([&](std::uint64_t* p, int n) {
+      MPI_Reduce(root() ? MPI_IN_PLACE : p, p, n, MPI_UINT64_T, MPI_SUM, 0, MPI_COMM_WORLD);
+    });
+    if (!timing()) return;
+    Sums& sums = sums_[what];
+    sums.seconds += since(t);
+    sums.bytes += data.size() * sizeof(std::uint64_t);
+    ++sums.count;
+    // For comparison: the same reduction again (the first in a process pays for first touches).
+    std::vector<std::uint64_t> scratch(root() ? data.size() : 0);
+    MPI_Barrier(MPI_COMM_WORLD);
+    t = std::chrono::steady_clock::now();
+    each_piece([&](std::uint64_t* p, int n) {
+      MPI_Reduce(p, root() ? scratch.data() + (p - data.data()) : nullptr, n, MPI_UINT64_T, MPI_SUM, 0, MPI_COMM_WORLD);
+    });
+    sums.again_s += since(t);
+  }
+
+  bool timing() const { return !times_path_.empty(); }
+  // With AMORTILE_MPI_TIMES, after a run that succeeded: rank 0 writes the times (a collective).
+  void write_times() {
+    if (!timing()) return;
+    nlohmann::json mine = own_s_;
+    std::vector<std::string> all = allgather(mine.dump(), "gathering the times");
+    if (!root()) return;
+    nlohmann::json j;
+    j["ranks"] = size_;
+    j["steps_s"] = step_s_;
+    j["own_s"] = nlohmann::json::array();
+    for (const std::string& a : all) j["own_s"].push_back(nlohmann::json::parse(a));
+    for (const auto& [what, sums] : sums_)
+      j["sums"][what] = {{"count", sums.count}, {"bytes", sums.bytes}, {"barrier_s", sums.barrier_s},
+                         {"seconds", sums.seconds}, {"again_s", sums.again_s}};
+    std::ofstream(times_path_) << j.dump(1) << "\n";
   }
   // Every rank's bytes, in rank order.
   std::vector<std::string> allgather(const std::string& mine, const std::string& what) {
@@ -279,9 +332,20 @@ class Ranks {
     err_ << std::flush;
   }
 
+  static double since(std::chrono::steady_clock::time_point t) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+  }
+
   std::ostream& err_;
   int rank_ = 0, size_ = 1;
   double timeout_s_ = 600;
+  std::string times_path_;
+  std::map<std::string, double> step_s_, own_s_;
+  struct Sums {
+    std::uint64_t count = 0, bytes = 0;
+    double barrier_s = 0, seconds = 0, again_s = 0;
+  };
+  std::map<std::string, Sums> sums_;
 };
 
 // A stream that drops what it is given (the other ranks' copies of rank 0's messages).
@@ -688,6 +752,7 @@ int run_mpi_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
     } catch (const RanksFailed& f) {
       code = f.code;
     }
+    if (code == kExitOk) R.write_times();
   }
   MPI_Finalize();
   return code;
