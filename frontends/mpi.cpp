@@ -604,6 +604,12 @@ void render_share(Ranks& R, Session& session, ShareJob& s, std::ostream& err) {
   PreparedJob& prepared = s.prepared;
   if (R.root() && s.rows.skipped && !s.quiet)
     err << "amortile: skipped " << s.rows.skipped << " malformed rows of " << job.data << "\n";
+  // The device, the table on it and the kernels first, a step of their own (timed apart from the frames).
+  R.step("device", [&] {
+    ProgressLine none{false, err, {}};
+    session.device_table(job, prepared.key, *prepared.table, none);
+    session.pass(job);
+  });
   if (job.sequence()) {
     // Every rank renders the same lattice frame of its part; rank 0 sums them, reconstructs against
     // the history it alone keeps, and writes.
