@@ -3,6 +3,7 @@
 // resolution on a jittered lattice and reconstructed against the reprojected previous frame.
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <utility>
 #include <vector>
 
@@ -30,6 +31,7 @@ struct FrameInfo {
   // Robust rule: this frame's samples differed from the history at the same place (a scene change
   // the caller did not announce); the changed regions' history is dropped on the next frame.
   bool change_detected = false;
+  double hook_ms = 0;   // in the lattice hook (MPI: summing the ranks' frames), between the two
 };
 
 class Amortizer {
@@ -73,6 +75,13 @@ class Amortizer {
   void set_scene(const DeviceTable& table, const SceneBuilder& scenes);
   // Frames whose samples changed under a still camera, so far.
   long changes_detected() const { return changes_; }
+  // Called with each frame's low-resolution accumulation U (lat.low_w x lat.low_h 64-bit fixed
+  // point, on the device) after the raster and before the reconstruction: processes that each
+  // render a part of the table (MPI ranks) sum their U there, into the one process that holds the
+  // history. Returns whether this process reconstructs the frame (false: it only renders; its
+  // accumulation() is then not the frame's).
+  using LatticeHook = std::function<bool(const cl::Buffer& u, const Lattice& lat)>;
+  void set_lattice_hook(LatticeHook hook) { lattice_hook_ = std::move(hook); }
 
   int width() const { return width_; }
   int height() const { return height_; }
@@ -131,6 +140,7 @@ class Amortizer {
   long sorts_ = 0;
   PointBuckets buckets_;
   SegmentBuckets segments_;
+  LatticeHook lattice_hook_;
 };
 
 }  // namespace amortile

@@ -6,6 +6,7 @@
 #include <ostream>
 #include <string>
 
+#include "amort/amortizer.h"
 #include "api/options.h"
 #include "host/cl_runtime.h"
 
@@ -82,7 +83,22 @@ Aggregate render_aggregate(const RenderJob& job, Session& session, const Prepare
 // the --color-by legend), or `plot` as it is without --axes.
 RgbaImage decorated(const RenderJob& job, const PreparedJob& prepared, const Camera& camera, RgbaImage plot,
                     const ShadeScale* scale);
+struct RowCounts;
+// Shades a native aggregate and writes the job's outputs (--out, --aggregate, --summary) and its
+// summary line; rows: the rows counted elsewhere (the sums over MPI ranks), null: from the table.
+void write_render(const RenderJob& job, const PreparedJob& prepared, const Aggregate& aggregate, std::ostream& err,
+                  const RowCounts* rows = nullptr);
+// An amortized sequence whose frames several processes render, each from its part of the table
+// (MPI ranks): `hook` sums each frame's lattice (Amortizer::set_lattice_hook) into the one process
+// that `writes`: it alone reconstructs, writes the outputs and reports, with `rows` (the whole
+// table's row counts) in the summary.
+struct SharedFrames {
+  Amortizer::LatticeHook hook;
+  bool writes = true;
+  const RowCounts* rows = nullptr;
+};
 // Renders one job and writes its outputs (prepared: from prepare_render, else prepared here).
-void run_render(const RenderJob& job, Session& session, std::ostream& err, PreparedJob* prepared = nullptr);
+void run_render(const RenderJob& job, Session& session, std::ostream& err, PreparedJob* prepared = nullptr,
+                const SharedFrames* shared = nullptr);
 
 }  // namespace amortile
