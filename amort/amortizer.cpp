@@ -151,7 +151,9 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   ++run_length_;
   const std::size_t cycle = (std::size_t)shape.ax * shape.ay;
   while (run_offsets_.size() > cycle) run_offsets_.pop_front();
-  if (reconstructs && whole && p.detect) {
+  // Level 1 with the native shortcut: the frame is the native render, copied; no history kept.
+  const bool native_copy = reconstructs && native_level_one_ && shape.ax * shape.ay == 1;
+  if (reconstructs && !native_copy && whole && p.detect) {
     // Samples that differ from the pixels' own earlier ones: the scene changed there. This frame
     // drops the history around them, and every pixel is drawn for a cycle (a pixel holding its own,
     // now stale, sample is not one the lattice-only kernel fixes).
@@ -175,6 +177,10 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   }
   if (!reconstructs) {
     // Another process reconstructs: nothing here to keep but the camera.
+  } else if (native_copy) {
+    rt_.queue().enqueueCopyBuffer(u, acc_[cur_], 0, 0, (std::size_t)width_ * height_ * sizeof(std::uint64_t));
+    rt_.queue().finish();
+    ring_x_ = ring_y_ = 0;
   } else if (whole) {
     // M_t is a translation by whole pixels: move the ring and update in place, writing only what changes.
     const int dx = (int)pdx, dy = (int)pdy;
@@ -221,7 +227,7 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
     cur_ = next;
     ring_x_ = ring_y_ = 0;   // B is written unrotated
   }
-  history_ = true;
+  history_ = !native_copy;
   prev_camera_ = camera;
 
   FrameInfo info;

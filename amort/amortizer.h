@@ -82,6 +82,9 @@ class Amortizer {
   // accumulation() is then not the frame's).
   using LatticeHook = std::function<bool(const cl::Buffer& u, const Lattice& lat)>;
   void set_lattice_hook(LatticeHook hook) { lattice_hook_ = std::move(hook); }
+  // Level 1 frames as the native render alone (a copy, no reconstruction; the next frame at another
+  // level starts without history): what --amort auto draws where amortizing does not pay.
+  void set_native_level_one(bool on) { native_level_one_ = on; }
 
   int width() const { return width_; }
   int height() const { return height_; }
@@ -141,6 +144,7 @@ class Amortizer {
   PointBuckets buckets_;
   SegmentBuckets segments_;
   LatticeHook lattice_hook_;
+  bool native_level_one_ = false;
 };
 
 }  // namespace amortile

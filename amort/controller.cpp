@@ -68,13 +68,22 @@ double ModelController::predict(int level) const {
     sw += w; sx += w * x; sy += w * s.mean; sxx += w * x * x; sxy += w * x * s.mean;
     ++levels;
   }
-  // One level seen, or a fit without meaning (noise): all of the time per pixel, c = 0.
+  // One level seen, or a fit without meaning (noise, a load change half seen): all of the time per
+  // pixel, c = 0. But once a level was measured no faster than the lowest (tiny data: the per-image
+  // costs are all), a fit whose time does not fall with fewer pixels is taken as it is: flat, d = 0,
+  // so that no level is predicted faster.
   double c = 0.0, d = 1.0;
   const double det = sw * sxx - sx * sx;
   if (levels >= 2 && det > 1e-12 * sw * sxx) {
     d = (sw * sxy - sx * sy) / det;
     c = (sy - d * sx) / sw;
-    if (d <= 0.0 || c < 0.0) { c = 0.0; d = 1.0; }
+    if (d <= 0.0 && !pays_) {
+      c = sy / sw;
+      d = 0.0;
+    } else if (d <= 0.0 || c < 0.0) {
+      c = 0.0;
+      d = 1.0;
+    }
   }
   // Scale: the current level's recent frames.
   const double scale = mean_of(current_) / (c + d * share(level_));
@@ -83,6 +92,7 @@ double ModelController::predict(int level) const {
 
 int ModelController::feed(double t) {
   ++frame_;
+  if (frame_ <= p_.warmup) return level_;                // one-time costs (kernel builds, first allocations)
   if (++frames_at_level_ <= p_.settle) return level_;   // a new level's first frames do not count
   current_.push_back(t);
   if ((int)current_.size() > p_.recent) current_.erase(current_.begin());
@@ -103,6 +113,17 @@ int ModelController::feed(double t) {
   s.weight = (double)current_.size();
   s.last_frame = frame_;
   const double tgt = p_.target_ms, now = mean_of(current_);
+  // Amortizing does not pay when a level's frames take about as long as the lowest level's (which
+  // renders every pixel, exactly): back to the lowest level, and say so (amortization_pays()).
+  const LevelStat& low = stats_[p_.min_level];
+  if (level_ != p_.min_level && low.weight > 0 && (int)current_.size() >= std::min(3, p_.recent) &&
+      now >= (1.0 - p_.margin) * low.mean) {
+    pays_ = false;
+    level_ = p_.min_level;
+    current_.clear();
+    frames_at_level_ = 0;
+    return level_;
+  }
   // Decide on few frames only when far off the target (a miss by half is plain in one frame).
   if ((int)current_.size() < std::min(3, p_.recent) && std::fabs(now - tgt) < 0.5 * tgt) return level_;
   int best = level_;
@@ -115,7 +136,10 @@ int ModelController::feed(double t) {
       best_err = err;
     }
   }
+  // A higher level must also be predicted faster than the lowest level by the margin.
+  if (best > p_.min_level && low.weight > 0 && predict(best) >= (1.0 - p_.margin) * low.mean) best = level_;
   if (best != level_ && std::fabs(now - tgt) - best_err > p_.margin * tgt) {
+    if (best > p_.min_level) pays_ = true;
     level_ = best;
     current_.clear();
     frames_at_level_ = 0;

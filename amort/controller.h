@@ -34,6 +34,7 @@ struct ControllerParams {
   double p_init = 0.5, p_min = 0.25, p_max = 0.95;
   // The model controller's.
   int settle = 0;             // frames at a new level that do not count (one-time costs of a change)
+  int warmup = 1;             // the sequence's first frames that do not count (kernel builds, allocations)
   int recent = 8;             // frames of the current level whose mean sets the model's scale
   double margin = 0.1;        // a change must bring the prediction closer to the target by this share of it
   double forget = 0.97;       // weight per frame of age of another level's mean in the shape fit
@@ -48,6 +49,8 @@ class LevelController {
   const ControllerParams& params() const { return p_; }
   // The time of the frame just rendered at level(); returns the level of the next frame.
   virtual int feed(double frame_ms) = 0;
+  // Whether amortizing pays (the model controller measures it; the paper's always assumes so).
+  virtual bool amortization_pays() const { return true; }
 
  protected:
   int clamp(int a) const { return a < p_.min_level ? p_.min_level : (a > p_.max_level ? p_.max_level : a); }
@@ -75,6 +78,9 @@ class ModelController : public LevelController {
   explicit ModelController(const ControllerParams& p);
   int feed(double frame_ms) override;
   double predict(int level) const;     // t(level) by the current model (0 before a first estimate)
+  // False once a higher level was measured no faster than the lowest (the controller went back to
+  // it and stays there while the model predicts no gain); true when it last chose a higher level.
+  bool amortization_pays() const override { return pays_; }
 
  private:
   struct LevelStat { double mean = 0.0; double weight = 0.0; long last_frame = -1; };
@@ -83,6 +89,7 @@ class ModelController : public LevelController {
   std::vector<double> current_;        // settled frame times at the current level
   int frames_at_level_ = 0;
   long frame_ = 0;
+  bool pays_ = true;
 };
 
 // "paper" or "model"; anything else is an InputError naming the option.

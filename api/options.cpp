@@ -61,6 +61,7 @@ const std::vector<OptionSpec>& render_options() {
       {"camera-path", "PATH.json", "[{\"frames\": N, \"pan_px\": [dx, dy], \"zoom\": f, \"about_px\": [x, y]}, ...]"},
       {"log", "FRAMES.csv", "per frame: frame,level,mode,phase_x,phase_y,{render,reconstruct,total,controller}_ms,next_level"},
       {"phase-anchor", "world|screen", "amortization phase fixed to the world (default) or the screen (the paper)"},
+      {"reconstruct", "robust|paper", "reconstruction rule: robust (default: zoom, scene changes) or the paper's"},
       {"quiet", nullptr, "no progress on stderr"},
       {"timings", nullptr, "print the time of each stage (load, device, render, shade, write) on stderr"},
   };
@@ -390,6 +391,7 @@ RenderJob validate_render(const OptionMap& o, bool needs_output) {
   if (anchor == "world") j.anchor = PhaseAnchor::World;
   else if (anchor == "screen") j.anchor = PhaseAnchor::Screen;
   else throw InputError("--phase-anchor '" + anchor + "': use world or screen");
+  j.rule = parse_rule(get("reconstruct", "robust"));
   if (j.sequence() && !j.color_by.empty())
     throw InputError("--color-by cannot be combined with amortized sequences (--amort, --frames) yet");
   if (needs_output && j.sequence() && j.out.empty() && j.aggregate.empty() && j.frame_out.empty() && j.log.empty() &&

@@ -57,6 +57,7 @@ struct RenderJob {
   long frames = 0;
   std::string frame_out, camera_path, log;
   PhaseAnchor anchor = PhaseAnchor::World;
+  ReconRule rule = ReconRule::Robust;   // --reconstruct
   bool auto_level = false;         // --amort auto
   std::string controller = "model";
   ControllerParams control;

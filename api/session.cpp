@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstdio>
 #include <iomanip>
+#include <map>
 #include <sstream>
 
 #include "amort/amortizer.h"
@@ -36,7 +37,6 @@ struct StageTimer {
 // frame was drawn.
 DrawnLevel run_sequence(const RenderJob& j, const PreparedJob& prepared, const DeviceTable& dt, RasterPass& pass,
                         Runtime& rt, ProgressLine& progress, std::ostream& err, const SharedFrames* shared) {
-  (void)err;
   const SceneBuilder& scenes = *prepared.scenes;
   const int W = j.spec.width, H = j.spec.height;
   auto image_of = [&](const std::vector<float>& coverage, const Camera& camera) {
@@ -50,14 +50,19 @@ DrawnLevel run_sequence(const RenderJob& j, const PreparedJob& prepared, const D
     controller = make_controller(j.controller, j.control);
     level = controller->level();
   }
-  std::vector<Camera> cameras;
-  if (!j.camera_path.empty()) cameras = camera_frames(load_camera_path(j.camera_path, W, H));
+  const std::vector<CameraStep> steps = j.camera_path.empty() ? std::vector<CameraStep>{}
+                                                               : load_camera_path(j.camera_path, W, H);
+  std::vector<Camera> cameras = camera_frames(steps);
+  const std::vector<bool> refreshes = refresh_frames(steps);   // ("refresh": true steps)
   long frames = j.frames;
   if (frames == 0 && j.auto_level && cameras.empty()) frames = 100;
   if (frames == 0) frames = cameras.empty() ? (j.mode == Mode::Isotropic ? (long)level * level : level) : (long)cameras.size();
   while ((long)cameras.size() < frames) cameras.push_back(cameras.empty() ? Camera{} : cameras.back());
   for (long f = 0; f < frames; ++f) scenes.build(cameras[f]);   // a camera that goes too far fails now
   Amortizer amortizer(rt, pass, dt, scenes, j.anchor);
+  amortizer.set_rule(j.rule);
+  amortizer.set_native_level_one(j.auto_level);   // auto at level 1: the native render, no reconstruction
+  std::map<int, std::pair<double, long>> level_ms;   // per level: summed frame time, frames (auto's note)
   const bool writes = !shared || shared->writes;
   if (shared) amortizer.set_lattice_hook(shared->hook);
   if (!j.frame_out.empty() && writes) make_output_folder("frame-out", frame_path(j.frame_out, 0));
@@ -66,10 +71,15 @@ DrawnLevel run_sequence(const RenderJob& j, const PreparedJob& prepared, const D
   log << "frame,level,mode,phase_x,phase_y,render_ms,reconstruct_ms,total_ms,controller_ms,next_level\n";
   std::vector<std::uint64_t> acc;
   for (long f = 0; f < frames; ++f) {
+    if (f < (long)refreshes.size() && refreshes[f]) amortizer.refresh();
     FrameInfo info = amortizer.render(cameras[f], level, j.mode);
     last_frame = info;
     // The controller is fed the whole frame (raster + reconstruction) and picks the next level.
     if (controller) level = controller->feed(info.total_ms);
+    if (f > 0) {
+      level_ms[info.level].first += info.total_ms;
+      ++level_ms[info.level].second;
+    }
     log << info.frame << "," << info.level << "," << mode_name(info.mode) << "," << info.phase_x << ","
         << info.phase_y << "," << info.render_ms << "," << info.reconstruct_ms << "," << info.total_ms << ","
         << std::setprecision(17) << info.total_ms << std::setprecision(6) << "," << level << "\n";   // exact: replayable
@@ -78,6 +88,13 @@ DrawnLevel run_sequence(const RenderJob& j, const PreparedJob& prepared, const D
     if (!j.frame_out.empty() || last) acc = amortizer.accumulation();
     if (!j.frame_out.empty()) write_image(frame_path(j.frame_out, f), image_of(to_coverage(acc), cameras[f]));
     progress.show("frame " + std::to_string(f + 1) + "/" + std::to_string(frames));
+  }
+  if (controller && !controller->amortization_pays() && !j.quiet) {
+    std::ostringstream note;
+    note << std::fixed << std::setprecision(1) << "amortile: --amort auto: amortizing did not pay here (";
+    for (const auto& [a, t] : level_ms) note << (a == level_ms.begin()->first ? "" : ", ") << "level " << a << " " << t.first / t.second << " ms";
+    note << " per frame): it drew the native render at level " << controller->params().min_level << "\n";
+    err << note.str();
   }
   std::vector<float> total = to_coverage(acc);
   if (!writes) total.clear();

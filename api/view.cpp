@@ -31,6 +31,7 @@ void View::relayout() {
   amortizer_.reset();
   scenes_ = std::move(scenes);
   amortizer_ = std::make_unique<Amortizer>(session_.rt(), *pass_, *device_table_, *scenes_, job_.anchor);
+  amortizer_->set_rule(job_.rule);
   still_frames_ = 0;
   have_frame_ = false;
   converged_ = false;

@@ -754,6 +754,27 @@ TEST(Amortizer, PanWithScreenAnchoredPhaseNeverSamplesSomeColumns) {
   EXPECT_GT(bad, 1000u);
 }
 
+TEST(Amortizer, NativeLevelOneIsTheNativeRenderAndTheNextLevelStartsAfresh) {
+  // --amort auto's level 1: the native render copied, no reconstruction, no history kept: the next
+  // level-4 frame is a first frame (blocks, not the native view), exact again a cycle later.
+  Fixture f(flights_rows(20000), spec_of("scatter", 120, 80, 1.0f));
+  Amortizer am(rt(), f.pass, f.dt, f.scenes), kept(rt(), f.pass, f.dt, f.scenes);
+  am.set_native_level_one(true);
+  Camera cam;
+  cam.pan(3, -2);
+  for (int t = 0; t < 3; ++t) {
+    am.render(cam, 1, Mode::Isotropic);
+    kept.render(cam, 1, Mode::Isotropic);
+    ASSERT_EQ(count_diff(am.accumulation(), f.native(cam)), 0u) << t;
+  }
+  am.render(cam, 4, Mode::Isotropic);
+  kept.render(cam, 4, Mode::Isotropic);
+  EXPECT_GT(count_diff(am.accumulation(), f.native(cam)), 100u);   // no history: a first frame
+  EXPECT_EQ(count_diff(kept.accumulation(), f.native(cam)), 0u);   // the level-1 history kept: exact
+  for (int t = 1; t < 16; ++t) am.render(cam, 4, Mode::Isotropic);
+  EXPECT_EQ(count_diff(am.accumulation(), f.native(cam)), 0u);
+}
+
 TEST(Amortizer, ZoomStaysFiniteAndConvergesAfterTheCameraStops) {
   Fixture f(flights_rows(20000), spec_of("splom", 300, 200, 1.0f));
   Amortizer am(rt(), f.pass, f.dt, f.scenes);

@@ -8,6 +8,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <cstring>
 #include <nlohmann/json.hpp>
 #include <random>
@@ -540,6 +541,42 @@ TEST(CliAmortized, FramesLogAndLastFrameEqualNative) {
   CliRun badpat = run_cli_bin(base + " --amort 2 --frame-out 'fr/f.png'");
   EXPECT_EQ(badpat.code, 1);
   EXPECT_NE(badpat.err.find("--frame-out"), std::string::npos) << badpat.err;
+}
+
+TEST(CliAmortized, ReconstructRuleAndRefreshSteps) {
+  // A zoom: the rules differ (robust clamps history taken at another scale); both end exact once the
+  // camera stops. A "refresh" step after convergence makes that frame a first frame: the same bits as
+  // the sequence's first frame, not the native view.
+  const std::string base = "render --data " + kData + "flights-100k.csv --plot pcp --columns day,hour,delay --size 96x64 --quiet --amort 4";
+  std::ofstream(scratch() / "zoom-path.json") << R"([{"frames": 12, "zoom": 1.05}])";
+  std::ofstream(scratch() / "zoom-rest.json") << R"([{"frames": 12, "zoom": 1.05}, {"frames": 16}])";
+  std::map<std::string, std::string> zoomed, rested;
+  for (const char* rule : {"robust", "paper"}) {
+    fs::remove(scratch() / "rule.npy");
+    ASSERT_EQ(run_cli_bin(base + " --camera-path zoom-path.json --reconstruct " + rule + " --aggregate rule.npy").code, 0);
+    zoomed[rule] = slurp(scratch() / "rule.npy");
+    fs::remove(scratch() / "rule.npy");
+    ASSERT_EQ(run_cli_bin(base + " --camera-path zoom-rest.json --reconstruct " + rule + " --aggregate rule.npy").code, 0);
+    rested[rule] = slurp(scratch() / "rule.npy");
+  }
+  EXPECT_NE(zoomed["robust"], zoomed["paper"]);
+  EXPECT_EQ(rested["robust"], rested["paper"]);
+  CliRun bad = run_cli_bin(base + " --reconstruct fancy --aggregate bad.npy");
+  EXPECT_EQ(bad.code, 1);
+  EXPECT_NE(bad.err.find("--reconstruct 'fancy': use robust (the default) or paper"), std::string::npos) << bad.err;
+  EXPECT_FALSE(fs::exists(scratch() / "bad.npy"));
+  std::ofstream(scratch() / "first.json") << R"([{"frames": 1}])";
+  std::ofstream(scratch() / "kept.json") << R"([{"frames": 16}, {"frames": 1}])";
+  std::ofstream(scratch() / "again.json") << R"([{"frames": 16}, {"frames": 1, "refresh": true}])";
+  std::map<std::string, std::string> out;
+  for (const char* path : {"first", "kept", "again"}) {
+    fs::remove(scratch() / "ref.npy");
+    CliRun r = run_cli_bin(base + " --camera-path " + path + ".json --aggregate ref.npy");
+    ASSERT_EQ(r.code, 0) << r.err;
+    out[path] = slurp(scratch() / "ref.npy");
+  }
+  EXPECT_EQ(out["again"], out["first"]);
+  EXPECT_NE(out["kept"], out["first"]);
 }
 
 TEST(CliAmortized, AutoLevelLogsWhatTheControllerWasFedAndReplays) {

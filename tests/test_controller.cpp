@@ -3,6 +3,7 @@
 // comparison of the two controllers on the same traces.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -203,4 +204,36 @@ TEST(Controllers, BadParametersAreInputErrors) {
   p.max_level = 8;
   p.target_ms = NAN;
   EXPECT_THROW(make_controller("model", p), InputError);
+}
+
+TEST(Controllers, WhereAmortizingDoesNotPayTheModelControllerStaysAtTheLowestLevel) {
+  // Tiny data: every level costs the same 20 ms (the per-image costs are all), the target is 5 ms.
+  // The model controller tries higher levels, finds none faster, goes back to level 1 and stays, and
+  // says so; a trace whose time does fall with the pixels amortizes as before. The first frame
+  // (one-time costs, 10x here) does not count.
+  for (double noise : {0.0, 0.05})
+    for (unsigned seed : {1u, 2u}) {
+      Trace flat{20, 0, 5, noise, 200, -1, -1, seed};
+      ControllerParams p;
+      p.target_ms = flat.target;
+      p.max_level = 16;
+      ModelController ctl(p);
+      std::mt19937 rng(seed);
+      std::uniform_real_distribution<double> u(-noise, noise);
+      std::vector<int> levels;
+      for (int f = 0; f < flat.frames; ++f) {
+        levels.push_back(ctl.level());
+        ctl.feed((f == 0 ? 10.0 : 1.0) * 20.0 * (1.0 + u(rng)));
+      }
+      const std::string what = "noise " + std::to_string(noise) + " seed " + std::to_string(seed);
+      EXPECT_FALSE(ctl.amortization_pays()) << what;
+      EXPECT_GT(*std::max_element(levels.begin(), levels.begin() + 50), 1) << what;   // it did try
+      for (int f = 100; f < flat.frames; ++f) ASSERT_EQ(levels[f], 1) << what << " frame " << f;
+      // Falling with the pixels (t(a) = 2 + 200 / a^2): amortizes, and says it pays.
+      Trace steep{2, 200, 5, noise, 200, -1, -1, seed};
+      ModelController ctl2(p);
+      Trial r = run(ctl2, steep);
+      EXPECT_TRUE(ctl2.amortization_pays()) << what;
+      EXPECT_NEAR(r.levels.back(), best_level(steep, 1.0, 16), 1) << what;
+    }
 }
