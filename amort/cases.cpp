@@ -91,6 +91,18 @@ std::vector<CaseFrame> case_path(const std::string& name, int W, int H, int a) {
   return path;
 }
 
+PlotSpec case_spec(const Table& table, PlotSpec spec) {
+  spec.margin = 0;
+  const SceneBuilder full(table, spec);
+  if (spec.kind == PlotKind::Scatter) {
+    spec.x_range = full.ranges()[0];
+    spec.y_range = full.ranges()[1];
+  } else {
+    spec.column_ranges = full.ranges();
+  }
+  return spec;
+}
+
 Table rows_at_or_below_median(const Table& t, const std::string& column) {
   int c = -1;
   for (std::size_t k = 0; k < t.columns.size(); ++k)

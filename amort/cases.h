@@ -39,6 +39,9 @@ struct CaseFrameScore {
 // The scene-change cases' second table: the rows whose `column` value lies at or below its median
 // (a region of the plot empties, the rest stays). Throws InputError for an unknown column.
 Table rows_at_or_below_median(const Table& table, const std::string& column);
+// `spec` with no margin and its data ranges fixed to `table`'s, so that a scene of some of its rows
+// keeps the full table's axes (a filter empties part of the plot).
+PlotSpec case_spec(const Table& table, PlotSpec spec);
 
 struct CaseScene {
   const DeviceTable* table;

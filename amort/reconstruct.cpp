@@ -157,19 +157,26 @@ void ReconstructPass::run_still(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& 
   launch(still_, u, a, ap, as, p, nullptr, nullptr, nullptr, &flags, &stamps, x0, y0, w, h);
 }
 
+// The kernels with one work-item per lattice sample take (u, a, ap, as, params[, flags]).
+void ReconstructPass::launch_lattice(cl::Kernel& k, const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap,
+                                     const cl::Buffer& as, const ReconParams& p, const cl::Buffer* flags) {
+  ReconParams q = p;
+  q.x_end = p.lat.native_w;
+  prepare(q);
+  k.setArg(0, u);
+  k.setArg(1, a);
+  k.setArg(2, ap);
+  k.setArg(3, as);
+  k.setArg(4, params_);
+  if (flags) k.setArg(5, *flags);
+  rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(round_up(p.lat.low_w, 64), p.lat.low_h),
+                                   cl::NDRange(64, 1));
+}
+
 void ReconstructPass::run_converged(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, cl::Buffer& as,
                                     const ReconParams& p) {
   try {
-    ReconParams q = p;
-    q.x_end = p.lat.native_w;
-    prepare(q);
-    converged_.setArg(0, u);
-    converged_.setArg(1, a);
-    converged_.setArg(2, ap);
-    converged_.setArg(3, as);
-    converged_.setArg(4, params_);
-    rt_.queue().enqueueNDRangeKernel(converged_, cl::NullRange, cl::NDRange(round_up(p.lat.low_w, 64), p.lat.low_h),
-                                     cl::NDRange(64, 1));
+    launch_lattice(converged_, u, a, ap, as, p, nullptr);
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "reconstructing a frame on " + rt_.device_label());
   }
@@ -179,17 +186,7 @@ bool ReconstructPass::detect(const cl::Buffer& u, const cl::Buffer& a, const cl:
                              cl::Buffer& flags, const ReconParams& p) {
   cl_int last = 0;
   try {
-    ReconParams q = p;
-    q.x_end = p.lat.native_w;
-    prepare(q);
-    detect_.setArg(0, u);
-    detect_.setArg(1, a);
-    detect_.setArg(2, ap);
-    detect_.setArg(3, as);
-    detect_.setArg(4, params_);
-    detect_.setArg(5, flags);
-    rt_.queue().enqueueNDRangeKernel(detect_, cl::NullRange, cl::NDRange(round_up(p.lat.low_w, 64), p.lat.low_h),
-                                     cl::NDRange(64, 1));
+    launch_lattice(detect_, u, a, ap, as, p, &flags);
     rt_.queue().enqueueReadBuffer(flags, CL_TRUE, (std::size_t)p.tiles_w * p.tiles_h * sizeof(cl_int), sizeof last,
                                   &last);
   } catch (const cl::Error& e) {

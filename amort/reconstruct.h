@@ -57,6 +57,8 @@ class ReconstructPass {
   Runtime& rt_;
   cl::Kernel kernel_, still_, converged_, detect_;
   void prepare(const ReconParams& p);
+  void launch_lattice(cl::Kernel& k, const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap,
+                      const cl::Buffer& as, const ReconParams& p, const cl::Buffer* flags);
   void launch(cl::Kernel& k, const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap, const cl::Buffer& as,
               const ReconParams& p, const cl::Buffer* b, const cl::Buffer* bp, const cl::Buffer* bs,
               const cl::Buffer* flags, const cl::Buffer* stamps, int x0 = 0, int y0 = 0, int w = -1, int h = -1);

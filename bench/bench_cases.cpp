@@ -71,15 +71,7 @@ int main(int argc, char** argv) {
       spec.columns = renderer == "scatter" ? std::vector<std::string>{cols4[3], cols4[2]} : cols4;
       spec.width = W;
       spec.height = H;
-      spec.margin = 0;
-      // Both scenes keep the full table's ranges: a filter empties part of the plot, the axes stay.
-      const SceneBuilder full(table, spec);
-      if (spec.kind == PlotKind::Scatter) {
-        spec.x_range = full.ranges()[0];
-        spec.y_range = full.ranges()[1];
-      } else {
-        spec.column_ranges = full.ranges();
-      }
+      spec = case_spec(table, spec);   // both scenes keep the full table's ranges
       PlotSpec low = spec;
       low.width = W / a;
       low.height = H / a;

@@ -978,14 +978,7 @@ struct CaseRun {
   CaseRun(const Table& t, PlotSpec spec, int a)
       : filtered(rows_at_or_below_median(t, "distance")), dt(upload_table(rt(), t)), dt_f(upload_table(rt(), filtered)),
         pass(rt()) {
-    spec.margin = 0;
-    const SceneBuilder full(t, spec);
-    if (spec.kind == PlotKind::Scatter) {
-      spec.x_range = full.ranges()[0];
-      spec.y_range = full.ranges()[1];
-    } else {
-      spec.column_ranges = full.ranges();
-    }
+    spec = case_spec(t, spec);
     PlotSpec low = spec;
     low.width /= a;
     low.height /= a;
