@@ -392,6 +392,10 @@ RenderJob validate_render(const OptionMap& o, bool needs_output) {
   else if (anchor == "screen") j.anchor = PhaseAnchor::Screen;
   else throw InputError("--phase-anchor '" + anchor + "': use world or screen");
   j.rule = parse_rule(get("reconstruct", "robust"));
+  for (const char* opt : {"reconstruct", "phase-anchor"})
+    if (o.count(opt) && !j.sequence())
+      j.warnings.push_back(std::string("--") + opt + " " + get(opt) +
+                           " applies to amortized sequences only; add --amort A (this render is native)");
   if (j.sequence() && !j.color_by.empty())
     throw InputError("--color-by cannot be combined with amortized sequences (--amort, --frames) yet");
   if (needs_output && j.sequence() && j.out.empty() && j.aggregate.empty() && j.frame_out.empty() && j.log.empty() &&

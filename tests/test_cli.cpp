@@ -237,6 +237,8 @@ TEST(CliWarnings, EmptyTablesSilentSurprisesAndBatchChecks) {
       {iris + "--x sepal_length --y petal_width --x-range 100,200", 0,
        {"warning: --x-range 100,200 holds none of column 'sepal_length'", "4.3..7.9", "empty"}, true},
       {iris + "--x sepal_length --y petal_width --frames 3", 0, {"warning: --frames 3 without --amort"}, true},
+      {iris + "--x sepal_length --y petal_width --reconstruct paper", 0,
+       {"warning: --reconstruct paper applies to amortized sequences only"}, true},
   };
   for (const Case& c : cases) {
     fs::remove(scratch() / "out.png");
