@@ -503,12 +503,14 @@ TEST(CliAmortized, FramesLogAndLastFrameEqualNative) {
     ASSERT_EQ(st.code, 0) << st.err;
     EXPECT_TRUE(slurp(scratch() / "st.npy") == slurp(scratch() / "nat.npy")) << amort;
   }
-  // A device of 400 KiB (simulated) holds no 2.3 MiB table: it streams by default; told to keep the
-  // table resident, the allocation fails and it streams all the same. Too small for the images: a
-  // device error, exit 2, nothing written.
+  // A device of 640 KiB (simulated) holds no 2.3 MiB table: it streams by default; told to keep the
+  // table resident, the allocation fails and it streams all the same. (The amortizer's buffers at
+  // 97x61 take 44 bytes a pixel, 255 KiB, beside the raster's and the stream's; PoCL frees buffers
+  // asynchronously, so the limit leaves room.) Too small for the images: a device error, exit 2,
+  // nothing written.
   for (const char* extra : {"", " --max-resident 1G", " --amort 2"}) {
     fs::remove(scratch() / "st.npy");
-    CliRun st = run_cli_bin(base + extra + " --aggregate st.npy", "AMORTILE_DEVICE_MEMORY=400K");
+    CliRun st = run_cli_bin(base + extra + " --aggregate st.npy", "AMORTILE_DEVICE_MEMORY=640K");
     ASSERT_EQ(st.code, 0) << extra << st.err;
     EXPECT_TRUE(slurp(scratch() / "st.npy") == slurp(scratch() / "nat.npy")) << extra;
   }
