@@ -20,7 +20,7 @@ namespace amortile {
 
 const std::vector<OptionSpec>& render_options() {
   static const std::vector<OptionSpec> specs = {
-      {"data", "PATH", "table to draw: .csv, .csv.gz or .npy (required)"},
+      {"data", "PATH", "table to draw: .csv, .csv.gz or .npy, or a quoted pattern ('parts/*.csv') of files with the same columns, read as one table (required)"},
       {"plot", "scatter|splom|pcp", "layout (default scatter)"},
       {"x", "COL", "scatter: column on the x axis"},
       {"y", "COL", "scatter: column on the y axis"},

@@ -14,6 +14,7 @@
 #include "api/summary.h"
 #include "host/error.h"
 #include "host/image_io.h"
+#include "host/parts.h"
 #include "raster/axes.h"
 #include "raster/shade.h"
 
@@ -137,7 +138,7 @@ PreparedJob prepare_render(const RenderJob& j, Session& session, ProgressLine& p
   std::shared_ptr<Table>& table = session.tables[p.key];
   if (!table) {
     progress.show("loading " + j.data + " ...");
-    table = std::make_shared<Table>(load_table(j.data, j.load));
+    table = std::make_shared<Table>(load_data(j.data, j.load));
     progress.done();
     if (table->skipped_rows && !j.quiet)
       err << "amortile: skipped " << table->skipped_rows << " malformed rows of " << j.data << "\n";

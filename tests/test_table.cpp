@@ -3,6 +3,8 @@
 
 #include "host/error.h"
 #include "host/parse.h"
+#include "host/parts.h"
+#include "tests/test_files.h"
 
 #include <gtest/gtest.h>
 #include <zlib.h>
@@ -1299,4 +1301,90 @@ TEST(TableNpyParts, RowRangesAreTheWholesRows) {
     }
   }
   EXPECT_EQ(amortile::parse_npy_part(npy.data(), npy.size(), "f.npy", 5, 9).rows, 0u);
+}
+
+namespace {
+// Every column of two tables the same: names, values (bits, NaN as NaN), origins, categories, flags.
+void expect_same_table(const amortile::Table& got, const amortile::Table& want, const std::string& what) {
+  ASSERT_EQ(got.rows, want.rows) << what;
+  ASSERT_EQ(got.columns.size(), want.columns.size()) << what;
+  EXPECT_EQ(got.skipped_rows, want.skipped_rows) << what;
+  for (std::size_t c = 0; c < want.columns.size(); ++c) {
+    const amortile::Column &g = got.columns[c], &w = want.columns[c];
+    EXPECT_EQ(g.name, w.name) << what;
+    EXPECT_EQ(g.categories, w.categories) << what << ", column " << w.name;
+    EXPECT_EQ(g.origin, w.origin) << what << ", column " << w.name;
+    EXPECT_EQ(g.exact, w.exact) << what << ", column " << w.name;
+    EXPECT_EQ(g.time, w.time) << what << ", column " << w.name;
+    ASSERT_EQ(g.size(), w.size()) << what;
+    for (std::size_t r = 0; r < w.size(); ++r) {
+      const float a = g.data()[r], b = w.data()[r];
+      ASSERT_TRUE(std::bit_cast<std::uint32_t>(a) == std::bit_cast<std::uint32_t>(b) || (a != a && b != b))
+          << what << ", column " << w.name << ", row " << r << ": " << a << " against " << b;
+    }
+  }
+}
+}  // namespace
+
+// A --data pattern of files (host/parts.h): the rows of every file, in order, are the table one file
+// of them all reads, at every way of cutting the rows into 2 and 3 files (one of them header-only),
+// with columns whose type, origin and categories only the whole decides.
+TEST(TableFiles, FilesOfAPatternAreTheTableOfTheirRows) {
+  const std::string header = "x,mixed,when,big,label\n";
+  const std::vector<std::string> rows = {
+      // big: float32 values in the first rows alone (origin 0), not in the whole
+      "1.5,3,2024-01-01,1700000000,b\n", "2,4,2024-01-02T10:00:00Z,1700000128,a\n",
+      "nan,5,2024-01-03,1700000256,\"c, d\"\n",
+      "-3,many,2024-01-04,1700000000.25,b\n", "4.25,7,,1700000100,\n",   "5,8,12,1700000200.5,e\n"};
+  const auto dir = test_files::scratch_dir("amortile-files-");
+  std::string all = header;
+  for (const std::string& r : rows) all += r;
+  {
+    std::ofstream(dir / "whole.csv") << all;
+  }
+  const amortile::Table whole = amortile::load_table((dir / "whole.csv").string());
+  ASSERT_TRUE(whole.columns[1].categorical());   // "many" makes it text, in the whole only
+  ASSERT_TRUE(whole.columns[2].categorical());   // dates and a number: text
+  ASSERT_NE(whole.columns[3].origin, 0.0);       // the whole range chooses the origin
+  for (std::size_t i = 0; i <= rows.size(); ++i) {
+    for (std::size_t j = i; j <= rows.size(); ++j) {
+      std::vector<std::string> paths;
+      for (auto [b, e] : {std::pair{std::size_t(0), i}, {i, j}, {j, rows.size()}}) {
+        const auto p = dir / ("part" + std::to_string(paths.size()) + ".csv");
+        std::ofstream f(p);
+        f << header;
+        for (std::size_t k = b; k < e; ++k) f << rows[k];
+        paths.push_back(p.string());
+      }
+      const std::string what = "files of rows [0," + std::to_string(i) + "), [" + std::to_string(i) + "," +
+                               std::to_string(j) + "), [" + std::to_string(j) + ",6)";
+      expect_same_table(amortile::load_files(paths, "parts"), whole, what);
+      expect_same_table(amortile::load_data((dir / "part*.csv").string()), whole, what + " (pattern)");
+    }
+  }
+  std::filesystem::remove_all(dir);
+}
+
+TEST(TableFiles, APatternOfNoFileOrFilesOfOtherColumnsIsAnError) {
+  const auto dir = test_files::scratch_dir("amortile-files-bad-");
+  std::ofstream(dir / "a.csv") << "x,y\n1,2\n";
+  std::ofstream(dir / "b.csv") << "x,z\n3,4\n";
+  try {
+    amortile::load_data((dir / "*.csv").string());
+    FAIL() << "no error";
+  } catch (const amortile::InputError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("b.csv' has the columns x,z but '"), std::string::npos) << m;
+    EXPECT_NE(m.find("a.csv' has x,y"), std::string::npos) << m;
+  }
+  try {
+    amortile::load_data((dir / "none-*.csv").string());
+    FAIL() << "no error";
+  } catch (const amortile::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("none-*.csv' matches no file"), std::string::npos) << e.what();
+  }
+  // A path with pattern characters that names a file is that file.
+  std::ofstream(dir / "odd[1].csv") << "x,y\n5,6\n";
+  EXPECT_EQ(amortile::load_data((dir / "odd[1].csv").string()).rows, 1u);
+  std::filesystem::remove_all(dir);
 }
