@@ -32,9 +32,17 @@ void View::relayout() {
   scenes_ = std::move(scenes);
   amortizer_ = std::make_unique<Amortizer>(session_.rt(), *pass_, *device_table_, *scenes_, job_.anchor);
   amortizer_->set_rule(job_.rule);
+  if (hook_) set_frame_hook(hook_);
   still_frames_ = 0;
   have_frame_ = false;
   converged_ = false;
+}
+
+void View::set_frame_hook(FrameHook hook) {
+  hook_ = std::move(hook);
+  amortizer_->set_lattice_hook([this](const cl::Buffer& u, const Lattice& lat) {
+    return hook_(u, lat, camera_, width_, height_);
+  });
 }
 
 void View::resize(int width, int height) {

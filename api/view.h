@@ -6,6 +6,7 @@
 // changed (shading applies to the accumulation, so it keeps the history). An automatic level holds
 // the target frame rate while the camera moves and drops to at most 4 while it rests, so that the
 // exact still comes within 16 frames.
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -44,6 +45,10 @@ class View {
   void set_shading(How how, const std::string& cmap);
   // Drops the history: the next frame starts the level's cycle again from its current samples.
   void refresh();
+  // Called with each lattice frame before it is reconstructed, with the camera and view size it is
+  // of (Amortizer::LatticeHook): rank 0 of `mpirun amortile serve` adds the other ranks' frames.
+  using FrameHook = std::function<bool(const cl::Buffer& u, const Lattice& lat, const Camera& camera, int width, int height)>;
+  void set_frame_hook(FrameHook hook);
   // The last frame's accumulation (units of full coverage, row 0 = top).
   const std::vector<float>& coverage() const { return coverage_; }
 
@@ -75,6 +80,7 @@ class View {
   std::unique_ptr<SceneBuilder> scenes_;
   std::unique_ptr<Amortizer> amortizer_;
   std::unique_ptr<LevelController> controller_;
+  FrameHook hook_;
   Camera camera_, last_camera_;
   int level_ = 1, fixed_level_ = 1;
   Mode mode_ = Mode::Isotropic;

@@ -1,6 +1,7 @@
 #include "frontends/mpi.h"
 
 #include <mpi.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -24,9 +25,12 @@
 #include "api/session.h"
 #include "api/summary.h"
 #include "frontends/cli.h"
+#include "frontends/serve.h"
 #include "host/cl_runtime.h"
 #include "host/error.h"
+#include "host/parts.h"
 #include "host/table.h"
+#include "raster/layout.h"
 #include "raster/raster_pass.h"
 
 // How a render runs on N ranks (every step is the same code on every rank):
@@ -34,7 +38,8 @@
 //      NPY; of a CSV, the records that start in its byte range [r*S/N, (r+1)*S/N) of the body, the
 //      cut moved to the next record start. Whether a cut byte is inside a quoted field follows from
 //      the number of quotes before it (an exclusive scan of each range's count); the line numbers in
-//      messages from the newlines before the share (another scan).
+//      messages from the newlines before the share (another scan). A --data pattern of several files
+//      (parts/*.csv) gives each rank whole files, about equal bytes each, in order (my_files).
 //   2. Each rank reads its records; the ranks agree on what they saw of every column (a reduction of
 //      Column::seen: text anywhere makes a string column, as numbers in one part and dates in
 //      another do; the origin is the one the whole column's min/max chooses) and read again where
@@ -197,6 +202,9 @@ class Ranks {
     sums.again_s += since(t);
   }
 
+  // What the last failed step's ranks said (rank 0), without the "amortile: error: " of the lines printed.
+  const std::string& last_failure() const { return last_failure_; }
+
   bool timing() const { return !times_path_.empty(); }
   // With AMORTILE_MPI_TIMES, after a run that succeeded: rank 0 writes the times (a collective).
   void write_times() {
@@ -309,6 +317,7 @@ class Ranks {
 
   // One line per distinct message, naming the ranks that gave it (all of them: said so).
   void print_failures(const std::vector<Outcome>& all, const std::vector<char>& done) {
+    last_failure_.clear();
     std::vector<std::pair<std::string, std::vector<int>>> groups;
     for (int i = 0; i < size_; ++i) {
       const Outcome& o = all[(std::size_t)i];
@@ -322,12 +331,15 @@ class Ranks {
       const std::size_t colon = message.find(": ");
       if ((int)ranks.size() == size_) {   // the same on every rank: as one process says it
         err_ << "amortile: " << message << "\n";
+        last_failure_ += (last_failure_.empty() ? "" : "; ") + message.substr(colon + 2);
         continue;
       }
       std::string who = ranks.size() == 1 ? "rank " : "ranks ";
       for (std::size_t k = 0; k < ranks.size(); ++k) who += (k ? ", " : "") + std::to_string(ranks[k]);
       err_ << "amortile: " << message.substr(0, colon + 2) << who << " of " << size_ << ": " << message.substr(colon + 2)
            << "\n";
+      last_failure_ += (last_failure_.empty() ? "" : "; ") + who + " of " + std::to_string(size_) + ": " +
+                       message.substr(colon + 2);
     }
     err_ << std::flush;
   }
@@ -339,7 +351,7 @@ class Ranks {
   std::ostream& err_;
   int rank_ = 0, size_ = 1;
   double timeout_s_ = 600;
-  std::string times_path_;
+  std::string times_path_, last_failure_;
   std::map<std::string, double> step_s_, own_s_;
   struct Sums {
     std::uint64_t count = 0, bytes = 0;
@@ -365,50 +377,90 @@ std::pair<std::uint64_t, std::uint64_t> share(std::uint64_t n, int r, int N) {
   return {at(r), at(r + 1)};
 }
 
+// The files of a --data pattern: whole files to each rank, in order, file k to the rank whose share of
+// the bytes holds the file's middle byte (so ranks get about equal bytes; with fewer files than ranks
+// some get none).
+std::vector<std::size_t> my_files(const std::vector<std::string>& files, int rank, int ranks) {
+  std::vector<std::uint64_t> sizes;
+  std::uint64_t total = 0;
+  for (const std::string& f : files) {
+    struct stat st {};
+    if (::stat(f.c_str(), &st) != 0) throw InputError("cannot open '" + f + "': " + std::strerror(errno));
+    sizes.push_back((std::uint64_t)st.st_size);
+    total += sizes.back();
+  }
+  std::vector<std::size_t> mine;
+  std::uint64_t before = 0;
+  for (std::size_t k = 0; k < files.size(); ++k) {
+    const unsigned __int128 middle = (unsigned __int128)(before + sizes[k] / 2) * (unsigned)ranks;
+    const int owner = total ? (int)std::min<unsigned __int128>(middle / total, (unsigned)ranks - 1)
+                            : (int)(k * (std::size_t)ranks / files.size());
+    if (owner == rank) mine.push_back(k);
+    before += sizes[k];
+  }
+  return mine;
+}
+
 std::shared_ptr<Table> read_share(Ranks& R, const RenderJob& job, std::ostream& err) {
-  std::unique_ptr<FileBytes> bytes;
+  std::vector<std::string> files;
+  std::vector<Part> parts;
+  Part reference;   // of a pattern: the first file's columns, which every file must have
   CsvHeader header;
   std::uint64_t quotes = 0, begin = 0, end = 0;
   R.step("open", [&] {
-    bytes = std::make_unique<FileBytes>(job.data);
-    if (bytes->npy()) {
-      std::tie(begin, end) = share(npy_rows(bytes->data(), bytes->size(), job.data), R.rank(), R.size());
+    files = data_files(job.data);
+    if (files.size() > 1) {
+      for (std::size_t k : my_files(files, R.rank(), R.size())) parts.push_back(whole_file(files[k], job.load));
+      reference = whole_file(files[0], job.load, true);
+      if (parts.empty()) parts.push_back(reference);   // no rows, the columns
       return;
     }
-    header = read_csv_header(bytes->data(), bytes->size(), job.data, job.load);
-    std::tie(begin, end) = share(bytes->size() - header.body, R.rank(), R.size());
-    begin += header.body;
-    end += header.body;
-    quotes = (std::uint64_t)std::count(bytes->data() + begin, bytes->data() + end, '"');
+    Part p;
+    p.path = files[0];
+    p.bytes = std::make_shared<FileBytes>(p.path);
+    const FileBytes& b = *p.bytes;
+    if (b.npy()) {
+      std::tie(p.begin, p.end) = share(npy_rows(b.data(), b.size(), p.path), R.rank(), R.size());
+    } else {
+      header = read_csv_header(b.data(), b.size(), p.path, job.load);
+      std::tie(begin, end) = share(b.size() - header.body, R.rank(), R.size());
+      begin += header.body;
+      end += header.body;
+      quotes = (std::uint64_t)std::count(b.data() + begin, b.data() + end, '"');
+    }
+    parts.push_back(std::move(p));
   });
-  const char* data = bytes->data();
-  const std::size_t size = bytes->size();
-  std::size_t first_line = 0;
-  if (!bytes->npy()) {
-    // The cuts moved to record starts: each rank finds its own start and its successor's, the same
-    // byte the successor finds.
+  const bool pattern = files.size() > 1;
+  if (!pattern && !parts[0].bytes->npy()) {
+    // One CSV: the cuts moved to record starts. Each rank finds its own start and its successor's,
+    // the same byte the successor finds.
+    Part& p = parts[0];
+    const char* data = p.bytes->data();
+    const std::size_t size = p.bytes->size();
     const std::uint64_t before = R.exscan(quotes, "counting the quotes before each share");
     const std::size_t start = R.rank() == 0 ? header.body : csv_record_start(data, size, begin, before & 1);
     const std::size_t stop = R.rank() + 1 == R.size() ? size : csv_record_start(data, size, end, (before + quotes) & 1);
-    begin = start;
-    end = std::max<std::size_t>(start, stop);
-    const std::uint64_t lines = (std::uint64_t)std::count(data + begin, data + end, '\n');
-    first_line = header.body_line + R.exscan(lines, "counting the lines before each share");
+    p.begin = start;
+    p.end = std::max<std::size_t>(start, stop);
+    const std::uint64_t lines = (std::uint64_t)std::count(data + p.begin, data + p.end, '\n');
+    p.first_line = header.body_line + R.exscan(lines, "counting the lines before each share");
   }
-  auto table = std::make_shared<Table>();
-  PartAgreement agreed;
-  auto read = [&] {
-    *table = bytes->npy() ? parse_npy_part(data, size, job.data, begin, end, agreed)
-                          : parse_csv_part(data, size, job.data, job.load, begin, end, first_line, agreed);
-  };
-  R.step("read", read);
+  R.step("read", [&] {
+    if (pattern) read_part(reference, job.load);
+    for (Part& p : parts) {
+      read_part(p, job.load);
+      if (pattern) check_same_columns(p, reference);
+    }
+  });
 
   // What every part saw of every column.
-  const std::size_t ncols = table->columns.size();
+  std::vector<ColumnSeen> seen;
+  for (const Part& p : parts) merge_seen(seen, seen_of(p.table));
+  const std::size_t ncols = seen.size();
   std::vector<int> flags(4 * ncols);   // text, numbers, times, not all float32 (MAX)
   std::vector<double> span(2 * ncols);  // lo, -hi (MIN)
   for (std::size_t c = 0; c < ncols; ++c) {
-    const ColumnSeen& s = table->columns[c].seen;
+    const ColumnSeen& s = seen[c];
     flags[4 * c] = s.text;
     flags[4 * c + 1] = s.numbers;
     flags[4 * c + 2] = s.times;
@@ -418,31 +470,38 @@ std::shared_ptr<Table> read_share(Ranks& R, const RenderJob& job, std::ostream& 
   }
   R.allreduce(flags.data(), (int)flags.size(), MPI_INT, MPI_MAX, "agreeing on the column types");
   R.allreduce(span.data(), (int)span.size(), MPI_DOUBLE, MPI_MIN, "agreeing on the column ranges");
-  agreed.text.assign(ncols, 0);
-  agreed.origins.assign(ncols, std::numeric_limits<double>::quiet_NaN());
-  bool again = false;
   for (std::size_t c = 0; c < ncols; ++c) {
-    const Column& col = table->columns[c];
-    agreed.text[c] = flags[4 * c] || (flags[4 * c + 1] && flags[4 * c + 2]);   // as one reader would decide
-    const double lo = span[2 * c], hi = -span[2 * c + 1];
-    if (!agreed.text[c]) agreed.origins[c] = flags[4 * c + 3] && lo <= hi ? choose_origin(lo, hi) : 0.0;
-    again |= (agreed.text[c] != 0) != col.seen.text || (!agreed.text[c] && agreed.origins[c] != col.origin);
+    ColumnSeen& s = seen[c];
+    s.text = flags[4 * c];
+    s.numbers = flags[4 * c + 1];
+    s.times = flags[4 * c + 2];
+    s.all_float32 = !flags[4 * c + 3];
+    s.lo = span[2 * c];
+    s.hi = -span[2 * c + 1];
   }
-  int any_again = again;
-  R.allreduce(&any_again, 1, MPI_INT, MPI_MAX, "agreeing whether to read again");
-  if (any_again) R.step("read again", read);
+  const PartAgreement agreed = agreement_of(seen);
+  int again = 0;
+  for (const Part& p : parts) again |= reads_otherwise(p.table, agreed);
+  R.allreduce(&again, 1, MPI_INT, MPI_MAX, "agreeing whether to read again");
+  if (again)
+    R.step("read again", [&] {
+      for (Part& p : parts)
+        if (reads_otherwise(p.table, agreed)) read_part(p, job.load, agreed);
+    });
 
   // Category codes: the sorted union of every part's strings.
+  std::vector<std::vector<std::string>> cats;
+  for (const Part& p : parts) merge_categories(cats, categories_of(p.table, agreed));
   std::string mine;
   for (std::size_t c = 0; c < ncols; ++c) {
     if (!agreed.text[c]) continue;
-    for (const std::string& s : table->columns[c].categories) mine += s + '\0';
+    for (const std::string& s : cats[c]) mine += s + '\0';
     mine += '\x01';   // (bad_bytes refuses control bytes in fields: neither can be in a category)
   }
   if (!mine.empty()) {
     const std::vector<std::string> all = R.allgather(mine, "exchanging the categories");
-    std::vector<std::vector<std::string>> cats(ncols);
     for (const std::string& part : all) {
+      std::vector<std::vector<std::string>> theirs(ncols);
       std::size_t at = 0;
       for (std::size_t c = 0; c < ncols; ++c) {
         if (!agreed.text[c]) continue;
@@ -452,35 +511,36 @@ std::shared_ptr<Table> read_share(Ranks& R, const RenderJob& job, std::ostream& 
             break;
           }
           const std::size_t z = part.find('\0', at);
-          cats[c].push_back(part.substr(at, z - at));
+          theirs[c].push_back(part.substr(at, z - at));
           at = z + 1;
         }
       }
+      merge_categories(cats, theirs);
     }
     R.step("categories", [&] {
-      for (std::size_t c = 0; c < ncols; ++c) {
-        if (!agreed.text[c]) continue;
-        std::sort(cats[c].begin(), cats[c].end());
-        cats[c].erase(std::unique(cats[c].begin(), cats[c].end()), cats[c].end());
-        if (cats[c].size() > (std::size_t(1) << 24))
-          throw InputError(job.data + ": column '" + table->columns[c].name + "' has more than " +
-                           std::to_string(std::size_t(1) << 24) +
-                           " distinct strings; their codes would not be exact as float32");
-        recode_categories(table->columns[c], cats[c]);
-      }
+      for (Part& p : parts) recode_part(p.table, cats, agreed, job.data);
     });
   }
   // Exactness and time columns are the whole column's.
   std::vector<int> facts(2 * ncols);   // not exact, time (MAX)
-  for (std::size_t c = 0; c < ncols; ++c) {
-    facts[2 * c] = !table->columns[c].exact;
-    facts[2 * c + 1] = table->columns[c].seen.times;
-  }
+  for (const Part& p : parts)
+    for (std::size_t c = 0; c < ncols; ++c) {
+      facts[2 * c] |= !p.table.columns[c].exact;
+      facts[2 * c + 1] |= p.table.columns[c].seen.times;
+    }
   R.allreduce(facts.data(), (int)facts.size(), MPI_INT, MPI_MAX, "agreeing on the columns' exactness");
+  std::vector<char> exact(ncols), times(ncols);
   for (std::size_t c = 0; c < ncols; ++c) {
-    table->columns[c].exact = !facts[2 * c];
-    table->columns[c].time = !agreed.text[c] && facts[2 * c + 1];
+    exact[c] = !facts[2 * c];
+    times[c] = (char)facts[2 * c + 1];
   }
+  std::vector<Table> tables;
+  for (Part& p : parts) {
+    settle_flags(p.table, exact, times, agreed);
+    tables.push_back(std::move(p.table));
+    p.bytes.reset();
+  }
+  auto table = std::make_shared<Table>(concatenate(std::move(tables), job.data));
   // The reader's warnings are about this rank's lines.
   for (const std::string& w : table->warnings) err << "amortile: warning: rank " << R.rank() << ": " << w << "\n";
   table->warnings.clear();
@@ -567,12 +627,12 @@ struct ShareJob {
 
 // Steps 1 to 3's first half: the job checked, its table's share read (once per table and load
 // options: a batch's jobs share it), the layout and the row counts of the whole table.
-void prepare_share(Ranks& R, Session& session, ShareJob& s, std::ostream& err) {
+void prepare_share(Ranks& R, Session& session, ShareJob& s, std::ostream& err, bool levels_on_rank_0 = false) {
   NullStream quiet_stream;
   std::ostream& rank_err = R.root() ? err : quiet_stream;
   RenderJob& job = s.job;
   R.step("options", [&] {
-    if (job.auto_level)
+    if (job.auto_level && !levels_on_rank_0)
       throw InputError("--amort auto does not run under mpirun: each rank would time its own frames and choose "
                        "another level; give a fixed --amort LEVEL");
   });
@@ -596,6 +656,15 @@ void prepare_share(Ranks& R, Session& session, ShareJob& s, std::ostream& err) {
   if (R.root()) s.rows = unflatten(counts);
 }
 
+// The device, the table on it and the kernels first, a step of their own (timed apart from the frames).
+void upload_share(Ranks& R, Session& session, ShareJob& s, std::ostream& err) {
+  R.step("device", [&] {
+    ProgressLine none{false, err, {}};
+    session.device_table(s.job, s.prepared.key, *s.prepared.table, none);
+    session.pass(s.job);
+  });
+}
+
 // Step 3's second half and step 4: every rank renders its part, rank 0 sums, shades and writes.
 void render_share(Ranks& R, Session& session, ShareJob& s, std::ostream& err) {
   NullStream quiet_stream;
@@ -604,12 +673,7 @@ void render_share(Ranks& R, Session& session, ShareJob& s, std::ostream& err) {
   PreparedJob& prepared = s.prepared;
   if (R.root() && s.rows.skipped && !s.quiet)
     err << "amortile: skipped " << s.rows.skipped << " malformed rows of " << job.data << "\n";
-  // The device, the table on it and the kernels first, a step of their own (timed apart from the frames).
-  R.step("device", [&] {
-    ProgressLine none{false, err, {}};
-    session.device_table(job, prepared.key, *prepared.table, none);
-    session.pass(job);
-  });
+  upload_share(R, session, s, err);
   if (job.sequence()) {
     // Every rank renders the same lattice frame of its part; rank 0 sums them, reconstructs against
     // the history it alone keeps, and writes.
@@ -728,6 +792,117 @@ int mpi_batch(Ranks& R, const std::vector<std::string>& args, std::ostream& err)
   return kExitOk;
 }
 
+// `mpirun -n N amortile serve ...`: rank 0 is the server and keeps every view (camera, history,
+// level controller); for each lattice frame a view renders, it sends the other ranks what the frame
+// is (the view's size, the camera, the lattice), every rank renders that lattice frame of its rows,
+// and rank 0 adds their 64-bit frames to its own before it reconstructs. A rank that fails a frame
+// fails that view (rank 0 says why, the view is dropped, nothing partial is shown); the server
+// serves on. The other ranks wait for orders until rank 0 stops (SIGINT / SIGTERM to it or mpirun).
+struct FrameOrder {
+  int op = 0;     // 0: stop (code: the exit code), 1: render a lattice frame
+  int code = 0;
+  int width = 0, height = 0;
+  double zoom = 1, off_x = 0, off_y = 0;
+  Lattice lat{};
+};
+
+// The other ranks: each order, until the stop.
+int serve_ranks(Ranks& R, Session& session, ShareJob& s) {
+  ::signal(SIGINT, SIG_IGN);    // mpirun passes them on to every rank: rank 0 stops the others
+  ::signal(SIGTERM, SIG_IGN);
+  Runtime& rt = session.rt();
+  RasterPass& pass = session.pass(s.job);
+  ProgressLine none{false, std::cerr, {}};
+  const DeviceTable& dt = session.device_table(s.job, s.prepared.key, *s.prepared.table, none);
+  std::map<std::pair<int, int>, std::unique_ptr<SceneBuilder>> layouts;   // per view size
+  for (;;) {
+    FrameOrder o;
+    MPI_Request r;
+    MPI_Ibcast(&o, (int)sizeof o, MPI_BYTE, 0, MPI_COMM_WORLD, &r);
+    for (int done = 0; !done;) {   // no deadline: a server waits for its users
+      MPI_Test(&r, &done, MPI_STATUS_IGNORE);
+      if (!done) std::this_thread::sleep_for(std::chrono::microseconds(500));
+    }
+    if (o.op == 0) return o.code;
+    std::vector<std::uint64_t> v;
+    try {
+      R.step("frame", [&] {
+        if (env_long("AMORTILE_TEST_MPI_FAIL_FRAME") == R.rank()) throw DeviceError("a frame failed (test)");
+        auto& layout = layouts[{o.width, o.height}];
+        if (!layout) {
+          if (layouts.size() > 64) layouts.clear();
+          PlotSpec spec = s.job.spec;
+          spec.width = o.width;
+          spec.height = o.height;
+          layout = std::make_unique<SceneBuilder>(*s.prepared.table, spec);
+        }
+        Camera camera;
+        camera.zoom = o.zoom;
+        camera.off_x = o.off_x;
+        camera.off_y = o.off_y;
+        const cl::Buffer& u = pass.render_device(dt, layout->build(camera), o.lat);
+        v.resize((std::size_t)o.lat.low_w * (std::size_t)o.lat.low_h);
+        rt.queue().enqueueReadBuffer(u, CL_TRUE, 0, v.size() * sizeof(std::uint64_t), v.data());
+      });
+    } catch (const RanksFailed&) {
+      continue;   // rank 0 has said why and drops the view
+    }
+    R.sum_to_root(v, "summing the frames");
+  }
+}
+
+int mpi_serve(Ranks& R, const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
+  ServeSetup setup;
+  ShareJob s;
+  Session session;
+  R.step("options", [&] {
+    setup = parse_serve(args);
+    s.job = setup.job;
+    session.device_selector = setup.device;
+  });
+  if (R.root()) err << "amortile: loading " << s.job.data << " on " << R.size() << " ranks ..." << std::endl;
+  prepare_share(R, session, s, err, true);
+  upload_share(R, session, s, err);
+  if (!R.root()) return serve_ranks(R, session, s);
+  Runtime& rt = session.rt();
+  auto order = [&](const FrameOrder& o) {
+    FrameOrder copy = o;
+    MPI_Request r;
+    MPI_Ibcast(&copy, (int)sizeof copy, MPI_BYTE, 0, MPI_COMM_WORLD, &r);
+    R.wait(r, "sending the ranks a frame");
+  };
+  View::FrameHook hook = [&](const cl::Buffer& u, const Lattice& lat, const Camera& camera, int w, int h) {
+    FrameOrder o;
+    o.op = 1;
+    o.width = w;
+    o.height = h;
+    o.zoom = camera.zoom;
+    o.off_x = camera.off_x;
+    o.off_y = camera.off_y;
+    o.lat = lat;
+    order(o);
+    try {
+      R.step("frame", [] {});
+    } catch (const RanksFailed&) {
+      throw DeviceError(R.last_failure());
+    }
+    std::vector<std::uint64_t> v((std::size_t)lat.low_w * (std::size_t)lat.low_h);
+    rt.queue().enqueueReadBuffer(u, CL_TRUE, 0, v.size() * sizeof(std::uint64_t), v.data());
+    R.sum_to_root(v, "summing the frames");
+    rt.queue().enqueueWriteBuffer(u, CL_TRUE, 0, v.size() * sizeof(std::uint64_t), v.data());
+    return true;
+  };
+  setup.job = s.job;   // with the whole table's ranges and rows
+  setup.job.quiet = s.quiet;
+  int code = kExitOk;
+  const Outcome o = attempt([&] { code = serve_prepared(setup, session, s.prepared, hook, out, err); });
+  FrameOrder stop;
+  stop.code = o.code != kExitOk ? o.code : code;
+  order(stop);
+  if (o.code != kExitOk) err << "amortile: " << o.message << "\n";
+  return stop.code;
+}
+
 }  // namespace
 
 bool launched_by_mpirun() {
@@ -735,7 +910,9 @@ bool launched_by_mpirun() {
 }
 
 int run_mpi_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
-  MPI_Init(&argc, &argv);
+  // Serialized: the server's render thread makes rank 0's calls while its main thread waits.
+  int provided = 0;
+  MPI_Init_thread(&argc, &argv, MPI_THREAD_SERIALIZED, &provided);
   int code = kExitOk;
   {
     Ranks R(err);
@@ -745,6 +922,8 @@ int run_mpi_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
     try {
       if (!args.empty() && args[0] == "render" && !help) {
         code = mpi_render(R, std::vector<std::string>(args.begin() + 1, args.end()), err);
+      } else if (!args.empty() && args[0] == "serve" && !help) {
+        code = mpi_serve(R, std::vector<std::string>(args.begin() + 1, args.end()), out, err);
       } else if (!args.empty() && args[0] == "batch" && !help) {
         code = mpi_batch(R, std::vector<std::string>(args.begin() + 1, args.end()), err);
       } else {

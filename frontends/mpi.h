@@ -1,7 +1,8 @@
 #pragma once
-// `mpirun -n N amortile render|batch ...`: every rank reads its share of the table, renders its
-// integer aggregate on its own device, and the aggregates are summed exactly on rank 0, which shades
-// and writes (frontends/mpi.cpp). Built only where CMake finds MPI (AMORTILE_MPI).
+// `mpirun -n N amortile render|batch|serve ...`: every rank reads its share of the table (of a
+// --data pattern: whole files), renders its integer aggregate (or each lattice frame) on its own
+// device, and the aggregates are summed exactly on rank 0, which shades and writes, or serves
+// (frontends/mpi.cpp). Built only where CMake finds MPI (AMORTILE_MPI).
 #include <ostream>
 
 namespace amortile {

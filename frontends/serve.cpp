@@ -59,16 +59,6 @@ constexpr int kInFlight = 2;                     // frames sent and not yet ackn
 constexpr std::size_t kMaxMessage = 64 * 1024;   // bytes of one message from a page
 constexpr int kMaxSide = 4096;                   // pixels of a view's width or height
 
-enum class Encoding { Auto, Raw, Png, Jpeg };
-
-struct ServeOptions {
-  std::string bind = "127.0.0.1";
-  int port = 8080;
-  int max_clients = 16;
-  Encoding encoding = Encoding::Auto;
-  int jpeg_quality = 85;
-};
-
 const std::vector<OptionSpec>& serve_only_options() {
   static const std::vector<OptionSpec> specs = {
       {"bind", "ADDRESS", "address to listen on (default 127.0.0.1: this machine only)"},
@@ -151,8 +141,9 @@ class Client : public std::enable_shared_from_this<Client> {
 struct Server {
   ServeOptions options;
   RenderJob job;
-  Session session;
+  Session& session;
   std::shared_ptr<Table> table;
+  View::FrameHook hook;   // set on every view (MPI: the other ranks' frames)
   net::io_context ioc{1};
   tcp::acceptor acceptor{ioc};
   std::mutex mutex;   // guards clients and work
@@ -162,7 +153,7 @@ struct Server {
   std::atomic<bool> stopping{false};
   std::ostream& err;
 
-  explicit Server(std::ostream& e) : err(e) {}
+  Server(Session& s, std::ostream& e) : session(s), err(e) {}
 
   void notify() {
     {
@@ -504,6 +495,7 @@ bool Server::serve_client(const std::shared_ptr<Client>& c) {
         refuse("hello: this view exists already; send size to resize it");
       } else {
         c->view = std::make_unique<View>(session, job, table, p.w, p.h);
+        if (hook) c->view->set_frame_hook(hook);
         post(c, scene_message(*c->view), false);
       }
     }
@@ -616,15 +608,18 @@ std::string serve_help() {
        "  amortile serve --data data/flights-3m.csv.gz --plot pcp --columns day,hour,delay,distance\n\n"
        "Without --amort the level is automatic at --target-fps (default 10). Frames: a 64-byte header and\n"
        "the image (frontends/web/PROTOCOL.md). Binds 127.0.0.1 unless --bind says otherwise: use an SSH\n"
-       "tunnel (ssh -L 8080:127.0.0.1:8080 HOST) to reach a remote server.\n\noptions:\n";
+       "tunnel (ssh -L 8080:127.0.0.1:8080 HOST) to reach a remote server. Under mpirun rank 0 serves and\n"
+       "every rank renders its share of each frame (mpirun -n 4 amortile serve --data 'parts/*.csv' ...).\n\n"
+       "options:\n";
   o << options_help(serve_options());
   o << "\nexit codes: 0 stopped by SIGINT/SIGTERM, 1 bad input (options, data, a port in use), 2 device error\n";
   return o.str();
 }
 
-int run_serve(const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
+ServeSetup parse_serve(const std::vector<std::string>& args) {
   OptionMap o = parse_option_list("serve", args, serve_options());
-  ServeOptions so;
+  ServeSetup setup;
+  ServeOptions& so = setup.options;
   if (o.count("bind")) so.bind = o["bind"];
   if (o.count("port")) so.port = parse_int("port", o["port"], 0, 65535);
   if (o.count("max-clients")) so.max_clients = parse_int("max-clients", o["max-clients"], 1, 256);
@@ -643,23 +638,41 @@ int run_serve(const std::vector<std::string>& args, std::ostream& out, std::ostr
     if (!o.count("target-fps")) o["target-fps"] = "10";
   }
   boost::system::error_code ec;
-  const net::ip::address address = net::ip::make_address(so.bind, ec);
+  net::ip::make_address(so.bind, ec);
   if (ec) throw InputError("--bind '" + so.bind + "' is not an IP address (e.g. 127.0.0.1 or ::1)");
+  setup.job = validate_render(o, false);
+  if (!setup.job.color_by.empty()) throw InputError("--color-by is not served yet; serve without it");
+  setup.device = o.count("device") ? o["device"] : "";
+  return setup;
+}
 
-  auto server = std::make_unique<Server>(err);
+int run_serve(const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
+  const ServeSetup setup = parse_serve(args);
+  Session session;
+  session.device_selector = setup.device;
+  err << "amortile: loading " << setup.job.data << " ..." << std::endl;
+  ProgressLine progress{!setup.job.quiet && isatty(fileno(stderr)) != 0, err, {}};
+  PreparedJob prepared = prepare_render(setup.job, session, progress, err);
+  return serve_prepared(setup, session, prepared, {}, out, err);
+}
+
+int serve_prepared(const ServeSetup& setup, Session& session, PreparedJob& prepared, View::FrameHook hook,
+                   std::ostream& out, std::ostream& err) {
+  const ServeOptions& so = setup.options;
+  boost::system::error_code ec;
+  const net::ip::address address = net::ip::make_address(so.bind, ec);
+  auto server = std::make_unique<Server>(session, err);
   server->options = so;
-  server->job = validate_render(o, false);
-  server->session.device_selector = o.count("device") ? o["device"] : "";
+  server->job = setup.job;
+  server->hook = std::move(hook);
   const auto t0 = Clock::now();
-  err << "amortile: loading " << server->job.data << " ..." << std::endl;
   ProgressLine progress{!server->job.quiet && isatty(fileno(stderr)) != 0, err, {}};
-  PreparedJob prepared = prepare_render(server->job, server->session, progress, err);
   server->table = prepared.table;
-  if (!server->job.color_by.empty()) throw InputError("--color-by is not served yet; serve without it");
   // The device and the table upload now, so that the first view does not wait for them.
   server->session.device_table(server->job, prepared.key, *server->table, progress);
   server->session.pass(server->job);
-  err << "amortile: " << server->table->rows << " rows of " << server->job.data << " on "
+  const std::size_t rows = server->job.spec.whole ? server->job.spec.whole->rows : server->table->rows;
+  err << "amortile: " << rows << " rows of " << server->job.data << " on "
       << server->session.rt().device_label() << " in "
       << std::chrono::duration<double>(Clock::now() - t0).count() << " s" << std::endl;
 

@@ -169,6 +169,86 @@ def test_column_types_decided_by_the_whole_file(files, tmp_path):
          name="c")
 
 
+def split_records(path, fractions, out_dir, stem):
+    """The CSV's records (line feeds outside quotes end them) cut into files at the given fractions of
+    its records, each file with the header: the bytes of every record as they are."""
+    data = open(path, "rb").read()
+    body = data.index(b"\n") + 1
+    starts, quotes = [body], 0
+    for i in range(body, len(data)):
+        quotes += data[i] == ord('"')
+        if data[i] == ord("\n") and quotes % 2 == 0 and i + 1 < len(data):
+            starts.append(i + 1)
+    starts.append(len(data))
+    n = len(starts) - 1
+    at = [0] + [int(n * f) for f in fractions] + [n]
+    for k in range(len(at) - 1):
+        with open(os.path.join(out_dir, f"{stem}{k:02d}.csv"), "wb") as f:
+            f.write(data[:body] + data[starts[at[k]]:starts[at[k + 1]]])
+    return os.path.join(out_dir, stem + "*.csv")
+
+
+def same_as_one_file(tmp_path, whole, pattern, args, ranks=RANKS, name="p"):
+    """A pattern of files rendered by one process and by every rank count: the bits of one process
+    rendering the file of all their rows (the summary naming the pattern instead)."""
+    import json
+    ref_png, ref_npy, ref_json = (str(tmp_path / f"{name}-whole.{e}") for e in ("png", "npy", "json"))
+    r = single("--data", whole, *args, "--out", ref_png, "--aggregate", ref_npy, "--summary", ref_json)
+    assert r.returncode == 0, r.stderr
+    ref_summary = json.load(open(ref_json))
+    ref_summary["data"] = pattern
+    for n in (0,) + tuple(ranks):
+        png, npy, js = (str(tmp_path / f"{name}-{n}.{e}") for e in ("png", "npy", "json"))
+        m = (single if n == 0 else lambda *a: mpi(n, *a))("--data", pattern, *args, "--out", png, "--aggregate", npy,
+                                                          "--summary", js)
+        who = "one process" if n == 0 else f"{n} ranks"
+        assert m.returncode == 0, m.stderr
+        assert open(png, "rb").read() == open(ref_png, "rb").read(), f"{who}: another image"
+        assert open(npy, "rb").read() == open(ref_npy, "rb").read(), f"{who}: another aggregate"
+        assert json.load(open(js)) == ref_summary, f"{who}: another summary"
+        assert m.stderr.splitlines()[-1] == r.stderr.splitlines()[-1].replace(whole, pattern)
+
+
+@pytest.mark.parametrize("scene", ["scatter-offset", "scatter-label-cat", "splom", "pcp"])
+def test_a_pattern_of_files_whole_files_per_rank(files, tmp_path, scene):
+    """t.csv in 5 files of uneven sizes (quoted multi-line fields inside them): 1, 2 and 4 ranks of
+    whole files, and one process, give the bits of the one file."""
+    pattern = split_records(files["csv"], [0.1, 0.45, 0.5, 0.8], str(tmp_path), "t-part")
+    same_as_one_file(tmp_path, files["csv"], pattern, SCENES[scene])
+
+
+def test_a_pattern_whose_files_see_other_types_and_a_rank_with_no_file(files, tmp_path):
+    """types.csv in 3 files: numbers in the first and text in the last, numbers and then dates, the
+    categories only in the later ones; 4 ranks for 3 files leave one rank without a file."""
+    pattern = split_records(files["types"], [0.4, 0.7], str(tmp_path), "types-")
+    same_as_one_file(tmp_path, files["types"], pattern, ["--plot", "pcp", "--columns", "x,y,mixed,numdate", "--size", "60x40"],
+                     ranks=(2, 4))
+    same_as_one_file(tmp_path, files["types"], pattern, ["--x", "x", "--y", "y", "--color-by", "cat", "--size", "30x30"],
+                     ranks=(4,), name="c")
+
+
+def test_a_pattern_of_npy_files(files, tmp_path):
+    a = np.load(files["npy"])
+    for k, (b, e) in enumerate([(0, 1000), (1000, 1250), (1250, 5003)]):
+        write_npy(str(tmp_path / f"n{k}.npy"), a[b:e])
+    same_as_one_file(tmp_path, files["npy"], str(tmp_path / "n*.npy"),
+                     ["--plot", "pcp", "--columns", "c0,c1,c2", "--size", "90x60"], ranks=(2, 4))
+
+
+def test_a_pattern_of_files_with_other_columns_fails_naming_them(files, tmp_path):
+    open(tmp_path / "a.csv", "w").write("x,y\n1,2\n3,4\n")
+    open(tmp_path / "b.csv", "w").write("x,z\n1,2\n")
+    out = str(tmp_path / "x.png")
+    for n in (0, 2):
+        m = (single if n == 0 else lambda *a: mpi(n, *a))("--data", str(tmp_path / "*.csv"), "--x", "x", "--y", "y",
+                                                          "--out", out)
+        assert m.returncode == 1, m.stderr
+        assert f"'{tmp_path / 'b.csv'}' has the columns x,z but '{tmp_path / 'a.csv'}' has x,y" in m.stderr, m.stderr
+        assert not os.path.exists(out)
+    m = mpi(2, "--data", str(tmp_path / "none*.csv"), "--x", "x", "--y", "y", "--out", out)
+    assert m.returncode == 1 and m.stderr.count("matches no file") == 1, m.stderr
+
+
 def test_malformed_rows_skipped_are_counted_over_every_rank(files, tmp_path):
     path = str(tmp_path / "bad.csv")
     rows = [f"{i % 13},{i % 7}" for i in range(300)]
@@ -307,3 +387,129 @@ def test_batch_a_failing_job_is_named(files, tmp_path):
     r = batch(2, str(d / "jobs.json"))
     assert r.returncode == 1 and f"batch job 1 in '{d / 'jobs.json'}': unknown column 'nope'" in r.stderr, r.stderr
     assert not os.path.exists(d / "a.png")   # every job is checked before the first runs
+
+
+# ---- `mpirun -n N amortile serve`: rank 0 serves, every rank renders its rows of each frame ----------
+
+def serve(n, args, env=None):
+    """A server (n = 0: one process) and its WebSocket address."""
+    cmd = [AMORTILE, "serve", *args, "--port", "0", "--encoding", "raw", "--quiet"]
+    if n:
+        cmd = [MPIRUN, "--oversubscribe", "--allow-run-as-root", "-n", str(n)] + cmd
+        env = dict(ENV, **(env or {}))
+    else:
+        env = {k: v for k, v in ENV.items() if not k.startswith(("OMPI_COMM_WORLD", "PMIX_"))}
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    line = p.stdout.readline()
+    if not line.startswith("open http://"):
+        p.kill()
+        raise AssertionError("the server did not start: " + line + p.stderr.read())
+    return p, "ws://127.0.0.1:" + line.split()[1].rstrip("/").rsplit(":", 1)[1] + "/ws"
+
+
+def stop(p):
+    p.terminate()
+    try:
+        return p.communicate(timeout=30)[1]
+    except subprocess.TimeoutExpired:
+        p.kill()
+        raise AssertionError("the server did not stop: " + p.communicate()[1])
+
+
+def view_frames(url, ops, w, h):
+    """A view's frames (or its error): after hello, and after each camera message until the frame
+    that shows it has converged. One message at a time, so the frames are the same on any server."""
+    import asyncio
+    import json
+    import websockets
+
+    async def go():
+        got = []
+        async with websockets.connect(url, max_size=None) as ws:
+            async def until_converged(last_id):
+                while True:
+                    m = await asyncio.wait_for(ws.recv(), TIMEOUT)
+                    if isinstance(m, str):
+                        j = json.loads(m)
+                        if j["t"] == "error":
+                            got.append(j["message"])
+                            return False
+                        continue
+                    seq, fw, fh, level, flags = struct.unpack_from("<5I", m, 4)
+                    last, axes = struct.unpack_from("<2I", m, 56)
+                    got.append((level, flags & 1, last, m[24:48], m[64 + axes:]))
+                    await ws.send(json.dumps({"t": "ack", "seq": seq}))
+                    if flags & 1 and last == last_id:
+                        return True
+            await ws.send(json.dumps({"t": "hello", "w": w, "h": h}))
+            if await until_converged(0):
+                for i, op in enumerate(ops, 1):
+                    await ws.send(json.dumps(dict(op, id=i)))
+                    if not await until_converged(i):
+                        break
+        return got
+    return asyncio.run(asyncio.wait_for(go(), 2 * TIMEOUT))
+
+
+def unsized(args):
+    """A scene's options without its --size (a view's size is the page's)."""
+    k = args.index("--size")
+    return args[:k] + args[k + 2:]
+
+
+SERVE_OPS = [{"t": "pan", "dx": 3, "dy": -2}, {"t": "zoom", "f": 1.3, "x": 30, "y": 20}, {"t": "pan", "dx": -7, "dy": 1}]
+
+
+@pytest.mark.parametrize("scene,level", [("pcp", 3), ("scatter-offset", 2)])
+def test_serve_as_rank_0_every_frame_is_one_process_s(files, scene, level):
+    """Each frame of a view that pans and zooms (its level, camera and every pixel) is the frame the
+    same view gets from a server of one process: every rank renders its rows of each lattice frame,
+    rank 0 sums them and reconstructs."""
+    args = ["--data", files["csv"], *unsized(SCENES[scene]), "--amort", str(level)]
+    runs = {}
+    for n in (0, 2, 4) if scene == "pcp" else (0, 2):
+        p, url = serve(n, args)
+        try:
+            runs[n] = view_frames(url, SERVE_OPS, 96, 64)
+        finally:
+            stop(p)
+        assert all(isinstance(f, tuple) for f in runs[n]), runs[n][-1]
+    assert len(runs[0]) > 3 * level * level
+    for n, frames in runs.items():
+        assert len(frames) == len(runs[0]), f"{n} ranks"
+        for k, (a, b) in enumerate(zip(frames, runs[0])):
+            assert a == b, f"{n} ranks: frame {k} differs"
+
+
+def test_serve_auto_level_under_mpirun_converges_to_the_native_render(files, tmp_path):
+    """--amort auto (the serve default) is rank 0's controller: the level may differ from run to run,
+    the resting view is the native render of the whole table."""
+    args = ["--data", files["csv"], *unsized(SCENES["splom"])]
+    p, url = serve(2, args)
+    try:
+        frames = view_frames(url, SERVE_OPS[:1], 90, 90)
+    finally:
+        stop(p)
+    assert isinstance(frames[-1], tuple), frames[-1]
+    path = tmp_path / "path.json"
+    path.write_text('[{"frames": 1, "pan_px": [3, -2]}]')
+    ref = tmp_path / "native.png"
+    r = single("--data", files["csv"], *unsized(SCENES["splom"]), "--size", "90x90", "--camera-path", str(path),
+               "--out", str(ref))
+    assert r.returncode == 0, r.stderr
+    from PIL import Image
+    want = np.asarray(Image.open(ref).convert("RGBA"))
+    got = np.frombuffer(frames[-1][4], np.uint8).reshape(90, 90, 4)
+    assert int((got != want).any(axis=2).sum()) == 0
+
+
+def test_serve_a_rank_that_fails_a_frame_fails_the_view_naming_it_and_serves_on(files):
+    p, url = serve(2, ["--data", files["csv"], *unsized(SCENES["scatter"]), "--amort", "2"],
+                   env={"AMORTILE_TEST_MPI_FAIL_FRAME": "1"})
+    try:
+        for _ in range(2):   # a second view after the first failed: the server is still there
+            frames = view_frames(url, [], 40, 30)
+            assert frames == ["the view failed: rank 1 of 2: a frame failed (test)"], frames
+    finally:
+        err = stop(p)
+    assert "device error: rank 1 of 2: a frame failed (test)" in err, err
