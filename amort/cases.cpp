@@ -20,11 +20,14 @@ const std::vector<std::string>& case_names() {
   static const std::vector<std::string> names = {
       "still",        "zoom-in-1",     "zoom-in-3",     "zoom-in-5-offcentre", "zoom-out-5-offcentre",
       "zoom-in-out-2", "fast-pan",     "pan-2-1",       "subpixel-pan",        "rows-filtered",
-      "rows-filtered-announced",       "rows-filtered-moving"};
+      "rows-filtered-announced",       "rows-filtered-moving", "rows-appended", "size-changed"};
   return names;
 }
 
-int case_scenes(const std::string& name) { return name.rfind("rows-filtered", 0) == 0 ? 2 : 1; }
+int case_scenes(const std::string& name) {
+  if (name == "size-changed") return 3;
+  return name.rfind("rows-", 0) == 0 ? 2 : 1;
+}
 
 std::vector<CaseFrame> case_path(const std::string& name, int W, int H, int a) {
   std::vector<CaseFrame> path;
@@ -83,6 +86,12 @@ std::vector<CaseFrame> case_path(const std::string& name, int W, int H, int a) {
   } else if (name == "rows-filtered-moving") {
     pan(cycle + 4, 2, 0);
     pan(2 * cycle, 2, 0, 1);
+  } else if (name == "rows-appended") {   // the filtered rows first, then every row (unannounced)
+    hold(cycle + 4, 1);
+    hold(2 * cycle, 0);
+  } else if (name == "size-changed") {    // point size 1 -> 2, line width 0 -> 1 (unannounced)
+    hold(cycle + 4);
+    hold(2 * cycle, 2);
   } else {
     std::string all;
     for (const auto& n : case_names()) all += (all.empty() ? "" : ", ") + n;

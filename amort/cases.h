@@ -23,7 +23,9 @@ const std::vector<std::string>& case_names();
 // The camera path of case `name` at W x H and level a (isotropic). Throws InputError naming the
 // choices for an unknown name.
 std::vector<CaseFrame> case_path(const std::string& name, int width, int height, int a);
-// How many scenes a case shows (scene changes need a second one).
+// How many scenes a case shows: scene 0 is the table, 1 its rows at or below the median of a column
+// (rows-filtered*, rows-appended), 2 the table with points of size 2 or lines of width 1 where
+// scene 0 has points of size 1 or aliased lines (size-changed).
 int case_scenes(const std::string& name);
 
 enum CaseMethod { kPaper = 0, kRobust, kBilinear, kFsr, kCaseMethods };

@@ -75,8 +75,13 @@ int main(int argc, char** argv) {
       PlotSpec low = spec;
       low.width = W / a;
       low.height = H / a;
-      const SceneBuilder s0(table, spec), s1(table_f, spec), l0(table, low), l1(table_f, low);
-      const std::vector<CaseScene> scenes = {{&dt, &s0}, {&dt_f, &s1}}, lows = {{&dt, &l0}, {&dt_f, &l1}};
+      PlotSpec wide = spec, wide_low = low;   // size-changed: points of size 2, lines of width 1
+      (spec.kind == PlotKind::Pcp ? wide.line_width : wide.point_size) = spec.kind == PlotKind::Pcp ? 1.0f : 2.0f;
+      (spec.kind == PlotKind::Pcp ? wide_low.line_width : wide_low.point_size) = spec.kind == PlotKind::Pcp ? 1.0f : 2.0f;
+      const SceneBuilder s0(table, spec), s1(table_f, spec), s2(table, wide), l0(table, low), l1(table_f, low),
+          l2(table, wide_low);
+      const std::vector<CaseScene> scenes = {{&dt, &s0}, {&dt_f, &s1}, {&dt, &s2}},
+                                   lows = {{&dt, &l0}, {&dt_f, &l1}, {&dt, &l2}};
       for (const std::string& name : names) {
         const auto path = case_path(name, W, H, a);
         const auto scores = run_case(rt, pass, scenes, lows, path, a, shading, std::stof(tol), fill == "bilinear",

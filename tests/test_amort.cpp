@@ -973,7 +973,7 @@ namespace {
 struct CaseRun {
   Table filtered;
   DeviceTable dt, dt_f;
-  std::unique_ptr<SceneBuilder> s0, s1, l0, l1;
+  std::unique_ptr<SceneBuilder> s0, s1, s2, l0, l1, l2;   // s2: size-changed (amort/cases.h)
   RasterPass pass;
   CaseRun(const Table& t, PlotSpec spec, int a)
       : filtered(rows_at_or_below_median(t, "distance")), dt(upload_table(rt(), t)), dt_f(upload_table(rt(), filtered)),
@@ -986,12 +986,16 @@ struct CaseRun {
     s1 = std::make_unique<SceneBuilder>(filtered, spec);
     l0 = std::make_unique<SceneBuilder>(t, low);
     l1 = std::make_unique<SceneBuilder>(filtered, low);
+    for (PlotSpec* p : {&spec, &low}) (p->kind == PlotKind::Pcp ? p->line_width : p->point_size) = p->kind == PlotKind::Pcp ? 1.0f : 2.0f;
+    s2 = std::make_unique<SceneBuilder>(t, spec);
+    l2 = std::make_unique<SceneBuilder>(t, low);
   }
   std::vector<CaseFrameScore> run(const std::string& name, int a) {
     const PlotSpec& s = s0->spec();
     ShadeOptions shading;
     shading.background = {0, 0, 0, 255};
-    return run_case(rt(), pass, {{&dt, s0.get()}, {&dt_f, s1.get()}}, {{&dt, l0.get()}, {&dt_f, l1.get()}},
+    return run_case(rt(), pass, {{&dt, s0.get()}, {&dt_f, s1.get()}, {&dt, s2.get()}},
+                    {{&dt, l0.get()}, {&dt_f, l1.get()}, {&dt, l2.get()}},
                     case_path(name, s.width, s.height, a), a, shading);
   }
 };
@@ -1005,7 +1009,8 @@ TEST(Cases, RobustRuleStaysAtBilinearOrAboveAndBeatsThePaperWhereItFails) {
   const int a = 4;
   for (auto [kind, size] : std::vector<std::pair<const char*, float>>{{"scatter", 1.0f}, {"pcp", 0.0f}}) {
     CaseRun cr(flights_rows(20000), spec_of(kind, 240, 136, size), a);
-    for (const std::string name : {"still", "zoom-in-5-offcentre", "zoom-out-5-offcentre", "fast-pan", "rows-filtered"}) {
+    for (const std::string name : {"still", "zoom-in-5-offcentre", "zoom-out-5-offcentre", "fast-pan", "rows-filtered",
+                                   "rows-appended", "size-changed"}) {
       const auto scores = cr.run(name, a);
       double paper = 0, robust = 0;
       int paper_below = 0;
@@ -1019,7 +1024,9 @@ TEST(Cases, RobustRuleStaysAtBilinearOrAboveAndBeatsThePaperWhereItFails) {
       EXPECT_EQ(scores.back().ssim[kPaper], 1.0) << kind << " " << name;
       std::printf("%s %s: mean SSIM paper %.4f robust %.4f, paper frames below bilinear %d of %zu\n", kind, name.c_str(),
                   paper / scores.size(), robust / scores.size(), paper_below, scores.size());
-      if (std::string(kind) == "pcp" && name != "still" && name != "fast-pan") {
+      // (A size change is found by detection too, but lines of width 1 differ from aliased ones
+      // little: both rules stay above bilinear there, robust 0.002 above the paper's.)
+      if (std::string(kind) == "pcp" && name != "still" && name != "fast-pan" && name != "size-changed") {
         EXPECT_GT(robust, paper + 0.01 * scores.size()) << kind << " " << name;
       }
       if ((std::string(kind) == "pcp" && name == "zoom-in-5-offcentre") || name == "rows-filtered") {
