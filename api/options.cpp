@@ -83,6 +83,13 @@ OptionMap parse_option_list(const std::string& command, const std::vector<std::s
       // "-out": a dash short of an option.
       const std::string hint =
           a.size() > 1 && a[0] == '-' ? did_you_mean(a.substr(1, a.find('=') - 1), names, "--") : "";
+      // `--data parts/*.csv` unquoted: the shell gave the files as arguments.
+      std::size_t last = i;
+      while (last > 0 && args[last - 1].rfind("--", 0) != 0) --last;
+      if (hint.empty() && last > 0 && (args[last - 1] == "--data" || args[last - 1].rfind("--data=", 0) == 0))
+        throw InputError(command + ": unexpected argument '" + a + "' after --data " + args[last - 1 + (args[last - 1] == "--data")] +
+                         "; a --data pattern goes in quotes (--data 'parts/*.csv'), so that the shell does not "
+                         "expand it into several arguments");
       throw InputError(command + ": unexpected argument '" + a + "'" + hint + "; options start with --, see `amortile " +
                        command + " --help`");
     }

@@ -165,6 +165,10 @@ TEST(CliErrors, EveryBadInputNamesTheProblemExitsNonZeroAndWritesNothing) {
       {"render " + iris + " --colour-by species", "", 1, {"unknown option '--colour-by' (did you mean '--color-by'?)"}},
       {"render " + iris + " --aggregat x.npy", "", 1, {"(did you mean '--aggregate'?)"}},
       {"render " + iris + " -out x.png", "", 1, {"unexpected argument '-out' (did you mean '--out'?)"}},
+      // A --data pattern the shell expanded: the files come as arguments.
+      {"render --data a.csv b.csv --plot pcp --columns x,y --out x.png", "", 1,
+       {"unexpected argument 'b.csv' after --data a.csv", "--data 'parts/*.csv'"}},
+      {"render --data " + kData + "nothing-*.csv --plot pcp --columns x,y --out x.png", "", 1, {"nothing-*.csv' matches no file"}},
       {"render --data " + kData + "iris.csv --x sepal_lenght --y sepal_width", "", 1,
        {"unknown column 'sepal_lenght'", "(did you mean 'sepal_length'?)", "it has: sepal_length"}},
       {"render " + iris + " --color-by Species", "", 1, {"unknown column 'Species'", "(did you mean 'species'?)"}},
