@@ -186,10 +186,13 @@ if(AMORTILE_TESTS)
   target_compile_definitions(amortile_tests PRIVATE
     AMORTILE_BIN="$<TARGET_FILE:amortile>" AMORTILE_BUILD_DIR="${CMAKE_BINARY_DIR}")
   add_dependencies(amortile_tests amortile)
-  # One process for the whole suite: one shared OpenCL context, kernels cached in the build folder.
-  add_test(NAME amortile_tests COMMAND amortile_tests)
-  set_tests_properties(amortile_tests PROPERTIES
-    ENVIRONMENT "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;AMORTILE_DEVICE=")
+  # Every GoogleTest case is a ctest test of its own (ctest -j2, -R, the per-test report), listed when
+  # ctest starts. A process per case costs 0.4-0.8 s here (the OpenCL context, kernels from the PoCL
+  # cache in the build folder); within a case one context serves every check. `amortile_tests` run
+  # by hand is the whole suite in one process (the sanitizer build in .ci/run runs it so).
+  include(GoogleTest)
+  gtest_discover_tests(amortile_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
+    PROPERTIES ENVIRONMENT "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;AMORTILE_DEVICE=")
   # The server end to end: protocol tests with a WebSocket client, and the page in Debian's headless
   # chromium through Playwright (both in pytest, from .venv: .ci/install-deps makes it).
   set(AMORTILE_PYTHON ${CMAKE_SOURCE_DIR}/.venv/bin/python)
