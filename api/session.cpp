@@ -139,6 +139,7 @@ PreparedJob prepare_render(const RenderJob& j, Session& session, ProgressLine& p
   if (!table) {
     progress.show("loading " + j.data + " ...");
     table = std::make_shared<Table>(load_data(j.data, j.load));
+    pack_columns(*table);   // a device that shares the host's memory reads them in place
     progress.done();
     if (table->skipped_rows && !j.quiet)
       err << "amortile: skipped " << table->skipped_rows << " malformed rows of " << j.data << "\n";

@@ -5,6 +5,10 @@
 // --owners private-rows: private images, SPLOM points row by row (RasterConfig::point_cells off).
 // --variant-defines adds a variant "private+defines": the private kernels built with those defines
 // (kernel A/B comparisons in one process).
+// --plots none: no frame times (with --memory on: only the memory, of any table).
+// --memory on: resident memory (VmRSS) once the table is loaded and packed (pack_columns), and what
+// a device table adds to it, shared (the host's columns in place, where the device shares host
+// memory) and copied, interleaved, with a frame rendered from each; bytes per row; the peak.
 // Writes JSON (and CSV next to it) with the device named; prints medians and ratios.
 #include <algorithm>
 #include <chrono>
@@ -13,6 +17,8 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+
+#include <sys/resource.h>
 
 #include "bench/bench_util.h"
 
@@ -29,17 +35,68 @@ using bench::split;
 int main(int argc, char** argv) {
   std::string data = AMORTILE_SOURCE_DIR "/data/flights-3m.csv.gz", out = "bench_native.json";
   std::string sizes = "1920x1080,3840x2160", owners = "private,atomic", plots = "pcp,splom";
-  std::string reps_s = "3", variant_defines;
+  std::string reps_s = "3", variant_defines, memory = "off";
   if (!bench::parse_options(argc, argv, {{"--data", &data}, {"--sizes", &sizes}, {"--reps", &reps_s}, {"--owners", &owners},
-                                         {"--plots", &plots}, {"--variant-defines", &variant_defines}, {"--out", &out}}))
+                                         {"--plots", &plots}, {"--variant-defines", &variant_defines}, {"--out", &out},
+                                         {"--memory", &memory}}))
     return 1;
   const int reps = std::stoi(reps_s);
   auto t0 = Clock::now();
   Table table = load_table(data);
+  pack_columns(table);   // as the command line holds a table
   double load_s = std::chrono::duration<double>(Clock::now() - t0).count();
   Runtime rt;
-  DeviceTable dt = upload_table(rt, table);
   std::cerr << "device: " << rt.device_label() << "\nloaded " << table.rows << " rows in " << load_s << " s\n";
+  nlohmann::json mem;
+  if (memory == "on") {
+    auto rss = [] {   // VmRSS in bytes
+      std::ifstream f("/proc/self/status");
+      std::string line;
+      while (std::getline(f, line))
+        if (line.rfind("VmRSS:", 0) == 0) return std::stod(line.substr(6)) * 1024.0;
+      return 0.0;
+    };
+    RasterPass pass(rt);
+    PlotSpec spec;   // a scatter of the first two columns
+    spec.columns = {table.columns.at(0).name, table.columns.at(1).name};
+    spec.width = 1920;
+    spec.height = 1080;
+    const Scene scene = build_scene(table, spec);
+    pass.render(upload_table(rt, table, {0, SIZE_MAX, false}), scene, native_lattice(1920, 1080));   // images, kernels
+    rt.queue().finish();
+    const double loaded = rss();
+    std::map<std::string, std::vector<double>> added;
+    for (int r = 0; r < reps; ++r)
+      for (bool share : {true, false}) {
+        const double before = rss();
+        {
+          DeviceTable d = upload_table(rt, table, {0, SIZE_MAX, share});
+          pass.render(d, scene, native_lattice(1920, 1080));
+          rt.queue().finish();
+          if (share != d.shared) std::cerr << "note: the table was not shared (the device does not share host memory)\n";
+          added[share ? "shared" : "copied"].push_back(rss() - before);
+        }
+        rt.queue().finish();
+      }
+    struct rusage ru {};
+    getrusage(RUSAGE_SELF, &ru);
+    const double table_bytes = (double)table.rows * (double)table.columns.size() * sizeof(float);
+    mem = {{"rows", table.rows}, {"columns", table.columns.size()}, {"table_bytes", table_bytes},
+           {"rss_loaded_bytes", loaded}, {"peak_rss_bytes", (double)ru.ru_maxrss * 1024.0},
+           {"host_unified", rt.host_unified()}};
+    for (auto& [k, v] : added) {
+      std::sort(v.begin(), v.end());
+      const double med = v[v.size() / 2];
+      mem["added_bytes_" + k] = med;
+      mem["bytes_per_row_" + k] = (loaded + med) / (double)std::max<std::size_t>(1, table.rows);
+      std::printf("memory: %zu rows x %zu columns (%.1f MiB): resident once loaded %.1f MiB, a device table adds %.1f MiB "
+                  "%s (%.1f bytes per row in all)\n",
+                  table.rows, table.columns.size(), table_bytes / 1048576.0, loaded / 1048576.0, med / 1048576.0,
+                  k.c_str(), (loaded + med) / (double)std::max<std::size_t>(1, table.rows));
+    }
+    std::printf("memory: peak resident %.1f MiB\n", (double)ru.ru_maxrss / 1024.0);
+  }
+  DeviceTable dt = upload_table(rt, table);
   nlohmann::json results = nlohmann::json::array();
   std::map<std::string, std::unique_ptr<RasterPass>> passes;
   for (auto& o : split(owners)) {
@@ -58,7 +115,7 @@ int main(int argc, char** argv) {
   }
   for (auto& sz : split(sizes)) {
     auto [W, H] = bench::size_of(sz);
-    for (auto& plot : split(plots)) {
+    for (auto& plot : plots == "none" ? std::vector<std::string>{} : split(plots)) {
       const PlotSpec spec = bench::flights_spec(parse_plot(plot), W, H);
       Scene scene = build_scene(table, spec);
       std::map<std::string, std::vector<double>> times;
@@ -96,6 +153,7 @@ int main(int argc, char** argv) {
     }
   }
   nlohmann::json doc = {{"device", rt.device_label()}, {"data", data}, {"load_s", load_s}, {"results", results}};
+  if (!mem.is_null()) doc["memory"] = mem;
   std::ofstream(out) << doc.dump(2) << "\n";
   std::ofstream csv(out.substr(0, out.rfind('.')) + ".csv");
   csv << "device,plot,width,height,owner,median_ms,gfragments_per_s,device_bytes_table,device_bytes_images\n";

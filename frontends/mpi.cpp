@@ -541,6 +541,7 @@ std::shared_ptr<Table> read_share(Ranks& R, const RenderJob& job, std::ostream& 
     p.bytes.reset();
   }
   auto table = std::make_shared<Table>(concatenate(std::move(tables), job.data));
+  pack_columns(*table);
   // The reader's warnings are about this rank's lines.
   for (const std::string& w : table->warnings) err << "amortile: warning: rank " << R.rank() << ": " << w << "\n";
   table->warnings.clear();

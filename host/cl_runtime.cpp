@@ -124,6 +124,8 @@ Runtime::Runtime(const std::string& selector) : entry_(select_device(selector)) 
     compute_units_ = entry_.cl_device.getInfo<CL_DEVICE_MAX_COMPUTE_UNITS>();
     max_alloc_ = entry_.cl_device.getInfo<CL_DEVICE_MAX_MEM_ALLOC_SIZE>();
     global_mem_ = entry_.cl_device.getInfo<CL_DEVICE_GLOBAL_MEM_SIZE>();
+    host_unified_ = entry_.cl_device.getInfo<CL_DEVICE_HOST_UNIFIED_MEMORY>() == CL_TRUE;
+    base_align_ = std::max<std::size_t>(1, entry_.cl_device.getInfo<CL_DEVICE_MEM_BASE_ADDR_ALIGN>() / 8);
     if (const char* m = std::getenv("AMORTILE_DEVICE_MEMORY"); m && *m) {
       memory_limit_ = parse_bytes("AMORTILE_DEVICE_MEMORY", m);
       if (memory_limit_ == 0) throw InputError("AMORTILE_DEVICE_MEMORY 0: give a byte count above 0, or unset it");

@@ -50,6 +50,10 @@ class Runtime {
   std::size_t max_alloc() const { return max_alloc_; }
   std::size_t global_mem() const { return global_mem_; }
   bool has_int64_atomics() const { return int64_atomics_; }
+  // Whether the device's memory is the host's (CPU devices, integrated GPUs): then a buffer made
+  // with CL_MEM_USE_HOST_PTR on memory aligned to base_align() bytes can be that memory itself.
+  bool host_unified() const { return host_unified_; }
+  std::size_t base_align() const { return base_align_; }
 
   // A device buffer of `bytes` (at least 1), counted in live_buffers() until OpenCL frees it. Every
   // buffer of the project comes from here, so a leak shows as a count that keeps growing.
@@ -73,6 +77,8 @@ class Runtime {
   cl::CommandQueue queue_;
   std::size_t compute_units_ = 1, max_alloc_ = 0, global_mem_ = 0;
   bool int64_atomics_ = false;
+  bool host_unified_ = false;
+  std::size_t base_align_ = 128;
   bool correctly_rounded_sqrt_ = false;
   std::map<std::pair<std::string, std::string>, cl::Program> programs_;
   // Shared with the destructor callbacks, which may run after the Runtime is gone: each callback

@@ -52,6 +52,7 @@
 #include <zlib.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <bit>
 #include <cerrno>
 #include <charconv>
@@ -1512,6 +1513,31 @@ FileBytes::FileBytes(const std::string& path) {
 
 FileBytes::~FileBytes() {
   if (map_) ::munmap(map_, size_);
+}
+
+}  // namespace amortile
+
+namespace amortile {
+
+void pack_columns(Table& table) {
+  const std::size_t rows = table.rows, ncols = table.columns.size();
+  if (ncols == 0) return;
+  for (const Column& c : table.columns)
+    if (c.size() != rows) throw std::logic_error("pack_columns: a column of another length");
+  constexpr std::size_t kAlign = 4096;
+  const std::size_t bytes = (std::max<std::size_t>(1, rows * ncols * sizeof(float)) + kAlign - 1) / kAlign * kAlign;
+  void* p = std::aligned_alloc(kAlign, bytes);
+  if (!p) throw std::bad_alloc();
+  std::shared_ptr<void> keep(p, std::free);
+  float* base = static_cast<float*>(p);
+  for (std::size_t c = 0; c < ncols; ++c) {
+    Column& col = table.columns[c];
+    std::copy(col.data(), col.data() + rows, base + c * rows);
+    std::vector<float>().swap(col.values);   // freed column by column: the table is held about once
+    col.external = base + c * rows;
+    col.external_rows = rows;
+    col.keep = keep;
+  }
 }
 
 }  // namespace amortile

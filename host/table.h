@@ -103,6 +103,11 @@ bool parse_time(std::string_view text, double& seconds);
 // zeros dropped). Outside years 0000-9999 (or not finite): the number, as %.17g writes it.
 std::string format_time(double seconds);
 
+// Moves every column's values into one allocation, column c at offset c * rows (floats), aligned to
+// 4096 bytes: the layout of a table chunk on the device (raster/raster_pass.h), so that a device
+// that shares the host's memory reads the columns in place. Columns become `external` to it.
+void pack_columns(Table& table);
+
 // Loads by extension: .csv, .csv.gz (also .gz), .npy. Throws InputError naming file, line and column.
 Table load_table(const std::string& path, const LoadOptions& options = {});
 

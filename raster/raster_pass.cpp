@@ -1,6 +1,7 @@
 #include "raster/raster_pass.h"
 
 #include <algorithm>
+#include <cstdlib>
 
 #include "host/error.h"
 #include "host/parse.h"
@@ -66,7 +67,24 @@ DeviceTable upload_table(Runtime& rt, const Table& table, const TableLimits& lim
     c.data = rt.buffer(CL_MEM_READ_ONLY, std::max<std::size_t>(1, rows) * row_bytes);
     return c;
   };
+  // The host's packed columns (column c at base + c * rows), in place, as the one chunk.
+  const float* base = table.columns.empty() ? nullptr : table.columns[0].data();
+  // AMORTILE_SHARE_HOST=0: a copy as on any other device (to compare, bench/memory.sh).
+  const char* share_env = std::getenv("AMORTILE_SHARE_HOST");
+  const bool share = limits.share_host && !(share_env && std::string(share_env) == "0");
+  bool packed = base && share && rt.host_unified() && t.chunk_rows >= t.rows && t.rows > 0 && total <= resident &&
+                reinterpret_cast<std::uintptr_t>(base) % rt.base_align() == 0;
+  for (std::size_t c = 0; packed && c < t.columns; ++c)
+    packed = table.columns[c].size() == t.rows && table.columns[c].data() == base + c * t.rows;
   try {
+    if (packed) {
+      TableChunk c;
+      c.rows = t.rows;
+      c.data = rt.buffer(CL_MEM_READ_ONLY | CL_MEM_USE_HOST_PTR, total, base);
+      t.chunks.push_back(c);
+      t.shared = true;
+      return t;
+    }
     if (total <= resident) {
       try {
         for (std::size_t i = 0; i < t.chunk_count(); ++i) {

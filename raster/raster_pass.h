@@ -21,6 +21,9 @@ namespace amortile {
 struct TableLimits {
   std::size_t max_buffer = 0;                // bytes per chunk; 0 = the device's largest allocation
   std::size_t max_resident = SIZE_MAX;       // bytes kept on the device; SIZE_MAX = half its memory
+  // Where the device shares the host's memory and the table's columns are packed (pack_columns):
+  // the device reads the host's columns in place (CL_MEM_USE_HOST_PTR) instead of a copy.
+  bool share_host = true;
 };
 
 // One chunk: rows [row0, row0 + rows) of every column, column c at offset c * rows (float32).
@@ -33,6 +36,7 @@ struct DeviceTable {
   std::size_t rows = 0, columns = 0;
   std::size_t chunk_rows = 0;        // rows per chunk (the last may hold fewer)
   bool streamed = false;             // one staging buffer, refilled by each render
+  bool shared = false;               // the one chunk is the host's packed columns (TableLimits::share_host)
   const Table* host = nullptr;       // streamed tables read their chunks from here (must outlive this)
   std::vector<TableChunk> chunks;    // resident: every chunk; streamed: the staging buffer
   std::size_t chunk_count() const { return rows == 0 ? 1 : (rows + chunk_rows - 1) / chunk_rows; }

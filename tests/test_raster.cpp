@@ -731,6 +731,44 @@ TEST(ChunkedTable, ChunksAndStreamingGiveTheUnchunkedBits) {
   EXPECT_THROW(upload_table(rt(), t, {row_bytes - 1, SIZE_MAX}), InputError);
 }
 
+// Packed columns (pack_columns) on a device that shares the host's memory (PoCL): the table on the
+// device is the host's columns themselves (one buffer made on their memory, no copy), and every
+// plot renders the bits of the copied table; a table not packed, or share_host off, is copied.
+TEST(UploadTable, PackedColumnsAreReadInPlaceWhereTheDeviceSharesHostMemory) {
+  Table t = flights_with_nan();   // a copy, packed here
+  pack_columns(t);
+  ASSERT_EQ(t.columns[1].data(), t.columns[0].data() + t.rows);
+  ASSERT_EQ(reinterpret_cast<std::uintptr_t>(t.columns[0].data()) % 4096, 0u);
+  for (std::size_t c = 0; c < t.columns.size(); ++c)
+    for (std::size_t r = 0; r < t.rows; r += 997) {
+      const float a = t.columns[c].data()[r], b = flights_with_nan().columns[c].data()[r];
+      ASSERT_TRUE(a == b || (a != a && b != b)) << c << " " << r;
+    }
+  DeviceTable shared = upload_table(rt(), t), copied = upload_table(rt(), t, {0, SIZE_MAX, false}),
+              unpacked = upload_table(rt(), flights_with_nan());
+  ASSERT_TRUE(rt().host_unified()) << "the test device (PoCL) shares the host's memory";
+  ASSERT_TRUE(shared.shared);
+  EXPECT_FALSE(copied.shared);
+  EXPECT_FALSE(unpacked.shared);
+  ASSERT_EQ(shared.chunks.size(), 1u);
+  EXPECT_EQ(shared.chunks[0].data.getInfo<CL_MEM_HOST_PTR>(), (void*)t.columns[0].data());
+  EXPECT_NE(shared.chunks[0].data.getInfo<CL_MEM_FLAGS>() & CL_MEM_USE_HOST_PTR, 0u);
+  RasterPass pass(rt());
+  for (PlotKind kind : {PlotKind::Scatter, PlotKind::Splom, PlotKind::Pcp}) {
+    PlotSpec spec;
+    spec.kind = kind;
+    spec.columns = kind == PlotKind::Scatter ? std::vector<std::string>{"distance", "delay"}
+                                             : std::vector<std::string>{"day", "hour", "delay", "distance"};
+    spec.width = 160;
+    spec.height = 90;
+    const Scene s = build_scene(t, spec);
+    const Lattice lat = native_lattice(spec.width, spec.height);
+    const auto want = pass.render(copied, s, lat);
+    EXPECT_EQ(count_diff(pass.render(shared, s, lat), want), 0u) << (int)kind;
+    EXPECT_EQ(count_diff(pass.render(unpacked, s, lat), want), 0u) << (int)kind;
+  }
+}
+
 TEST(Runtime, AKernelThatFailsToBuildShowsTheBuildLog) {
   // A define that turns a type the kernel uses into an unknown name: the compiler's own message
   // about it must reach the user, with the file and the options.
