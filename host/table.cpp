@@ -1469,9 +1469,117 @@ Table parse_table(const char* data, std::size_t size, const std::string& source,
   return parse_kind(kind, std::vector<char>(data, data + size), source, options);
 }
 
+namespace {
+// An NPY file read in blocks of rows from its mapping, the pages of each block given back once
+// read: twice (each column's range, then its offsets from the origin that range chooses, as
+// store_values does), straight into packed columns (pack_columns' layout). So a load holds the
+// table about once, not the file's bytes beside it.
+template <class T>
+void npy_convert_blocks(const FileBytes& bytes, const NpyLayout& l, Table& t, float* base) {
+  const std::size_t rows = l.rows, cols = l.cols, item = sizeof(T);
+  const auto* p = reinterpret_cast<const unsigned char*>(bytes.data()) + l.data_start;
+  constexpr std::size_t kBlock = std::size_t(1) << 16;
+  // Rows [b, e) of every column: f(c, r, value); then the block's bytes go back.
+  auto each_block = [&](const auto& f) {
+    if (l.fortran) {
+      for (std::size_t c = 0; c < cols; ++c)
+        for (std::size_t b = 0; b < rows; b += kBlock) {
+          const std::size_t e = std::min(rows, b + kBlock);
+          for (std::size_t r = b; r < e; ++r) f(c, r, double(load_le<T>(p + (c * rows + r) * item)));
+          bytes.release(l.data_start + (c * rows + b) * item, l.data_start + (c * rows + e) * item);
+        }
+      return;
+    }
+    for (std::size_t b = 0; b < rows; b += kBlock) {
+      const std::size_t e = std::min(rows, b + kBlock);
+      for (std::size_t r = b; r < e; ++r)
+        for (std::size_t c = 0; c < cols; ++c) f(c, r, double(load_le<T>(p + (r * cols + c) * item)));
+      bytes.release(l.data_start + b * cols * item, l.data_start + e * cols * item);
+    }
+  };
+  std::vector<double> lo(cols, std::numeric_limits<double>::infinity()), hi(cols, -lo[0]);
+  std::vector<char> float_exact(cols, 1), exact(cols, 1);
+  each_block([&](std::size_t c, std::size_t, double v) {
+    if (std::isfinite(v)) {
+      lo[c] = std::min(lo[c], v);
+      hi[c] = std::max(hi[c], v);
+    }
+    float_exact[c] &= (char)((double)(float)v == v || v != v);
+  });
+  for (std::size_t c = 0; c < cols; ++c) {
+    Column& col = t.columns[c];
+    col.seen.all_float32 = float_exact[c];
+    col.seen.lo = lo[c];
+    col.seen.hi = hi[c];
+    col.origin = float_exact[c] || !(lo[c] <= hi[c]) ? 0.0 : choose_origin(lo[c], hi[c]);
+  }
+  each_block([&](std::size_t c, std::size_t r, double v) {
+    const double d = v - t.columns[c].origin;
+    const float f = (float)d;
+    base[c * rows + r] = f;
+    exact[c] &= (char)((double)f == d || d != d);
+  });
+  for (std::size_t c = 0; c < cols; ++c) t.columns[c].exact = exact[c];
+}
+
+Table load_npy(const std::string& path) {
+  const FileBytes bytes(path);
+  const NpyLayout l = npy_layout(bytes.data(), bytes.size(), path);
+  if (l.kind == NpyKind::B) return parse_npy(bytes.data(), bytes.size(), path);
+  Table t;
+  t.source = path;
+  t.rows = l.rows;
+  t.columns.resize(l.cols);
+  constexpr std::size_t kAlign = 4096;
+  const std::size_t n = (std::max<std::size_t>(1, l.rows * l.cols * sizeof(float)) + kAlign - 1) / kAlign * kAlign;
+  void* mem = std::aligned_alloc(kAlign, n);
+  if (!mem) throw std::bad_alloc();
+  std::shared_ptr<void> keep(mem, std::free);
+  float* base = static_cast<float*>(mem);
+  for (std::size_t c = 0; c < l.cols; ++c) {
+    char name[24];
+    std::snprintf(name, sizeof name, "c%zu", c);
+    Column& col = t.columns[c];
+    col.name = name;
+    col.external = base + c * l.rows;
+    col.external_rows = l.rows;
+    col.keep = keep;
+  }
+  switch (l.kind) {
+    case NpyKind::F:
+      if (l.item == 4) npy_convert_blocks<float>(bytes, l, t, base);
+      else npy_convert_blocks<double>(bytes, l, t, base);
+      break;
+    case NpyKind::I:
+      if (l.item == 1) npy_convert_blocks<std::int8_t>(bytes, l, t, base);
+      if (l.item == 2) npy_convert_blocks<std::int16_t>(bytes, l, t, base);
+      if (l.item == 4) npy_convert_blocks<std::int32_t>(bytes, l, t, base);
+      if (l.item == 8) npy_convert_blocks<std::int64_t>(bytes, l, t, base);
+      break;
+    case NpyKind::U:
+      if (l.item == 1) npy_convert_blocks<std::uint8_t>(bytes, l, t, base);
+      if (l.item == 2) npy_convert_blocks<std::uint16_t>(bytes, l, t, base);
+      if (l.item == 4) npy_convert_blocks<std::uint32_t>(bytes, l, t, base);
+      if (l.item == 8) npy_convert_blocks<std::uint64_t>(bytes, l, t, base);
+      break;
+    case NpyKind::B:
+      break;
+  }
+  return t;
+}
+}  // namespace
+
 Table load_table(const std::string& path, const LoadOptions& options) {
   const Kind kind = kind_of(path);   // before reading: an unknown extension reads nothing
+  if (kind == Kind::Npy) return load_npy(path);
   return parse_kind(kind, read_file(path), path, options);
+}
+
+void FileBytes::release(std::size_t begin, std::size_t end) const {
+  if (!map_) return;
+  const std::size_t page = (std::size_t)::sysconf(_SC_PAGESIZE);
+  const std::size_t b = (begin + page - 1) / page * page, e = std::min(end, size_) / page * page;
+  if (e > b) ::madvise(static_cast<char*>(map_) + b, e - b, MADV_DONTNEED);
 }
 
 FileBytes::FileBytes(const std::string& path) {
@@ -1525,6 +1633,10 @@ void pack_columns(Table& table) {
   for (const Column& c : table.columns)
     if (c.size() != rows) throw std::logic_error("pack_columns: a column of another length");
   constexpr std::size_t kAlign = 4096;
+  const float* at = table.columns[0].data();
+  bool packed = reinterpret_cast<std::uintptr_t>(at) % kAlign == 0;
+  for (std::size_t c = 0; packed && c < ncols; ++c) packed = table.columns[c].data() == at + c * rows;
+  if (packed) return;   // (load_table of an NPY packs as it reads)
   const std::size_t bytes = (std::max<std::size_t>(1, rows * ncols * sizeof(float)) + kAlign - 1) / kAlign * kAlign;
   void* p = std::aligned_alloc(kAlign, bytes);
   if (!p) throw std::bad_alloc();

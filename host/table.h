@@ -141,6 +141,9 @@ class FileBytes {
   const char* data() const { return data_; }
   std::size_t size() const { return size_; }
   bool npy() const { return npy_; }
+  // Gives back the resident pages of bytes [begin, end) once read (a mapped file: they are read
+  // from the file again if touched); nothing for bytes held in memory.
+  void release(std::size_t begin, std::size_t end) const;
 
  private:
   const char* data_ = nullptr;

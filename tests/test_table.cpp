@@ -945,6 +945,18 @@ std::string le_bytes(std::initializer_list<T> values) {
   return out;
 }
 
+template <class T>
+std::string le_bytes(const std::vector<T>& values) {
+  std::string out;
+  for (T v : values) {
+    unsigned char b[sizeof(T)];
+    std::memcpy(b, &v, sizeof(T));
+    if (std::endian::native == std::endian::big) std::reverse(b, b + sizeof(T));
+    out.append(reinterpret_cast<const char*>(b), sizeof(T));
+  }
+  return out;
+}
+
 Table parse_npy(const std::string& bytes, const std::string& name = "a.npy") {
   return amortile::parse_npy(bytes.data(), bytes.size(), name);
 }
@@ -1051,8 +1063,10 @@ TEST(TableNpy, LoadFromFile) {
                                              le_bytes<float>({8.0f, 9.0f})));
   Table t = amortile::load_table(path);
   EXPECT_EQ(t.source, path);
-  EXPECT_EQ(t.columns.at(0).values, (std::vector<float>{8, 9}));
+  const auto& c = t.columns.at(0);
+  EXPECT_EQ(std::vector<float>(c.data(), c.data() + c.size()), (std::vector<float>{8, 9}));
 }
+
 
 // ---------------------------------------------------------------------------------------------
 // Files and gzip
@@ -1387,4 +1401,45 @@ TEST(TableFiles, APatternOfNoFileOrFilesOfOtherColumnsIsAnError) {
   std::ofstream(dir / "odd[1].csv") << "x,y\n5,6\n";
   EXPECT_EQ(amortile::load_data((dir / "odd[1].csv").string()).rows, 1u);
   std::filesystem::remove_all(dir);
+}
+
+// load_table reads an NPY file from its mapping in blocks of rows, into packed columns: the table
+// parse_npy makes of the same bytes in memory, bit for bit (values, origins, exactness, what it
+// saw), for each dtype and both orders, with more rows than a block and a large offset column.
+TEST(TableNpyFile, LoadFromFileInBlocksIsTheParsersTable) {
+  const std::size_t rows = 150001, cols = 3;
+  std::mt19937_64 rng(5);
+  std::vector<double> v(rows * cols);
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    const std::size_t c = i % cols;
+    v[i] = c == 0 ? std::normal_distribution<double>(0, 3)(rng) : c == 1 ? 1.7e9 + (double)(i / cols) * 0.37 : (double)(rng() % 1000);
+  }
+  v[7 * cols + 1] = NAN;
+  auto check = [&](const std::string& descr, const std::string& body, bool fortran) {
+    const std::string bytes = npy("{'descr': '" + descr + "', 'fortran_order': " + (fortran ? "True" : "False") +
+                                  ", 'shape': (" + std::to_string(rows) + ", " + std::to_string(cols) + "), }", body);
+    const std::string path = write_file("blocks.npy", bytes);
+    const Table got = amortile::load_table(path), want = amortile::parse_npy(bytes.data(), bytes.size(), path);
+    expect_same_table(got, want, descr + (fortran ? " fortran" : " C"));
+    for (std::size_t c = 0; c < cols; ++c) {
+      EXPECT_EQ(got.columns[c].seen.lo, want.columns[c].seen.lo);
+      EXPECT_EQ(got.columns[c].seen.hi, want.columns[c].seen.hi);
+      EXPECT_EQ(got.columns[c].seen.all_float32, want.columns[c].seen.all_float32);
+    }
+    EXPECT_EQ(got.columns[1].data(), got.columns[0].data() + rows);   // packed as it is read
+  };
+  for (bool fortran : {false, true}) {
+    std::vector<double> ordered(v.size());
+    for (std::size_t r = 0; r < rows; ++r)
+      for (std::size_t c = 0; c < cols; ++c) ordered[fortran ? c * rows + r : r * cols + c] = v[r * cols + c];
+    check("<f8", le_bytes<double>(ordered), fortran);
+    std::vector<float> f(ordered.begin(), ordered.end());
+    check("<f4", le_bytes<float>(f), fortran);
+    std::vector<std::int64_t> i64;
+    for (double d : ordered) i64.push_back(d == d ? (std::int64_t)d : 0);
+    check("<i8", le_bytes<std::int64_t>(i64), fortran);
+    std::vector<std::uint16_t> u16;
+    for (double d : ordered) u16.push_back(d == d ? (std::uint16_t)std::fabs(d) : 0);
+    check("<u2", le_bytes<std::uint16_t>(u16), fortran);
+  }
 }
