@@ -57,6 +57,12 @@ double ModelController::share(int a) const {
 
 double ModelController::predict(int level) const {
   if (current_.empty()) return 0.0;
+  // A level measured lately is its own measure (rescaled by load changes since): the model is for
+  // levels not seen, and a fit through few levels can be far off a level it has seen (amortized
+  // frames cost less than their share of pixels says, and a pure per-pixel fallback would predict
+  // the native level from the current one at a fraction of what it measured).
+  const LevelStat& seen = stats_[level];
+  if (level != level_ && seen.weight > 0 && frame_ - seen.last_frame <= kMeasuredFrames) return seen.mean;
   // Shape: weighted least squares of mean = c + d x over the levels seen.
   double sw = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
   int levels = 0;
@@ -94,13 +100,23 @@ int ModelController::feed(double t) {
   ++frame_;
   if (frame_ <= p_.warmup) return level_;                // one-time costs (kernel builds, first allocations)
   if (++frames_at_level_ <= p_.settle) return level_;   // a new level's first frames do not count
+  // Frame times may repeat with the level's cycle (clustered data, paper Fig. 9: a phase draws only
+  // the points it samples, so most of a cycle's work can fall in one of its frames). For cycles of up
+  // to kCycleWindow frames the level's time is the mean of whole cycles: the window is a multiple of
+  // the cycle, decisions wait for it to fill (but for frames all far too slow), and a load change
+  // compares the last cycle with the one before. Longer cycles keep the plain window of `recent`.
+  const LevelShape shape = level_shape(level_, p_.mode);
+  const int cycle = shape.ax * shape.ay;
+  const bool periodic = cycle > 1 && cycle <= kCycleWindow;
+  const int window = periodic ? cycle * ((std::max(p_.recent, 1) + cycle - 1) / cycle) : p_.recent;
+  const int tail_n = periodic ? cycle : 3;
   current_.push_back(t);
-  if ((int)current_.size() > p_.recent) current_.erase(current_.begin());
-  // A load change: the last 3 frames off the earlier ones by more than the noise can explain. The
-  // current mean restarts from them, and the other levels' means scale by the same ratio (a load
-  // change scales fixed and per-pixel parts alike; the shape stays).
-  if (current_.size() >= 6) {
-    const std::vector<double> head(current_.begin(), current_.end() - 3), tail(current_.end() - 3, current_.end());
+  if ((int)current_.size() > window) current_.erase(current_.begin());
+  // A load change: the last frames (a cycle, or 3) off the earlier ones by more than the noise can
+  // explain. The current mean restarts from them, and the other levels' means scale by the same
+  // ratio (a load change scales fixed and per-pixel parts alike; the shape stays).
+  if ((int)current_.size() >= 2 * tail_n) {
+    const std::vector<double> head(current_.begin(), current_.end() - tail_n), tail(current_.end() - tail_n, current_.end());
     const double ratio = mean_of(tail) / mean_of(head);
     if (ratio > 1.0 + p_.shift || ratio < 1.0 / (1.0 + p_.shift)) {
       for (int a = p_.min_level; a <= p_.max_level; ++a)
@@ -116,7 +132,8 @@ int ModelController::feed(double t) {
   // Amortizing does not pay when a level's frames take about as long as the lowest level's (which
   // renders every pixel, exactly): back to the lowest level, and say so (amortization_pays()).
   const LevelStat& low = stats_[p_.min_level];
-  if (level_ != p_.min_level && low.weight > 0 && (int)current_.size() >= std::min(3, p_.recent) &&
+  const int whole = periodic ? cycle : std::min(3, p_.recent);   // frames that tell a level's time
+  if (level_ != p_.min_level && low.weight > 0 && (int)current_.size() >= whole &&
       now >= (1.0 - p_.margin) * low.mean) {
     pays_ = false;
     level_ = p_.min_level;
@@ -124,13 +141,22 @@ int ModelController::feed(double t) {
     frames_at_level_ = 0;
     return level_;
   }
-  // Decide on few frames only when far off the target (a miss by half is plain in one frame).
-  if ((int)current_.size() < std::min(3, p_.recent) && std::fabs(now - tgt) < 0.5 * tgt) return level_;
+  // Decide on few frames only when far off the target (a miss by half is plain in one frame); within
+  // a periodic window only when at least 3 frames, every one so far, take over 1.5 times the target
+  // (fast frames there prove nothing: the cycle's slow frame may be still to come).
+  if ((int)current_.size() < whole) {
+    bool far = true;
+    for (double x : current_) far &= periodic ? x > 1.5 * tgt : std::fabs(x - tgt) >= 0.5 * tgt && (x > tgt) == (now > tgt);
+    if (!far || (periodic && (int)current_.size() < std::min(3, cycle))) return level_;
+  }
   int best = level_;
-  double best_err = std::fabs(now - tgt);
+  // A frame over the target misses the frame rate; one under it costs only sharpness for a cycle:
+  // being over counts twice (so a level 7 ms over does not stay where one 7.5 ms under meets it).
+  auto miss = [&](double t_ms) { return t_ms > tgt ? 2.0 * (t_ms - tgt) : tgt - t_ms; };
+  double best_err = miss(now);
   for (int a = p_.min_level; a <= p_.max_level; ++a) {
     if (a == level_) continue;
-    const double err = std::fabs(predict(a) - tgt);
+    const double err = miss(predict(a));
     if (err < best_err - 1e-12 || (std::fabs(err - best_err) <= 1e-12 && std::abs(a - level_) < std::abs(best - level_))) {
       best = a;
       best_err = err;
@@ -138,7 +164,7 @@ int ModelController::feed(double t) {
   }
   // A higher level must also be predicted faster than the lowest level by the margin.
   if (best > p_.min_level && low.weight > 0 && predict(best) >= (1.0 - p_.margin) * low.mean) best = level_;
-  if (best != level_ && std::fabs(now - tgt) - best_err > p_.margin * tgt) {
+  if (best != level_ && miss(now) - best_err > p_.margin * tgt) {
     if (best > p_.min_level) pays_ = true;
     level_ = best;
     current_.clear();

@@ -13,7 +13,9 @@
 //   is fitted by least squares over the mean frame times of the levels seen (older levels weigh less),
 //   the scale comes from the current level's recent frames, so a load change is seen at once (and a
 //   jump in the current level's frame times rescales the other levels' means). It jumps straight to
-//   the level predicted closest to the target, when that is closer by a margin.
+//   the level predicted closest to the target (a frame over it counting twice), when that is closer
+//   by a margin. A level measured lately predicts itself; frame times that repeat with the level's
+//   cycle (clustered data, paper Fig. 9) are averaged over whole cycles.
 #include <memory>
 #include <string>
 #include <vector>
@@ -33,7 +35,7 @@ struct ControllerParams {
   double bias = 0.1;          // lambda
   double p_init = 0.5, p_min = 0.25, p_max = 0.95;
   // The model controller's.
-  int settle = 0;             // frames at a new level that do not count (one-time costs of a change)
+  int settle = 1;             // frames at a new level that do not count (one-time costs: its buckets are sorted)
   int warmup = 1;             // the sequence's first frames that do not count (kernel builds, allocations)
   int recent = 8;             // frames of the current level whose mean sets the model's scale
   double margin = 0.1;        // a change must bring the prediction closer to the target by this share of it
@@ -83,6 +85,8 @@ class ModelController : public LevelController {
   bool amortization_pays() const override { return pays_; }
 
  private:
+  static constexpr int kCycleWindow = 16;   // cycles up to this many frames are averaged whole
+  static constexpr long kMeasuredFrames = 300;   // a level measured this recently predicts itself
   struct LevelStat { double mean = 0.0; double weight = 0.0; long last_frame = -1; };
   double share(int a) const;           // x(a)
   std::vector<LevelStat> stats_;       // per level: mean of its settled frames, a recency weight

@@ -237,3 +237,32 @@ TEST(Controllers, WhereAmortizingDoesNotPayTheModelControllerStaysAtTheLowestLev
       EXPECT_NEAR(r.levels.back(), best_level(steep, 1.0, 16), 1) << what;
     }
 }
+
+// Clustered data (paper Fig. 9): a lattice frame draws only the points its phase samples, so frame
+// times repeat with the level's cycle (a^2 frames): here all of a level's work falls in one frame of
+// each cycle (t = 2.5 ms, and 24.5 ms more once per cycle; the mean 2.5 + 24.5 / a^2, native 27 ms).
+// At a target of 12.5 ms level 2 (mean 8.6 ms) is the level closest to it. The controller must find
+// it and hold it: per-cycle means, not single frames, are a level's time.
+TEST(Controllers, FrameTimesThatRepeatWithTheCycleDoNotMakeTheModelControllerOscillate) {
+  ControllerParams p;
+  p.target_ms = 12.5;
+  p.max_level = 16;
+  p.start_level = 1;
+  ModelController c(p);
+  int level = c.level(), changes = 0, at_two = 0;
+  std::vector<int> phase(17, 0);
+  std::string trace;
+  for (int f = 0; f < 400; ++f) {
+    const int cycle = level * level;
+    const double t = 2.5 + (phase[level]++ % cycle == 0 ? 24.5 : 0.0);
+    const int next = c.feed(t);
+    if (f >= 100) {
+      changes += next != level;
+      at_two += level == 2;
+    }
+    if (f < 120) trace += std::to_string(level) + " ";
+    level = next;
+  }
+  EXPECT_EQ(changes, 0) << trace;
+  EXPECT_EQ(at_two, 300) << trace;
+}
