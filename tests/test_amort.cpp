@@ -921,6 +921,9 @@ TEST(Soak, TenThousandFramesKeepMemoryAndBuffersFlat) {
     int level = 2;
     Mode mode = Mode::Isotropic;
     long warm_buffers = 0;
+    // Resident memory: the most of the first half after the warm-up against the most of the second.
+    // (Run as a process of its own the heap can settle later than the warm-up, 220-228 MiB at frame
+    // 1000 and 230 MiB at most in every run; a leak keeps growing, into the second half.)
     std::size_t rss0 = 0, rss_max = 0, programs_warm = 0;
     const int frames = 10000, warm = 1000;
     for (int f = 0; f < frames; ++f) {
@@ -950,13 +953,14 @@ TEST(Soak, TenThousandFramesKeepMemoryAndBuffersFlat) {
           programs_warm = rt().program_count();
         } else {
           EXPECT_LE(live, warm_buffers) << "frame " << f;
-          if (rss0 == 0) rss0 = rss;
-          rss_max = std::max(rss_max, rss);
+          if (f < (warm + frames) / 2) rss0 = std::max(rss0, rss);
+          else rss_max = std::max(rss_max, rss);
         }
       }
     }
     EXPECT_GT(rss0, 0u);
-    std::printf("soak: resident %.1f MiB after warm-up, at most %.1f MiB after (+%.2f%%); %ld buffers live\n",
+    std::printf("soak: resident at most %.1f MiB in the first half after the warm-up, %.1f MiB in the second (%+.2f%%); "
+                "%ld buffers live\n",
                 rss0 / 1048576.0, rss_max / 1048576.0, 100.0 * ((double)rss_max / rss0 - 1), warm_buffers);
 #if !defined(__SANITIZE_ADDRESS__)
     // (AddressSanitizer holds freed memory in quarantine; there LeakSanitizer checks the heap.)
