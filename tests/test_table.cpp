@@ -934,7 +934,7 @@ std::string npy(const std::string& dict, const std::string& data, int major = 1)
 }
 
 template <class T>
-std::string le_bytes(std::initializer_list<T> values) {
+std::string le_bytes(const std::vector<T>& values) {
   std::string out;
   for (T v : values) {
     unsigned char b[sizeof(T)];
@@ -946,15 +946,8 @@ std::string le_bytes(std::initializer_list<T> values) {
 }
 
 template <class T>
-std::string le_bytes(const std::vector<T>& values) {
-  std::string out;
-  for (T v : values) {
-    unsigned char b[sizeof(T)];
-    std::memcpy(b, &v, sizeof(T));
-    if (std::endian::native == std::endian::big) std::reverse(b, b + sizeof(T));
-    out.append(reinterpret_cast<const char*>(b), sizeof(T));
-  }
-  return out;
+std::string le_bytes(std::initializer_list<T> values) {
+  return le_bytes(std::vector<T>(values));
 }
 
 Table parse_npy(const std::string& bytes, const std::string& name = "a.npy") {
