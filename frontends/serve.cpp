@@ -665,7 +665,7 @@ int serve_prepared(const ServeSetup& setup, Session& session, PreparedJob& prepa
   server->options = so;
   server->job = setup.job;
   server->hook = std::move(hook);
-  const auto t0 = Clock::now();
+  const auto t0 = setup.started;
   ProgressLine progress{!server->job.quiet && isatty(fileno(stderr)) != 0, err, {}};
   server->table = prepared.table;
   // The device and the table upload now, so that the first view does not wait for them.

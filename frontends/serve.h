@@ -1,5 +1,6 @@
 #pragma once
 // `amortile serve`: an interactive view of a table in a browser (frontends/serve.cpp).
+#include <chrono>
 #include <ostream>
 #include <string>
 #include <vector>
@@ -25,6 +26,7 @@ struct ServeSetup {
   ServeOptions options;
   RenderJob job;
   std::string device;
+  std::chrono::steady_clock::time_point started = std::chrono::steady_clock::now();   // before loading
 };
 ServeSetup parse_serve(const std::vector<std::string>& args);   // throws InputError
 
