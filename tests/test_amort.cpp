@@ -533,6 +533,34 @@ TEST(Amortizer, StaticViewConvergesExactlyToTheNativeRender) {
   EXPECT_GT(cases, 200u);
 }
 
+// A level larger than the image (a lattice of one sample, or none in a row or column of the image):
+// the cycle still converges to the native render, every pixel.
+TEST(Amortizer, LevelsLargerThanTheImageConvergeExactly) {
+  const Table& t = flights_rows(4000);
+  std::size_t cases = 0;
+  for (auto [W, H] : std::vector<std::pair<int, int>>{{10, 6}, {3, 2}, {1, 1}, {17, 1}})
+    for (auto [kind, size] : std::vector<std::pair<const char*, float>>{{"scatter", 1}, {"scatter", 3}, {"pcp", 0}}) {
+      PlotSpec spec = spec_of(kind, W, H, size);
+      spec.margin = 0;
+      std::unique_ptr<Fixture> f;
+      try {
+        f = std::make_unique<Fixture>(t, spec);
+      } catch (const InputError&) {
+        continue;   // a PCP needs a pixel per axis
+      }
+      const auto native = f->native();
+      for (int a : {2, 7, 16})
+        for (Mode m : {Mode::Isotropic, Mode::Vertical}) {
+          Amortizer am(rt(), f->pass, f->dt, f->scenes);
+          const int frames = m == Mode::Isotropic ? a * a : a;
+          for (int k = 0; k < frames; ++k) am.render({}, a, m);
+          ASSERT_EQ(count_diff(am.accumulation(), native), 0u) << kind << " " << W << "x" << H << " a=" << a << " " << mode_name(m);
+          ++cases;
+        }
+    }
+  EXPECT_GT(cases, 40u);
+}
+
 namespace {
 // Frames during which world column/row of screen pixel x at frame t has been on screen, pan d/frame.
 int frames_in_view(int x, int t, int d, int n) {
