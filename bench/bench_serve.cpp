@@ -3,7 +3,9 @@
 // ours in one run.
 //   bench_serve --data PATH --size WxH [--x distance --y delay] [--columns day,hour,delay,distance]
 // Commands:
-//   PLOT LEVEL [AGG.npy]   PLOT: scatter, splom or pcp. LEVEL 1: one native image; LEVEL a > 1: one
+//   PLOT LEVEL [AGG.npy]   PLOT: scatter, splom or pcp, optionally with a primitive size after a colon
+//                          (scatter:3: discs of diameter 3; pcp:1: anti-aliased lines of width 1;
+//                          default 1-pixel points and width-0 lines). LEVEL 1: one native image; LEVEL a > 1: one
 //                          full cycle (a^2 frames) of the plot's amortizer on a still camera (kept
 //                          between commands, as in an interactive session: the first command of a
 //                          plot and level also builds its point buckets and fills its history). Each
@@ -42,9 +44,16 @@ int main(int argc, char** argv) {
     ShadeOptions shading;
     shading.how = How::EqHist;
     shading.cmap = "fire";
-    auto spec_of = [&](const std::string& plot) {
+    auto spec_of = [&](const std::string& name) {
+      const std::size_t colon = name.find(':');
+      const std::string plot = name.substr(0, colon);
       PlotSpec s;
       s.kind = parse_plot(plot);
+      if (colon != std::string::npos) {
+        const float size = std::stof(name.substr(colon + 1));
+        if (s.kind == PlotKind::Pcp) s.line_width = size;
+        else s.point_size = size;
+      }
       s.columns = s.kind == PlotKind::Scatter ? std::vector<std::string>{x, y} : bench::split(columns);
       s.width = W;
       s.height = H;

@@ -1,7 +1,7 @@
 // Lines stage (parallel coordinates): row r is a polyline through the axes, one segment per axis
 // pair; a NaN (or out-of-range) vertex breaks it. Width 0: the aliased Bresenham pixel set, a vertex
 // shared by two segments of one polyline counted once (the later segment skips its first pixel).
-// Width > 0: anti-aliased coverage (at_line_weight). Only this frame's lattice samples are visited.
+// Width > 0: anti-aliased coverage (at_segment_weight). Only this frame's lattice samples are visited.
 // Host prepends shared_types.h and accumulate.h.
 
 // Bresenham from (a0, b0) along the major axis a to a0 + ia * A, the minor axis b stepping by ib.
@@ -173,13 +173,15 @@ static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, in
   }
 }
 
-// Anti-aliased segment: visit the lattice samples along the major axis, and on each only the span
-// of the minor axis that the segment (widened by its reach) can touch there.
-// Coordinates relative to the anchor (ax, ay) (at_coord); the loops run over image pixels.
+// Anti-aliased segment: visit the lattice samples along the major axis, and on each only the pixels
+// of the minor axis inside the band that the segment can reach there (at_segment_halfwidth): about
+// 2 reach sqrt(1 + slope^2) + 0.5 of them, against the lattice's stride. The weight of every pixel
+// outside the band is 0, so which pixels are visited changes no bit (the twin scans bounding boxes).
+// Coordinates relative to the anchor (ax, ay) (at_coord); the loops run over lattice indices.
 static inline void at_aa_segment(float ua, float va, float ub, float vb, float w, int has_prev,
                                  int has_next, float nx, float ny, const Lattice lat, int ax, int ay,
                                  __global uint* img) {
-  const float reach = 0.5f * ((w < 1.0f ? 1.0f : w) + 1.0f) + 1.0f;
+  const AtSegment seg = at_segment_make(ua, va, ub, vb, w, has_prev, has_next, nx, ny);
   const int transposed = fabs(vb - va) > fabs(ub - ua);
   // Major axis coordinates (a), minor (b).
   const float a0 = transposed ? va : ua, a1 = transposed ? vb : ub;
@@ -189,24 +191,55 @@ static inline void at_aa_segment(float ua, float va, float ub, float vb, float w
   const int sa = transposed ? lat.stride_y : lat.stride_x, pa = transposed ? lat.phase_y : lat.phase_x;
   const int sb = transposed ? lat.stride_x : lat.stride_y, pb = transposed ? lat.phase_x : lat.phase_y;
   const int oa = transposed ? ay : ax, ob = transposed ? ax : ay;
+  const int step_a = transposed ? lat.low_w : 1, step_b = transposed ? 1 : lat.low_w;
   const float da = a1 - a0;
-  int alo = max((int)floor(fmin(a0, a1) - reach) + oa, 0);
-  int ahi = min((int)floor(fmax(a0, a1) + reach) + oa, Wa - 1);
-  for (int a = at_first_on_lattice(alo, pa, sa); a <= ahi; a += sa) {
-    float c = (float)(a - oa) + 0.5f;
-    float t0 = 0.0f, t1 = 1.0f;
-    if (da != 0.0f) {
-      t0 = at_clamp01((c - reach - a0) / da);
-      t1 = at_clamp01((c + reach - a0) / da);
+  const float slope = da != 0.0f ? (b1 - b0) / da : 0.0f;
+  const float mag = fmax(fmax(fabs(a0), fabs(a1)), fmax(fabs(b0), fabs(b1)));
+  const float hwid = at_segment_halfwidth(seg.reach, slope, mag);
+  const float ahalf = seg.reach + 0.25f + mag * 4e-6f;
+  // The segment's start and its projection and normal coefficients in (major, minor) order.
+  const float A0 = transposed ? seg.va : seg.ua, B0 = transposed ? seg.ua : seg.va;
+  const float ta = transposed ? seg.ty : seg.tx, tb = transposed ? seg.tx : seg.ty;
+  const float na = transposed ? seg.ny : seg.nx, nb = transposed ? seg.nx : seg.ny;
+  const int alo = max((int)floor(fmin(a0, a1) - ahalf) + oa, 0);
+  const int ahi = min((int)floor(fmax(a0, a1) + ahalf) + oa, Wa - 1);
+  int a = at_first_on_lattice(alo, pa, sa);
+  if (a > ahi) return;
+  // The band [bm - hwid, bm + hwid] of pixel centres (b - ob + 0.5) in 32.32 fixed point, stepped
+  // from column to column: integer adds, no conversion per column (a float chain there costs more
+  // than the pixels). Its drift (2^-32 per step) is far inside the margin of hwid.
+  float ca = (float)(a - oa) + 0.5f;                          // the column's centre (exact: |a| < 2^23)
+  const float lo0 = clamp(b0 + (ca - a0) * slope - hwid - 0.5f, -16777216.0f, 16777216.0f);
+  long lo_fx = (long)(lo0 * 4294967296.0f);
+  const long width_fx = (long)(2.0f * hwid * 4294967296.0f);
+  const long step_fx = (long)(slope * (float)sa * 4294967296.0f);
+  const float dca = (float)sa;
+  for (int la = (a - pa) / sa; a <= ahi; a += sa, ++la, lo_fx += step_fx, ca += dca) {
+    const int blo = max((int)((lo_fx + 0xFFFFFFFFL) >> 32) + ob, 0);
+    const int bhi = min((int)((lo_fx + width_fx) >> 32) + ob, Hb - 1);
+    int b = sb == 1 ? blo : at_first_on_lattice(blo, pb, sb);
+    if (b > bhi) continue;
+    __global uint* q = img + la * step_a + (sb == 1 ? b : (b - pb) / sb) * step_b;
+    float cb = (float)(b - ob) + 0.5f;
+    const float dcb = (float)sb;
+    // Inside the segment's length along this column (t well inside (0, 1) at both ends of the span,
+    // so at every pixel of it): the weight is the distance to the line alone. at_segment_weight_at
+    // sums dx * tx + dy * ty and dx * nx + dy * ny; float sums commute, so the column's part can be
+    // formed once and the pixel's added (the same bits).
+    const float da_ = ca - A0;
+    const float ct = da_ * ta, cn = da_ * na;
+    const float t_lo = ct + (cb - B0) * tb;
+    const float t_hi = ct + ((float)(bhi - ob) + 0.5f - B0) * tb;
+    if (fmin(t_lo, t_hi) > 0.001f && fmax(t_lo, t_hi) < 0.999f) {
+      for (; b <= bhi; b += sb, q += step_b, cb += dcb) {
+        const float d = fabs(cn + (cb - B0) * nb);
+        AT_ADD(q, 0, at_fixed(fmin(fmax(seg.reach - d, 0.0f), 1.0f) * seg.intensity));
+      }
+      continue;
     }
-    float bb0 = b0 + t0 * (b1 - b0), bb1 = b0 + t1 * (b1 - b0);
-    int blo = max((int)floor(fmin(bb0, bb1) - reach) + ob, 0);
-    int bhi = min((int)floor(fmax(bb0, bb1) + reach) + ob, Hb - 1);
-    for (int b = at_first_on_lattice(blo, pb, sb); b <= bhi; b += sb) {
-      int x = transposed ? b : a, y = transposed ? a : b;
-      uint wt = at_line_weight(ua, va, ub, vb, w, has_prev, has_next, nx, ny, x - ax, y - ay);
-      if (wt) AT_ADD(img, ((y - lat.phase_y) / lat.stride_y) * lat.low_w + (x - lat.phase_x) / lat.stride_x, wt);
-    }
+    // Every visited pixel is added, zero weights too: a branch on the weight mispredicts.
+    for (; b <= bhi; b += sb, q += step_b, cb += dcb)
+      AT_ADD(q, 0, at_segment_weight_at(seg, transposed ? cb : ca, transposed ? ca : cb));
   }
 }
 

@@ -86,19 +86,31 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
         if (i >= 0) AT_ADD(img, i, AT_WEIGHT_ONE);
       }
     } else {
-      const float reach = p.size * 0.5f + 1.0f;
+      // Rows within reach of the centre, and on each only the columns inside the disc's chord there:
+      // every pixel outside has weight 0 (the twin scans whole boxes), so this changes no bit.
+      const float reach = p.size * 0.5f + 0.5f;
       for (uint r = first; r < last; ++r) {
         if (p.cat_column >= 0 && cat[r] != p.cat_code) continue;
         float xv = xs[r], yv = ys[r];
         if (at_cell(mx, edges, xv) < 0 || at_cell(my, edges, yv) < 0) continue;
         // u, v relative to the anchor; x, y image pixels.
         float u = at_coord(mx, xv, p.anchor_x), v = at_coord(my, yv, p.anchor_y);
-        int x0 = max((int)floor(u - reach) + p.anchor_x, 0), x1 = min((int)floor(u + reach) + p.anchor_x, lat.native_w - 1);
-        int y0 = max((int)floor(v - reach) + p.anchor_y, 0), y1 = min((int)floor(v + reach) + p.anchor_y, lat.native_h - 1);
-        for (int y = at_first_on_lattice(y0, lat.phase_y, lat.stride_y); y <= y1; y += lat.stride_y) {
-          for (int x = at_first_on_lattice(x0, lat.phase_x, lat.stride_x); x <= x1; x += lat.stride_x) {
+        const float rr = reach + 0.25f + fmax(fabs(u), fabs(v)) * 4e-6f;
+        int y0 = max((int)floor(v - rr) + p.anchor_y, 0), y1 = min((int)floor(v + rr) + p.anchor_y, lat.native_h - 1);
+        int y = at_first_on_lattice(y0, lat.phase_y, lat.stride_y);
+        for (int ly = (y - lat.phase_y) / lat.stride_y; y <= y1; y += lat.stride_y, ++ly) {
+          const float cy = (float)(y - p.anchor_y) + 0.5f - v;
+          const float h2 = rr * rr - cy * cy;
+          if (h2 <= 0.0f) continue;
+          const float hx = sqrt(h2);
+          const int x0 = max((int)ceil(u - hx - 0.5f) + p.anchor_x, 0);
+          const int x1 = min((int)floor(u + hx - 0.5f) + p.anchor_x, lat.native_w - 1);
+          int x = at_first_on_lattice(x0, lat.phase_x, lat.stride_x);
+          if (x > x1) continue;
+          __global uint* q = img + ly * lat.low_w + (x - lat.phase_x) / lat.stride_x;
+          for (; x <= x1; x += lat.stride_x, ++q) {
             uint w = at_disc_weight(u, v, p.size, x - p.anchor_x, y - p.anchor_y);
-            if (w) AT_ADD(img, ((y - lat.phase_y) / lat.stride_y) * lat.low_w + (x - lat.phase_x) / lat.stride_x, w);
+            if (w) AT_ADD(q, 0, w);
           }
         }
       }

@@ -15,6 +15,9 @@ typedef ulong at_acc;
 #define AT_GLOBAL __global
 #define AT_INLINE static inline
 #define AT_SQRT sqrt
+#define AT_FABS fabs
+#define AT_FMIN fmin
+#define AT_FMAX fmax
 #define AT_FLOOR floor
 #else
 #include <cmath>
@@ -26,6 +29,9 @@ typedef std::uint64_t at_acc;
 #define AT_GLOBAL
 #define AT_INLINE inline
 #define AT_SQRT std::sqrt
+#define AT_FABS std::fabs
+#define AT_FMIN std::fmin
+#define AT_FMAX std::fmax
 #define AT_FLOOR std::floor
 #endif
 
@@ -168,10 +174,16 @@ AT_INLINE at_int at_cell_pixel(AxisMap m, at_int cell) { return at_cell_base(m) 
 // Continuous image coordinate of value v (pixel p spans [p, p + 1), its centre is p + 0.5), relative
 // to the whole pixel `anchor` (Scene::anchor_*). A pan by whole pixels moves pix0 and the anchor
 // alike, so pix0 - anchor, and with it every float of a footprint evaluated in these coordinates
-// (at_disc_weight, at_line_weight at x - anchor_x, y - anchor_y), stays the same.
+// (at_disc_weight, at_segment_weight at x - anchor_x, y - anchor_y), stays the same.
 AT_INLINE at_float at_coord(AxisMap m, at_float v, at_int anchor) {
   at_float t = (v - m.lo) * m.scale;
   return m.flip ? (at_float)(m.pix0 + m.ncells - anchor) - t : (at_float)(m.pix0 - anchor) + t;
+}
+
+// floor(v) as an integer for |v| < 2^31, without a call (a span's bounds, per column).
+AT_INLINE at_int at_ifloor(at_float v) {
+  const at_int i = (at_int)v;
+  return i - (v < (at_float)i ? 1 : 0);
 }
 
 AT_INLINE at_float at_clamp01(at_float x) { return x < 0.0f ? 0.0f : (x > 1.0f ? 1.0f : x); }
@@ -197,31 +209,70 @@ AT_INLINE at_uint at_disc_weight(at_float u, at_float v, at_float size, at_int x
 // next one, towards (nx, ny) (has_next), leaves out what lies past its end unless it is also behind
 // the next segment's start -- the outer wedge of the join, which it fills with its round end.
 // A straight polyline therefore equals one long segment.
-AT_INLINE at_float at_project(at_float ax, at_float ay, at_float bx, at_float by, at_float px, at_float py) {
-  at_float ex = bx - ax;
-  at_float ey = by - ay;
-  at_float l2 = ex * ex + ey * ey;
-  return l2 > 0.0f ? ((px - ax) * ex + (py - ay) * ey) / l2 : 0.0f;
+typedef struct {
+  at_float ua, va, ub, vb;   // the ends
+  at_float tx, ty;           // e / |e|^2 (e = b - a): t = (p - a) . (tx, ty), the projection's parameter
+  at_float nx, ny;           // the unit normal: |(p - a) . (nx, ny)| is the distance to the segment's line
+  at_float jx, jy;           // towards the next vertex from b (the join test); unused without has_next
+  at_float reach;            // 0.5 (we + 1): coverage 1 - linearstep(reach - 1, reach, d)
+  at_float intensity;        // w below 1, else 1
+  at_int has_prev, has_next;
+} AtSegment;
+
+// The per-segment constants of at_segment_weight: one square root and three divisions per segment,
+// none per pixel. A segment of length 0 has t = 0 everywhere: a round dot of the line's reach.
+AT_INLINE AtSegment at_segment_make(at_float ua, at_float va, at_float ub, at_float vb, at_float w,
+                                    at_int has_prev, at_int has_next, at_float nx, at_float ny) {
+  AtSegment s;
+  s.ua = ua; s.va = va; s.ub = ub; s.vb = vb;
+  const at_float ex = ub - ua, ey = vb - va;
+  const at_float l2 = ex * ex + ey * ey;
+  s.tx = 0.0f; s.ty = 0.0f; s.nx = 0.0f; s.ny = 0.0f;
+  if (l2 > 0.0f) {
+    const at_float len = AT_SQRT(l2);
+    s.tx = ex / l2; s.ty = ey / l2;
+    s.nx = -ey / len; s.ny = ex / len;
+  }
+  s.jx = nx - ub; s.jy = ny - vb;
+  s.reach = 0.5f * ((w < 1.0f ? 1.0f : w) + 1.0f);
+  s.intensity = w < 1.0f ? w : 1.0f;
+  s.has_prev = has_prev; s.has_next = has_next;
+  return s;
 }
 
-AT_INLINE at_uint at_line_weight(at_float ua, at_float va, at_float ub, at_float vb, at_float w,
-                                 at_int has_prev, at_int has_next, at_float nx, at_float ny,
-                                 at_int x, at_int y) {
-  at_float px = (at_float)x + 0.5f;
-  at_float py = (at_float)y + 0.5f;
-  at_float t = at_project(ua, va, ub, vb, px, py);
-  if (has_prev && t < 0.0f) return 0u;
-  if (has_next && t >= 1.0f && at_project(ub, vb, nx, ny, px, py) >= 0.0f) return 0u;
-  t = at_clamp01(t);
-  at_float cx = ua + t * (ub - ua);
-  at_float cy = va + t * (vb - va);
-  at_float dx = px - cx;
-  at_float dy = py - cy;
-  at_float d = AT_SQRT(dx * dx + dy * dy);
-  at_float we = w < 1.0f ? 1.0f : w;
-  at_float intensity = w < 1.0f ? w : 1.0f;
-  at_float cov = at_clamp01(0.5f * (we + 1.0f) - d);
-  return at_fixed(cov * intensity);
+// Anti-aliased segment at the centre of pixel (x, y) (coordinates relative to the anchor, as for
+// discs). The distance d is |(p - a) . n| where the projection falls inside the segment (affine in
+// the pixel: products and sums, no root) and the distance to the nearer end outside (round caps).
+// Inside a polyline a shared vertex is drawn once: a segment that continues one (has_prev) leaves
+// out the half-plane behind its start (t < 0), and a segment that is continued by the next one
+// (has_next) leaves out what lies past its end (t >= 1) unless it is also behind the next segment's
+// start -- the outer wedge of the join, which it fills with its round end. A straight polyline
+// therefore equals one long segment.
+AT_INLINE at_uint at_segment_weight_at(AtSegment s, at_float px, at_float py) {
+  const at_float dx = px - s.ua, dy = py - s.va;
+  const at_float t = dx * s.tx + dy * s.ty;
+  if (s.has_prev && t < 0.0f) return 0u;
+  const at_float bx = px - s.ub, by = py - s.vb;
+  if (s.has_next && t >= 1.0f && bx * s.jx + by * s.jy >= 0.0f) return 0u;
+  at_float d;
+  if (t <= 0.0f) d = AT_SQRT(dx * dx + dy * dy);
+  else if (t >= 1.0f) d = AT_SQRT(bx * bx + by * by);
+  else d = AT_FABS(dx * s.nx + dy * s.ny);   // -0 and +0 give the same reach - d
+  return at_fixed(AT_FMIN(AT_FMAX(s.reach - d, 0.0f), 1.0f) * s.intensity);
+}
+
+// At the centre of pixel (x, y): px = x + 0.5 is exact for |x| < 2^23, so a loop may step px by whole
+// pixels instead (at_segment_weight_at) and get these bits.
+AT_INLINE at_uint at_segment_weight(AtSegment s, at_int x, at_int y) {
+  return at_segment_weight_at(s, (at_float)x + 0.5f, (at_float)y + 0.5f);
+}
+
+// The minor-axis half-width, in pixels, of the band of pixel centres that a segment whose slope
+// along its major axis is `slope` (|slope| <= 1) can reach: reach * sqrt(1 + slope^2) is the band
+// |(p - a) . n| < reach exactly (it holds the caps too); the margin covers the rounding of the band's
+// centre and of the distance, about |coordinate| * 2^-22 each.
+AT_INLINE at_float at_segment_halfwidth(at_float reach, at_float slope, at_float magnitude) {
+  return reach * AT_SQRT(1.0f + slope * slope) + 0.25f + magnitude * 4e-6f;
 }
 
 // The nearest sample of this frame's lattice along one axis (the separable search of eq. 6): the

@@ -94,10 +94,10 @@ std::vector<std::uint64_t> raster_cpu(const Table& table, const Scene& scene, co
         int ylo = (int)std::floor(std::min(va, vb) - reach) + ay, yhi = (int)std::ceil(std::max(va, vb) + reach) + ay;
         xlo = std::max(xlo, 0); ylo = std::max(ylo, 0);
         xhi = std::min(xhi, lat.native_w - 1); yhi = std::min(yhi, lat.native_h - 1);
+        const AtSegment seg = at_segment_make(ua, va, ub, vb, scene.size, skip, has_next, nx, ny);
         for (int y = ylo; y <= yhi; ++y)
           for (int x = xlo; x <= xhi; ++x)
-            if (at_lattice_index(lat, x, y) >= 0)
-              sink.add(x, y, at_line_weight(ua, va, ub, vb, scene.size, skip, has_next, nx, ny, x - ax, y - ay));
+            if (at_lattice_index(lat, x, y) >= 0) sink.add(x, y, at_segment_weight(seg, x - ax, y - ay));
       }
     }
   }

@@ -6,9 +6,11 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <random>
 
 #include "host/error.h"
 #include "host/cl_runtime.h"
+#include "amort/sampling.h"
 #include "host/table.h"
 #include "raster/layout.h"
 #include "raster/raster_cpu.h"
@@ -468,6 +470,90 @@ TEST(LinesRaster, AntialiasedJoinCountsSharedVertexOnce) {
   Table t2 = rows_table({{2.0f}, {2.0f}});
   Scene s2 = hand_pcp(41, 9, {0, 40}, 0.0, 9.0, 2.0f);
   EXPECT_EQ(count_diff(device_render(t3, s3), device_render(t2, s2)), 0u);
+}
+
+// The kernels visit, per major column, only the minor-axis band that a segment can reach (and per
+// row only a disc's chord); the twins scan whole bounding boxes. Segments at every angle (flat,
+// vertical, 45 degrees, length 0, joins), widths 0.25..7.5, discs 1.5..16, strided lattices at every
+// phase and anchors off the origin: the same bits, so no pixel of weight > 0 lies outside a band.
+TEST(LinesRaster, AntialiasedBandsHoldEveryCoveredPixelAtEveryAngleWidthLatticeAndAnchor) {
+  std::mt19937 rng(20261221);
+  for (int trial = 0; trial < 40; ++trial) {
+    const int W = 40 + rng() % 60, H = 30 + rng() % 50;
+    const float widths[] = {0.25f, 0.5f, 1.0f, 1.5f, 2.0f, 3.0f, 7.5f};
+    // Axis positions: gaps 0 (vertical segments), 1 and a random share of the width.
+    std::vector<int> xs{(int)(rng() % 8)};
+    for (int k = 0; k < 3; ++k) {
+      const int g = trial % 5 == 0 && k == 1 ? 0 : (k == 2 ? 1 : 1 + (int)(rng() % (W / 2)));
+      xs.push_back(std::min(xs.back() + g, W - 1));
+    }
+    Scene s = hand_pcp(W, H, xs, 0.0, 1.0, widths[trial % 7]);
+    for (PcpAxis& a : s.axes) a.x_u = (float)a.x_pix + 0.5f - 0.37f * (float)(rng() % 3);
+    s.anchor_x = (int)(rng() % 9) - 4;
+    s.anchor_y = (int)(rng() % 9) - 4;
+    for (PcpAxis& a : s.axes) a.x_u -= (float)s.anchor_x;
+    std::vector<std::vector<float>> cols(4);
+    std::uniform_real_distribution<float> v(0.0f, 1.0f);
+    for (int r = 0; r < 60; ++r) {
+      const int kind = r % 6;   // random, flat, 45 degrees where the gap allows, repeated, tiny steps, NaN breaks
+      float y = v(rng);
+      for (int k = 0; k < 4; ++k) {
+        float val = v(rng);
+        if (kind == 1) val = y;
+        if (kind == 2 && k > 0) val = std::clamp(cols[k - 1].back() + (float)(xs[k] - xs[k - 1]) / (float)H, 0.0f, 1.0f);
+        if (kind == 3 && k > 0) val = cols[k - 1].back();
+        if (kind == 4) val = std::clamp(y + 0.01f * (float)k, 0.0f, 1.0f);
+        if (kind == 5 && k == 2 && r % 12 == 5) val = std::nanf("");
+        cols[k].push_back(val);
+      }
+    }
+    Table t = rows_table(cols);
+    const int ax = 1 + rng() % 5, ay = 1 + rng() % 5;
+    const Lattice lat = frame_lattice(W, H, {ax, ay}, rng() % ax, rng() % ay);
+    const auto dev = RasterPass(rt()).render(on_device(t), s, lat);
+    const auto cpu = raster_cpu(t, s, lat);
+    std::uint64_t sum = 0;
+    for (auto x : cpu) sum += x;
+    EXPECT_GT(sum, 0u) << trial;
+    EXPECT_EQ(count_diff(dev, cpu), 0u) << "trial " << trial << " width " << s.size << " lattice " << ax << "x" << ay;
+  }
+}
+
+TEST(PointsRaster, DiscChordsHoldEveryCoveredPixelAtEverySizeLatticeAndAnchor) {
+  std::mt19937 rng(20261222);
+  const float sizes[] = {1.5f, 2.0f, 3.0f, 4.0f, 5.5f, 9.0f, 16.0f};
+  for (int trial = 0; trial < 28; ++trial) {
+    const int W = 30 + rng() % 50, H = 20 + rng() % 40;
+    std::uniform_real_distribution<float> v(0.0f, 10.0f);
+    std::vector<std::vector<float>> cols(2);
+    for (int r = 0; r < 80; ++r) {
+      // Random, on pixel centres and on pixel corners (the chord's ends fall on centres there).
+      float x = v(rng), y = v(rng);
+      if (r % 3 == 1) { x = (std::floor(x * W / 10) + 0.5f) * 10 / W; y = (std::floor(y * H / 10) + 0.5f) * 10 / H; }
+      if (r % 3 == 2) { x = std::floor(x * W / 10) * 10 / W; y = std::floor(y * H / 10) * 10 / H; }
+      cols[0].push_back(x);
+      cols[1].push_back(y);
+    }
+    Table t = rows_table(cols);
+    PlotSpec spec;
+    spec.columns = {"c0", "c1"};
+    spec.x_range = {{0.0, 10.0}};
+    spec.y_range = {{0.0, 10.0}};
+    spec.width = W;
+    spec.height = H;
+    spec.point_size = sizes[trial % 7];
+    Scene s = build_scene(t, spec);
+    s.anchor_x = (int)(rng() % 9) - 4;
+    s.anchor_y = (int)(rng() % 9) - 4;
+    const int ax = 1 + rng() % 5, ay = 1 + rng() % 5;
+    const Lattice lat = frame_lattice(W, H, {ax, ay}, rng() % ax, rng() % ay);
+    const auto dev = RasterPass(rt()).render(on_device(t), s, lat);
+    const auto cpu = raster_cpu(t, s, lat);
+    std::uint64_t sum = 0;
+    for (auto x : cpu) sum += x;
+    EXPECT_GT(sum, 0u) << trial;
+    EXPECT_EQ(count_diff(dev, cpu), 0u) << "trial " << trial << " size " << s.size << " lattice " << ax << "x" << ay;
+  }
 }
 
 TEST(TwinEquality, SplomAndPcpOfIrisAndFlights) {
