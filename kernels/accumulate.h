@@ -31,5 +31,11 @@
 // First coordinate >= lo (lo >= 0) on the lattice phase + k * stride.
 static inline int at_first_on_lattice(int lo, int phase, int stride) {
   if (lo <= phase) return phase;
+  if (stride == 1) return lo;   // a native axis: no division (one costs tens of cycles here)
   return phase + ((lo - phase + stride - 1) / stride) * stride;
+}
+
+// The lattice index of a lattice pixel x (x = phase + stride * index).
+static inline int at_lattice_of(int x, int phase, int stride) {
+  return stride == 1 ? x : (x - phase) / stride;
 }

@@ -96,21 +96,25 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
         // u, v relative to the anchor; x, y image pixels.
         float u = at_coord(mx, xv, p.anchor_x), v = at_coord(my, yv, p.anchor_y);
         const float rr = reach + 0.25f + fmax(fabs(u), fabs(v)) * 4e-6f;
-        int y0 = max((int)floor(v - rr) + p.anchor_y, 0), y1 = min((int)floor(v + rr) + p.anchor_y, lat.native_h - 1);
+        const int y0 = max(at_ifloor(v - rr) + p.anchor_y, 0);
+        const int y1 = min(at_ifloor(v + rr) + p.anchor_y, lat.native_h - 1);
         int y = at_first_on_lattice(y0, lat.phase_y, lat.stride_y);
-        for (int ly = (y - lat.phase_y) / lat.stride_y; y <= y1; y += lat.stride_y, ++ly) {
+        for (int ly = at_lattice_of(y, lat.phase_y, lat.stride_y); y <= y1; y += lat.stride_y, ++ly) {
           const float cy = (float)(y - p.anchor_y) + 0.5f - v;
           const float h2 = rr * rr - cy * cy;
           if (h2 <= 0.0f) continue;
           const float hx = sqrt(h2);
-          const int x0 = max((int)ceil(u - hx - 0.5f) + p.anchor_x, 0);
-          const int x1 = min((int)floor(u + hx - 0.5f) + p.anchor_x, lat.native_w - 1);
+          const int x0 = max(-at_ifloor(hx + 0.5f - u) + p.anchor_x, 0);      // ceil(u - hx - 0.5)
+          const int x1 = min(at_ifloor(u + hx - 0.5f) + p.anchor_x, lat.native_w - 1);
           int x = at_first_on_lattice(x0, lat.phase_x, lat.stride_x);
           if (x > x1) continue;
-          __global uint* q = img + ly * lat.low_w + (x - lat.phase_x) / lat.stride_x;
-          for (; x <= x1; x += lat.stride_x, ++q) {
-            uint w = at_disc_weight(u, v, p.size, x - p.anchor_x, y - p.anchor_y);
-            if (w) AT_ADD(q, 0, w);
+          __global uint* q = img + ly * lat.low_w + at_lattice_of(x, lat.phase_x, lat.stride_x);
+          // at_disc_weight with the row's dy * dy formed once and the pixel centre stepped (exact).
+          const float dy2 = cy * cy, rim = p.size * 0.5f + 0.5f, dpx = (float)lat.stride_x;
+          float px = (float)(x - p.anchor_x) + 0.5f;
+          for (; x <= x1; x += lat.stride_x, ++q, px += dpx) {
+            const float dx = px - u;
+            AT_ADD(q, 0, at_fixed(at_clamp01(rim - sqrt(dx * dx + dy2))));
           }
         }
       }
