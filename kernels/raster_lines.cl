@@ -215,6 +215,38 @@ static inline void at_aa_segment(float ua, float va, float ub, float vb, float w
   const long step_fx = (long)(slope * (float)sa * 4294967296.0f);
   const float dca = (float)sa;
   for (int la = (a - pa) / sa; a <= ahi; a += sa, ++la, lo_fx += step_fx, ca += dca) {
+#if !AT_OWNER_ATOMIC
+    // A shallow segment: 8 lattice columns at a time, row by row over their joint band: contiguous
+    // 8-wide loads and stores and vector arithmetic, elementwise the scalar path's operations (the
+    // same bits; pixels of the block outside the band get weight 0). Only where the block lies
+    // inside the segment's length (t well inside (0, 1) at its four corners) and inside the image.
+    while (!transposed && a + 7 * sa <= ahi) {
+      const long lo_end = lo_fx + 7 * step_fx;
+      const int blo = max((int)((min(lo_fx, lo_end) + 0xFFFFFFFFL) >> 32) + ob, 0);
+      const int bhi = min((int)((max(lo_fx, lo_end) + width_fx) >> 32) + ob, Hb - 1);
+      int b = sb == 1 ? blo : at_first_on_lattice(blo, pb, sb);
+      const float8 ca8 = ca + dca * (float8)(0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f);
+      const float8 da8 = ca8 - A0;
+      const float8 ct8 = da8 * ta, cn8 = da8 * na;
+      if (b <= bhi) {
+        const float tlo = ((float)(b - ob) + 0.5f - B0) * tb, thi = ((float)(bhi - ob) + 0.5f - B0) * tb;
+        const float8 t0 = ct8 + tlo, t1 = ct8 + thi;
+        const float8 tmin = fmin(t0, t1), tmax = fmax(t0, t1);
+        if (!(fmin(fmin(tmin.s0, tmin.s7), fmin(tmin.s3, tmin.s4)) > 0.001f &&
+              fmax(fmax(tmax.s0, tmax.s7), fmax(tmax.s3, tmax.s4)) < 0.999f))
+          break;
+        __global uint* q = img + (sb == 1 ? b : (b - pb) / sb) * step_b + la;
+        float cb = (float)(b - ob) + 0.5f;
+        for (; b <= bhi; b += sb, q += step_b, cb += (float)sb) {
+          const float8 d8 = fabs(cn8 + (cb - B0) * nb);
+          const float8 cov = fmin(fmax(seg.reach - d8, 0.0f), 1.0f) * seg.intensity;
+          vstore8(vload8(0, q) + convert_uint8(cov * (float)AT_WEIGHT_ONE + 0.5f), 0, q);
+        }
+      }
+      a += 8 * sa; la += 8; lo_fx += 8 * step_fx; ca += 8.0f * dca;
+    }
+    if (a > ahi) break;
+#endif
     const int blo = max((int)((lo_fx + 0xFFFFFFFFL) >> 32) + ob, 0);
     const int bhi = min((int)((lo_fx + width_fx) >> 32) + ob, Hb - 1);
     int b = sb == 1 ? blo : at_first_on_lattice(blo, pb, sb);
