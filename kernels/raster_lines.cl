@@ -263,6 +263,16 @@ static inline void at_aa_segment(float ua, float va, float ub, float vb, float w
     const float t_lo = ct + (cb - B0) * tb;
     const float t_hi = ct + ((float)(bhi - ob) + 0.5f - B0) * tb;
     if (fmin(t_lo, t_hi) > 0.001f && fmax(t_lo, t_hi) < 0.999f) {
+#if !AT_OWNER_ATOMIC
+      // A steep segment's row: its pixels are contiguous (step_b = 1); up to 4 of them (widths up
+      // to about 1.3) as one 4-wide load, add and store from b (those past bhi get weight 0).
+      if (transposed && sb == 1 && bhi - b < 4 && b + 3 < Hb) {
+        const float4 d4 = fabs(cn + ((cb + (float4)(0.0f, 1.0f, 2.0f, 3.0f)) - B0) * nb);
+        const float4 cov = fmin(fmax(seg.reach - d4, 0.0f), 1.0f) * seg.intensity;
+        vstore4(vload4(0, q) + convert_uint4(cov * (float)AT_WEIGHT_ONE + 0.5f), 0, q);
+        continue;
+      }
+#endif
       for (; b <= bhi; b += sb, q += step_b, cb += dcb) {
         const float d = fabs(cn + (cb - B0) * nb);
         AT_ADD(q, 0, at_fixed(fmin(fmax(seg.reach - d, 0.0f), 1.0f) * seg.intensity));
