@@ -178,7 +178,7 @@ static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, in
 // 2 reach sqrt(1 + slope^2) + 0.5 of them, against the lattice's stride. The weight of every pixel
 // outside the band is 0, so which pixels are visited changes no bit (the twin scans bounding boxes).
 // Coordinates relative to the anchor (ax, ay) (at_coord); the loops run over lattice indices.
-static inline void at_aa_segment(float ua, float va, float ub, float vb, float w, int has_prev,
+__attribute__((noinline)) static void at_aa_segment(float ua, float va, float ub, float vb, float w, int has_prev,
                                  int has_next, float nx, float ny, const Lattice lat, int ax, int ay,
                                  __global uint* img) {
   const AtSegment seg = at_segment_make(ua, va, ub, vb, w, has_prev, has_next, nx, ny);
