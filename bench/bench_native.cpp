@@ -9,6 +9,10 @@
 // --memory on: resident memory (VmRSS) once the table is loaded and packed (pack_columns), and what
 // a device table adds to it, shared (the host's columns in place, where the device shares host
 // memory) and copied, interleaved, with a frame rendered from each; bytes per row; the peak.
+// --split on: each scene also from a table of no rows (the same scene: its per-image cost, i.e. the
+// images' clear and sum and the read-back) and through render_device alone (no read-back), so that
+// per-image and per-row costs are reported apart ("split" in the JSON). Plots: pcp, splom, scatter
+// (distance x delay).
 // Writes JSON (and CSV next to it) with the device named; prints medians and ratios.
 #include <algorithm>
 #include <chrono>
@@ -35,10 +39,10 @@ using bench::split;
 int main(int argc, char** argv) {
   std::string data = AMORTILE_SOURCE_DIR "/data/flights-3m.csv.gz", out = "bench_native.json";
   std::string sizes = "1920x1080,3840x2160", owners = "private,atomic", plots = "pcp,splom";
-  std::string reps_s = "3", variant_defines, memory = "off";
+  std::string reps_s = "3", variant_defines, memory = "off", split_s = "off";
   if (!bench::parse_options(argc, argv, {{"--data", &data}, {"--sizes", &sizes}, {"--reps", &reps_s}, {"--owners", &owners},
                                          {"--plots", &plots}, {"--variant-defines", &variant_defines}, {"--out", &out},
-                                         {"--memory", &memory}}))
+                                         {"--memory", &memory}, {"--split", &split_s}}))
     return 1;
   const int reps = std::stoi(reps_s);
   auto t0 = Clock::now();
@@ -116,7 +120,8 @@ int main(int argc, char** argv) {
   for (auto& sz : split(sizes)) {
     auto [W, H] = bench::size_of(sz);
     for (auto& plot : plots == "none" ? std::vector<std::string>{} : split(plots)) {
-      const PlotSpec spec = bench::flights_spec(parse_plot(plot), W, H);
+      PlotSpec spec = bench::flights_spec(parse_plot(plot), W, H);
+      if (spec.kind == PlotKind::Scatter) spec.columns = {"distance", "delay"};
       Scene scene = build_scene(table, spec);
       std::map<std::string, std::vector<double>> times;
       std::map<std::string, double> fragments;
@@ -133,6 +138,40 @@ int main(int argc, char** argv) {
           bytes[o] = pass->image_bytes();
           std::cerr << plot << " " << sz << " " << o << " rep " << r << ": " << ms << " ms\n";
         }
+      if (split_s == "on") {
+        // The same scene over no rows: what an image costs whatever its data; and without the
+        // read-back. Interleaved with each other, with the private pass.
+        Table none = table;
+        none.rows = 0;
+        for (auto& c : none.columns) c.values.clear();
+        const DeviceTable empty = upload_table(rt, none);
+        RasterPass& pass = *passes.begin()->second;
+        std::vector<double> t_empty, t_device, t_full;
+        for (int r = 0; r < reps; ++r) {
+          auto a = Clock::now();
+          pass.render(empty, scene, native_lattice(W, H));
+          t_empty.push_back(std::chrono::duration<double, std::milli>(Clock::now() - a).count());
+          a = Clock::now();
+          pass.render_device(dt, scene, native_lattice(W, H));
+          rt.queue().finish();
+          t_device.push_back(std::chrono::duration<double, std::milli>(Clock::now() - a).count());
+          a = Clock::now();
+          pass.render(dt, scene, native_lattice(W, H));
+          t_full.push_back(std::chrono::duration<double, std::milli>(Clock::now() - a).count());
+        }
+        const double e = bench::median(t_empty), d = bench::median(t_device), f = bench::median(t_full);
+        const double per_row_ns = table.rows ? (f - e) * 1e6 / (double)table.rows : 0.0;
+        const int cores = (int)rt.compute_units();
+        nlohmann::json j = {{"device", rt.device_label()}, {"plot", plot}, {"width", W}, {"height", H},
+                            {"owner", passes.begin()->first}, {"rows", table.rows}, {"split", true},
+                            {"image_ms", e}, {"readback_ms", f - d}, {"full_ms", f},
+                            {"per_row_ns", per_row_ns}, {"per_row_core_ns", per_row_ns * cores},
+                            {"empty_ms", t_empty}, {"device_ms", t_device}, {"full_times_ms", t_full}};
+        results.push_back(j);
+        std::printf("%-7s %-10s split: image %.1f ms (of it read-back %.1f ms), full %.1f ms, per row %.2f ns "
+                    "(%.2f ns of core time, %d cores)\n",
+                    plot.c_str(), sz.c_str(), e, f - d, f, per_row_ns, per_row_ns * cores, cores);
+      }
       double best_private = 0;
       for (auto& [o, ts] : times) {
         std::sort(ts.begin(), ts.end());
@@ -157,9 +196,11 @@ int main(int argc, char** argv) {
   std::ofstream(out) << doc.dump(2) << "\n";
   std::ofstream csv(out.substr(0, out.rfind('.')) + ".csv");
   csv << "device,plot,width,height,owner,median_ms,gfragments_per_s,device_bytes_table,device_bytes_images\n";
-  for (auto& j : results)
+  for (auto& j : results) {
+    if (j.contains("split")) continue;   // in the JSON only
     csv << '"' << j["device"].get<std::string>() << "\"," << j["plot"].get<std::string>() << "," << j["width"] << ","
         << j["height"] << "," << j["owner"].get<std::string>() << "," << j["median_ms"] << "," << j["gfragments_per_s"]
         << "," << j["device_bytes_table"] << "," << j["device_bytes_images"] << "\n";
+  }
   return 0;
 }

@@ -36,11 +36,14 @@ import datashader as ds
 import datashader.transfer_functions as tf
 import colorcet
 
-import matplotlib
+try:   # matplotlib is optional (--no-mpl)
+    import matplotlib
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.collections import LineCollection  # noqa: E402
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: E402
+    from matplotlib.collections import LineCollection  # noqa: E402
+except ImportError:
+    matplotlib = None
 
 COLUMNS = ["day", "hour", "delay", "distance"]
 
@@ -170,6 +173,8 @@ def main():
     ap.add_argument("--mpl-scenes", default=None, help="scenes drawn by matplotlib (default all)")
     ap.add_argument("--out", default="bench/results/peers")
     args = ap.parse_args()
+    if matplotlib is None and not args.no_mpl:
+        raise SystemExit("peers.py: matplotlib is not installed in this Python; install it or pass --no-mpl")
     os.makedirs(args.out, exist_ok=True)
     W, H = map(int, args.size.split("x"))
 
@@ -232,12 +237,12 @@ def main():
 
     result = {"device": serve.device, "host": platform.processor() or platform.machine(), "rows": len(df),
               "size": args.size, "rounds": args.rounds, "level": args.level,
-              "versions": {"datashader": ds.__version__, "dask": dask.__version__, "matplotlib": matplotlib.__version__,
+              "versions": {"datashader": ds.__version__, "dask": dask.__version__, "matplotlib": matplotlib.__version__ if matplotlib else None,
                            "numpy": np.__version__, "pandas": pd.__version__}, "scenes": {}}
     for s in scenes:
         med = {k: statistics.median(v) for k, v in times[s].items() if v}
         ours = np.load(os.path.join(args.out, f"amortile-{s}.npy")).astype(np.float64)
-        theirs = aggs[s].astype(np.float64)
+        theirs = np.nan_to_num(aggs[s].astype(np.float64))   # line_width > 0 aggregates hold NaN where empty
         diff = np.abs(ours - theirs)
         parity = {"pixels_differing": int((diff > 0).sum()), "pixels": int(diff.size),
                   "sum_ours": float(ours.sum()), "sum_datashader": float(theirs.sum()),
