@@ -472,6 +472,19 @@ TEST(LinesRaster, AntialiasedJoinCountsSharedVertexOnce) {
   EXPECT_EQ(count_diff(device_render(t3, s3), device_render(t2, s2)), 0u);
 }
 
+// On a random strided lattice (strides 1..5, any phase): the kernels' image equals the twin's, and
+// the scene draws something there.
+static void expect_twin_on_random_lattice(const Table& t, const Scene& s, std::mt19937& rng, const std::string& what) {
+  const int ax = 1 + rng() % 5, ay = 1 + rng() % 5;
+  const Lattice lat = frame_lattice(s.width, s.height, {ax, ay}, rng() % ax, rng() % ay);
+  const auto dev = RasterPass(rt()).render(on_device(t), s, lat);
+  const auto cpu = raster_cpu(t, s, lat);
+  std::uint64_t sum = 0;
+  for (auto x : cpu) sum += x;
+  EXPECT_GT(sum, 0u) << what;
+  EXPECT_EQ(count_diff(dev, cpu), 0u) << what << " lattice " << ax << "x" << ay;
+}
+
 // The kernels visit, per major column, only the minor-axis band that a segment can reach (and per
 // row only a disc's chord); the twins scan whole bounding boxes. Segments at every angle (flat,
 // vertical, 45 degrees, length 0, joins), widths 0.25..7.5, discs 1.5..16, strided lattices at every
@@ -508,14 +521,7 @@ TEST(LinesRaster, AntialiasedBandsHoldEveryCoveredPixelAtEveryAngleWidthLatticeA
       }
     }
     Table t = rows_table(cols);
-    const int ax = 1 + rng() % 5, ay = 1 + rng() % 5;
-    const Lattice lat = frame_lattice(W, H, {ax, ay}, rng() % ax, rng() % ay);
-    const auto dev = RasterPass(rt()).render(on_device(t), s, lat);
-    const auto cpu = raster_cpu(t, s, lat);
-    std::uint64_t sum = 0;
-    for (auto x : cpu) sum += x;
-    EXPECT_GT(sum, 0u) << trial;
-    EXPECT_EQ(count_diff(dev, cpu), 0u) << "trial " << trial << " width " << s.size << " lattice " << ax << "x" << ay;
+    expect_twin_on_random_lattice(t, s, rng, "trial " + std::to_string(trial) + " width " + std::to_string(s.size));
   }
 }
 
@@ -545,14 +551,7 @@ TEST(PointsRaster, DiscChordsHoldEveryCoveredPixelAtEverySizeLatticeAndAnchor) {
     Scene s = build_scene(t, spec);
     s.anchor_x = (int)(rng() % 9) - 4;
     s.anchor_y = (int)(rng() % 9) - 4;
-    const int ax = 1 + rng() % 5, ay = 1 + rng() % 5;
-    const Lattice lat = frame_lattice(W, H, {ax, ay}, rng() % ax, rng() % ay);
-    const auto dev = RasterPass(rt()).render(on_device(t), s, lat);
-    const auto cpu = raster_cpu(t, s, lat);
-    std::uint64_t sum = 0;
-    for (auto x : cpu) sum += x;
-    EXPECT_GT(sum, 0u) << trial;
-    EXPECT_EQ(count_diff(dev, cpu), 0u) << "trial " << trial << " size " << s.size << " lattice " << ax << "x" << ay;
+    expect_twin_on_random_lattice(t, s, rng, "trial " + std::to_string(trial) + " size " + std::to_string(s.size));
   }
 }
 
