@@ -683,30 +683,37 @@ TEST(PointCells, FarEstimatesBlocksCategoriesAndWorkersGiveTheTwinsBits) {
 }
 
 TEST(Determinism, WorkersWorkGroupsAndOwnersGiveTheSameBits) {
+  // Aliased and anti-aliased PCP lines and SPLOM discs: the private images' vector paths (8-column
+  // blocks, 4-wide rows) and the atomic owner's scalar loops give the same bits.
   const Table& t = flights_with_nan();
-  PlotSpec spec;
-  spec.kind = PlotKind::Pcp;
-  spec.columns = {"day", "hour", "delay", "distance"};
-  spec.width = 320;
-  spec.height = 200;
-  Scene s = build_scene(t, spec);
-  RasterConfig a;
-  a.owner = Owner::Private;
-  a.workers = 2;
-  a.local_size = 1;
-  auto ref = device_render(t, s, a);
-  for (auto [workers, local] : std::vector<std::pair<int, int>>{{1, 1}, {4, 2}, {8, 4}, {3, 1}}) {
-    RasterConfig c;
-    c.owner = Owner::Private;
-    c.workers = workers;
-    c.local_size = local;
-    c.chunk_rows = 7777;
-    EXPECT_EQ(count_diff(device_render(t, s, c), ref), 0u) << workers << "x" << local;
-  }
-  if (rt().has_int64_atomics()) {
-    RasterConfig c;
-    c.owner = Owner::Atomic;
-    EXPECT_EQ(count_diff(device_render(t, s, c), ref), 0u) << "atomic";
+  for (auto [kind, size] : std::vector<std::pair<PlotKind, float>>{
+           {PlotKind::Pcp, 0.0f}, {PlotKind::Pcp, 1.0f}, {PlotKind::Pcp, 2.5f}, {PlotKind::Splom, 3.0f}}) {
+    const Table& tt = size > 0.0f && kind == PlotKind::Pcp ? flights_head() : t;
+    PlotSpec spec;
+    spec.kind = kind;
+    spec.columns = {"day", "hour", "delay", "distance"};
+    spec.width = 320;
+    spec.height = 200;
+    if (kind == PlotKind::Pcp) spec.line_width = size; else spec.point_size = size;
+    Scene s = build_scene(tt, spec);
+    RasterConfig a;
+    a.owner = Owner::Private;
+    a.workers = 2;
+    a.local_size = 1;
+    auto ref = device_render(tt, s, a);
+    for (auto [workers, local] : std::vector<std::pair<int, int>>{{1, 1}, {4, 2}, {8, 4}, {3, 1}}) {
+      RasterConfig c;
+      c.owner = Owner::Private;
+      c.workers = workers;
+      c.local_size = local;
+      c.chunk_rows = 7777;
+      EXPECT_EQ(count_diff(device_render(tt, s, c), ref), 0u) << workers << "x" << local << " size " << size;
+    }
+    if (rt().has_int64_atomics()) {
+      RasterConfig c;
+      c.owner = Owner::Atomic;
+      EXPECT_EQ(count_diff(device_render(tt, s, c), ref), 0u) << "atomic, size " << size;
+    }
   }
 }
 
