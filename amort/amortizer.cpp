@@ -87,9 +87,9 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   // Level 1 reads every point anyway: buckets pay only from a = 2 on.
   bool bucketed = false;
   if (bucket_points_ && shape.ax * shape.ay > 1 && scene_.primitive == Scene::Primitive::Points && scene_.size == 1.0f) {
-    bucketed = buckets_.serves(camera, shape);
+    bucketed = buckets_.serves(camera, shape, scene_.view_table);
     if (!bucketed && settled) {
-      bucketed = buckets_.build(*table_, scene_, camera, shape);
+      bucketed = buckets_.build(raster_.table_for(*table_, scene_), scene_, camera, shape);
       ++sorts_;
     }
   }
@@ -98,7 +98,7 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   if (bucket_points_ && scene_.primitive == Scene::Primitive::Lines && scene_.size == 0.0f) {
     segs = segments_.serves(camera);
     if (!segs && settled) {
-      segs = segments_.build(*table_, scene_, camera);
+      segs = segments_.build(raster_.table_for(*table_, scene_), scene_, camera);
       ++sorts_;
     }
   }

@@ -1,6 +1,7 @@
 #include "amort/point_buckets.h"
 
 #include <cmath>
+#include <stdexcept>
 
 namespace amortile {
 
@@ -31,14 +32,17 @@ PointBuckets::PointBuckets(Runtime& rt)
       cells_(rt.kernel("raster_points.cl", "point_cells")),
       cells_near_(rt.kernel("raster_points.cl", "point_cells_near")) {}
 
-bool PointBuckets::serves(const Camera& c, LevelShape shape) const {
-  return valid_ && shape.ax == shape_.ax && shape.ay == shape_.ay && c.zoom == camera_.zoom &&
+bool PointBuckets::serves(const Camera& c, LevelShape shape, const std::shared_ptr<const Table>& view) const {
+  return valid_ && view == view_ && shape.ax == shape_.ax && shape.ay == shape_.ay && c.zoom == camera_.zoom &&
          whole(c.off_x - camera_.off_x) && whole(c.off_y - camera_.off_y) &&
          std::abs(c.off_x - camera_.off_x) < kBias / 2 && std::abs(c.off_y - camera_.off_y) < kBias / 2;
 }
 
 bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Camera& camera, LevelShape shape) {
   valid_ = false;
+  view_ = scene.view_table;
+  if (scene.view_table && table.columns != scene.view_table->columns.size())
+    throw std::logic_error("PointBuckets::build: the scene reads a view table; pass RasterPass::table_for");
   if (scene.primitive != Scene::Primitive::Points || scene.size != 1.0f || table.rows == 0) return false;
   const int classes = shape.ax * shape.ay;
   try {

@@ -15,8 +15,8 @@ class PointBuckets {
   explicit PointBuckets(Runtime& rt);
 
   // True when the buckets built for `built_camera` serve `camera` (same zoom and level shape, offsets
-  // apart by whole pixels).
-  bool serves(const Camera& camera, LevelShape shape) const;
+  // apart by whole pixels) and a scene of that camera reading `view` (Scene::view_table).
+  bool serves(const Camera& camera, LevelShape shape, const std::shared_ptr<const Table>& view = nullptr) const;
   // Sorts the scene's points by class. Returns false (and builds nothing) when the scene is not
   // 1-pixel points or a point lies beyond the 16-bit entry range.
   bool build(const DeviceTable& table, const Scene& scene, const Camera& camera, LevelShape shape);
@@ -35,6 +35,7 @@ class PointBuckets {
   std::vector<std::uint32_t> offsets_;   // class c holds entries [offsets_[c], offsets_[c + 1])
   Camera camera_;
   LevelShape shape_{0, 0};
+  std::shared_ptr<const Table> view_;   // the built scene's view table (kept: its address identifies it)
   bool valid_ = false;
 };
 

@@ -10,14 +10,17 @@
 namespace amortile {
 
 RowCounts count_rows(const Table& table, PlotKind kind, const std::vector<int>& columns,
-                     const std::vector<std::pair<double, double>>& ranges, int cat_column, std::size_t ncat) {
+                     const std::vector<std::pair<double, double>>& ranges, int cat_column, std::size_t ncat,
+                     const Scene* rest) {
   RowCounts n;
   n.read = table.rows;
   n.skipped = table.skipped_rows;
   n.per_category.assign(cat_column >= 0 ? ncat : 0, 0);
   const std::size_t d = columns.size();
   // Each column's window of float offsets, as the kernels test it (at_cell: v >= lo && v <= hi, false
-  // for NaN): the floats whose origin + v lies in the range, from make_axis itself.
+  // for NaN): the floats whose origin + v lies in the range, from make_axis itself; or, for a column
+  // that an axis of `rest` reads from a view column, that column and that axis's window (every axis
+  // of one column keeps the same rows: view_column keeps a value inside exactly when its double is).
   std::vector<const float*> values(d);
   std::vector<float> lo(d), hi(d);
   for (std::size_t k = 0; k < d; ++k) {
@@ -27,6 +30,25 @@ RowCounts count_rows(const Table& table, PlotKind kind, const std::vector<int>& 
     values[k] = c.data();
     lo[k] = m.lo;
     hi[k] = m.hi;
+  }
+  if (rest && rest->view_table && rest->primitive == Scene::Primitive::Points) {
+    // The map of column k: scatter maps k; SPLOM panel (i, j) holds maps 2p (column i) and 2p + 1 (j).
+    std::vector<int> map_of(d, -1);
+    if (kind == PlotKind::Scatter) map_of = {0, 1};
+    else
+      for (std::size_t i = 0, p = 0; i < d; ++i)
+        for (std::size_t j = i + 1; j < d; ++j, ++p) {
+          if (map_of[i] < 0) map_of[i] = (int)(2 * p);
+          if (map_of[j] < 0) map_of[j] = (int)(2 * p + 1);
+        }
+    for (std::size_t k = 0; k < d; ++k) {
+      if (map_of[k] < 0 || (std::size_t)map_of[k] >= rest->maps.size()) continue;
+      const AxisMap& m = rest->maps[(std::size_t)map_of[k]];
+      if ((std::size_t)m.column < table.columns.size()) continue;
+      values[k] = rest->view_table->columns[(std::size_t)m.column].data();
+      lo[k] = m.lo;
+      hi[k] = m.hi;
+    }
   }
   const float* cat = cat_column >= 0 ? table.columns[(std::size_t)cat_column].data() : nullptr;
   auto in = [&](std::size_t k, std::size_t r) { return values[k][r] >= lo[k] && values[k][r] <= hi[k]; };
@@ -103,7 +125,12 @@ RenderSummary summarize_render(const RenderJob& job, const PreparedJob& prepared
     }
     s.axes.push_back(a);
   }
-  s.rows = rows ? *rows : count_rows(table, spec.kind, cols, scenes.ranges(), prepared.cat_column, prepared.ncat);
+  if (!rows) {
+    const Scene rest = scenes.build({});   // its view columns, if any, come from the builder's cache
+    s.rows = count_rows(table, spec.kind, cols, scenes.ranges(), prepared.cat_column, prepared.ncat, &rest);
+  } else {
+    s.rows = *rows;
+  }
   if (prepared.cat_column >= 0) {
     s.color_by = job.color_by;
     const Column& c = table.columns[(std::size_t)prepared.cat_column];

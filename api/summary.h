@@ -37,10 +37,11 @@ struct RowCounts {
 
 // Counts the rows of `table` for a plot of `kind` over `columns` (table column indices) with
 // `ranges` (one per column, [lo, hi] inclusive). cat_column: the --color-by column (-1: none), ncat
-// its categories.
+// its categories. rest: the scene at rest of those columns, when it reads view columns
+// (Scene::view_table): a column an axis reads from one is tested as that axis tests it.
 RowCounts count_rows(const Table& table, PlotKind kind, const std::vector<int>& columns,
                      const std::vector<std::pair<double, double>>& ranges, int cat_column = -1,
-                     std::size_t ncat = 0);
+                     std::size_t ncat = 0, const Scene* rest = nullptr);
 
 // How the image was rendered: natively, or as an amortized sequence.
 struct DrawnLevel {

@@ -104,7 +104,8 @@ namespace {
 // Fills the column from n values get(r) (double, NaN = missing) in two passes: the range, then the
 // float32 offsets from the origin it chooses.
 template <class Get>
-void store_values(Column& out, std::size_t n, Get get, double given_origin = std::numeric_limits<double>::quiet_NaN()) {
+void store_values(Column& out, std::size_t n, Get get, double given_origin = std::numeric_limits<double>::quiet_NaN(),
+                  bool keep_doubles = true) {
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
   bool float_exact = true;   // every value a float32 as it is: origin 0 changes nothing
   for (std::size_t r = 0; r < n; ++r) {
@@ -128,11 +129,18 @@ void store_values(Column& out, std::size_t n, Get get, double given_origin = std
     exact &= (double)f == d || d != d;
   }
   out.exact = exact;
+  out.doubles = {};
+  if (!exact && keep_doubles) {   // the offsets do not hold every value: keep them as read (Column::doubles)
+    std::vector<double> keep(n);
+    for (std::size_t r = 0; r < n; ++r) keep[r] = get(r);
+    out.doubles = DoubleValues::owning(std::move(keep));
+  }
 }
 }  // namespace
 
-void set_values(Column& column, const double* values, std::size_t n, std::ptrdiff_t stride, double origin) {
-  store_values(column, n, [&](std::size_t r) { return values[(std::ptrdiff_t)r * stride]; }, origin);
+void set_values(Column& column, const double* values, std::size_t n, std::ptrdiff_t stride, double origin,
+                bool keep_doubles) {
+  store_values(column, n, [&](std::size_t r) { return values[(std::ptrdiff_t)r * stride]; }, origin, keep_doubles);
 }
 
 void set_values(Column& column, const std::vector<double>& values) {
@@ -1519,7 +1527,19 @@ void npy_convert_blocks(const FileBytes& bytes, const NpyLayout& l, Table& t, fl
     base[c * rows + r] = f;
     exact[c] &= (char)((double)f == d || d != d);
   });
-  for (std::size_t c = 0; c < cols; ++c) t.columns[c].exact = exact[c];
+  // The inexact columns' values as read (Column::doubles): a third pass, over those columns only.
+  std::vector<std::vector<double>> keep(cols);
+  bool any = false;
+  for (std::size_t c = 0; c < cols; ++c) {
+    t.columns[c].exact = exact[c];
+    if (!exact[c]) keep[c].resize(rows), any = true;
+  }
+  if (any)
+    each_block([&](std::size_t c, std::size_t r, double v) {
+      if (!exact[c]) keep[c][r] = v;
+    });
+  for (std::size_t c = 0; c < cols; ++c)
+    if (!exact[c]) t.columns[c].doubles = DoubleValues::owning(std::move(keep[c]));
 }
 
 Table load_npy(const std::string& path) {

@@ -25,6 +25,20 @@ struct ColumnSeen {
   double hi = -std::numeric_limits<double>::infinity();
 };
 
+// Doubles n values `stride` elements apart, kept alive by `keep` (a vector of them, or a caller's array).
+struct DoubleValues {
+  const double* data = nullptr;
+  std::size_t n = 0;
+  std::ptrdiff_t stride = 1;
+  std::shared_ptr<const void> keep{};
+  explicit operator bool() const { return data != nullptr; }
+  double operator[](std::size_t r) const { return data[(std::ptrdiff_t)r * stride]; }
+  static DoubleValues owning(std::vector<double> v) {
+    auto p = std::make_shared<const std::vector<double>>(std::move(v));
+    return {p->data(), p->size(), 1, p};
+  }
+};
+
 struct Column {
   std::string name;
   std::vector<float> values;              // one per row, an offset from `origin`; NaN = missing
@@ -44,10 +58,17 @@ struct Column {
   std::size_t external_rows = 0;
   std::shared_ptr<const void> keep{};
   ColumnSeen seen{};   // set by the file readers
+  // The values as read, in double, kept where the offsets are inexact (`exact` false; empty
+  // otherwise, and where a reader could not keep them): a view whose cells are finer than the
+  // offsets resolve re-derives offsets from an origin near it from these (raster/layout.h
+  // view_column), so that it stays exact at any zoom. 8 bytes a row on top of the offsets.
+  DoubleValues doubles{};
   const float* data() const { return external ? external : values.data(); }
   std::size_t size() const { return external ? external_rows : values.size(); }
   bool categorical() const { return !categories.empty(); }
   double value(std::size_t r) const { return origin + (double)data()[r]; }
+  // Row r's value as read: doubles when kept, else value(r).
+  double read_value(std::size_t r) const { return doubles ? doubles[r] : value(r); }
 };
 
 enum class BadRows { Error, Skip };
@@ -89,8 +110,10 @@ void set_values(Column& column, const std::vector<double>& values);
 // The same from n doubles `stride` elements apart (no copy of them is made). `origin`, when given
 // (not NaN), is used instead of the one the values would choose: shards of one column (MPI ranks,
 // Dask partitions) take the whole column's, so that every value gets the offset it gets in one table.
+// keep_doubles false: no copy in Column::doubles (a caller that keeps the values sets it to them).
 void set_values(Column& column, const double* values, std::size_t n, std::ptrdiff_t stride = 1,
-                double origin = std::numeric_limits<double>::quiet_NaN());
+                double origin = std::numeric_limits<double>::quiet_NaN(),
+                bool keep_doubles = true);
 
 // An ISO 8601 date or date-time in seconds since the Unix epoch (proleptic Gregorian calendar):
 // YYYY-MM-DD, optionally followed by 'T' or a space and hh:mm or hh:mm:ss, optionally with a

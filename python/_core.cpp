@@ -91,7 +91,9 @@ std::shared_ptr<Table> make_table(const nb::dict& columns, const std::map<std::s
     } else if (nb::try_cast(value, f64, false)) {
       n = f64.shape(0);
       const auto o = origins.find(c.name);
-      set_values(c, f64.data(), n, f64.stride(0), o == origins.end() ? std::numeric_limits<double>::quiet_NaN() : o->second);
+      set_values(c, f64.data(), n, f64.stride(0), o == origins.end() ? std::numeric_limits<double>::quiet_NaN() : o->second,
+                 false);
+      if (!c.exact) c.doubles = {f64.data(), n, f64.stride(0), keep_alive(value)};   // the array's own, no copy
       if (doubles) (*doubles)[t->columns.size()] = {f64.data(), n, f64.stride(0)};
     } else {
       throw InputError("column '" + c.name + "' must be a 1-D float32 (contiguous) or float64 array");

@@ -168,6 +168,51 @@ void snap_to_axis(Column& column, const double* x, std::size_t n, std::ptrdiff_t
   column.exact = exact;
 }
 
+double view_origin(double lo, double hi) {
+  int e = 0;
+  std::frexp(std::max(hi - lo, std::numeric_limits<double>::min()), &e);   // hi - lo <= 2^e
+  const double q = std::ldexp(1.0, e);
+  return std::round((lo + 0.5 * (hi - lo)) / q) * q;
+}
+
+Column view_column(const Column& column, double origin, double lo, double hi, int ncells) {
+  Column out;
+  out.name = column.name;
+  out.origin = origin;
+  out.time = column.time;
+  out.values.resize(column.size());
+  const double S = ncells / (hi - lo), T = -lo * S;   // Datashader's arithmetic (CellRule)
+  const float inf = std::numeric_limits<float>::infinity();
+  auto cell = [&](double x) {
+    const double xs = x * S + T;
+    return !(xs < (double)ncells) ? (long long)ncells - 1 : xs < 0 ? 0LL : (long long)xs;
+  };
+  constexpr int kSteps = 4, kBoundSteps = 64;
+  bool exact = true;
+  for (std::size_t r = 0; r < column.size(); ++r) {
+    const double v = column.read_value(r);
+    const double d = v - origin;
+    float f = (float)d;
+    if (v == v && v >= lo && v <= hi) {
+      const long long c = cell(v);
+      for (int i = 0; i < kBoundSteps; ++i) {   // into [lo, hi], then (a few steps at most) into cell c
+        const double x = origin + (double)f;
+        const long long cx = i < kSteps ? cell(x) : c;
+        const int dir = x < lo ? 1 : x > hi ? -1 : cx < c ? 1 : cx > c ? -1 : 0;
+        if (dir == 0) break;
+        f = std::nextafter(f, dir > 0 ? inf : -inf);
+      }
+    } else if (v == v) {   // outside [lo, hi]: outside the kept floats too
+      for (int i = 0; i < kBoundSteps && v < lo && origin + (double)f >= lo; ++i) f = std::nextafter(f, -inf);
+      for (int i = 0; i < kBoundSteps && v > hi && origin + (double)f <= hi; ++i) f = std::nextafter(f, inf);
+    }
+    out.values[r] = f;
+    exact &= (double)f == d || d != d;
+  }
+  out.exact = exact;
+  return out;
+}
+
 bool one_step_exact(const AxisMap& m, const std::vector<float>& edges) {
   const float* ed = edges.data() + m.edge_offset;
   auto flush = [](float x) { return std::fabs(x) < std::numeric_limits<float>::min() ? 0.0f : x; };
@@ -260,6 +305,12 @@ SceneBuilder::SceneBuilder(const Table& table, PlotSpec spec) : table_(table), s
   build({});   // reports an image too small for the layout now, not at the first frame
 }
 
+// A view column is used where a cell holds fewer float offsets than this. A whole column's range on
+// 1920 pixels holds about 8700 a cell: there rounding puts a value next to an edge (about 1 in
+// 2 x 8700) in the neighbouring cell, as it did before view columns, at no cost per frame; from a
+// zoom of about 8 on, every value is in its double's cell.
+constexpr double kViewCell = 1024;
+
 // The cells [pix0, pix0 + n) at rest, through the camera along one axis: whole pixels again.
 static std::pair<int, int> through(double zoom, double off, int pix0, int n) {
   double a = std::round(zoom * pix0 + off), b = std::round(zoom * (pix0 + n) + off);
@@ -283,14 +334,45 @@ Scene SceneBuilder::build(const Camera& cam) const {
                       " leaves no room for " + what + " with --margin " + std::to_string(margin) +
                       "; use a larger --size or a smaller --margin");
   };
-  auto xaxis = [&](std::size_t k, int pix0, int n) {
-    auto [p, m] = through(cam.zoom, cam.off_x, pix0, n);
-    return make_axis(ranges_[k].first, ranges_[k].second, p, m, false, cols_[k], s.edges, origins_[k]);
+  // Points on a column whose offsets are inexact, in a view whose cells hold fewer than kViewCell of
+  // its float offsets, read a view column (view_column) from an origin near the cells in view: each
+  // value in the cell its double belongs to, however deep the zoom (the offsets from the column's
+  // origin step by 2^-24 of its spread: a zoom of 10^6 would put many values in a neighbour's cell,
+  // or leave cells that no offset reaches). Built when the axis's range, cell count or view origin
+  // changes, not at every pan.
+  std::vector<ViewKey> want;
+  auto axis = [&](std::size_t k, int pix0, int n, bool flip) {
+    const bool along_x = !flip;
+    auto [p, m] = through(cam.zoom, along_x ? cam.off_x : cam.off_y, pix0, n);
+    const Column& col = table_.columns[(std::size_t)cols_[k]];
+    const auto [lo, hi] = ranges_[k];
+    double origin = origins_[k];
+    int column = cols_[k];
+    if (s.primitive == Scene::Primitive::Points && !col.exact) {
+      const long long screen = along_x ? spec.width : spec.height;
+      // The cells in view: pixel p + c (x), p + m - 1 - c (y, flipped) within [0, screen).
+      long long c0 = flip ? (long long)p + m - screen : -(long long)p;
+      long long c1 = c0 + screen;
+      c0 = std::max(0LL, c0);
+      c1 = std::min((long long)m, c1);
+      if (c0 < c1) {
+        const double S = m / (hi - lo), vlo = lo + c0 / S, vhi = lo + c1 / S;
+        const double mag = std::max(std::fabs(vlo - origin), std::fabs(vhi - origin));
+        const double step = mag > 0 ? std::ldexp(1.0, std::ilogb(mag) - 23) : 0.0;   // the offsets' float step there
+        if ((hi - lo) / m < kViewCell * step) {
+          const ViewKey key{cols_[k], view_origin(vlo, vhi), lo, hi, m};
+          std::size_t j = 0;
+          while (j < want.size() && !(want[j] == key)) ++j;
+          if (j == want.size()) want.push_back(key);
+          column = (int)(table_.columns.size() + j);
+          origin = key.origin;
+        }
+      }
+    }
+    return make_axis(lo, hi, p, m, flip, column, s.edges, origin);
   };
-  auto yaxis = [&](std::size_t k, int pix0, int n) {
-    auto [p, m] = through(cam.zoom, cam.off_y, pix0, n);
-    return make_axis(ranges_[k].first, ranges_[k].second, p, m, true, cols_[k], s.edges, origins_[k]);
-  };
+  auto xaxis = [&](std::size_t k, int pix0, int n) { return axis(k, pix0, n, false); };
+  auto yaxis = [&](std::size_t k, int pix0, int n) { return axis(k, pix0, n, true); };
   if (spec.kind == PlotKind::Scatter || spec.kind == PlotKind::Splom) {
     s.primitive = Scene::Primitive::Points;
     s.size = spec.point_size;
@@ -330,6 +412,28 @@ Scene SceneBuilder::build(const Camera& cam) const {
       a.x_u = (float)(a.x_pix - s.anchor_x) + 0.5f;
       s.axes.push_back(a);
     }
+  }
+  if (!want.empty()) {
+    if (!(want == view_keys_) || !view_table_) {
+      auto t = std::make_shared<Table>();
+      t->rows = table_.rows;
+      t->source = table_.source;
+      for (const Column& c : table_.columns) {   // the builder's columns as they are, not copied
+        Column v;
+        v.name = c.name;
+        v.origin = c.origin;
+        v.exact = c.exact;
+        v.time = c.time;
+        v.external = c.data();
+        v.external_rows = c.size();
+        t->columns.push_back(std::move(v));
+      }
+      for (const ViewKey& key : want)
+        t->columns.push_back(view_column(table_.columns[(std::size_t)key.column], key.origin, key.lo, key.hi, key.ncells));
+      view_keys_ = want;
+      view_table_ = std::move(t);
+    }
+    s.view_table = view_table_;
   }
   return s;
 }

@@ -1,6 +1,7 @@
 #pragma once
 // Layouts: how the rows of a table become primitives on screen. A Scene holds only small arrays
 // (axis maps, exact cell edges, panels, PCP axes); the kernels read the table columns directly.
+#include <memory>
 #include <optional>
 #include <string>
 #include <utility>
@@ -49,6 +50,12 @@ struct Scene {
   // footprints are evaluated in coordinates relative to it, so that such a pan changes no float in
   // them (kernels/shared_types.h at_coord).
   int anchor_x = 0, anchor_y = 0;
+  // When set, the table the maps' columns index: the builder's columns (the same data), then view
+  // columns (view_column) for point axes on columns whose float32 offsets are inexact (Unix times in
+  // milliseconds, float64 data) in views whose cells are finer than those offsets resolve well, so
+  // that every value is in its double's cell at any zoom.
+  // Whoever draws the scene reads this table instead of the builder's (RasterPass::table_for, raster_cpu).
+  std::shared_ptr<const Table> view_table;
 };
 
 // The camera: screen = zoom * base + offset, per axis, base being the pixel coordinates of the layout
@@ -88,6 +95,15 @@ class SceneBuilder {
   std::vector<std::pair<double, double>> ranges_;
   std::vector<double> origins_;   // each column's origin (Column::origin): the maps are in offsets
   std::vector<std::string> warnings_;
+  // The last view table built, and what it was built for (one view column per axis needing one).
+  struct ViewKey {
+    int column;
+    double origin, lo, hi;
+    int ncells;
+    bool operator==(const ViewKey&) const = default;
+  };
+  mutable std::vector<ViewKey> view_keys_;
+  mutable std::shared_ptr<const Table> view_table_;
 };
 
 // Builds the scene at rest; throws InputError for unknown columns, bad ranges or an image too small.
@@ -117,6 +133,17 @@ bool one_step_exact(const AxisMap& m, const std::vector<float>& edges);
 // a cell holds no float at all (cells finer than the offsets' resolution) the nearest is kept.
 void snap_to_axis(Column& column, const double* x, std::size_t n, std::ptrdiff_t stride, double lo, double hi,
                   int ncells);
+
+// A view column: the values of `column` as read (Column::read_value) as float32 offsets from
+// `origin`, each in the cell Datashader's rule on [lo, hi] with `ncells` cells gives the value as
+// read, and outside [lo, hi] exactly when that value is: the nearest offset, moved by a float step
+// or a few where its rounding crossed a cell's edge (where a cell holds no float at all, the nearest
+// is kept). With `origin` near the visible cells the offsets there resolve them however deep the
+// zoom (the origin of the whole column does not: 2^-24 of its spread).
+Column view_column(const Column& column, double origin, double lo, double hi, int ncells);
+// The origin of the view columns of values [lo, hi] in view: their midpoint rounded to a multiple of
+// the smallest power of two at least hi - lo (so that small pans keep it).
+double view_origin(double lo, double hi);
 
 // NaN-ignoring min/max of a column, widened by +-1 when it is a single value (or all NaN: 0..1).
 std::pair<double, double> data_range(const Column& column);

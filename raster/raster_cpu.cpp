@@ -28,8 +28,9 @@ const float* column_of(const Table& t, int c) { return t.columns[c].data(); }
 
 }  // namespace
 
-std::vector<std::uint64_t> raster_cpu(const Table& table, const Scene& scene, const Lattice& lat,
+std::vector<std::uint64_t> raster_cpu(const Table& base, const Scene& scene, const Lattice& lat,
                                       int cat_column, float cat_code) {
+  const Table& table = scene.view_table ? *scene.view_table : base;
   std::vector<std::uint64_t> u((std::size_t)lat.low_w * lat.low_h, 0);
   Sink sink{lat, u};
   const float* cat = cat_column >= 0 ? column_of(table, cat_column) : nullptr;

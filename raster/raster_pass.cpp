@@ -46,6 +46,7 @@ DeviceTable upload_table(Runtime& rt, const Table& table, const TableLimits& lim
   t.rows = table.rows;
   t.columns = table.columns.size();
   t.host = &table;
+  t.limits = limits;
   const std::size_t row_bytes = std::max<std::size_t>(1, t.columns) * sizeof(float);
   const std::size_t max_buffer = limits.max_buffer ? std::min(limits.max_buffer, rt.max_alloc()) : rt.max_alloc();
   if (max_buffer < row_bytes)
@@ -367,8 +368,20 @@ const cl::Buffer& RasterPass::render_entries(const cl::Buffer& entries, std::siz
   return u_;
 }
 
-const cl::Buffer& RasterPass::render_device(const DeviceTable& table, const Scene& scene, const Lattice& lat,
+const DeviceTable& RasterPass::table_for(const DeviceTable& table, const Scene& scene) {
+  if (!scene.view_table) return table;
+  if (view_host_ != scene.view_table) {
+    view_device_ = DeviceTable{};   // the last one's buffers go first
+    view_host_.reset();
+    view_device_ = upload_table(rt_, *scene.view_table, table.limits);
+    view_host_ = scene.view_table;
+  }
+  return view_device_;
+}
+
+const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene& scene, const Lattice& lat,
                                             int cat_column, float cat_code, const Progress& progress) {
+  const DeviceTable& table = table_for(base, scene);
   const std::size_t n = (std::size_t)lat.low_w * lat.low_h;
   const std::size_t images = image_count();
   if (n == 0) throw InputError("internal: an empty lattice");

@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <cstddef>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -38,6 +39,7 @@ struct DeviceTable {
   bool streamed = false;             // one staging buffer, refilled by each render
   bool shared = false;               // the one chunk is the host's packed columns (TableLimits::share_host)
   const Table* host = nullptr;       // streamed tables read their chunks from here (must outlive this)
+  TableLimits limits{};              // what it was uploaded under
   std::vector<TableChunk> chunks;    // resident: every chunk; streamed: the staging buffer
   std::size_t chunk_count() const { return rows == 0 ? 1 : (rows + chunk_rows - 1) / chunk_rows; }
   // Chunk i on the device. Streamed, its rows are written into the staging buffer first, on rt's
@@ -102,6 +104,9 @@ class RasterPass {
   // the rows whose value there equals cat_code.
   const cl::Buffer& render_device(const DeviceTable& table, const Scene& scene, const Lattice& lat,
                                   int cat_column = -1, float cat_code = 0.0f, const Progress& progress = {});
+  // The table a scene reads on the device: `table`, or the upload of the scene's view table
+  // (Scene::view_table, under table's limits; kept until another view table replaces it).
+  const DeviceTable& table_for(const DeviceTable& table, const Scene& scene);
   // The same, read back to the host.
   std::vector<std::uint64_t> render(const DeviceTable& table, const Scene& scene, const Lattice& lat,
                                     int cat_column = -1, float cat_code = 0.0f, const Progress& progress = {});
@@ -144,6 +149,8 @@ class RasterPass {
   bool hit_lists_ = false;
   int walk_span_ = 0;
   std::string walk_key_;
+  std::shared_ptr<const Table> view_host_;   // the view table uploaded as view_device_
+  DeviceTable view_device_;
 };
 
 // Accumulation -> float units of full coverage (1.0 = one 1-pixel point).

@@ -822,6 +822,56 @@ TEST(Amortizer, ZoomStaysFiniteAndConvergesAfterTheCameraStops) {
   EXPECT_EQ(count_diff(am.accumulation(), f.native(cam)), 0u);
 }
 
+// Float64 data whose float32 offsets are inexact (fractional Unix times), amortized deep into it:
+// one second of a day on 320 pixels (the range), zoomed 144 times by the camera about noon (in all
+// a zoom of 1.2e7 into the day), then panned by whole pixels. After a cycle at rest every pixel is
+// the native render's, and the native render is Datashader's rule on the doubles, point buckets and
+// view columns (raster/layout.h view_column) rebuilt as the view moves.
+TEST(Amortizer, FractionalTimesZoomedDeepConvergeToDatashadersCells) {
+  std::vector<std::vector<double>> v;
+  const Table t = test::fractional_times_table(30000, &v);
+  const int W = 320, H = 48;
+  const double lo = 1700043200.0 - 0.5, hi = 1700043200.0 + 0.5;
+  PlotSpec spec;
+  spec.columns = {"t", "t2"};
+  spec.x_range = spec.y_range = {{lo, hi}};
+  spec.width = W;
+  spec.height = H;
+  Fixture f(t, spec);
+  Amortizer am(rt(), f.pass, f.dt, f.scenes);
+  auto reference = [&](const Camera& c) {
+    const long long ax = std::llround(c.off_x), nx = std::llround(c.zoom * W + c.off_x) - ax;
+    const long long ay = std::llround(c.off_y), ny = std::llround(c.zoom * H + c.off_y) - ay;
+    return test::ds_scatter(v[0], v[2], lo, hi, nx, ax, lo, hi, ny, ay, W, H);
+  };
+  Camera cam;
+  const int a = 4;
+  auto check = [&](const char* what) {
+    for (int k = 0; k < a * a; ++k) am.render(cam, a, Mode::Isotropic);
+    const auto native = f.native(cam);
+    EXPECT_EQ(count_diff(am.accumulation(), native), 0u) << what;
+    const auto ref = reference(cam);
+    EXPECT_EQ(count_diff(native, ref), 0u) << what;
+    std::uint64_t points = 0;
+    for (auto c : ref) points += c / AT_WEIGHT_ONE;
+    EXPECT_GT(points, 100u) << what;
+    EXPECT_TRUE(am.scene().view_table) << what;
+  };
+  check("at rest");
+  for (int k = 0; k < 2; ++k) {
+    cam.zoom_about(12.0, 160.0, 24.0);
+    am.render(cam, a, Mode::Isotropic);
+  }
+  check("zoomed 144 times");
+  const long sorts = am.sorts();
+  for (int k = 0; k < 40; ++k) {
+    cam.pan(3, -2);
+    am.render(cam, a, Mode::Isotropic);
+  }
+  check("panned");
+  EXPECT_GT(am.sorts(), sorts - 1);
+}
+
 TEST(Amortizer, ZoomingFramesReadTheRowsAndTheSortWaitsForTheZoomToSettle) {
   // While the zoom changes every frame a sort would serve one frame: the frames read the table's
   // rows, the same bits as an amortizer that sorts at every zoom, and the sort comes once the zoom

@@ -8,6 +8,7 @@
 #include <limits>
 #include <random>
 
+#include "api/summary.h"
 #include "host/error.h"
 #include "host/cl_runtime.h"
 #include "amort/sampling.h"
@@ -288,6 +289,62 @@ TEST(LargeCoordinates, TimestampsAndValuesNear1e15DrawEveryCell) {
   EXPECT_EQ(count_diff(device_render(t, s), raster_cpu(t, s, native_lattice(300, 777))), 0u);
   for (std::size_t r = 0; r < t.rows; r += 37)
     EXPECT_EQ(at_cell(s.axes[1].y, s.edges.data(), tc.values[r]), ds_bin(tc.value(r), 1700000000, 1700000999, 777));
+}
+
+// Unix times with fractions of a second over a day (float32 offsets from the column's origin step
+// by 1/256 s there) in views of a day, a second and 86.4 ms (a zoom of 10^6): every point in the
+// cell Datashader's rule gives its double, counted as such, natively and on discs and SPLOM panels
+// the CPU twin's bits.
+TEST(LargeCoordinates, FractionalTimesKeepDatashadersCellsAtAZoomOf1e6) {
+  const std::size_t n = 60000;
+  std::vector<std::vector<double>> vals;
+  const Table table = test::fractional_times_table(n, &vals);
+  const std::vector<double>&t = vals[0], &y = vals[1];
+  ASSERT_FALSE(table.columns[0].exact);
+  ASSERT_TRUE(table.columns[0].doubles);
+  for (std::size_t r = 0; r < n; ++r) ASSERT_EQ(table.columns[0].read_value(r), t[r]);
+  const int W = 640, H = 16;
+  struct View { double lo, hi; };
+  const double mid = 1700043200.0;
+  for (View v : {View{1700000000.0, 1700086400.0}, View{mid - 0.5, mid + 0.5}, View{mid - 0.0432, mid + 0.0432}}) {
+    SCOPED_TRACE(std::to_string(v.hi - v.lo) + " s");
+    PlotSpec spec;
+    spec.columns = {"t", "y"};
+    spec.x_range = {{v.lo, v.hi}};
+    spec.y_range = {{0, 1}};
+    spec.width = W;
+    spec.height = H;
+    const Scene s = build_scene(table, spec);
+    const bool fine = v.hi - v.lo < 10;   // the day's cells hold 34000 offsets each: no view column
+    ASSERT_EQ(s.view_table != nullptr, fine);
+    if (fine) {
+      EXPECT_EQ(s.view_table->columns.size(), 4u);   // t reads a view column
+    }
+    const auto expect = test::ds_scatter(t, y, v.lo, v.hi, W, 0, 0, 1, H, 0, W, H);
+    std::size_t in = 0;
+    for (std::uint64_t c : expect) in += c / AT_WEIGHT_ONE;
+    EXPECT_GT(in, fine ? 500u : 50000u);
+    const auto dev = device_render(table, s);
+    if (fine) {
+      EXPECT_EQ(count_diff(dev, expect), 0u);
+    }
+    EXPECT_EQ(count_diff(dev, raster_cpu(table, s, native_lattice(W, H))), 0u);
+    EXPECT_EQ(count_rows(table, PlotKind::Scatter, {0, 1}, {{v.lo, v.hi}, {0, 1}}, -1, 0, &s).drawn, in);
+    if (!fine) continue;
+    // Discs and SPLOM panels of two such columns: the twin's bits.
+    PlotSpec discs = spec;
+    discs.point_size = 2.5f;
+    const Scene ds = build_scene(table, discs);
+    EXPECT_EQ(count_diff(device_render(table, ds), raster_cpu(table, ds, native_lattice(W, H))), 0u);
+    PlotSpec splom;
+    splom.kind = PlotKind::Splom;
+    splom.columns = {"t", "y", "t2"};
+    splom.column_ranges = {{v.lo, v.hi}, {0, 1}, {v.lo, v.hi}};
+    splom.width = 2 * W;
+    splom.height = 2 * 64;
+    const Scene ss = build_scene(table, splom);
+    EXPECT_EQ(count_diff(device_render(table, ss), raster_cpu(table, ss, native_lattice(2 * W, 2 * 64))), 0u);
+  }
 }
 
 TEST(PointsRaster, DefaultRangeIsDataMinMaxBothEndsInclusive) {

@@ -1060,6 +1060,41 @@ TEST(TableNpy, LoadFromFile) {
   EXPECT_EQ(std::vector<float>(c.data(), c.data() + c.size()), (std::vector<float>{8, 9}));
 }
 
+// Columns whose float32 offsets are inexact keep their values as read (Column::doubles), from an NPY
+// file (both orders, read in blocks from its mapping) and from CSV text; exact columns keep none.
+TEST(TableNpy, InexactColumnsKeepTheirDoubles) {
+  const std::size_t rows = 70001;   // more than one block of 2^16 rows
+  std::vector<double> data(rows * 2);
+  std::mt19937_64 rng(3);
+  for (std::size_t r = 0; r < rows; ++r) {
+    data[r * 2] = 1700000000.0 + std::uniform_real_distribution<double>(0, 86400)(rng);   // inexact
+    data[r * 2 + 1] = double(r % 1000);                                                  // exact
+  }
+  for (bool fortran : {false, true}) {
+    std::vector<double> bytes(rows * 2);
+    for (std::size_t r = 0; r < rows; ++r)
+      for (std::size_t c = 0; c < 2; ++c) bytes[fortran ? c * rows + r : r * 2 + c] = data[r * 2 + c];
+    const std::string header = std::string("{'descr': '<f8', 'fortran_order': ") + (fortran ? "True" : "False") +
+                               ", 'shape': (" + std::to_string(rows) + ", 2), }";
+    const Table t = amortile::load_table(write_file(fortran ? "f.npy" : "c.npy", npy(header, le_bytes<double>(bytes))));
+    const amortile::Column& a = t.columns.at(0);
+    ASSERT_FALSE(a.exact);
+    ASSERT_TRUE(a.doubles);
+    ASSERT_EQ(a.doubles.n, rows);
+    for (std::size_t r = 0; r < rows; r += 997) ASSERT_EQ(a.read_value(r), data[r * 2]) << r;
+    EXPECT_EQ(a.read_value(rows - 1), data[(rows - 1) * 2]);
+    EXPECT_NE(a.value(5), data[10]);   // the offsets alone do not hold it
+    EXPECT_TRUE(t.columns.at(1).exact);
+    EXPECT_FALSE(t.columns.at(1).doubles);
+  }
+  const std::string csv = "t,k\n1700000000.123456,1\n1700086399.000001,2\n";
+  const Table c = amortile::parse_csv(csv.data(), csv.size(), "t.csv");
+  ASSERT_TRUE(c.column("t").doubles);
+  EXPECT_EQ(c.column("t").read_value(0), 1700000000.123456);
+  EXPECT_EQ(c.column("t").read_value(1), 1700086399.000001);
+  EXPECT_FALSE(c.column("k").doubles);
+}
+
 
 // ---------------------------------------------------------------------------------------------
 // Files and gzip

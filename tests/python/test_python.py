@@ -114,6 +114,25 @@ def test_points_equal_datashader(dtype):
 
 
 @needs_ds
+def test_fractional_unix_times_equal_datashader_at_a_zoom_of_1e6():
+    # Unix times with fractions of a second over a day, a third of them within 20 ms of noon:
+    # float32 offsets from the column's origin step by 1/256 s there, so views of a second and of
+    # 86.4 ms (a zoom of 10^6) need view columns from an origin near them (raster/layout.h).
+    rng = np.random.default_rng(11)
+    n = 90000
+    t = 1.7e9 + np.where(np.arange(n) % 3 == 0, rng.normal(43200, 0.02, n), rng.uniform(0, 86400, n))
+    df = pd.DataFrame({"t": t, "y": rng.uniform(0, 1, n), "t2": 1.7e9 + rng.normal(43200, 0.02, n)})
+    noon = 1.7e9 + 43200
+    for half in (0.5, 0.0432):
+        for y, yr in (("y", (0, 1)), ("t2", (noon - half, noon + half))):
+            kw = dict(plot_width=640, plot_height=32, x_range=(noon - half, noon + half), y_range=yr)
+            ours = amortile.Canvas(**kw).points(df, "t", y)
+            theirs = ds.Canvas(**kw).points(df, "t", y, agg=ds.count())
+            assert int(theirs.values.sum()) > 300
+            np.testing.assert_array_equal(ours.values, theirs.values, err_msg=f"{half} s, {y}")
+
+
+@needs_ds
 def test_count_of_a_column_and_count_cat_equal_datashader():
     rng = np.random.default_rng(3)
     df = tricky_frame(np.float64, rng)
