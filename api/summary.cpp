@@ -31,19 +31,24 @@ RowCounts count_rows(const Table& table, PlotKind kind, const std::vector<int>& 
     lo[k] = m.lo;
     hi[k] = m.hi;
   }
-  if (rest && rest->view_table && rest->primitive == Scene::Primitive::Points) {
-    // The map of column k: scatter maps k; SPLOM panel (i, j) holds maps 2p (column i) and 2p + 1 (j).
-    std::vector<int> map_of(d, -1);
-    if (kind == PlotKind::Scatter) map_of = {0, 1};
-    else
+  if (rest && rest->view_table) {
+    // The map of column k: scatter maps k; SPLOM panel (i, j) holds maps 2p (column i) and 2p + 1 (j);
+    // PCP axis k.
+    std::vector<const AxisMap*> map_of(d, nullptr);
+    if (rest->primitive == Scene::Primitive::Lines) {
+      for (std::size_t k = 0; k < d && k < rest->axes.size(); ++k) map_of[k] = &rest->axes[k].y;
+    } else if (kind == PlotKind::Scatter) {
+      for (std::size_t k = 0; k < d && k < rest->maps.size(); ++k) map_of[k] = &rest->maps[k];
+    } else {
       for (std::size_t i = 0, p = 0; i < d; ++i)
         for (std::size_t j = i + 1; j < d; ++j, ++p) {
-          if (map_of[i] < 0) map_of[i] = (int)(2 * p);
-          if (map_of[j] < 0) map_of[j] = (int)(2 * p + 1);
+          if (!map_of[i] && 2 * p < rest->maps.size()) map_of[i] = &rest->maps[2 * p];
+          if (!map_of[j] && 2 * p + 1 < rest->maps.size()) map_of[j] = &rest->maps[2 * p + 1];
         }
+    }
     for (std::size_t k = 0; k < d; ++k) {
-      if (map_of[k] < 0 || (std::size_t)map_of[k] >= rest->maps.size()) continue;
-      const AxisMap& m = rest->maps[(std::size_t)map_of[k]];
+      if (!map_of[k]) continue;
+      const AxisMap& m = *map_of[k];
       if ((std::size_t)m.column < table.columns.size()) continue;
       values[k] = rest->view_table->columns[(std::size_t)m.column].data();
       lo[k] = m.lo;

@@ -334,7 +334,7 @@ Scene SceneBuilder::build(const Camera& cam) const {
                       " leaves no room for " + what + " with --margin " + std::to_string(margin) +
                       "; use a larger --size or a smaller --margin");
   };
-  // Points on a column whose offsets are inexact, in a view whose cells hold fewer than kViewCell of
+  // Points and lines on a column whose offsets are inexact, in a view whose cells hold fewer than kViewCell of
   // its float offsets, read a view column (view_column) from an origin near the cells in view: each
   // value in the cell its double belongs to, however deep the zoom (the offsets from the column's
   // origin step by 2^-24 of its spread: a zoom of 10^6 would put many values in a neighbour's cell,
@@ -348,7 +348,7 @@ Scene SceneBuilder::build(const Camera& cam) const {
     const auto [lo, hi] = ranges_[k];
     double origin = origins_[k];
     int column = cols_[k];
-    if (s.primitive == Scene::Primitive::Points && !col.exact) {
+    if (!col.exact) {
       const long long screen = along_x ? spec.width : spec.height;
       // The cells in view: pixel p + c (x), p + m - 1 - c (y, flipped) within [0, screen).
       long long c0 = flip ? (long long)p + m - screen : -(long long)p;

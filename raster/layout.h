@@ -51,7 +51,7 @@ struct Scene {
   // them (kernels/shared_types.h at_coord).
   int anchor_x = 0, anchor_y = 0;
   // When set, the table the maps' columns index: the builder's columns (the same data), then view
-  // columns (view_column) for point axes on columns whose float32 offsets are inexact (Unix times in
+  // columns (view_column) for axes on columns whose float32 offsets are inexact (Unix times in
   // milliseconds, float64 data) in views whose cells are finer than those offsets resolve well, so
   // that every value is in its double's cell at any zoom.
   // Whoever draws the scene reads this table instead of the builder's (RasterPass::table_for, raster_cpu).

@@ -303,6 +303,8 @@ TEST(LargeCoordinates, FractionalTimesKeepDatashadersCellsAtAZoomOf1e6) {
   ASSERT_FALSE(table.columns[0].exact);
   ASSERT_TRUE(table.columns[0].doubles);
   for (std::size_t r = 0; r < n; ++r) ASSERT_EQ(table.columns[0].read_value(r), t[r]);
+  const Table few = test::fractional_times_table(3000);   // the same first 3000 rows
+  for (std::size_t r = 0; r < few.rows; ++r) ASSERT_EQ(few.columns[0].read_value(r), t[r]);
   const int W = 640, H = 16;
   struct View { double lo, hi; };
   const double mid = 1700043200.0;
@@ -344,6 +346,34 @@ TEST(LargeCoordinates, FractionalTimesKeepDatashadersCellsAtAZoomOf1e6) {
     splom.height = 2 * 64;
     const Scene ss = build_scene(table, splom);
     EXPECT_EQ(count_diff(device_render(table, ss), raster_cpu(table, ss, native_lattice(2 * W, 2 * 64))), 0u);
+    // Parallel coordinates through two such axes, 640 px tall (of 3000 rows: the twin scans each
+    // anti-aliased segment's box): aliased and anti-aliased lines the twin's bits, and every in-range
+    // vertex on the time axis in its double's cell.
+    for (float width : {0.0f, 1.5f}) {
+      PlotSpec pcp;
+      pcp.kind = PlotKind::Pcp;
+      pcp.columns = {"y", "t", "t2"};
+      pcp.column_ranges = {{0, 1}, {v.lo, v.hi}, {v.lo, v.hi}};
+      pcp.width = 200;
+      pcp.height = W;
+      pcp.margin = 0;
+      pcp.line_width = width;
+      const Scene ps = build_scene(few, pcp);
+      ASSERT_TRUE(ps.view_table);
+      EXPECT_EQ(count_diff(device_render(few, ps), raster_cpu(few, ps, native_lattice(200, W))), 0u) << width;
+      const AxisMap& ta = ps.axes[1].y;
+      const float* tv = ps.view_table->columns[(std::size_t)ta.column].data();
+      std::size_t vertices = 0;
+      for (std::size_t r = 0; r < few.rows; ++r) {
+        const long long c = test::ds_cell(t[r], v.lo, v.hi, W);
+        ASSERT_EQ(at_cell(ta, ps.edges.data(), tv[r]), (int)c) << r;
+        vertices += c >= 0;
+      }
+      EXPECT_GT(vertices, 200u);
+      std::size_t whole = 0;   // rows with every value in range (y is in [0, 1) always)
+      for (std::size_t r = 0; r < few.rows; ++r) whole += t[r] >= v.lo && t[r] <= v.hi && vals[2][r] >= v.lo && vals[2][r] <= v.hi;
+      EXPECT_EQ(count_rows(few, PlotKind::Pcp, {1, 0, 2}, pcp.column_ranges, -1, 0, &ps).drawn, whole);
+    }
   }
 }
 
