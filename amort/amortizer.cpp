@@ -39,6 +39,13 @@ Amortizer::Amortizer(Runtime& rt, RasterPass& raster, const DeviceTable& table, 
 
 void Amortizer::refresh() { history_ = false; }
 
+void Amortizer::set_category(int column, float code) {
+  cat_column_ = column;
+  cat_code_ = code;
+  buckets_.invalidate();
+  segments_.invalidate();
+}
+
 void Amortizer::set_scene(const DeviceTable& table, const SceneBuilder& scenes) {
   if (scenes.spec().width != width_ || scenes.spec().height != height_)
     throw InputError("set_scene: the new scene is " + std::to_string(scenes.spec().width) + "x" +
@@ -86,7 +93,7 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   const bool settled = eager_sort_ || (frame_ > 0 && camera.zoom == prev_camera_.zoom);
   // Level 1 reads every point anyway: buckets pay only from a = 2 on.
   bool bucketed = false;
-  if (bucket_points_ && shape.ax * shape.ay > 1 && scene_.primitive == Scene::Primitive::Points && scene_.size == 1.0f) {
+  if (bucket_points_ && cat_column_ < 0 && shape.ax * shape.ay > 1 && scene_.primitive == Scene::Primitive::Points && scene_.size == 1.0f) {
     bucketed = buckets_.serves(camera, shape, scene_.view_table);
     if (!bucketed && settled) {
       bucketed = buckets_.build(raster_.table_for(*table_, scene_), scene_, camera, shape);
@@ -95,7 +102,7 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   }
   bool segs = false;
   // Sorted segments pay at level 1 too (bench_amort: the native frame from them is the faster).
-  if (bucket_points_ && scene_.primitive == Scene::Primitive::Lines && scene_.size == 0.0f) {
+  if (bucket_points_ && cat_column_ < 0 && scene_.primitive == Scene::Primitive::Lines && scene_.size == 0.0f) {
     segs = segments_.serves(camera);
     if (!segs && settled) {
       segs = segments_.build(raster_.table_for(*table_, scene_), scene_, camera);
@@ -104,7 +111,7 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   }
   const cl::Buffer& u = bucketed ? buckets_.render(raster_, camera, lat)
                         : segs   ? segments_.render(raster_, scene_, camera, lat)
-                                 : raster_.render_device(*table_, scene_, lat);
+                                 : raster_.render_device(*table_, scene_, lat, cat_column_, cat_code_);
   rt_.queue().finish();
   const double render_ms = ms_since(t0);
   const auto th = Clock::now();
@@ -290,5 +297,75 @@ std::vector<float> Amortizer::coverage() {
 }
 
 std::vector<WorldPos> Amortizer::world_positions() { return read_unrotated<WorldPos>(pos_[cur_], "world positions"); }
+
+
+CategoryAmortizer::CategoryAmortizer(Runtime& rt, RasterPass& raster, const DeviceTable& table,
+                                     const SceneBuilder& scenes, int column, std::size_t ncat,
+                                     const std::string& column_name, PhaseAnchor anchor)
+    : column_(column) {
+  const std::size_t parts = column < 0 ? 1 : std::max<std::size_t>(1, ncat);
+  const std::size_t pixels = (std::size_t)scenes.spec().width * scenes.spec().height;
+  const std::size_t need = parts * pixels * Amortizer::kBytesPerPixel, room = rt.global_mem() / 2;
+  if (column >= 0 && need > room)
+    throw InputError("--color-by '" + column_name + "': " + std::to_string(parts) + " categories amortized at " +
+                     std::to_string(scenes.spec().width) + "x" + std::to_string(scenes.spec().height) + " need " +
+                     std::to_string(need >> 20) + " MiB of device memory (" + std::to_string(Amortizer::kBytesPerPixel) +
+                     " bytes a pixel each), more than half of the device's " + std::to_string(rt.global_mem() >> 20) +
+                     " MiB; use a smaller --size, a column of fewer categories, or no --amort");
+  for (std::size_t k = 0; k < parts; ++k) {
+    parts_.push_back(std::make_unique<Amortizer>(rt, raster, table, scenes, anchor));
+    if (column >= 0) parts_.back()->set_category(column, (float)k);
+  }
+}
+
+FrameInfo CategoryAmortizer::render(const Camera& camera, int level, Mode mode) {
+  FrameInfo sum;
+  for (std::size_t k = 0; k < parts_.size(); ++k) {
+    const FrameInfo f = parts_[k]->render(camera, level, mode);
+    if (k == 0) {
+      sum = f;
+      continue;
+    }
+    sum.render_ms += f.render_ms;
+    sum.reconstruct_ms += f.reconstruct_ms;
+    sum.total_ms += f.total_ms;
+    sum.hook_ms += f.hook_ms;
+    sum.change_detected = sum.change_detected || f.change_detected;
+  }
+  return sum;
+}
+
+std::vector<std::vector<float>> CategoryAmortizer::coverage() {
+  std::vector<std::vector<float>> out;
+  for (auto& p : parts_) out.push_back(p->coverage());
+  return out;
+}
+
+std::vector<std::vector<std::uint64_t>> CategoryAmortizer::accumulation() {
+  std::vector<std::vector<std::uint64_t>> out;
+  for (auto& p : parts_) out.push_back(p->accumulation());
+  return out;
+}
+
+void CategoryAmortizer::refresh() {
+  for (auto& p : parts_) p->refresh();
+}
+void CategoryAmortizer::set_scene(const DeviceTable& table, const SceneBuilder& scenes) {
+  for (auto& p : parts_) p->set_scene(table, scenes);
+}
+void CategoryAmortizer::set_rule(ReconRule rule) {
+  for (auto& p : parts_) p->set_rule(rule);
+}
+void CategoryAmortizer::set_native_level_one(bool on) {
+  for (auto& p : parts_) p->set_native_level_one(on);
+}
+void CategoryAmortizer::set_lattice_hook(const Amortizer::LatticeHook& hook) {
+  for (auto& p : parts_) p->set_lattice_hook(hook);
+}
+long CategoryAmortizer::changes_detected() const {
+  long n = 0;
+  for (const auto& p : parts_) n += p->changes_detected();
+  return n;
+}
 
 }  // namespace amortile

@@ -4,6 +4,8 @@
 #include <cstdint>
 #include <deque>
 #include <functional>
+#include <memory>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -58,6 +60,8 @@ class Amortizer {
   // (bench_cases, flights-100k 240x136 a = 4, history at another scale clamped: tolerance 0 and 0.02
   // gave the best SSIM on every zoom case, 0.05 and 0.15 lost scatter frames below bilinear.)
   static constexpr float kScaleTolerance = 0.0f;
+  // Device memory per native pixel: two accumulations, world positions and scales, a stamp.
+  static constexpr std::size_t kBytesPerPixel = 2 * (8 + sizeof(WorldPos) + 4) + 4;
   void set_rule(ReconRule rule) { rule_ = rule; }
   ReconRule rule() const { return rule_; }
   void set_scale_tolerance(float tol) { scale_tol_ = tol; }
@@ -85,6 +89,9 @@ class Amortizer {
   // Level 1 frames as the native render alone (a copy, no reconstruction; the next frame at another
   // level starts without history): what --amort auto draws where amortizing does not pay.
   void set_native_level_one(bool on) { native_level_one_ = on; }
+  // Only the rows whose column `column` holds `code` (a --color-by category); -1: every row. Such
+  // frames read the table's rows (no buckets) and keep the history.
+  void set_category(int column, float code);
 
   int width() const { return width_; }
   int height() const { return height_; }
@@ -145,6 +152,38 @@ class Amortizer {
   SegmentBuckets segments_;
   LatticeHook lattice_hook_;
   bool native_level_one_ = false;
+  int cat_column_ = -1;
+  float cat_code_ = 0.0f;
+};
+
+// One amortizer per category of a categorical column (--color-by), or one for every row: the same
+// camera, level and phases for each, each drawing its category's rows only, so that after a cycle
+// at rest every category's accumulation is its native one and the shaded mix is the native image.
+// A frame's times are the sums of its parts'.
+class CategoryAmortizer {
+ public:
+  // column < 0: one amortizer for every row (ncat ignored). Throws InputError when the categories'
+  // buffers (Amortizer::kBytesPerPixel each) would take more than half the device's memory.
+  CategoryAmortizer(Runtime& rt, RasterPass& raster, const DeviceTable& table, const SceneBuilder& scenes,
+                    int column, std::size_t ncat, const std::string& column_name, PhaseAnchor anchor = PhaseAnchor::World);
+  FrameInfo render(const Camera& camera, int level, Mode mode);
+  // Per category (one entry without categories): coverage, or the fixed-point accumulation.
+  std::vector<std::vector<float>> coverage();
+  std::vector<std::vector<std::uint64_t>> accumulation();
+  void refresh();
+  void set_scene(const DeviceTable& table, const SceneBuilder& scenes);
+  void set_rule(ReconRule rule);
+  void set_native_level_one(bool on);
+  void set_lattice_hook(const Amortizer::LatticeHook& hook);
+  bool categorical() const { return column_ >= 0; }
+  std::size_t size() const { return parts_.size(); }
+  Amortizer& part(std::size_t k) { return *parts_.at(k); }
+  const Scene& scene() const { return parts_.front()->scene(); }
+  long changes_detected() const;
+
+ private:
+  int column_;
+  std::vector<std::unique_ptr<Amortizer>> parts_;
 };
 
 }  // namespace amortile

@@ -403,8 +403,6 @@ RenderJob validate_render(const OptionMap& o, bool needs_output) {
     if (o.count(opt) && !j.sequence())
       j.warnings.push_back(std::string("--") + opt + " " + get(opt) +
                            " applies to amortized sequences only; add --amort A (this render is native)");
-  if (j.sequence() && !j.color_by.empty())
-    throw InputError("--color-by cannot be combined with amortized sequences (--amort, --frames) yet");
   if (needs_output && j.sequence() && j.out.empty() && j.aggregate.empty() && j.frame_out.empty() && j.log.empty() &&
       j.summary.empty())
     throw InputError("an amortized sequence needs --out, --aggregate, --frame-out, --log or --summary");

@@ -40,9 +40,13 @@ DrawnLevel run_sequence(const RenderJob& j, const PreparedJob& prepared, const D
                         Runtime& rt, ProgressLine& progress, std::ostream& err, const SharedFrames* shared) {
   const SceneBuilder& scenes = *prepared.scenes;
   const int W = j.spec.width, H = j.spec.height;
-  auto image_of = [&](const std::vector<float>& coverage, const Camera& camera) {
+  // Per category (--color-by) or one entry: shaded as the native render shades its aggregate.
+  auto image_of = [&](const std::vector<std::vector<float>>& coverage, const Camera& camera) {
     ShadeScale scale;
-    RgbaImage img = shade(coverage, W, H, j.shade, j.axes ? &scale : nullptr);
+    RgbaImage img = prepared.cat_column < 0
+                        ? shade(coverage.at(0), W, H, j.shade, j.axes ? &scale : nullptr)
+                        : shade_categorical(coverage, W, H, category_colors(prepared.ncat), j.shade,
+                                            j.axes ? &scale : nullptr);
     return j.axes ? decorated(j, prepared, camera, std::move(img), &scale) : img;
   };
   int level = j.level > 0 ? j.level : 1;
@@ -60,7 +64,7 @@ DrawnLevel run_sequence(const RenderJob& j, const PreparedJob& prepared, const D
   if (frames == 0) frames = cameras.empty() ? (j.mode == Mode::Isotropic ? (long)level * level : level) : (long)cameras.size();
   while ((long)cameras.size() < frames) cameras.push_back(cameras.empty() ? Camera{} : cameras.back());
   for (long f = 0; f < frames; ++f) scenes.build(cameras[f]);   // a camera that goes too far fails now
-  Amortizer amortizer(rt, pass, dt, scenes, j.anchor);
+  CategoryAmortizer amortizer(rt, pass, dt, scenes, prepared.cat_column, prepared.ncat, j.color_by, j.anchor);
   amortizer.set_rule(j.rule);
   amortizer.set_native_level_one(j.auto_level);   // auto at level 1: the native render, no reconstruction
   std::map<int, std::pair<double, long>> level_ms;   // per level: summed frame time, frames (auto's note)
@@ -70,7 +74,12 @@ DrawnLevel run_sequence(const RenderJob& j, const PreparedJob& prepared, const D
   FrameInfo last_frame;   // (the loop's `last` says whether a frame is the last)
   std::ostringstream log;
   log << "frame,level,mode,phase_x,phase_y,render_ms,reconstruct_ms,total_ms,controller_ms,next_level\n";
-  std::vector<std::uint64_t> acc;
+  std::vector<std::vector<std::uint64_t>> acc;   // per category, or one
+  auto coverages = [&] {
+    std::vector<std::vector<float>> c;
+    for (const auto& a : acc) c.push_back(to_coverage(a));
+    return c;
+  };
   for (long f = 0; f < frames; ++f) {
     if (f < (long)refreshes.size() && refreshes[f]) amortizer.refresh();
     FrameInfo info = amortizer.render(cameras[f], level, j.mode);
@@ -87,7 +96,7 @@ DrawnLevel run_sequence(const RenderJob& j, const PreparedJob& prepared, const D
     const bool last = f + 1 == frames;
     if (!writes) continue;
     if (!j.frame_out.empty() || last) acc = amortizer.accumulation();
-    if (!j.frame_out.empty()) write_image(frame_path(j.frame_out, f), image_of(to_coverage(acc), cameras[f]));
+    if (!j.frame_out.empty()) write_image(frame_path(j.frame_out, f), image_of(coverages(), cameras[f]));
     progress.show("frame " + std::to_string(f + 1) + "/" + std::to_string(frames));
   }
   if (controller && !controller->amortization_pays() && !j.quiet) {
@@ -97,9 +106,12 @@ DrawnLevel run_sequence(const RenderJob& j, const PreparedJob& prepared, const D
     note << " per frame): it drew the native render at level " << controller->params().min_level << "\n";
     err << note.str();
   }
-  std::vector<float> total = to_coverage(acc);
+  std::vector<std::uint64_t> sum(acc.empty() ? 0 : acc[0].size(), 0);
+  for (const auto& a : acc)
+    for (std::size_t i = 0; i < sum.size(); ++i) sum[i] += a[i];
+  std::vector<float> total = to_coverage(sum);
   if (!writes) total.clear();
-  else if (!j.out.empty()) write_image(j.out, image_of(total, cameras[frames - 1]));
+  else if (!j.out.empty()) write_image(j.out, image_of(coverages(), cameras[frames - 1]));
   if (writes && !j.aggregate.empty()) write_npy_f32(j.aggregate, total.data(), H, W);
   if (writes && !j.log.empty()) write_file_atomic(j.log, log.str());
   return {true, j.auto_level, last_frame.level, last_frame.mode, frames,

@@ -918,6 +918,57 @@ TEST(Amortizer, LevelChangeKeepsHistoryAndRefreshDropsIt) {
   EXPECT_GT(count_diff(am.accumulation(), native), 1000u);
 }
 
+// --color-by, amortized: one amortizer per category, each its category's rows only, the same phases.
+// At rest after a cycle, and after whole-pixel pans and a cycle at rest, every category is its own
+// native render, bit for bit (a part that drew every row, or another category's, would not be).
+TEST(Amortizer, CategoriesConvergeEachToItsNativeRenderAndPanExactly) {
+  Table t = flights_rows(6000);
+  Column cat;
+  cat.name = "group";
+  cat.categories = {"a", "b", "c"};
+  std::vector<float> codes(t.rows);
+  for (std::size_t r = 0; r < t.rows; ++r)   // by origin, so each category has its own shape
+    codes[r] = r % 97 == 0 ? std::nanf("") : (float)((int)t.columns[4].data()[r] % 3);
+  cat.values = codes;
+  cat.exact = true;
+  t.columns.push_back(std::move(cat));
+  const int column = (int)t.columns.size() - 1;
+  for (auto [kind, size] : std::vector<std::pair<const char*, float>>{{"scatter", 1}, {"splom", 2.5f}, {"pcp", 0}, {"pcp", 1.5f}}) {
+    Fixture f(t, spec_of(kind, 150, 100, size));
+    CategoryAmortizer am(rt(), f.pass, f.dt, f.scenes, column, 3, "group");
+    ASSERT_EQ(am.size(), 3u);
+    const int a = 3;
+    Camera cam;
+    auto check = [&](const char* when) {
+      const auto parts = am.accumulation();
+      std::vector<std::uint64_t> sum(parts[0].size(), 0);
+      for (int k = 0; k < 3; ++k) {
+        const auto want = f.pass.render(f.dt, f.scenes.build(cam), native_lattice(150, 100), column, (float)k);
+        EXPECT_EQ(count_diff(parts[k], want), 0u) << kind << " " << size << " category " << k << " " << when;
+        EXPECT_GT(count_diff(want, f.native(cam)), 100u) << kind;   // a category is not the whole table
+        for (std::size_t i = 0; i < sum.size(); ++i) sum[i] += parts[k][i];
+      }
+      EXPECT_GT(count_diff(sum, f.native(cam)), 0u) << "rows without a category are drawn by no part";
+    };
+    for (int i = 0; i < a * a; ++i) am.render(cam, a, Mode::Isotropic);
+    check("at rest");
+    for (int i = 0; i < 5; ++i) {
+      cam.pan(2, -1);
+      am.render(cam, a, Mode::Isotropic);
+    }
+    for (int i = 0; i < a * a; ++i) am.render(cam, a, Mode::Isotropic);
+    check("after a pan");
+  }
+  // Too many categories for the device's memory: refused, naming the column.
+  Fixture f(t, spec_of("scatter", 150, 100, 1));
+  try {
+    CategoryAmortizer big(rt(), f.pass, f.dt, f.scenes, column, ((std::size_t)1 << 40) / (150 * 100 * Amortizer::kBytesPerPixel), "group");
+    ADD_FAILURE() << "accepted categories past the device's memory";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("--color-by 'group'"), std::string::npos) << e.what();
+  }
+}
+
 TEST(CameraPath, ParsesStepsAndRefusesNonsense) {
   auto steps = parse_camera_path(R"([{"frames": 2}, {"frames": 3, "pan_px": [4, 0]}, {"frames": 1, "zoom": 2, "about_px": [10, 20]}])", "p.json", 100, 80);
   auto cams = camera_frames(steps);

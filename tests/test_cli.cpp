@@ -551,6 +551,28 @@ TEST(CliAmortized, FramesLogAndLastFrameEqualNative) {
   EXPECT_NE(badpat.err.find("--frame-out"), std::string::npos) << badpat.err;
 }
 
+// --color-by in an amortized sequence: after a cycle at rest, the image (colours mixed per
+// category, with --axes' legend) and the aggregate are the native render's bits; each frame written.
+// Categories that would not fit the device's memory are refused before anything is written.
+TEST(CliAmortized, ColorByConvergesToTheNativeImage) {
+  fs::create_directories(scratch() / "cat-frames");
+  const std::string base = "render --data " + kData + "iris.csv --plot splom --columns sepal_length,petal_length,petal_width "
+                           "--size 120x90 --point-size 2 --color-by species --axes --quiet";
+  CliRun n = run_cli_bin(base + " --out cat-native.png --aggregate cat-native.npy");
+  CliRun a = run_cli_bin(base + " --amort 3 --frames 9 --out cat-amort.png --aggregate cat-amort.npy --frame-out 'cat-frames/f%d.png'");
+  CliRun first = run_cli_bin(base + " --amort 3 --frames 1 --out cat-first.png");
+  ASSERT_EQ(n.code + a.code + first.code, 0) << n.err << a.err << first.err;
+  EXPECT_TRUE(slurp(scratch() / "cat-amort.png") == slurp(scratch() / "cat-native.png"));
+  EXPECT_TRUE(slurp(scratch() / "cat-amort.npy") == slurp(scratch() / "cat-native.npy"));
+  EXPECT_FALSE(slurp(scratch() / "cat-first.png") == slurp(scratch() / "cat-native.png"));   // one frame is not a cycle
+  EXPECT_TRUE(slurp(scratch() / "cat-frames" / "f8.png") == slurp(scratch() / "cat-native.png"));
+  fs::remove(scratch() / "cat-big.png");
+  CliRun big = run_cli_bin(base + " --amort 3 --frames 9 --out cat-big.png", "AMORTILE_DEVICE_MEMORY=1M");
+  EXPECT_EQ(big.code, 1) << big.err;
+  EXPECT_NE(big.err.find("--color-by 'species': 3 categories amortized at 120x90"), std::string::npos) << big.err;
+  EXPECT_FALSE(fs::exists(scratch() / "cat-big.png"));
+}
+
 TEST(CliAmortized, ReconstructRuleAndRefreshSteps) {
   // A zoom: the rules differ (robust clamps history taken at another scale); both end exact once the
   // camera stops. A "refresh" step after convergence makes that frame a first frame: the same bits as
