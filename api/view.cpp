@@ -14,6 +14,10 @@ View::View(Session& session, const RenderJob& job, std::shared_ptr<Table> table,
   ProgressLine quiet{false, std::cerr, {}};
   device_table_ = &session_.device_table(job_, table_key(job_), *table_, quiet);
   pass_ = &session_.pass(job_);
+  if (!job_.color_by.empty()) {   // (prepare_render checked the column)
+    cat_column_ = (int)table_->column_index(job_.color_by);
+    ncat_ = table_->columns[(std::size_t)cat_column_].categories.size();
+  }
   fixed_level_ = level_ = job_.level > 0 ? job_.level : 1;
   mode_ = job_.mode;
   if (job_.auto_level) {
@@ -30,7 +34,8 @@ void View::relayout() {
   auto scenes = std::make_unique<SceneBuilder>(*table_, spec);   // throws before anything changes
   amortizer_.reset();
   scenes_ = std::move(scenes);
-  amortizer_ = std::make_unique<Amortizer>(session_.rt(), *pass_, *device_table_, *scenes_, job_.anchor);
+  amortizer_ = std::make_unique<CategoryAmortizer>(session_.rt(), *pass_, *device_table_, *scenes_, cat_column_, ncat_,
+                                                   job_.color_by, job_.anchor);
   amortizer_->set_rule(job_.rule);
   if (hook_) set_frame_hook(hook_);
   still_frames_ = 0;
@@ -122,6 +127,11 @@ void View::refresh() {
   have_frame_ = false;
 }
 
+RgbaImage View::shaded() const {
+  return cat_column_ < 0 ? shade(coverage_, width_, height_, job_.shade)
+                         : shade_categorical(parts_, width_, height_, category_colors(ncat_), job_.shade);
+}
+
 ViewFrame View::render() {
   using Clock = std::chrono::steady_clock;
   const bool moved = !have_frame_ || !(camera_ == last_camera_);
@@ -134,7 +144,7 @@ ViewFrame View::render() {
   if (!moved && reshade_ && converged_) {
     // Only the shading changed on a converged view: shade the same accumulation again.
     const auto t0 = Clock::now();
-    last_.image = shade(coverage_, width_, height_, job_.shade);
+    last_.image = shaded();
     last_.shade_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
     reshade_ = false;
     return last_;
@@ -147,8 +157,20 @@ ViewFrame View::render() {
   ViewFrame f;
   f.info = amortizer_->render(camera_, level, mode_);
   const auto t0 = Clock::now();
-  coverage_ = amortizer_->coverage();
-  f.image = shade(coverage_, width_, height_, job_.shade);
+  if (cat_column_ < 0) {
+    coverage_ = std::move(amortizer_->coverage()[0]);
+    parts_.clear();
+  } else {   // the total from the summed fixed point, as the native render's
+    const auto acc = amortizer_->accumulation();
+    std::vector<std::uint64_t> sum((std::size_t)width_ * height_, 0);
+    parts_.clear();
+    for (const auto& a : acc) {
+      for (std::size_t i = 0; i < sum.size(); ++i) sum[i] += a[i];
+      parts_.push_back(to_coverage(a));
+    }
+    coverage_ = to_coverage(sum);
+  }
+  f.image = shaded();
   f.shade_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
   // The controller is fed what a moving frame costs the viewer: raster, reconstruction and shading.
   if (controller_ && moved) level_ = controller_->feed(f.info.total_ms + f.shade_ms);

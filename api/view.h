@@ -49,8 +49,10 @@ class View {
   // of (Amortizer::LatticeHook): rank 0 of `mpirun amortile serve` adds the other ranks' frames.
   using FrameHook = std::function<bool(const cl::Buffer& u, const Lattice& lat, const Camera& camera, int width, int height)>;
   void set_frame_hook(FrameHook hook);
-  // The last frame's accumulation (units of full coverage, row 0 = top).
+  // The last frame's accumulation (units of full coverage, row 0 = top): every category's together.
   const std::vector<float>& coverage() const { return coverage_; }
+  // With --color-by: each category's, in the column's code order (empty without).
+  const std::vector<std::vector<float>>& category_coverage() const { return parts_; }
 
   // Whether a frame would show something new: the camera moved, the view has not converged, or the
   // shading changed since the last frame.
@@ -69,6 +71,7 @@ class View {
   double target_fps() const { return controller_ ? 1000.0 / controller_->params().target_ms : 1000.0 / job_.control.target_ms; }
   const ShadeOptions& shading() const { return job_.shade; }
   const SceneBuilder& scenes() const { return *scenes_; }
+  const std::string& color_by() const { return job_.color_by; }
 
  private:
   Session& session_;
@@ -78,7 +81,9 @@ class View {
   RasterPass* pass_ = nullptr;
   int width_ = 0, height_ = 0;
   std::unique_ptr<SceneBuilder> scenes_;
-  std::unique_ptr<Amortizer> amortizer_;
+  std::unique_ptr<CategoryAmortizer> amortizer_;
+  int cat_column_ = -1;           // --color-by's column, or -1
+  std::size_t ncat_ = 0;
   std::unique_ptr<LevelController> controller_;
   FrameHook hook_;
   Camera camera_, last_camera_;
@@ -90,6 +95,8 @@ class View {
   int rendered_level_ = 0;  // the level of the last frame
   bool have_frame_ = false, reshade_ = false, converged_ = false, resend_ = false;
   std::vector<float> coverage_;   // the last frame's accumulation, for re-shading
+  std::vector<std::vector<float>> parts_;   // per category (--color-by), for re-shading
+  RgbaImage shaded() const;
   ViewFrame last_;
   void relayout();
   long cycle(int level) const;

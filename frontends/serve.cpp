@@ -24,6 +24,7 @@
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
+#include <cstdio>
 #include <cstring>
 #include <deque>
 #include <iostream>
@@ -41,6 +42,7 @@
 #include "api/view.h"
 #include "host/error.h"
 #include "host/image_io.h"
+#include "raster/shade.h"
 
 namespace amortile {
 
@@ -394,6 +396,19 @@ std::shared_ptr<std::string> Server::scene_message(const View& v) const {
   }
   j["ranges"] = ranges;
   j["time"] = time;
+  // --color-by: the column and each category's colour (the frames mix them by count).
+  if (!v.color_by().empty()) {
+    const Column& c = table->column(v.color_by());
+    const std::vector<Rgba> colors = category_colors(c.categories.size());
+    nlohmann::json legend = nlohmann::json::array();
+    for (std::size_t k = 0; k < c.categories.size(); ++k) {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "#%02x%02x%02x", colors[k].r, colors[k].g, colors[k].b);
+      legend.push_back({{"name", c.categories[k]}, {"color", hex}});
+    }
+    j["color_by"] = v.color_by();
+    j["legend"] = legend;
+  }
   // Which column each map draws: maps name table columns; the spec's order is the ranges' order.
   auto spec_index = [&](int table_column) {
     for (std::size_t k = 0; k < spec.columns.size(); ++k)
@@ -641,7 +656,6 @@ ServeSetup parse_serve(const std::vector<std::string>& args) {
   net::ip::make_address(so.bind, ec);
   if (ec) throw InputError("--bind '" + so.bind + "' is not an IP address (e.g. 127.0.0.1 or ::1)");
   setup.job = validate_render(o, false);
-  if (!setup.job.color_by.empty()) throw InputError("--color-by is not served yet; serve without it");
   setup.device = o.count("device") ? o["device"] : "";
   return setup;
 }

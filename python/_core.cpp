@@ -397,6 +397,9 @@ NB_MODULE(_core, m) {
         info["converged"] = f.converged;
         info["camera"] = nb::make_tuple(f.camera.zoom, f.camera.off_x, f.camera.off_y);
         const int w = v.view->width(), h = v.view->height();
-        return nb::make_tuple(owned(std::move(cov), {(std::size_t)h, (std::size_t)w}), info);
+        nb::list parts;   // per category (count_cat), in code order
+        for (const std::vector<float>& p : v.view->category_coverage())
+          parts.append(owned(std::vector<float>(p), {(std::size_t)h, (std::size_t)w}));
+        return nb::make_tuple(owned(std::move(cov), {(std::size_t)h, (std::size_t)w}), info, parts);
       });
 }

@@ -605,10 +605,11 @@ class View:
     def __init__(self, canvas: Canvas, source, x=None, y=None, plot="points", columns=None, agg=None,
                  point_size=1, line_width=0, level=4, mode="isotropic", target_fps=None):
         self.canvas = canvas
+        self._cat = None
         if plot == "points":
             kind, column, cols, cats, options = canvas._scatter(source, x, y, agg, point_size)
-            if kind == "count_cat":
-                raise NotImplementedError("an amortized View draws count() (count_cat: Canvas.points)")
+            if kind == "count_cat":   # frames of dims (y, x, column), one amortized aggregate per category
+                self._cat = (column, cats[column])
             self._axes = (options["x"], options["y"])
         elif plot == "line":
             cols = _columns(source, y)
@@ -663,10 +664,12 @@ class View:
             if not (lv == 0 or 1 <= lv <= 64):
                 raise ValueError(f"level={level!r}: give 1..64 or 'auto'")
             self._view.set_level(lv, mode or v.mode, float(target_fps if target_fps is not None else v.target_fps))
-        cov, info = self._view.render()
+        cov, info, parts = self._view.render()
         info = dict(info)
-        top = cov
-        out = _up(top)
+        if self._cat is not None:
+            out = np.stack([_up(p) for p in parts], axis=-1)
+        else:
+            out = _up(cov)
         if self._axes is not None and _xr is not None:
             x, y = self._axes
             (x0, x1), (y0, y1) = self._ranges[x], self._ranges[y]
@@ -675,5 +678,5 @@ class View:
             # The values at the screen's edges: screen = zoom * rest + offset (y: rows from the top).
             vx = (x0 + (0 - ox) / z / w * (x1 - x0), x0 + (w - ox) / z / w * (x1 - x0))
             vy = (y1 - (h - oy) / z / h * (y1 - y0), y1 - (0 - oy) / z / h * (y1 - y0))
-            return _data_array(out, x, y, vx, vy), info
+            return _data_array(out, x, y, vx, vy, self._cat), info
         return out, info

@@ -12,6 +12,7 @@ Needs: tests/browser/requirements.txt, /usr/bin/chromium (Debian's package; noth
 browser), and the data file data/flights-100k.csv. AMORTILE (default build/amortile) is the binary.
 """
 import base64
+import contextlib
 import json
 import os
 import pathlib
@@ -44,14 +45,15 @@ def amortile_path():
 
 # ---- fixtures ------------------------------------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def server():
+@contextlib.contextmanager
+def serving(plot_args, log_name="server-stderr.log", encoding="png"):
+    """A real `amortile serve` of plot_args on a free port; yields its page's URL."""
     exe = amortile_path()
     if not os.path.exists(exe):
         pytest.fail(f"no amortile binary at {exe} (build it, or set AMORTILE)")
     OUT_DIR.mkdir(parents=True, exist_ok=True)
-    stderr_log = open(OUT_DIR / "server-stderr.log", "w")
-    cmd = [exe, "serve", *PLOT_ARGS, "--port", "0", "--amort", "4", "--encoding", "png"]
+    stderr_log = open(OUT_DIR / log_name, "w")
+    cmd = [exe, "serve", *plot_args, "--port", "0", "--amort", "4", "--encoding", encoding]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=stderr_log, text=True,
                             bufsize=1)
     lines, found, port = [], threading.Event(), []
@@ -71,7 +73,7 @@ def server():
             proc.kill()
             proc.wait(10)
             stderr_log.flush()
-            err = (OUT_DIR / "server-stderr.log").read_text()[-4000:]
+            err = (OUT_DIR / log_name).read_text()[-4000:]
             pytest.fail(f"server did not print 'open http://127.0.0.1:PORT/' within {START_TIMEOUT_S} s "
                         f"(exit {proc.poll()}); stdout: {''.join(lines)[-2000:]!r}; stderr: {err!r}")
         yield f"http://127.0.0.1:{port[0]}/"
@@ -84,6 +86,12 @@ def server():
                 proc.kill()
                 proc.wait(10)
         stderr_log.close()
+
+
+@pytest.fixture(scope="module")
+def server():
+    with serving(PLOT_ARGS) as url:
+        yield url
 
 
 @pytest.fixture(scope="module")
@@ -147,11 +155,11 @@ def page_still(pg):
     return h, got["camera"], px.reshape(h["height"], h["width"], 4)
 
 
-def render_reference(steps, width, height, tmp_path, name):
+def render_reference(steps, width, height, tmp_path, name, plot_args=PLOT_ARGS):
     path = tmp_path / f"{name}.json"
     path.write_text(json.dumps(steps))
     out = tmp_path / f"{name}.png"
-    cmd = [amortile_path(), "render", *PLOT_ARGS, "--size", f"{width}x{height}", "--amort", "1",
+    cmd = [amortile_path(), "render", *plot_args, "--size", f"{width}x{height}", "--amort", "1",
            "--camera-path", str(path), "--out", str(out), "--quiet"]
     r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, f"{' '.join(cmd)} failed: {r.stderr}"
@@ -292,3 +300,40 @@ def test_wheel_zooms_about_the_cursor(page, tmp_path):
     want = render_reference([{"frames": 1, "zoom": 1.1, "about_px": [x, y]}], header["width"],
                             header["height"], tmp_path, "zoom")
     assert_same_pixels(px, want, "zoom")
+
+
+IRIS_BY_SPECIES = ["--data", "data/iris.csv", "--x", "petal_length", "--y", "petal_width", "--point-size", "4",
+                   "--color-by", "species"]
+
+
+def test_color_by_shows_its_legend_and_the_native_colours(browser, tmp_path):
+    """serve --color-by: the page lists each category with its colour, as `render` reports them, and
+    the converged still is `render --color-by` of the same view. (Raw frames: a PNG read back through a
+    canvas has its colours premultiplied by alpha, and category mixes have alpha below 1.)"""
+    with serving(IRIS_BY_SPECIES, "server-color-by-stderr.log", "raw") as url:
+        pg = browser.new_page(viewport=VIEWPORT)
+        try:
+            pg.goto(url)
+            pg.wait_for_function("() => window.amortile && window.amortile.frames > 0", timeout=CONVERGE_TIMEOUT_MS)
+            wait_converged(pg)
+            legend = pg.evaluate(
+                """() => { const l = document.getElementById('legend');
+                           const r = l.getBoundingClientRect();
+                           return {shown: getComputedStyle(l).display !== 'none' && r.width > 0 && r.height > 0,
+                                   title: l.querySelector('.title').textContent,
+                                   entries: Array.from(l.querySelectorAll('.entry')).map(e => ({
+                                     name: e.textContent,
+                                     color: getComputedStyle(e.querySelector('.swatch')).backgroundColor}))}; }""")
+            header, _, px = page_still(pg)
+            pg.screenshot(path=str(OUT_DIR / "iris-color-by.png"))
+        finally:
+            pg.close()
+    r = subprocess.run([amortile_path(), "render", *IRIS_BY_SPECIES, "--size", "64x64", "--out",
+                        str(tmp_path / "s.png")], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    said = dict(e.split(" ") for e in r.stderr.strip().split("species: ")[1].split(", "))
+    rgb = lambda h: f"rgb({int(h[1:3], 16)}, {int(h[3:5], 16)}, {int(h[5:7], 16)})"
+    assert legend["shown"] and legend["title"] == "species"
+    assert legend["entries"] == [{"name": n, "color": rgb(c)} for n, c in said.items()]
+    want = render_reference([{"frames": 1}], header["width"], header["height"], tmp_path, "iris", IRIS_BY_SPECIES)
+    assert_same_pixels(px, want, "iris-color-by")

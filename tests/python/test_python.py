@@ -327,6 +327,28 @@ def test_a_view_converges_to_the_native_aggregate_and_pans(flights, tmp_path):
     assert info["level"] == 3 and not info["converged"]
 
 
+def test_a_count_cat_view_converges_to_count_cat_per_category_and_pans(flights):
+    """View(agg=count_cat): each frame is (y, x, category); after a cycle at rest, and after a pan and
+    a cycle, every category's plane is Canvas.points(count_cat)'s of that camera."""
+    df = flights.assign(region=pd.Categorical(flights["origin"].str[0]))
+    cv = amortile.Canvas(plot_width=120, plot_height=80)
+    view = amortile.View(cv, df, "distance", "delay", agg=amortile.count_cat("region"), point_size=2, level=2)
+    for _ in range(4):
+        agg, info = view.frame()
+    want = cv.points(df, "distance", "delay", agg=amortile.count_cat("region"), point_size=2)
+    assert info["converged"] and agg.dims == want.dims == ("delay", "distance", "region")
+    assert list(agg.coords["region"].values) == list(want.coords["region"].values) == sorted(set(df["region"]))
+    np.testing.assert_array_equal(agg.values, want.values)
+    assert (want.values.sum(axis=(0, 1)) > 0).sum() > 3   # several categories drawn, each apart
+    view.pan(5, 2)
+    for _ in range(5):
+        agg, info = view.frame()
+    moved = np.zeros_like(want.values)
+    moved[:-2, 5:] = want.values[2:, :-5]   # rows y-up: down 2 px is 2 rows lower; right 5 px
+    assert info["converged"] and info["camera"] == (1.0, 5.0, 2.0)
+    np.testing.assert_array_equal(agg.values[:-2, 5:], moved[:-2, 5:])
+
+
 # ---- errors ------------------------------------------------------------------------------------
 
 def test_bad_input_raises_the_right_exception_naming_the_problem(flights):

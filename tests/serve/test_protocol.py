@@ -313,6 +313,45 @@ def test_bad_input_gets_its_error_and_the_server_serves_on(server):
     assert server.alive()
 
 
+def test_color_by_is_served_with_its_legend_and_converges_to_the_native_render(tmp_path):
+    """--color-by: the scene names each category's colour, as `render --color-by` reports it, and a
+    panned and zoomed view converges to `render --color-by` of that camera, every pixel."""
+    iris = ["--data", str(ROOT / "data" / "iris.csv"), "--plot", "splom", "--columns",
+            "sepal_length,petal_length,petal_width", "--point-size", "3", "--color-by", "species"]
+    s = Server([*iris, "--amort", "3", "--encoding", "raw"])
+    try:
+        async def go():
+            async with websockets.connect(s.ws, max_size=None) as ws:
+                v = await opened(ws, 180, 120)
+                await v.send(t="pan", dx=7, dy=-4, id=1)
+                await v.send(t="zoom", f=1.5, x=40, y=50, id=2)
+                return v, await v.converged(last_id=2)
+        v, last = run(go())
+    finally:
+        s.stop()
+    scene = v.scenes[0]
+    assert scene["color_by"] == "species"
+    summary = subprocess.run([AMORTILE, "render", *iris, "--size", "180x120", "--out", str(tmp_path / "n.png")],
+                             cwd=ROOT, capture_output=True, text=True)
+    assert summary.returncode == 0, summary.stderr
+    said = {n: c for n, c in (e.split(" ") for e in summary.stderr.strip().split("species: ")[1].split(", "))}
+    assert {e["name"]: e["color"] for e in scene["legend"]} == said
+    assert [e["name"] for e in scene["legend"]] == ["setosa", "versicolor", "virginica"]
+    cam = tmp_path / "path.json"
+    cam.write_text(json.dumps([{"frames": 1, "pan_px": [7, -4]}, {"frames": 1, "zoom": 1.5, "about_px": [40, 50]}]))
+    out = tmp_path / "native.png"
+    r = subprocess.run([AMORTILE, "render", *iris, "--size", "180x120", "--amort", "1", "--camera-path", str(cam),
+                        "--out", str(out), "--quiet"], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    want = np.asarray(Image.open(out).convert("RGBA"))
+    got = rgba(v.frames[-1][1], last)
+    assert int((want[..., 3] > 0).sum()) > 100
+    # each category's colour is where that category alone lands
+    seen = {"#%02x%02x%02x" % tuple(p) for p in want.reshape(-1, 4)[want.reshape(-1, 4)[:, 3] > 0][:, :3].tolist()}
+    assert set(said.values()) <= seen
+    assert int((got != want).any(axis=2).sum()) == 0
+
+
 def test_port_in_use_and_help():
     s = Server([*SCATTER, "--amort", "2"])
     try:
