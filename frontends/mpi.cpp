@@ -858,6 +858,9 @@ int mpi_serve(Ranks& R, const std::vector<std::string>& args, std::ostream& out,
   Session session;
   R.step("options", [&] {
     setup = parse_serve(args);
+    // The ranks render each frame's lattice without knowing which category's it is.
+    if (!setup.job.color_by.empty())
+      throw InputError("--color-by is not served across ranks yet; serve it from one process (amortile serve)");
     s.job = setup.job;
     session.device_selector = setup.device;
   });

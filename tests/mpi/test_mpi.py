@@ -315,7 +315,7 @@ def test_amortized_frames_summed_and_reconstructed_on_rank_0(files, tmp_path):
     aggregate and the summary."""
     path = str(tmp_path / "path.json")
     open(path, "w").write('[{"frames": 3, "pan_px": [3, -1]}, {"frames": 3, "zoom": 1.1}, {"frames": 4}]')
-    for scene, level in (("scatter-offset", 2), ("pcp", 3), ("splom", 2)):
+    for scene, level in (("scatter-offset", 2), ("pcp", 3), ("splom", 2), ("scatter-label-cat", 2)):
         args = SCENES[scene] + ["--amort", str(level), "--camera-path", path]
         ref = tmp_path / f"{scene}-1p"
         ref.mkdir()
@@ -340,6 +340,13 @@ def test_amortized_a_rank_that_dies_mid_sequence_writes_nothing(files, tmp_path)
             env={"AMORTILE_TEST_MPI_KILL": "1"})
     assert m.returncode != 0 and "signal 9" in m.stderr, m.stderr
     assert not os.path.exists(out)
+
+
+def test_serve_color_by_is_refused_under_mpirun(files):
+    m = subprocess.run([MPIRUN, "--oversubscribe", "--allow-run-as-root", "-n", "2", AMORTILE, "serve", "--data",
+                        files["csv"], *unsized(SCENES["scatter-cat"]), "--port", "0"],
+                       capture_output=True, text=True, env=ENV, timeout=TIMEOUT)
+    assert m.returncode == 1 and m.stderr.count("--color-by is not served across ranks yet") == 1, m.stderr
 
 
 def test_auto_level_is_refused_under_mpirun(files, tmp_path):
