@@ -1,5 +1,7 @@
 #include "raster/raster_pass.h"
 
+#include <atomic>
+
 #include <algorithm>
 #include <cstdlib>
 
@@ -42,7 +44,9 @@ TableChunk DeviceTable::chunk(Runtime& rt, std::size_t i) const {
 }
 
 DeviceTable upload_table(Runtime& rt, const Table& table, const TableLimits& limits) {
+  static std::atomic<std::uint64_t> next_id{1};
   DeviceTable t;
+  t.id = next_id++;
   t.rows = table.rows;
   t.columns = table.columns.size();
   t.host = &table;
@@ -379,9 +383,71 @@ const DeviceTable& RasterPass::table_for(const DeviceTable& table, const Scene& 
   return view_device_;
 }
 
+const RasterPass::CategoryRows* RasterPass::category_rows(const DeviceTable& table, int column) {
+  if (table.streamed || table.chunk_count() != 1 || !table.host || table.rows == 0 || column < 0 ||
+      (std::size_t)column >= table.columns || !table.host->columns[(std::size_t)column].categorical())
+    return nullptr;
+  if (by_category_.table == table.id && by_category_.column == column) return &by_category_;
+  const Table& t = *table.host;
+  const Column& cat = t.columns[(std::size_t)column];
+  const std::size_t ncat = cat.categories.size(), ncols = t.columns.size();
+  // A stable counting sort of the rows by code.
+  std::vector<std::size_t> begin(ncat + 1, 0);
+  const float* code = cat.data();
+  auto index = [&](std::size_t r) -> std::size_t {
+    const float c = code[r];
+    return c >= 0 && c < (float)ncat && c == std::floor(c) ? (std::size_t)c : ncat;
+  };
+  for (std::size_t r = 0; r < t.rows; ++r) {
+    const std::size_t k = index(r);
+    if (k < ncat) ++begin[k + 1];
+  }
+  for (std::size_t k = 0; k < ncat; ++k) begin[k + 1] += begin[k];
+  const std::size_t rows = begin[ncat];
+  std::vector<std::size_t> order(rows), next(begin.begin(), begin.end() - 1);
+  for (std::size_t r = 0; r < t.rows; ++r) {
+    const std::size_t k = index(r);
+    if (k < ncat) order[next[k]++] = r;
+  }
+  by_category_ = CategoryRows{};   // the last one's buffers go first
+  auto host = std::make_shared<Table>();
+  host->rows = rows;
+  host->source = t.source;
+  for (const Column& c : t.columns) {
+    Column v;
+    v.name = c.name;
+    v.categories = c.categories;
+    v.values.resize(rows);
+    const float* src = c.data();
+    for (std::size_t i = 0; i < rows; ++i) v.values[i] = src[order[i]];
+    host->columns.push_back(std::move(v));
+  }
+  if (ncols > 0 && rows > 0) pack_columns(*host);
+  by_category_.device = upload_table(rt_, *host, table.limits);
+  by_category_.host = std::move(host);
+  by_category_.begin = std::move(begin);
+  by_category_.table = table.id;
+  by_category_.column = column;
+  ++category_sorts_;
+  return &by_category_;
+}
+
 const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene& scene, const Lattice& lat,
                                             int cat_column, float cat_code, const Progress& progress) {
-  const DeviceTable& table = table_for(base, scene);
+  const DeviceTable* use = &table_for(base, scene);
+  // The rows [lo, hi) of the table drawn (a category's, in category order).
+  std::size_t lo = 0, hi = SIZE_MAX;
+  if (cat_column >= 0) {
+    if (const CategoryRows* cr = category_rows(*use, cat_column)) {
+      const std::size_t ncat = cr->begin.size() - 1;
+      const bool valid = cat_code >= 0 && cat_code < (float)ncat && cat_code == std::floor(cat_code);
+      lo = valid ? cr->begin[(std::size_t)cat_code] : 0;
+      hi = valid ? cr->begin[(std::size_t)cat_code + 1] : 0;
+      use = &cr->device;
+      cat_column = -1;   // every row drawn is of the category
+    }
+  }
+  const DeviceTable& table = *use;
   const std::size_t n = (std::size_t)lat.low_w * lat.low_h;
   const std::size_t images = image_count();
   if (n == 0) throw InputError("internal: an empty lattice");
@@ -454,14 +520,20 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene
     std::vector<std::size_t> launch_chunk;
     for (std::size_t ci = 0; ci < table.chunk_count(); ++ci) {
       const std::size_t c0 = ci * table.chunk_rows, crows = std::min(table.chunk_rows, table.rows - std::min(table.rows, c0));
+      const std::size_t l0 = std::min(crows, lo > c0 ? lo - c0 : 0), l1 = std::min(crows, hi > c0 ? hi - c0 : 0);
       p.nrows = (at_uint)crows;
-      for (std::size_t r0 = 0; r0 < crows || r0 == 0; r0 += chunk) {
+      for (std::size_t r0 = l0; r0 < l1; r0 += chunk) {
         p.row_begin = (at_uint)r0;
-        p.row_end = (at_uint)std::min(crows, r0 + chunk);
+        p.row_end = (at_uint)std::min(l1, r0 + chunk);
         launches.push_back(p);
         launch_chunk.push_back(ci);
-        if (crows == 0) break;
       }
+    }
+    if (launches.empty()) {   // no rows: one empty launch, whose sum clears U
+      p.nrows = (at_uint)std::min(table.chunk_rows, table.rows);
+      p.row_begin = p.row_end = 0;
+      launches.push_back(p);
+      launch_chunk.push_back(0);
     }
     rt_.queue().finish();   // params_ may still be read by the last frame's launches
     upload(rt_, params_, launches);

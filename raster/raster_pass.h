@@ -34,6 +34,7 @@ struct TableChunk {
 };
 
 struct DeviceTable {
+  std::uint64_t id = 0;              // one per upload (what RasterPass's caches key on)
   std::size_t rows = 0, columns = 0;
   std::size_t chunk_rows = 0;        // rows per chunk (the last may hold fewer)
   bool streamed = false;             // one staging buffer, refilled by each render
@@ -101,7 +102,9 @@ class RasterPass {
   RasterPass(Runtime& rt, RasterConfig config = {});
 
   // Renders into the device buffer `u` (resized as needed) and returns it. cat_column >= 0 keeps only
-  // the rows whose value there equals cat_code.
+  // the rows whose value there equals cat_code. On a categorical column of a resident one-chunk
+  // table, from a copy of its rows in category order (category_rows), so that each category's render
+  // reads its own rows only (the same bits: accumulation is integer and additive).
   const cl::Buffer& render_device(const DeviceTable& table, const Scene& scene, const Lattice& lat,
                                   int cat_column = -1, float cat_code = 0.0f, const Progress& progress = {});
   // The table a scene reads on the device: `table`, or the upload of the scene's view table
@@ -121,6 +124,9 @@ class RasterPass {
   // `lat`, with the scene's axes; returns U on the device like render_device.
   const cl::Buffer& render_segments(const cl::Buffer& entries, const cl::Buffer& groups, int ngroups,
                                     std::size_t total, int pan_dy, int bias, const Scene& scene, const Lattice& lat);
+
+  // How many times a table's rows were put in category order (once per table upload and column).
+  long category_sorts() const { return category_sorts_; }
 
   Owner owner() const { return owner_; }
   std::size_t image_count() const { return owner_ == Owner::Atomic ? 1 : workers_; }
@@ -151,6 +157,19 @@ class RasterPass {
   std::string walk_key_;
   std::shared_ptr<const Table> view_host_;   // the view table uploaded as view_device_
   DeviceTable view_device_;
+  // The last table and categorical column put in category order: its rows (packed, in place on a
+  // device that shares the host's memory), uploaded, and where each category's rows begin
+  // (ncat + 1 entries); rows without a category are left out.
+  struct CategoryRows {
+    std::uint64_t table = 0;
+    int column = -1;
+    std::shared_ptr<Table> host;
+    DeviceTable device;
+    std::vector<std::size_t> begin;
+  };
+  CategoryRows by_category_;
+  long category_sorts_ = 0;
+  const CategoryRows* category_rows(const DeviceTable& table, int column);
 };
 
 // Accumulation -> float units of full coverage (1.0 = one 1-pixel point).

@@ -967,3 +967,46 @@ TEST(Runtime, AKernelThatFailsToBuildShowsTheBuildLog) {
   // The runtime stays usable.
   EXPECT_NO_THROW(RasterPass{rt()});
 }
+
+namespace {
+// --color-by renders draw a category's rows only: on a resident one-chunk table from a copy of its
+// rows in category order (sorted once per upload and column), on a streamed table by the filter.
+// Both the bits of the CPU twin's filter, for points, discs and lines, on native and strided
+// lattices, for every code, one that is no category's (1.5) and one past the last.
+TEST(RasterCategories, EachCategoryFromItsOwnRowsEqualsTheTwinsFilter) {
+  const Table& t = flights_head();
+  const int col = (int)t.column_index("origin");
+  const std::size_t ncat = t.columns[(std::size_t)col].categories.size();
+  ASSERT_GT(ncat, 20u);
+  const DeviceTable dt = upload_table(rt(), t);
+  TableLimits small;
+  small.max_buffer = 16 << 10;
+  small.max_resident = 0;
+  const DeviceTable streamed = upload_table(rt(), t, small);
+  ASSERT_TRUE(streamed.streamed);
+  struct Kind { PlotKind kind; float size; std::vector<std::string> columns; };
+  for (const Kind& k : {Kind{PlotKind::Scatter, 1, {"distance", "delay"}}, Kind{PlotKind::Splom, 2.5f, {"day", "hour", "delay"}},
+                        Kind{PlotKind::Pcp, 0, {"day", "hour", "delay", "distance"}}, Kind{PlotKind::Pcp, 1.5f, {"hour", "delay"}}}) {
+    PlotSpec spec;
+    spec.kind = k.kind;
+    spec.columns = k.columns;
+    spec.width = 150;
+    spec.height = 96;
+    spec.point_size = k.size;
+    spec.line_width = k.size;
+    const Scene s = build_scene(t, spec);
+    RasterPass pass(rt()), spass(rt());
+    std::uint64_t drawn = 0;
+    for (const Lattice& lat : {native_lattice(150, 96), frame_lattice(150, 96, {3, 2}, 2, 1)})
+      for (float code : {0.0f, 1.0f, 7.0f, (float)(ncat - 1), 1.5f, (float)ncat}) {
+        const auto twin = raster_cpu(t, s, lat, col, code);
+        for (const std::uint64_t v : twin) drawn += v;
+        EXPECT_EQ(count_diff(pass.render(dt, s, lat, col, code), twin), 0u) << (int)k.kind << " " << k.size << " code " << code;
+        EXPECT_EQ(count_diff(spass.render(streamed, s, lat, col, code), twin), 0u) << "streamed code " << code;
+      }
+    EXPECT_GT(drawn, 0u);
+    EXPECT_EQ(pass.category_sorts(), 1);
+    EXPECT_EQ(spass.category_sorts(), 0);
+  }
+}
+}  // namespace
