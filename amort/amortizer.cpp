@@ -275,8 +275,13 @@ std::vector<T> Amortizer::read_unrotated(const cl::Buffer& buf, const char* what
 std::vector<std::uint64_t> Amortizer::accumulation() { return read_unrotated<std::uint64_t>(acc_[cur_], "frame"); }
 
 std::vector<float> Amortizer::coverage() {
+  std::vector<float> out((std::size_t)width_ * height_);
+  coverage_into(out.data(), nullptr);
+  return out;
+}
+
+void Amortizer::coverage_into(float* out, std::uint64_t* sum) {
   const std::size_t n = (std::size_t)width_ * height_;
-  std::vector<float> out(n);
   try {
     auto* cells = static_cast<const std::uint64_t*>(
         rt_.queue().enqueueMapBuffer(acc_[cur_], CL_TRUE, CL_MAP_READ, 0, n * sizeof(std::uint64_t)));
@@ -284,16 +289,20 @@ std::vector<float> Amortizer::coverage() {
     const int split = width_ - ring_x_;
     for (int y = 0; y < height_; ++y) {
       const std::uint64_t* row = cells + (std::size_t)floor_mod((long long)y - ring_y_, height_) * width_;
-      float* o = out.data() + (std::size_t)y * width_;
+      float* o = out + (std::size_t)y * width_;
       to_coverage(row, split, o + ring_x_);
       to_coverage(row + split, ring_x_, o);
+      if (sum) {
+        std::uint64_t* s = sum + (std::size_t)y * width_;
+        for (int x = 0; x < split; ++x) s[ring_x_ + x] += row[x];
+        for (int x = 0; x < ring_x_; ++x) s[x] += row[split + x];
+      }
     }
     rt_.queue().enqueueUnmapMemObject(acc_[cur_], const_cast<std::uint64_t*>(cells));
     rt_.queue().finish();
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "reading the frame back");
   }
-  return out;
 }
 
 std::vector<WorldPos> Amortizer::world_positions() { return read_unrotated<WorldPos>(pos_[cur_], "world positions"); }
@@ -335,9 +344,15 @@ FrameInfo CategoryAmortizer::render(const Camera& camera, int level, Mode mode) 
   return sum;
 }
 
-std::vector<std::vector<float>> CategoryAmortizer::coverage() {
+std::vector<std::vector<float>> CategoryAmortizer::coverage(std::vector<float>* total) {
   std::vector<std::vector<float>> out;
-  for (auto& p : parts_) out.push_back(p->coverage());
+  std::vector<std::uint64_t> sum;
+  if (total) sum.assign((std::size_t)parts_[0]->width() * parts_[0]->height(), 0);
+  for (auto& p : parts_) {
+    out.emplace_back((std::size_t)p->width() * p->height());
+    p->coverage_into(out.back().data(), total ? sum.data() : nullptr);
+  }
+  if (total) *total = to_coverage(sum);
   return out;
 }
 

@@ -52,6 +52,8 @@ class Amortizer {
   std::vector<WorldPos> world_positions();
   // to_coverage(accumulation()), straight from the device buffer (mapped, one pass).
   std::vector<float> coverage();
+  // The same into out (width x height), and the accumulation added to sum (when not null).
+  void coverage_into(float* out, std::uint64_t* sum);
   // Drops the history: the next frame is a first frame.
   void refresh();
   // The reconstruction rule (default robust) and, for robust, how far (relative) a history sample's
@@ -168,7 +170,8 @@ class CategoryAmortizer {
                     int column, std::size_t ncat, const std::string& column_name, PhaseAnchor anchor = PhaseAnchor::World);
   FrameInfo render(const Camera& camera, int level, Mode mode);
   // Per category (one entry without categories): coverage, or the fixed-point accumulation.
-  std::vector<std::vector<float>> coverage();
+  // total: also every category's coverage together, from their summed fixed point.
+  std::vector<std::vector<float>> coverage(std::vector<float>* total = nullptr);
   std::vector<std::vector<std::uint64_t>> accumulation();
   void refresh();
   void set_scene(const DeviceTable& table, const SceneBuilder& scenes);

@@ -161,14 +161,7 @@ ViewFrame View::render() {
     coverage_ = std::move(amortizer_->coverage()[0]);
     parts_.clear();
   } else {   // the total from the summed fixed point, as the native render's
-    const auto acc = amortizer_->accumulation();
-    std::vector<std::uint64_t> sum((std::size_t)width_ * height_, 0);
-    parts_.clear();
-    for (const auto& a : acc) {
-      for (std::size_t i = 0; i < sum.size(); ++i) sum[i] += a[i];
-      parts_.push_back(to_coverage(a));
-    }
-    coverage_ = to_coverage(sum);
+    parts_ = amortizer_->coverage(&coverage_);
   }
   f.image = shaded();
   f.shade_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();

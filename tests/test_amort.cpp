@@ -949,6 +949,11 @@ TEST(Amortizer, CategoriesConvergeEachToItsNativeRenderAndPanExactly) {
         for (std::size_t i = 0; i < sum.size(); ++i) sum[i] += parts[k][i];
       }
       EXPECT_GT(count_diff(sum, f.native(cam)), 0u) << "rows without a category are drawn by no part";
+      // The coverage read straight from the device (unrotated), with the total from the summed fixed point.
+      std::vector<float> total;
+      const auto cov = am.coverage(&total);
+      EXPECT_TRUE(total == to_coverage(sum)) << when;
+      for (int k = 0; k < 3; ++k) EXPECT_TRUE(cov[k] == to_coverage(parts[k])) << k << " " << when;
     };
     for (int i = 0; i < a * a; ++i) am.render(cam, a, Mode::Isotropic);
     check("at rest");
