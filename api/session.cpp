@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <iomanip>
 #include <map>
@@ -164,8 +165,13 @@ PreparedJob prepare_render(const RenderJob& j, Session& session, ProgressLine& p
   if (!j.color_by.empty()) {
     p.cat_column = (int)table->column_index(j.color_by);
     const Column& c = table->columns[p.cat_column];
-    if (!c.categorical())
+    if (!c.categorical()) {
+      bool empty = true;
+      for (std::size_t r = 0; empty && r < table->rows; ++r) empty = std::isnan(c.data()[r]);
+      if (empty)
+        throw InputError("--color-by '" + j.color_by + "' has no values (every row of it is empty); colour by a column of strings");
       throw InputError("--color-by '" + j.color_by + "' is a numeric column; colour by a string (categorical) column");
+    }
     p.ncat = c.categories.size();
     if (p.ncat > 64)
       throw InputError("--color-by '" + j.color_by + "' has " + std::to_string(p.ncat) +

@@ -90,6 +90,7 @@ TEST(CliErrors, EveryBadInputNamesTheProblemExitsNonZeroAndWritesNothing) {
   fs::create_directories(scratch() / "bad");
   {
     std::ofstream(scratch() / "bad" / "malformed.csv") << "a,b\n1,2\n3\n4,5\n";
+    std::ofstream(scratch() / "bad" / "no-colours.csv") << "x,y,c\n1,2,\n2,3,\n";
     std::ofstream(scratch() / "bad" / "jobs-bad.json") << "[{\"data\": \"x.csv\",]";
     std::ofstream(scratch() / "bad" / "jobs-overflow.json") << "[{\"data\": \"x.csv\", \"margin\": 1e400}]";
     std::ofstream(scratch() / "bad" / "path-notjson.json") << "[{frames: 3}]";
@@ -128,6 +129,7 @@ TEST(CliErrors, EveryBadInputNamesTheProblemExitsNonZeroAndWritesNothing) {
       {"render " + iris + " --point-size 0", "", 1, {"--point-size"}},
       {"render " + iris + " --line-width -1", "", 1, {"--line-width"}},
       {"render " + iris + " --color-by sepal_length", "", 1, {"numeric column"}},
+      {"render --data bad/no-colours.csv --x x --y y --color-by c", "", 1, {"--color-by 'c' has no values"}},
       {"render " + iris + " --device 99", "", 1, {"--device '99'", "devices"}},
       {"render " + iris + " --x-range 5,1", "", 1, {"--x-range"}},
       {"render --data " + kData + "iris.csv --plot pcp --columns sepal_length", "", 1, {"at least two"}},
