@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <climits>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -23,6 +24,7 @@
 #include "raster/raster_cpu.h"
 #include "raster/shade.h"
 #include "tests/ds_reference.h"
+#include "tests/live_buffers.h"
 
 using namespace amortile;
 
@@ -1033,8 +1035,7 @@ TEST(Soak, BufferCountFollowsCreationAndRelease) {
     cl::Buffer c = a;   // a second reference is not a second buffer
     EXPECT_EQ(rt().live_buffers(), before + 2);
   }
-  rt().queue().finish();
-  EXPECT_EQ(rt().live_buffers(), before);
+  EXPECT_EQ(settled_live_buffers(rt(), before), before);
 }
 
 // 10,000 amortized frames: a PCP and a SPLOM (point buckets) taking turns every 500 frames, the
@@ -1072,15 +1073,8 @@ TEST(Soak, TenThousandFramesKeepMemoryAndBuffersFlat) {
       if (f % 977 == 0) a.refresh();
       a.render(cam, level, mode);
       if (f % 100 == 99) {
-        rt().queue().finish();
-        long live = rt().live_buffers();
-        // OpenCL frees a released buffer when its implementation gets to it (PoCL: on another thread,
-        // later under AddressSanitizer): a buffer released but not yet freed is not a leak, so let
-        // the frees land (at most a second) before counting against the warm-up's.
-        for (int i = 0; i < 100 && f >= warm && live > warm_buffers; ++i) {
-          std::this_thread::sleep_for(std::chrono::milliseconds(10));
-          live = rt().live_buffers();
-        }
+        // Counted against the warm-up's once the released buffers' frees have landed.
+        const long live = settled_live_buffers(rt(), f >= warm ? warm_buffers : LONG_MAX);
         const std::size_t rss = resident_bytes();
         if (f < warm) {
           warm_buffers = std::max(warm_buffers, live);
@@ -1102,8 +1096,7 @@ TEST(Soak, TenThousandFramesKeepMemoryAndBuffersFlat) {
 #endif
     EXPECT_EQ(rt().program_count(), programs_warm) << "no program is built after the warm-up";
   }
-  rt().queue().finish();
-  EXPECT_EQ(rt().live_buffers(), buffers_before);
+  EXPECT_EQ(settled_live_buffers(rt(), buffers_before), buffers_before);
 }
 
 namespace {

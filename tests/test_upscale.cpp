@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "amort/baselines.h"
+#include "tests/live_buffers.h"
 #include "host/error.h"
 
 namespace amortile {
@@ -224,14 +225,12 @@ TEST(UpscaleTwin, BuffersReusedForTheSameSizes) {
   const long live = rt().live_buffers();
   for (int i = 0; i < 5; ++i)
     for (Upscaler u : {Upscaler::Nearest, Upscaler::Bilinear, Upscaler::Fsr}) p.run(in, 60, 40, u);
-  rt().queue().finish();
-  EXPECT_EQ(rt().live_buffers(), live);
+  EXPECT_EQ(settled_live_buffers(rt(), live), live);
   // A new size replaces the buffers rather than adding to them. (Each kernel is run once more:
   // some OpenCL implementations, Rusticl for one, keep a buffer alive while a kernel still has it
   // as an argument.)
   for (Upscaler u : {Upscaler::Nearest, Upscaler::Bilinear, Upscaler::Fsr}) p.run(in, 45, 30, u);
-  rt().queue().finish();
-  EXPECT_EQ(rt().live_buffers(), live);
+  EXPECT_EQ(settled_live_buffers(rt(), live), live);
 }
 
 // ---- FSR against an independent double-precision implementation ----
