@@ -54,6 +54,10 @@ class Runtime {
   // with CL_MEM_USE_HOST_PTR on memory aligned to base_align() bytes can be that memory itself.
   bool host_unified() const { return host_unified_; }
   std::size_t base_align() const { return base_align_; }
+  // llvmpipe (Mesa's Rusticl on the CPU) ends any loop after 65535 iterations per work-item
+  // (gallivm's LP_MAX_TGSI_LOOP_ITERATIONS), silently: kernels that loop over slices of rows must
+  // give each work-item one row there.
+  bool short_loops() const { return entry_.name.find("llvmpipe") != std::string::npos; }
 
   // A device buffer of `bytes` (at least 1), counted in live_buffers() until OpenCL frees it. Every
   // buffer of the project comes from here, so a leak shows as a count that keeps growing.

@@ -123,12 +123,15 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
 }
 
 // Cells then panels (size-1 points with axis classes on private images: the CPU path). point_cells
-// finds a class's cell for rows [b0, b1) of the launch once, one launch per class and one work-item
-// per row: cells[cls * (b1 - b0) + i] for row b0 + i, -1 outside the class's range or for a row the category
-// filter drops. raster_cells then draws panel by panel from those cells, so that each work-item's
-// adds stay within one panel of its image at a time (a panel fits the cache where a frame does not).
-// point_cells_near: every class passed one_step_exact (the usual case); the kernel has no loop, so
-// that PoCL vectorizes it across work-items.
+// finds a class's cell for rows [b0, b1) of the launch once, one launch per class: cells[cls * (b1 -
+// b0) + i] for row b0 + i, -1 outside the class's range or for a row the category filter drops.
+// raster_cells then draws panel by panel from those cells, so that each work-item's adds stay within
+// one panel of its image at a time (a panel fits the cache where a frame does not).
+// Each work-item takes a contiguous slice of the rows (AT_SLICE): a GPU launches one work-item per
+// row (a slice of one), a CPU a few per core, each looping over its slice. point_cells_near: every
+// class passed one_step_exact (the usual case); its loop has no inner loop and no branch, so that the
+// compiler vectorizes it (PoCL does not vectorize the one-row-per-work-item form of it across
+// work-items: its edge lookups are gathers).
 #define AT_POINT_CELLS(NAME, CELL)                                                                     \
   __kernel void NAME(__global const float* restrict table_arg, __global const AxisMap* restrict maps_arg, \
                      __global const float* restrict edges_arg, __global const int* restrict classes_arg, \
@@ -141,12 +144,16 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
     __global const int* classes = classes_arg;                                                        \
     __global short* cells = cells_arg;                                                                \
     const AxisMap m = maps[classes[1 + cls]];                                                         \
-    /* Every load unconditional (the work-items past the block read its last row): uniform loads   \
-       stay scalar and the rows' loads contiguous when PoCL vectorizes. */                            \
-    const uint n = b1 - b0, i = (uint)get_global_id(0), r = b0 + min(i, n - 1);                       \
-    int cell = CELL(m, edges, table[(ulong)m.column * p.nrows + r]);                                  \
-    if (p.cat_column >= 0 && table[(ulong)p.cat_column * p.nrows + r] != p.cat_code) cell = -1;       \
-    if (i < n) cells[(ulong)cls * n + i] = (short)cell;                                               \
+    const uint n = b1 - b0;                                                                           \
+    AT_SLICE(0u, n, first, last);                                                                     \
+    __global const float* restrict col = table + (ulong)m.column * p.nrows + b0;                      \
+    __global short* restrict out = cells + (ulong)cls * n;                                            \
+    for (uint i = first; i < last; ++i) out[i] = (short)CELL(m, edges, col[i]);                       \
+    if (p.cat_column >= 0) {                                                                          \
+      __global const float* restrict cat = table + (ulong)p.cat_column * p.nrows + b0;                \
+      for (uint i = first; i < last; ++i)                                                             \
+        if (cat[i] != p.cat_code) out[i] = -1;                                                        \
+    }                                                                                                 \
   }
 AT_POINT_CELLS(point_cells, at_cell)
 AT_POINT_CELLS(point_cells_near, at_cell_near)

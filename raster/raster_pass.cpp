@@ -121,11 +121,9 @@ DeviceTable upload_table(Runtime& rt, const Table& table, const TableLimits& lim
 
 RasterPass::RasterPass(Runtime& rt, RasterConfig config) : rt_(rt), config_(config) {
   owner_ = config.owner;
-  // llvmpipe (Mesa's Rusticl on the CPU) ends any loop after 65535 iterations per work-item
-  // (gallivm's LP_MAX_TGSI_LOOP_ITERATIONS), silently: a private-image worker looping over a slice
-  // of rows stops early. One row per work-item stays far below it.
-  const bool llvmpipe = rt.entry().name.find("llvmpipe") != std::string::npos;
-  if (owner_ == Owner::Auto) owner_ = (rt.is_gpu() || llvmpipe) ? Owner::Atomic : Owner::Private;
+  // A private-image worker loops over a slice of rows, which llvmpipe would end early (short_loops);
+  // one row per work-item stays far below its limit.
+  if (owner_ == Owner::Auto) owner_ = (rt.is_gpu() || rt.short_loops()) ? Owner::Atomic : Owner::Private;
   workers_ = config.workers ? config.workers : std::max<std::size_t>(1, rt.compute_units());
   if (config_.local_size == 0) config_.local_size = 1;
   if (owner_ == Owner::Private && workers_ % config_.local_size != 0)
@@ -230,9 +228,13 @@ void enqueue_point_cells(Runtime& rt, cl::Kernel& k, const cl::Buffer& chunk, co
   k.setArg(a++, (cl_uint)b1);
   const int cls_arg = a++;
   k.setArg(a++, cells);
+  // A GPU (and llvmpipe): one work-item per row. A CPU: eight slices per core, each a vectorized loop.
+  const bool per_row = rt.is_gpu() || rt.short_loops();
+  const cl::NDRange global(per_row ? round_up(b1 - b0, 256) : std::max<std::size_t>(1, rt.compute_units()) * 8);
+  const cl::NDRange local(per_row ? 256 : 1);
   for (int c = 0; c < nclasses; ++c) {
     k.setArg(cls_arg, (cl_int)c);
-    rt.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(round_up(b1 - b0, 256)), cl::NDRange(256));
+    rt.queue().enqueueNDRangeKernel(k, cl::NullRange, global, local);
   }
 }
 
