@@ -38,6 +38,7 @@ int main(int argc, char** argv) {
   try {
     const auto [W, H] = bench::size_of(size);
     Table table = load_table(data);
+    pack_columns(table);   // as the command line and the server hold a table
     Runtime rt;
     DeviceTable dt = upload_table(rt, table);
     RasterPass pass(rt);
