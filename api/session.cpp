@@ -201,7 +201,8 @@ RasterPass& Session::pass(const RenderJob& j) {
   return *p;
 }
 
-Aggregate render_aggregate(const RenderJob& j, Session& session, const PreparedJob& p, ProgressLine& progress) {
+Aggregate render_aggregate(const RenderJob& j, Session& session, const PreparedJob& p, ProgressLine& progress,
+                           bool keep_category_raw) {
   const Scene scene = p.scenes->build({});
   const DeviceTable& dt = session.device_table(j, p.key, *p.table, progress);
   RasterPass& pass = session.pass(j);
@@ -217,15 +218,16 @@ Aggregate render_aggregate(const RenderJob& j, Session& session, const PreparedJ
     out.total_raw = std::move(acc);
     return out;
   }
-  std::vector<std::uint64_t> sum(n, 0);
+  std::vector<std::uint64_t> sum(n, 0), acc;   // acc: one category's, reused unless kept
   for (std::size_t k = 0; k < p.ncat; ++k) {
-    auto acc = pass.render(dt, scene, lat, p.cat_column, (float)k, [&](double f) {
+    acc.resize(n);
+    pass.render_into(acc.data(), dt, scene, lat, p.cat_column, (float)k, [&](double f) {
       progress.show("rendering category " + std::to_string(k + 1) + "/" + std::to_string(p.ncat) + " " +
                     std::to_string(int(f * 100)) + "%");
     });
     for (std::size_t i = 0; i < n; ++i) sum[i] += acc[i];
     out.per_category.push_back(to_coverage(acc));
-    out.per_category_raw.push_back(std::move(acc));
+    if (keep_category_raw) out.per_category_raw.push_back(std::move(acc));
   }
   out.total = to_coverage(sum);
   out.total_raw = std::move(sum);
@@ -264,7 +266,7 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err, Prepare
     if (!shared || shared->writes) report_summary(j, *prepared, drawn, err, shared ? shared->rows : nullptr);
     return;
   }
-  Aggregate agg = render_aggregate(j, session, *prepared, progress);
+  Aggregate agg = render_aggregate(j, session, *prepared, progress, false);
   timer.mark("render");
   write_render(j, *prepared, agg, err);
   timer.mark("shade+write+summary");

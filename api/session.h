@@ -77,7 +77,9 @@ struct Aggregate {
   std::vector<std::uint64_t> total_raw;
   std::vector<std::vector<std::uint64_t>> per_category_raw;
 };
-Aggregate render_aggregate(const RenderJob& job, Session& session, const PreparedJob& prepared, ProgressLine& progress);
+// keep_category_raw false: per_category_raw stays empty (the command line shades the floats only).
+Aggregate render_aggregate(const RenderJob& job, Session& session, const PreparedJob& prepared, ProgressLine& progress,
+                           bool keep_category_raw = true);
 
 // The image with --axes' decorations for `camera` (ticks, frame, names, a colour bar of `scale` or
 // the --color-by legend), or `plot` as it is without --axes.

@@ -583,15 +583,20 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene
   return u_;
 }
 
-std::vector<std::uint64_t> RasterPass::render(const DeviceTable& table, const Scene& scene, const Lattice& lat,
-                                              int cat_column, float cat_code, const Progress& progress) {
+void RasterPass::render_into(std::uint64_t* out, const DeviceTable& table, const Scene& scene, const Lattice& lat,
+                             int cat_column, float cat_code, const Progress& progress) {
   const cl::Buffer& u = render_device(table, scene, lat, cat_column, cat_code, progress);
-  std::vector<std::uint64_t> out((std::size_t)lat.low_w * lat.low_h);
   try {
-    rt_.queue().enqueueReadBuffer(u, CL_TRUE, 0, out.size() * sizeof(std::uint64_t), out.data());
+    rt_.queue().enqueueReadBuffer(u, CL_TRUE, 0, (std::size_t)lat.low_w * lat.low_h * sizeof(std::uint64_t), out);
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "reading the frame back from " + rt_.device_label());
   }
+}
+
+std::vector<std::uint64_t> RasterPass::render(const DeviceTable& table, const Scene& scene, const Lattice& lat,
+                                              int cat_column, float cat_code, const Progress& progress) {
+  std::vector<std::uint64_t> out((std::size_t)lat.low_w * lat.low_h);
+  render_into(out.data(), table, scene, lat, cat_column, cat_code, progress);
   return out;
 }
 

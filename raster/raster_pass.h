@@ -110,7 +110,9 @@ class RasterPass {
   // The table a scene reads on the device: `table`, or the upload of the scene's view table
   // (Scene::view_table, under table's limits; kept until another view table replaces it).
   const DeviceTable& table_for(const DeviceTable& table, const Scene& scene);
-  // The same, read back to the host.
+  // The same, read back to the host: into `out` (low_w * low_h values), or a new vector.
+  void render_into(std::uint64_t* out, const DeviceTable& table, const Scene& scene, const Lattice& lat,
+                   int cat_column = -1, float cat_code = 0.0f, const Progress& progress = {});
   std::vector<std::uint64_t> render(const DeviceTable& table, const Scene& scene, const Lattice& lat,
                                     int cat_column = -1, float cat_code = 0.0f, const Progress& progress = {});
 
