@@ -18,7 +18,9 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 # Warnings on. No FMA contraction: the CPU twins must round exactly as the kernels do
 # (the kernels say #pragma OPENCL FP_CONTRACT OFF).
-add_compile_options(-Wall -Wextra -ffp-contract=off)
+# -fopenmp-simd: `#pragma omp simd` loops only (no OpenMP runtime), e.g. min/max reductions that
+# GCC vectorizes only when told that their order does not matter.
+add_compile_options(-Wall -Wextra -ffp-contract=off -fopenmp-simd)
 if(AMORTILE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
@@ -30,7 +32,7 @@ if(AMORTILE_FUZZ)
   find_package(ZLIB REQUIRED)
   find_package(nlohmann_json 3 REQUIRED)
   set(_fuzz_flags -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g -O1)
-  add_library(amortile_readers STATIC host/table.cpp host/parse.cpp amort/camera_path.cpp raster/layout.cpp)
+  add_library(amortile_readers STATIC host/table.cpp host/large_array.cpp host/parse.cpp amort/camera_path.cpp raster/layout.cpp)
   target_include_directories(amortile_readers PUBLIC ${CMAKE_SOURCE_DIR})
   target_compile_options(amortile_readers PUBLIC ${_fuzz_flags} -fsanitize=fuzzer-no-link)
   target_link_libraries(amortile_readers PUBLIC ZLIB::ZLIB nlohmann_json::nlohmann_json)

@@ -43,6 +43,7 @@
 #include "host/table.h"
 
 #include "host/error.h"
+#include "host/large_array.h"
 #include "host/parse.h"
 
 #include <fcntl.h>
@@ -101,35 +102,55 @@ double choose_origin(double lo, double hi) {
 }
 
 namespace {
-// Fills the column from n values get(r) (double, NaN = missing) in two passes: the range, then the
-// float32 offsets from the origin it chooses.
+// Fills the column from n values get(r) (double, NaN = missing): the range, and the values as they
+// are in float32 (origin 0) in one pass; a second pass for the offsets from another origin where
+// the values are not all float32 as they are (or a given origin is not 0). The values go to `dst`
+// when given (n floats the caller owns: the column is `external` to them), else Column::values.
 template <class Get>
-void store_values(Column& out, std::size_t n, Get get, double given_origin = std::numeric_limits<double>::quiet_NaN(),
-                  bool keep_doubles = true) {
-  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-  bool float_exact = true;   // every value a float32 as it is: origin 0 changes nothing
+void store_values(Column& out, std::size_t n, Get get, double given_origin, bool keep_doubles, float* dst) {
+  out.values.clear();
+  float* vals = dst;
+  if (!vals) {
+    out.values.resize(n);
+    vals = out.values.data();
+  }
+  const bool origin_zero = !(given_origin == given_origin) || given_origin == 0.0;
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  double lo = kInf, hi = -kInf;
+  int inexact = 0;   // a value is not a float32 as it is (with none, origin 0 changes nothing)
+  // Branch-free with the order of the min, max and or free (no NaN reaches them), so that it vectorizes.
+#pragma omp simd reduction(min : lo) reduction(max : hi) reduction(| : inexact)
   for (std::size_t r = 0; r < n; ++r) {
     const double v = get(r);
-    if (std::isfinite(v)) {
-      lo = std::min(lo, v);
-      hi = std::max(hi, v);
-    }
-    float_exact &= (double)(float)v == v || v != v;
+    const float f = (float)v;
+    if (origin_zero) vals[r] = f;
+    const bool finite = v - v == 0.0;
+    const double a = finite ? v : kInf, b = finite ? v : -kInf;
+    lo = a < lo ? a : lo;
+    hi = b > hi ? b : hi;
+    inexact |= (int)((double)f != v) & (int)(v == v);
   }
+  const bool float_exact = inexact == 0;
   out.seen.all_float32 = float_exact;
   out.seen.lo = lo;
   out.seen.hi = hi;
   out.origin = given_origin == given_origin ? given_origin : float_exact || !(lo <= hi) ? 0.0 : choose_origin(lo, hi);
-  out.values.resize(n);
-  bool exact = true;
-  for (std::size_t r = 0; r < n; ++r) {
-    const double d = get(r) - out.origin;
-    const float f = (float)d;
-    out.values[r] = f;
-    exact &= (double)f == d || d != d;
+  bool exact = float_exact;   // the values written above are the offsets from origin 0
+  if (!(origin_zero && out.origin == 0.0)) {
+    exact = true;
+    for (std::size_t r = 0; r < n; ++r) {
+      const double d = get(r) - out.origin;
+      const float f = (float)d;
+      vals[r] = f;
+      exact &= (double)f == d || d != d;
+    }
   }
   out.exact = exact;
   out.doubles = {};
+  if (dst) {
+    out.external = dst;
+    out.external_rows = n;
+  }
   if (!exact && keep_doubles) {   // the offsets do not hold every value: keep them as read (Column::doubles)
     std::vector<double> keep(n);
     for (std::size_t r = 0; r < n; ++r) keep[r] = get(r);
@@ -139,12 +160,16 @@ void store_values(Column& out, std::size_t n, Get get, double given_origin = std
 }  // namespace
 
 void set_values(Column& column, const double* values, std::size_t n, std::ptrdiff_t stride, double origin,
-                bool keep_doubles) {
-  store_values(column, n, [&](std::size_t r) { return values[(std::ptrdiff_t)r * stride]; }, origin, keep_doubles);
+                bool keep_doubles, float* dst) {
+  if (stride == 1)   // the common case, compiled for contiguous loads
+    store_values(column, n, [&](std::size_t r) { return values[r]; }, origin, keep_doubles, dst);
+  else
+    store_values(column, n, [&](std::size_t r) { return values[(std::ptrdiff_t)r * stride]; }, origin, keep_doubles, dst);
 }
 
 void set_values(Column& column, const std::vector<double>& values) {
-  store_values(column, values.size(), [&](std::size_t r) { return values[r]; });
+  store_values(column, values.size(), [&](std::size_t r) { return values[r]; },
+               std::numeric_limits<double>::quiet_NaN(), true, nullptr);
 }
 
 namespace {
@@ -1175,7 +1200,7 @@ void npy_convert(const unsigned char* data, std::size_t rows, std::size_t cols, 
       const std::size_t r = begin + i;
       const std::size_t k = fortran ? c * rows + r : r * cols + c;
       return double(load_le<T>(data + k * sizeof(T)));
-    }, c < origins.size() ? origins[c] : kNaNd);
+    }, c < origins.size() ? origins[c] : kNaNd, true, nullptr);
   }
 }
 
@@ -1550,12 +1575,8 @@ Table load_npy(const std::string& path) {
   t.source = path;
   t.rows = l.rows;
   t.columns.resize(l.cols);
-  constexpr std::size_t kAlign = 4096;
-  const std::size_t n = (std::max<std::size_t>(1, l.rows * l.cols * sizeof(float)) + kAlign - 1) / kAlign * kAlign;
-  void* mem = std::aligned_alloc(kAlign, n);
-  if (!mem) throw std::bad_alloc();
-  std::shared_ptr<void> keep(mem, std::free);
-  float* base = static_cast<float*>(mem);
+  std::shared_ptr<void> keep = large_alloc(l.rows * l.cols * sizeof(float));
+  float* base = static_cast<float*>(keep.get());
   for (std::size_t c = 0; c < l.cols; ++c) {
     char name[24];
     std::snprintf(name, sizeof name, "c%zu", c);
@@ -1657,11 +1678,8 @@ void pack_columns(Table& table) {
   bool packed = reinterpret_cast<std::uintptr_t>(at) % kAlign == 0;
   for (std::size_t c = 0; packed && c < ncols; ++c) packed = table.columns[c].data() == at + c * rows;
   if (packed) return;   // (load_table of an NPY packs as it reads)
-  const std::size_t bytes = (std::max<std::size_t>(1, rows * ncols * sizeof(float)) + kAlign - 1) / kAlign * kAlign;
-  void* p = std::aligned_alloc(kAlign, bytes);
-  if (!p) throw std::bad_alloc();
-  std::shared_ptr<void> keep(p, std::free);
-  float* base = static_cast<float*>(p);
+  std::shared_ptr<void> keep = large_alloc(rows * ncols * sizeof(float));
+  float* base = static_cast<float*>(keep.get());
   for (std::size_t c = 0; c < ncols; ++c) {
     Column& col = table.columns[c];
     std::copy(col.data(), col.data() + rows, base + c * rows);

@@ -111,9 +111,11 @@ void set_values(Column& column, const std::vector<double>& values);
 // (not NaN), is used instead of the one the values would choose: shards of one column (MPI ranks,
 // Dask partitions) take the whole column's, so that every value gets the offset it gets in one table.
 // keep_doubles false: no copy in Column::doubles (a caller that keeps the values sets it to them).
+// dst: n floats of the caller's to hold the offsets (a packed table's column); the column is then
+// `external` to them (the caller sets keep).
 void set_values(Column& column, const double* values, std::size_t n, std::ptrdiff_t stride = 1,
                 double origin = std::numeric_limits<double>::quiet_NaN(),
-                bool keep_doubles = true);
+                bool keep_doubles = true, float* dst = nullptr);
 
 // An ISO 8601 date or date-time in seconds since the Unix epoch (proleptic Gregorian calendar):
 // YYYY-MM-DD, optionally followed by 'T' or a space and hh:mm or hh:mm:ss, optionally with a
@@ -126,8 +128,8 @@ bool parse_time(std::string_view text, double& seconds);
 // zeros dropped). Outside years 0000-9999 (or not finite): the number, as %.17g writes it.
 std::string format_time(double seconds);
 
-// Moves every column's values into one allocation, column c at offset c * rows (floats), aligned to
-// 4096 bytes: the layout of a table chunk on the device (raster/raster_pass.h), so that a device
+// Moves every column's values into one allocation (host/large_array.h), column c at offset c * rows
+// (floats), aligned to 4096 bytes at least: the layout of a table chunk on the device (raster/raster_pass.h), so that a device
 // that shares the host's memory reads the columns in place. Columns become `external` to it.
 void pack_columns(Table& table);
 
