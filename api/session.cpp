@@ -201,8 +201,36 @@ RasterPass& Session::pass(const RenderJob& j) {
   return *p;
 }
 
+bool render_category_counts(const RenderJob& j, Session& session, const PreparedJob& p, ProgressLine& progress,
+                            Aggregate& out, bool bottom_up) {
+  if (p.cat_column < 0) return false;
+  const Scene scene = p.scenes->build({});
+  const DeviceTable& dt = session.device_table(j, p.key, *p.table, progress);
+  const std::size_t n = (std::size_t)j.spec.width * j.spec.height, K = p.ncat;
+  LargeArray<std::uint32_t> counts(n * K);
+  progress.show("rendering the categories ...");
+  if (!session.pass(j).render_category_counts(dt, scene, j.spec.width, j.spec.height, p.cat_column, K, counts.data,
+                                              bottom_up, counts.zeroed))
+    return false;
+  out = Aggregate{};
+  out.width = j.spec.width;
+  out.height = j.spec.height;
+  out.total_raw.resize(n);
+  const std::size_t W = (std::size_t)j.spec.width, H = (std::size_t)j.spec.height;
+  for (std::size_t y = 0; y < H; ++y)
+    for (std::size_t x = 0; x < W; ++x) {
+      const std::uint32_t* c = counts.data + ((bottom_up ? H - 1 - y : y) * W + x) * K;
+      std::uint64_t s = 0;
+      for (std::size_t k = 0; k < K; ++k) s += c[k];
+      out.total_raw[y * W + x] = s * AT_WEIGHT_ONE;
+    }
+  out.total = to_coverage(out.total_raw);
+  out.category_counts = std::move(counts);
+  return true;
+}
+
 Aggregate render_aggregate(const RenderJob& j, Session& session, const PreparedJob& p, ProgressLine& progress,
-                           bool keep_category_raw) {
+                           const CategorySink& sink) {
   const Scene scene = p.scenes->build({});
   const DeviceTable& dt = session.device_table(j, p.key, *p.table, progress);
   RasterPass& pass = session.pass(j);
@@ -218,7 +246,7 @@ Aggregate render_aggregate(const RenderJob& j, Session& session, const PreparedJ
     out.total_raw = std::move(acc);
     return out;
   }
-  std::vector<std::uint64_t> sum(n, 0), acc;   // acc: one category's, reused unless kept
+  std::vector<std::uint64_t> sum(n, 0), acc;   // acc: one category's, reused with a sink
   for (std::size_t k = 0; k < p.ncat; ++k) {
     acc.resize(n);
     pass.render_into(acc.data(), dt, scene, lat, p.cat_column, (float)k, [&](double f) {
@@ -226,8 +254,12 @@ Aggregate render_aggregate(const RenderJob& j, Session& session, const PreparedJ
                     std::to_string(int(f * 100)) + "%");
     });
     for (std::size_t i = 0; i < n; ++i) sum[i] += acc[i];
-    out.per_category.push_back(to_coverage(acc));
-    if (keep_category_raw) out.per_category_raw.push_back(std::move(acc));
+    if (sink) {
+      sink(k, acc.data());
+    } else {
+      out.per_category.push_back(to_coverage(acc));
+      out.per_category_raw.push_back(std::move(acc));
+    }
   }
   out.total = to_coverage(sum);
   out.total_raw = std::move(sum);
@@ -266,7 +298,14 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err, Prepare
     if (!shared || shared->writes) report_summary(j, *prepared, drawn, err, shared ? shared->rows : nullptr);
     return;
   }
-  Aggregate agg = render_aggregate(j, session, *prepared, progress, false);
+  // The command line shades the categories' floats only.
+  std::vector<std::vector<float>> per_category;
+  const std::size_t n = (std::size_t)j.spec.width * j.spec.height;
+  Aggregate agg = render_aggregate(j, session, *prepared, progress, [&](std::size_t, const std::uint64_t* acc) {
+    per_category.emplace_back(n);
+    to_coverage(acc, n, per_category.back().data());
+  });
+  agg.per_category = std::move(per_category);
   timer.mark("render");
   write_render(j, *prepared, agg, err);
   timer.mark("shade+write+summary");

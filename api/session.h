@@ -1,6 +1,7 @@
 #pragma once
 // What a process keeps between renders (the device, compiled kernels, loaded tables) and the render
 // of one job, natively or as an amortized sequence: the library under every front end.
+#include <functional>
 #include <map>
 #include <memory>
 #include <ostream>
@@ -9,6 +10,7 @@
 #include "amort/amortizer.h"
 #include "api/options.h"
 #include "host/cl_runtime.h"
+#include "host/large_array.h"
 
 namespace amortile {
 
@@ -76,10 +78,19 @@ struct Aggregate {
   // The same as fixed-point integers (AT_WEIGHT_ONE = one 1-pixel point), exact for any count.
   std::vector<std::uint64_t> total_raw;
   std::vector<std::vector<std::uint64_t>> per_category_raw;
+  // render_category_counts: (height, width, categories) counts, row 0 = the top (or the bottom).
+  LargeArray<std::uint32_t> category_counts;
 };
-// keep_category_raw false: per_category_raw stays empty (the command line shades the floats only).
+// With a sink, each category's accumulation (width * height values) goes to it as it is rendered,
+// and per_category and per_category_raw stay empty: no copy of every category is held.
+// A colour-by scene of 1-pixel points in one pass over the rows (RasterPass::render_category_counts):
+// category_counts (rows bottom-up with bottom_up) and the totals (row 0 = the top), per_category
+// empty; false where that pass does not apply.
+bool render_category_counts(const RenderJob& job, Session& session, const PreparedJob& prepared, ProgressLine& progress,
+                            Aggregate& out, bool bottom_up = false);
+using CategorySink = std::function<void(std::size_t code, const std::uint64_t* acc)>;
 Aggregate render_aggregate(const RenderJob& job, Session& session, const PreparedJob& prepared, ProgressLine& progress,
-                           bool keep_category_raw = true);
+                           const CategorySink& sink = {});
 
 // The image with --axes' decorations for `camera` (ticks, frame, names, a colour bar of `scale` or
 // the --color-by legend), or `plot` as it is without --axes.

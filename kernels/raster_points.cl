@@ -205,3 +205,51 @@ __kernel void raster_cells(__global const short* cells_arg, __global const AxisM
     }
   }
 }
+
+// Colour-by counts of 1-pixel points in one pass over the rows (RasterPass::render_category_counts):
+// every row of the block [b0, b1) that has a category adds 1 to its pixel's count of that category,
+// counts[pixel * ncat + code] (uint32, categories innermost as Datashader's count_cat aggregate;
+// row 0 = the top, or with bottom_up the bottom, as Datashader's y ascending), with global atomics (integer adds: any order gives the same counts). The
+// cells come from point_cells (no category filter); a native lattice. Each work-item takes a slice
+// of the block (a row each on a GPU).
+__kernel void raster_cells_categories(__global const short* cells_arg, __global const AxisMap* maps_arg,
+                                      __global const PanelDesc* panels_arg, __global const int* classes_arg,
+                                      __global const RasterParams* params, uint launch, uint b0, uint b1,
+                                      __global const float* table_arg, int cat_column, uint ncat, int bottom_up,
+                                      __global uint* counts_arg) {
+  const RasterParams p = params[launch];
+  __global const short* cells = cells_arg;
+  __global const AxisMap* maps = maps_arg;
+  __global const PanelDesc* panels = panels_arg;
+  __global const int* classes = classes_arg;
+  __global uint* counts = counts_arg;
+  __global const float* code = table_arg + (ulong)cat_column * p.nrows + b0;
+  const Lattice lat = p.lat;
+  const uint n = b1 - b0;
+  AT_SLICE(0u, n, first, last);
+  const int nc = classes[0];
+  const float top = (float)ncat;
+  for (int k = 0; k < p.nitems; ++k) {
+    const AxisMap mx = maps[panels[k].xmap], my = maps[panels[k].ymap];
+    __global const short* cx = cells + (ulong)classes[1 + nc + panels[k].xmap] * n;
+    __global const short* cy = cells + (ulong)classes[1 + nc + panels[k].ymap] * n;
+    const int bx = at_cell_base(mx), sx = at_cell_step(mx);
+    const int by = at_cell_base(my), sy = at_cell_step(my);
+    const int xlo = max(0, sx > 0 ? -bx : bx - lat.native_w + 1);
+    const int xhi = min(mx.ncells - 1, sx > 0 ? lat.native_w - 1 - bx : bx);
+    const int ylo = max(0, sy > 0 ? -by : by - lat.native_h + 1);
+    const int yhi = min(my.ncells - 1, sy > 0 ? lat.native_h - 1 - by : by);
+    if (xhi < xlo || yhi < ylo) continue;
+    const uint xspan = (uint)(xhi - xlo), yspan = (uint)(yhi - ylo);
+    // Pixel (x, y) of cells (a, b): x = bx + sx * a, y = by + sy * b; bottom-up rows are native_h - 1 - y.
+    const int base = (bottom_up ? lat.native_h - 1 - by : by) * lat.native_w + bx;
+    const int step_y = (bottom_up ? -sy : sy) * lat.native_w;
+    for (uint i = first; i < last; ++i) {
+      const int a = cx[i], b = cy[i];
+      const float c = code[i];
+      // A code is a whole number in [0, ncat); NaN (no category) fails the comparisons.
+      if ((uint)(a - xlo) <= xspan && (uint)(b - ylo) <= yspan && c >= 0.0f && c < top && c == floor(c))
+        atomic_inc(&counts[(ulong)(base + b * step_y + sx * a) * ncat + (uint)c]);
+    }
+  }
+}

@@ -27,6 +27,7 @@
 #include "host/error.h"
 #include "host/image_io.h"
 #include "raster/shade.h"
+#include "host/large_array.h"
 #include "kernels/shared_types.h"
 #include "raster/layout.h"
 #include "raster/raster_pass.h"
@@ -61,9 +62,11 @@ std::shared_ptr<const void> keep_alive(nb::handle h) {
   });
 }
 
-// The table of the given columns: float32 contiguous arrays are viewed (no copy), float64 arrays
+// The table of the given columns, packed (host/table.h pack_columns: a device that shares the
+// host's memory reads it in place): float32 contiguous arrays are copied as they are, float64 arrays
 // (any stride) become float32 offsets from an origin (no float64 copy), as the CSV reader keeps
-// them; `categories` names a column's codes (float codes 0..n-1, NaN for missing).
+// them, written straight into their place; `categories` names a column's codes (float codes
+// 0..n-1, NaN for missing).
 struct Doubles {
   const double* data;
   std::size_t n;
@@ -76,39 +79,56 @@ std::shared_ptr<Table> make_table(const nb::dict& columns, const std::map<std::s
                                   std::map<std::size_t, Doubles>* doubles = nullptr, const Origins& origins = {}) {
   auto t = std::make_shared<Table>();
   t->source = "<python>";
-  bool first = true;
-  for (auto [key, value] : columns) {
-    Column c;
-    c.name = nb::cast<std::string>(key);
-    std::size_t n = 0;
+  struct Source {
+    std::string name;
+    nb::handle value;
     F32 f32;
     F64 f64;
-    if (nb::try_cast(value, f32, false)) {
-      n = f32.shape(0);
-      c.external = f32.data();
-      c.external_rows = n;
-      c.keep = keep_alive(value);
-    } else if (nb::try_cast(value, f64, false)) {
-      n = f64.shape(0);
-      const auto o = origins.find(c.name);
-      set_values(c, f64.data(), n, f64.stride(0), o == origins.end() ? std::numeric_limits<double>::quiet_NaN() : o->second,
-                 false);
-      if (!c.exact) c.doubles = {f64.data(), n, f64.stride(0), keep_alive(value)};   // the array's own, no copy
-      if (doubles) (*doubles)[t->columns.size()] = {f64.data(), n, f64.stride(0)};
+    bool is32;
+  };
+  std::vector<Source> sources;
+  for (auto [key, value] : columns) {
+    Source s{nb::cast<std::string>(key), value, {}, {}, false};
+    std::size_t n = 0;
+    if (nb::try_cast(value, s.f32, false)) {
+      s.is32 = true;
+      n = s.f32.shape(0);
+    } else if (nb::try_cast(value, s.f64, false)) {
+      n = s.f64.shape(0);
     } else {
-      throw InputError("column '" + c.name + "' must be a 1-D float32 (contiguous) or float64 array");
+      throw InputError("column '" + s.name + "' must be a 1-D float32 (contiguous) or float64 array");
     }
+    if (!sources.empty() && n != t->rows)
+      throw InputError("column '" + s.name + "' has " + std::to_string(n) + " rows, the others " + std::to_string(t->rows));
+    t->rows = n;
+    sources.push_back(std::move(s));
+  }
+  if (sources.empty()) throw InputError("no columns to draw");
+  const std::size_t rows = t->rows;
+  std::shared_ptr<void> block = large_alloc(rows * sources.size() * sizeof(float));
+  float* base = static_cast<float*>(block.get());
+  for (Source& s : sources) {
+    Column c;
+    c.name = s.name;
+    float* dst = base + t->columns.size() * rows;
+    if (s.is32) {
+      std::copy(s.f32.data(), s.f32.data() + rows, dst);
+      c.external = dst;
+      c.external_rows = rows;
+    } else {
+      const auto o = origins.find(c.name);
+      set_values(c, s.f64.data(), rows, s.f64.stride(0),
+                 o == origins.end() ? std::numeric_limits<double>::quiet_NaN() : o->second, false, dst);
+      if (!c.exact) c.doubles = {s.f64.data(), rows, s.f64.stride(0), keep_alive(s.value)};   // the array's own, no copy
+      if (doubles) (*doubles)[t->columns.size()] = {s.f64.data(), rows, s.f64.stride(0)};
+    }
+    c.keep = block;
     if (auto it = categories.find(c.name); it != categories.end()) {
       c.categories = it->second;
       if (c.categories.empty()) c.categories = {""};   // a category column without categories: all missing
     }
-    if (!first && n != t->rows)
-      throw InputError("column '" + c.name + "' has " + std::to_string(n) + " rows, the others " + std::to_string(t->rows));
-    t->rows = n;
-    first = false;
     t->columns.push_back(std::move(c));
   }
-  if (first) throw InputError("no columns to draw");
   return t;
 }
 
@@ -198,15 +218,69 @@ void snap_float64(PythonJob& pj, const PreparedJob& p) {
   }
 }
 
+// The categories of a colour-by render as one (height, width, categories) array, rows bottom-up
+// (Datashader's y ascending): uint32 counts while every value is a whole count, else float32
+// coverage (the counts so far converted: exact). Each category is kept compact as it is rendered
+// and the stack is interleaved once at the end, a block of pixels at a time (a category written
+// straight into its interleaved place touches every cache line of the stack, once per category).
+struct CategoryStack {
+  std::size_t h, w, K;
+  std::vector<std::vector<std::uint32_t>> counts;
+  std::vector<std::vector<float>> coverage;   // once a value is not a whole count
+  CategoryStack(std::size_t h, std::size_t w, std::size_t K) : h(h), w(w), K(K) {}
+  void add(std::size_t, const std::uint64_t* acc) {
+    const std::size_t n = h * w;
+    if (coverage.empty()) {
+      std::vector<std::uint32_t> c(n);
+      bool whole = true;
+      for (std::size_t i = 0; i < n; ++i) {
+        whole &= acc[i] % AT_WEIGHT_ONE == 0 && acc[i] / AT_WEIGHT_ONE <= 0xffffffffu;
+        c[i] = (std::uint32_t)(acc[i] / AT_WEIGHT_ONE);
+      }
+      if (whole) {
+        counts.push_back(std::move(c));
+        return;
+      }
+      for (auto& k : counts) {
+        coverage.emplace_back(k.begin(), k.end());
+        std::vector<std::uint32_t>().swap(k);
+      }
+      counts.clear();
+    }
+    coverage.emplace_back(n);
+    to_coverage(acc, n, coverage.back().data());
+  }
+  template <class T>
+  nb::object interleaved(std::vector<std::vector<T>>& parts) {
+    std::vector<T> out(h * w * K);
+    constexpr std::size_t block = 512;
+    for (std::size_t y = 0; y < h; ++y)
+      for (std::size_t x0 = 0; x0 < w; x0 += block) {
+        const std::size_t x1 = std::min(w, x0 + block);
+        T* o = out.data() + ((h - 1 - y) * w + x0) * K;
+        for (std::size_t k = 0; k < K; ++k) {
+          const T* in = parts[k].data() + y * w;
+          for (std::size_t x = x0; x < x1; ++x) o[(x - x0) * K + k] = in[x];
+        }
+      }
+    parts.clear();
+    return nb::cast(owned(std::move(out), {h, w, K}));
+  }
+  nb::object array() { return coverage.empty() ? interleaved(counts) : interleaved(coverage); }
+};
+
 // Renders a job natively: (total, [per category], ranges, warnings); arrays with row 0 = the top.
 // raw: the fixed-point integers themselves (uint64, AT_WEIGHT_ONE = one point), for sums of shards
 // that must stay exact; origins: the float64 columns' origins (shards of one column take the whole's).
+// stacked (not raw): the categories as one (height, width, categories) array, rows bottom-up
+// (CategoryStack), in place of the list.
 nb::tuple aggregate(Context& ctx, const std::map<std::string, std::string>& options, const nb::dict& columns,
                     const std::map<std::string, std::vector<std::string>>& categories, const Origins& origins,
-                    bool raw) {
+                    bool raw, bool stacked) {
   PythonJob pj(ctx, options, columns, categories, origins);
   Aggregate agg;
   std::unique_ptr<SceneBuilder> scenes;
+  std::unique_ptr<CategoryStack> stack;
   std::vector<std::string> warnings;
   {
     nb::gil_scoped_release release;
@@ -217,15 +291,34 @@ nb::tuple aggregate(Context& ctx, const std::map<std::string, std::string>& opti
     ProgressLine quiet{false, err, {}};
     PreparedJob p = prepare_render(pj.job, ctx.session, quiet, err);
     snap_float64(pj, p);
-    agg = render_aggregate(pj.job, ctx.session, p, quiet);
+    if (stacked && !raw && render_category_counts(pj.job, ctx.session, p, quiet, agg, true)) {
+      // One pass: the counts with rows bottom-up already.
+    } else if (stacked && !raw && p.cat_column >= 0) {
+      stack = std::make_unique<CategoryStack>(pj.job.spec.height, pj.job.spec.width, p.ncat);
+      agg = render_aggregate(pj.job, ctx.session, p, quiet,
+                             [&](std::size_t k, const std::uint64_t* acc) { stack->add(k, acc); });
+    } else {
+      agg = render_aggregate(pj.job, ctx.session, p, quiet);
+    }
     warnings = p.scenes->warnings();
     scenes = std::move(p.scenes);
   }
-  nb::list per;
   const std::size_t h = (std::size_t)agg.height, w = (std::size_t)agg.width;
-  for (std::size_t k = 0; k < agg.per_category.size(); ++k)
-    per.append(raw ? nb::cast(owned(std::move(agg.per_category_raw[k]), {h, w}))
-                   : counts(agg.per_category_raw[k], agg.per_category[k], agg.height, agg.width));
+  nb::object per;
+  if (stack) {
+    per = stack->array();
+  } else if (!agg.category_counts.empty()) {
+    const std::size_t K = agg.category_counts.size / (h * w);
+    auto* keep = new std::shared_ptr<void>(std::move(agg.category_counts.memory));
+    nb::capsule owner(keep, [](void* p) noexcept { delete static_cast<std::shared_ptr<void>*>(p); });
+    per = nb::cast(nb::ndarray<nb::numpy, std::uint32_t>(agg.category_counts.data, {h, w, K}, owner));
+  } else {
+    nb::list list;
+    for (std::size_t k = 0; k < agg.per_category.size(); ++k)
+      list.append(raw ? nb::cast(owned(std::move(agg.per_category_raw[k]), {h, w}))
+                      : counts(agg.per_category_raw[k], agg.per_category[k], agg.height, agg.width));
+    per = list;
+  }
   nb::object total = raw ? nb::cast(owned(std::move(agg.total_raw), {h, w}))
                          : counts(agg.total_raw, agg.total, agg.height, agg.width);
   return nb::make_tuple(total, per, ranges_of(*scenes), warnings);
@@ -356,7 +449,7 @@ NB_MODULE(_core, m) {
       })
       .def_prop_ro("closed", [](Context& c) { return c.closed; })
       .def("aggregate", &aggregate, nb::arg("options"), nb::arg("columns"), nb::arg("categories"),
-           nb::arg("origins") = Origins{}, nb::arg("raw") = false);
+           nb::arg("origins") = Origins{}, nb::arg("raw") = false, nb::arg("stacked") = false);
 
   nb::class_<PyView>(m, "View")
       .def(nb::init<Context&, const std::map<std::string, std::string>&, const nb::dict&,

@@ -3,6 +3,7 @@
 #include <atomic>
 
 #include <algorithm>
+#include <cstring>
 #include <cstdlib>
 
 #include "host/error.h"
@@ -138,6 +139,7 @@ RasterPass::RasterPass(Runtime& rt, RasterConfig config) : rt_(rt), config_(conf
   cells_ = rt.kernel("raster_points.cl", "point_cells", defines);
   cells_near_ = rt.kernel("raster_points.cl", "point_cells_near", defines);
   raster_cells_ = rt.kernel("raster_points.cl", "raster_cells", defines);
+  cells_categories_ = rt.kernel("raster_points.cl", "raster_cells_categories", defines);
   clear_ = rt.kernel("reduce.cl", "clear_images");
   reduce_ = rt.kernel("reduce.cl", "reduce_images");
 }
@@ -257,6 +259,99 @@ void RasterPass::upload_scene(const Scene& scene) {
     upload(rt_, classes_, classes);
     scene_key_ = std::move(key);
   }
+}
+
+void RasterPass::ensure_cells(std::size_t bytes) {
+  if (cell_bytes_ >= bytes) return;
+  rt_.queue().finish();
+  cell_buf_ = rt_.buffer(CL_MEM_READ_WRITE, bytes);
+  cell_bytes_ = bytes;
+}
+
+bool RasterPass::render_category_counts(const DeviceTable& base, const Scene& scene, int width, int height,
+                                        int cat_column, std::size_t ncat, std::uint32_t* out, bool bottom_up,
+                                        bool out_zeroed) {
+  if (scene.primitive != Scene::Primitive::Points || scene.size != 1.0f || ncat == 0 || cat_column < 0 ||
+      width <= 0 || height <= 0)
+    return false;
+  const DeviceTable& table = table_for(base, scene);
+  if ((std::size_t)cat_column >= table.columns) return false;
+  const std::size_t n = (std::size_t)width * height, bytes = n * ncat * sizeof(cl_uint);
+  if (bytes / ncat / sizeof(cl_uint) != n || bytes > std::min(rt_.max_alloc(), rt_.global_mem() / 4)) return false;
+  if ((double)table.rows * (double)std::max<std::size_t>(1, scene.panels.size()) > 4294967295.0) return false;
+  try {
+    upload_scene(scene);
+    if (nclasses_ == 0 || class_cells_max_ > 32767) return false;
+    const std::size_t block = std::max<std::size_t>(1, std::min(config_.cell_block_rows, std::max<std::size_t>(1, table.chunk_rows)));
+    ensure_cells(block * nclasses_ * sizeof(cl_short));
+    RasterParams p{};
+    p.lat = native_lattice(width, height);
+    p.nitems = (at_int)scene.panels.size();
+    p.size = 1.0f;
+    p.cat_column = -1;   // point_cells keeps every row; the kernel reads the codes
+    std::vector<RasterParams> launches;
+    for (std::size_t ci = 0; ci < table.chunk_count(); ++ci) {
+      p.nrows = (at_uint)std::min(table.chunk_rows, table.rows - std::min(table.rows, ci * table.chunk_rows));
+      launches.push_back(p);
+    }
+    rt_.queue().finish();   // params_ may still be read by the last frame's launches
+    upload(rt_, params_, launches);
+    // A device that shares the host's memory counts in `out` itself (when it is aligned as it needs);
+    // another into a buffer kept for the next call of this size, then read back.
+    const bool in_place = rt_.host_unified() && reinterpret_cast<std::uintptr_t>(out) % rt_.base_align() == 0;
+    cl::Buffer own;
+    if (in_place) {
+      own = rt_.buffer(CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, bytes, out);
+    } else if (cat_counts_bytes_ != bytes) {
+      cat_counts_ = cl::Buffer();
+      cat_counts_bytes_ = 0;
+      cat_counts_ = rt_.buffer(CL_MEM_READ_WRITE, bytes);
+      cat_counts_bytes_ = bytes;
+    }
+    const cl::Buffer& counts = in_place ? own : cat_counts_;
+    if (!(in_place && out_zeroed)) {
+      clear_.setArg(0, counts);
+      clear_.setArg(1, (cl_ulong)(n * ncat));
+      rt_.queue().enqueueNDRangeKernel(clear_, cl::NullRange, cl::NDRange(round_up(n * ncat, 256)), cl::NDRange(256));
+    }
+    cl::Kernel& cells_k = classes_near_ ? cells_near_ : cells_;
+    cl::Kernel& k = cells_categories_;
+    k.setArg(0, cell_buf_);
+    k.setArg(1, maps_);
+    k.setArg(2, items_);
+    k.setArg(3, classes_);
+    k.setArg(4, params_);
+    k.setArg(9, (cl_int)cat_column);
+    k.setArg(10, (cl_uint)ncat);
+    k.setArg(11, (cl_int)(bottom_up ? 1 : 0));
+    k.setArg(12, counts);
+    const bool per_row = rt_.is_gpu() || rt_.short_loops();
+    for (std::size_t li = 0; li < launches.size(); ++li) {
+      const TableChunk chunk = table.chunk(rt_, li);
+      k.setArg(5, (cl_uint)li);
+      k.setArg(8, chunk.data);
+      for (std::size_t b0 = 0; b0 < launches[li].nrows; b0 += block) {
+        const std::size_t b1 = std::min<std::size_t>(launches[li].nrows, b0 + block);
+        enqueue_point_cells(rt_, cells_k, chunk.data, maps_, edges_, classes_, params_, (cl_uint)li, b0, b1, nclasses_,
+                            cell_buf_);
+        k.setArg(6, (cl_uint)b0);
+        k.setArg(7, (cl_uint)b1);
+        const std::size_t global = per_row ? round_up(b1 - b0, 256) : std::max<std::size_t>(1, rt_.compute_units()) * 8;
+        rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(global), cl::NDRange(per_row ? 256 : 1));
+      }
+    }
+    if (in_place) {   // the map makes the device's writes visible in `out` (PoCL: nothing to copy)
+      void* mapped = rt_.queue().enqueueMapBuffer(counts, CL_TRUE, CL_MAP_READ, 0, bytes);
+      if (mapped != out) std::memcpy(out, mapped, bytes);
+      rt_.queue().enqueueUnmapMemObject(counts, mapped);
+      rt_.queue().finish();
+    } else {
+      rt_.queue().enqueueReadBuffer(counts, CL_TRUE, 0, bytes, out);
+    }
+  } catch (const cl::Error& e) {
+    rethrow_cl_error(e, "rendering the categories on " + rt_.device_label());
+  }
+  return true;
 }
 
 void RasterPass::upload_line_tables(const Scene& scene, const Lattice& lat, RasterParams& p) {
@@ -501,12 +596,7 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene
     const std::size_t chunk = std::min(std::max(safe, spread), max_rows);
     cl::Kernel& cells_k = classes_near_ ? cells_near_ : cells_;
     if (by_cells) {
-      const std::size_t need = std::min(block, std::min(chunk, table.chunk_rows)) * nclasses_ * sizeof(cl_short);
-      if (cell_bytes_ < need) {
-        rt_.queue().finish();
-        cell_buf_ = rt_.buffer(CL_MEM_READ_WRITE, need);
-        cell_bytes_ = need;
-      }
+      ensure_cells(std::min(block, std::min(chunk, table.chunk_rows)) * nclasses_ * sizeof(cl_short));
       raster_cells_.setArg(0, cell_buf_);
       raster_cells_.setArg(1, maps_);
       raster_cells_.setArg(2, items_);

@@ -116,6 +116,16 @@ class RasterPass {
   std::vector<std::uint64_t> render(const DeviceTable& table, const Scene& scene, const Lattice& lat,
                                     int cat_column = -1, float cat_code = 0.0f, const Progress& progress = {});
 
+  // Colour-by counts of a scene of 1-pixel points on a native width x height lattice, in one pass over
+  // the rows: out[(y * width + x) * ncat + code] = the rows of category `code` of the categorical
+  // column cat_column in pixel (x, y) (row 0 = the top, or with bottom_up the bottom; rows without a
+  // category are not counted),
+  // summed over the panels. out_zeroed: out reads zero already (counted in place where it can be). false, and out untouched, where this pass does not apply (another
+  // primitive or size, over 2^32 - 1 rows times panels, counts larger than a quarter of the
+  // device's memory or its largest buffer): then render each category (render_device).
+  bool render_category_counts(const DeviceTable& table, const Scene& scene, int width, int height, int cat_column,
+                              std::size_t ncat, std::uint32_t* out, bool bottom_up = false, bool out_zeroed = false);
+
   // Draws pre-binned 1-pixel points (kernels/point_buckets.cl entries [begin, end), shifted by whole
   // pixels) onto `lat`; returns U on the device like render_device.
   const cl::Buffer& render_entries(const cl::Buffer& entries, std::size_t begin, std::size_t end, int dx, int dy,
@@ -132,15 +142,16 @@ class RasterPass {
 
   Owner owner() const { return owner_; }
   std::size_t image_count() const { return owner_ == Owner::Atomic ? 1 : workers_; }
-  // Device bytes this pass holds for images (private images + U + the point cells' block).
-  std::size_t image_bytes() const { return images_bytes_ + u_bytes_ + cell_bytes_; }
+  // Device bytes this pass holds for images (private images + U + the point cells' block + the
+  // category counts).
+  std::size_t image_bytes() const { return images_bytes_ + u_bytes_ + cell_bytes_ + cat_counts_bytes_; }
 
  private:
   Runtime& rt_;
   RasterConfig config_;
   Owner owner_;
   std::size_t workers_;
-  cl::Kernel points_, lines_, clear_, reduce_, bucket_, segs_, cells_, cells_near_, raster_cells_;
+  cl::Kernel points_, lines_, clear_, reduce_, bucket_, segs_, cells_, cells_near_, raster_cells_, cells_categories_;
   void upload_scene(const Scene& scene);
   void launch_entries(cl::Kernel& k, int launch_arg, const std::vector<RasterParams>& launches, std::size_t n);
   void upload_line_tables(const Scene& scene, const Lattice& lat, RasterParams& p);
@@ -152,6 +163,9 @@ class RasterPass {
   bool classes_near_ = false;                // every class passes one_step_exact
   cl::Buffer cell_buf_;
   std::size_t cell_bytes_ = 0;
+  void ensure_cells(std::size_t bytes);
+  cl::Buffer cat_counts_;           // render_category_counts' counts (kept for the next call of that size)
+  std::size_t cat_counts_bytes_ = 0;
   std::string scene_key_;
   cl::Buffer walks_, walk_entries_, hit_heads_, hits_;
   bool hit_lists_ = false;

@@ -12,6 +12,7 @@
 #include "host/error.h"
 #include "host/cl_runtime.h"
 #include "amort/sampling.h"
+#include "host/large_array.h"
 #include "host/table.h"
 #include "raster/layout.h"
 #include "raster/raster_cpu.h"
@@ -1008,5 +1009,97 @@ TEST(RasterCategories, EachCategoryFromItsOwnRowsEqualsTheTwinsFilter) {
     EXPECT_EQ(pass.category_sorts(), 1);
     EXPECT_EQ(spass.category_sorts(), 0);
   }
+}
+}  // namespace
+
+namespace {
+// One pass over the rows for every category's count of 1-pixel points (RasterPass::
+// render_category_counts): plane k of the counts is the CPU twin's render of category k, for a
+// scatter and a SPLOM (panels summed), rows top-down and bottom-up, on a resident and a streamed
+// table; codes that are missing (NaN), not whole, or past ncat are no category's.
+TEST(RasterCategories, OnePassCountsEqualEachCategorysTwin) {
+  Table t = flights_head();
+  const int col = (int)t.column_index("origin");
+  {
+    Column& c = t.columns[(std::size_t)col];
+    std::vector<float> v(c.data(), c.data() + c.size());
+    for (std::size_t r = 0; r < v.size(); r += 7) v[r] = std::numeric_limits<float>::quiet_NaN();
+    for (std::size_t r = 3; r < v.size(); r += 11) v[r] = 2.5f;
+    c.values = std::move(v);
+    c.external = nullptr;
+    c.external_rows = 0;
+  }
+  const std::size_t all = t.columns[(std::size_t)col].categories.size();
+  ASSERT_GT(all, 20u);
+  const DeviceTable dt = upload_table(rt(), t);
+  TableLimits small;
+  small.max_buffer = 16 << 10;
+  small.max_resident = 0;
+  const DeviceTable streamed = upload_table(rt(), t, small);
+  ASSERT_TRUE(streamed.streamed);
+  ASSERT_GT(streamed.chunk_count(), 2u);
+  const int W = 150, H = 96;
+  struct Kind { PlotKind kind; std::vector<std::string> columns; };
+  for (const Kind& k : {Kind{PlotKind::Scatter, {"distance", "delay"}}, Kind{PlotKind::Splom, {"day", "hour", "delay"}}}) {
+    PlotSpec spec;
+    spec.kind = k.kind;
+    spec.columns = k.columns;
+    spec.width = W;
+    spec.height = H;
+    spec.point_size = 1;
+    const Scene s = build_scene(t, spec);
+    const Lattice lat = native_lattice(W, H);
+    for (const std::size_t ncat : {all, std::size_t(7)}) {   // 7: the codes from 7 up count as none
+      std::vector<std::vector<std::uint64_t>> twin;
+      std::uint64_t drawn = 0;
+      for (std::size_t c = 0; c < ncat; ++c) {
+        twin.push_back(raster_cpu(t, s, lat, col, (float)c));
+        for (const std::uint64_t v : twin.back()) drawn += v;
+      }
+      ASSERT_GT(drawn, 0u);
+      RasterPass pass(rt());
+      for (const DeviceTable* table : {&dt, &streamed})
+        for (const bool bottom_up : {false, true}) {
+          std::vector<std::uint32_t> out((std::size_t)W * H * ncat, 0xdeadbeefu);   // cleared by the pass
+          ASSERT_TRUE(pass.render_category_counts(*table, s, W, H, col, ncat, out.data(), bottom_up));
+          std::size_t wrong = 0;
+          for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x)
+              for (std::size_t c = 0; c < ncat; ++c) {
+                const std::uint64_t want = twin[c][(std::size_t)y * W + x];
+                const std::size_t row = (std::size_t)(bottom_up ? H - 1 - y : y);
+                wrong += (std::uint64_t)out[(row * W + x) * ncat + c] * AT_WEIGHT_ONE != want;
+              }
+          EXPECT_EQ(wrong, 0u) << (int)k.kind << " ncat " << ncat << (table == &dt ? " resident" : " streamed")
+                               << (bottom_up ? " bottom-up" : "");
+        }
+    }
+  }
+  // Memory that reads zero already (LargeArray from 2 MiB up) is counted in place without clearing:
+  // the same counts as a cleared buffer.
+  PlotSpec spec;
+  spec.kind = PlotKind::Scatter;
+  spec.columns = {"distance", "delay"};
+  spec.width = 400;
+  spec.height = 300;
+  spec.point_size = 1;
+  const Scene s = build_scene(t, spec);
+  LargeArray<std::uint32_t> fresh((std::size_t)400 * 300 * all);
+  ASSERT_TRUE(fresh.zeroed);
+  LargeArray<std::uint32_t> cleared(fresh.size);   // (aligned: counted in place where the device can)
+  std::fill(cleared.data, cleared.data + cleared.size, 7u);
+  RasterPass pass(rt());
+  ASSERT_TRUE(pass.render_category_counts(dt, s, 400, 300, col, all, fresh.data, false, true));
+  ASSERT_TRUE(pass.render_category_counts(dt, s, 400, 300, col, all, cleared.data, false, false));
+  EXPECT_TRUE(std::equal(cleared.data, cleared.data + cleared.size, fresh.data));
+  std::uint64_t sum = 0;
+  for (std::size_t i = 0; i < cleared.size; ++i) sum += cleared.data[i];
+  EXPECT_GT(sum, 0u);
+  // Not for discs or lines: those render each category (render_device).
+  spec.point_size = 2.5f;
+  EXPECT_FALSE(pass.render_category_counts(dt, build_scene(t, spec), 400, 300, col, all, cleared.data));
+  spec.kind = PlotKind::Pcp;
+  spec.line_width = 0;
+  EXPECT_FALSE(pass.render_category_counts(dt, build_scene(t, spec), 400, 300, col, all, cleared.data));
 }
 }  // namespace

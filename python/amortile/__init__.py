@@ -300,11 +300,10 @@ class Canvas:
             return _dask_points(self, source, x, y, agg, point_size)
         kind, column, cols, cats, options = self._scatter(source, x, y, agg, point_size)
         x, y = options["x"], options["y"]
-        total, per, ranges, _ = self.device._ctx.aggregate(options, cols, cats)
+        total, per, ranges, _ = self.device._ctx.aggregate(options, cols, cats, stacked=kind == "count_cat")
         xr_, yr_ = ranges[x], ranges[y]
-        if kind == "count_cat":
-            stack = np.stack([_up(p) for p in per], axis=-1) if per else np.zeros(total.shape + (0,), np.uint32)
-            return _data_array(stack, x, y, xr_, yr_, (column, cats[column]))
+        if kind == "count_cat":   # (y, x, column), y ascending already
+            return _data_array(per, x, y, xr_, yr_, (column, cats[column]))
         return _data_array(_up(total), x, y, xr_, yr_)
 
     def line(self, source, x, y, agg=None, axis=0, line_width=0):

@@ -148,6 +148,16 @@ def test_count_of_a_column_and_count_cat_equal_datashader():
         assert ours.dims == theirs.dims
         assert list(ours.coords["kind"].values) == list(theirs.coords["kind"].values) == ["c", "a", "b"]
         np.testing.assert_array_equal(ours.values, theirs.values)
+    # Rows of no category are no plane's; every plane is the count of its category's rows, for
+    # 1-pixel points (one pass over the rows) and for discs (a render per category).
+    df.loc[::9, "kind"] = np.nan
+    for size in [1, 3]:
+        ours = cv.points(df, "x", "y", agg=amortile.count_cat("kind"), point_size=size)
+        assert ours.dtype == (np.uint32 if size == 1 else np.float32) and ours.shape == (60, 80, 3)
+        for k, name in enumerate(["c", "a", "b"]):
+            alone = cv.points(df[df["kind"] == name], "x", "y", agg=amortile.count(), point_size=size)
+            assert int(alone.values.sum()) > 50
+            np.testing.assert_array_equal(ours.values[:, :, k], alone.values, err_msg=f"size {size} {name}")
 
 
 @needs_ds
