@@ -298,13 +298,28 @@ void run_render(const RenderJob& j, Session& session, std::ostream& err, Prepare
     if (!shared || shared->writes) report_summary(j, *prepared, drawn, err, shared ? shared->rows : nullptr);
     return;
   }
-  // The command line shades the categories' floats only.
+  // The command line shades the categories' floats only: of 1-pixel points, from the counts of one
+  // pass over the rows (whole counts: the float is the coverage), else as each category renders.
   std::vector<std::vector<float>> per_category;
   const std::size_t n = (std::size_t)j.spec.width * j.spec.height;
-  Aggregate agg = render_aggregate(j, session, *prepared, progress, [&](std::size_t, const std::uint64_t* acc) {
-    per_category.emplace_back(n);
-    to_coverage(acc, n, per_category.back().data());
-  });
+  Aggregate agg;
+  if (prepared->cat_column >= 0 && render_category_counts(j, session, *prepared, progress, agg)) {
+    const std::size_t K = prepared->ncat;
+    per_category.assign(K, std::vector<float>(n));
+    constexpr std::size_t block = 2048;   // pixels at a time: each category's floats stay in cache
+    for (std::size_t i0 = 0; i0 < n; i0 += block)
+      for (std::size_t k = 0; k < K; ++k) {
+        const std::uint32_t* c = agg.category_counts.data + i0 * K + k;
+        float* o = per_category[k].data();
+        for (std::size_t i = i0, e = std::min(n, i0 + block); i < e; ++i, c += K) o[i] = (float)*c;
+      }
+    agg.category_counts = {};
+  } else {
+    agg = render_aggregate(j, session, *prepared, progress, [&](std::size_t, const std::uint64_t* acc) {
+      per_category.emplace_back(n);
+      to_coverage(acc, n, per_category.back().data());
+    });
+  }
   agg.per_category = std::move(per_category);
   timer.mark("render");
   write_render(j, *prepared, agg, err);

@@ -575,6 +575,32 @@ TEST(CliAmortized, ColorByConvergesToTheNativeImage) {
   EXPECT_FALSE(fs::exists(scratch() / "cat-big.png"));
 }
 
+// 1-pixel points coloured by a column: the native image comes from one pass that counts every
+// category (RasterPass::render_category_counts), the amortized one from a render per category;
+// after a cycle at rest they are the same image, for a scatter and a SPLOM of 22 categories.
+TEST(CliAmortized, OnePassColorByEqualsThePerCategoryRenders) {
+  {   // flights-100k with each origin's first letter as its region (22 of them)
+    std::ifstream in(kData + "flights-100k.csv");
+    std::ofstream out(scratch() / "regions.csv");
+    std::string line;
+    std::getline(in, line);
+    out << line << ",region\n";
+    while (std::getline(in, line)) {
+      std::size_t f = 0;
+      for (int c = 0; c < 4; ++c) f = line.find(',', f) + 1;
+      out << line << ',' << line[f] << '\n';
+    }
+  }
+  for (const std::string plot : {"--x distance --y delay", "--plot splom --columns day,delay,distance"}) {
+    const std::string base = "render --data regions.csv " + plot + " --size 128x72 --point-size 1 --color-by region --quiet";
+    CliRun n = run_cli_bin(base + " --out cat1-native.png --aggregate cat1-native.npy");
+    CliRun a = run_cli_bin(base + " --amort 2 --frames 4 --out cat1-amort.png --aggregate cat1-amort.npy");
+    ASSERT_EQ(n.code + a.code, 0) << n.err << a.err;
+    EXPECT_TRUE(slurp(scratch() / "cat1-amort.png") == slurp(scratch() / "cat1-native.png")) << plot;
+    EXPECT_TRUE(slurp(scratch() / "cat1-amort.npy") == slurp(scratch() / "cat1-native.npy")) << plot;
+  }
+}
+
 TEST(CliAmortized, ReconstructRuleAndRefreshSteps) {
   // A zoom: the rules differ (robust clamps history taken at another scale); both end exact once the
   // camera stops. A "refresh" step after convergence makes that frame a first frame: the same bits as
