@@ -202,7 +202,7 @@ RasterPass& Session::pass(const RenderJob& j) {
 }
 
 bool render_category_counts(const RenderJob& j, Session& session, const PreparedJob& p, ProgressLine& progress,
-                            Aggregate& out, bool bottom_up) {
+                            Aggregate& out, bool bottom_up, bool totals) {
   if (p.cat_column < 0) return false;
   const Scene scene = p.scenes->build({});
   const DeviceTable& dt = session.device_table(j, p.key, *p.table, progress);
@@ -215,6 +215,10 @@ bool render_category_counts(const RenderJob& j, Session& session, const Prepared
   out = Aggregate{};
   out.width = j.spec.width;
   out.height = j.spec.height;
+  if (!totals) {
+    out.category_counts = std::move(counts);
+    return true;
+  }
   out.total_raw.resize(n);
   const std::size_t W = (std::size_t)j.spec.width, H = (std::size_t)j.spec.height;
   for (std::size_t y = 0; y < H; ++y)

@@ -84,10 +84,10 @@ struct Aggregate {
 // With a sink, each category's accumulation (width * height values) goes to it as it is rendered,
 // and per_category and per_category_raw stay empty: no copy of every category is held.
 // A colour-by scene of 1-pixel points in one pass over the rows (RasterPass::render_category_counts):
-// category_counts (rows bottom-up with bottom_up) and the totals (row 0 = the top), per_category
-// empty; false where that pass does not apply.
+// category_counts (rows bottom-up with bottom_up) and, with totals, the totals (row 0 = the top),
+// per_category empty; false where that pass does not apply.
 bool render_category_counts(const RenderJob& job, Session& session, const PreparedJob& prepared, ProgressLine& progress,
-                            Aggregate& out, bool bottom_up = false);
+                            Aggregate& out, bool bottom_up = false, bool totals = true);
 using CategorySink = std::function<void(std::size_t code, const std::uint64_t* acc)>;
 Aggregate render_aggregate(const RenderJob& job, Session& session, const PreparedJob& prepared, ProgressLine& progress,
                            const CategorySink& sink = {});

@@ -273,7 +273,7 @@ struct CategoryStack {
 // raw: the fixed-point integers themselves (uint64, AT_WEIGHT_ONE = one point), for sums of shards
 // that must stay exact; origins: the float64 columns' origins (shards of one column take the whole's).
 // stacked (not raw): the categories as one (height, width, categories) array, rows bottom-up
-// (CategoryStack), in place of the list.
+// (CategoryStack), in place of the list; the total None where the one pass over the rows gave them.
 nb::tuple aggregate(Context& ctx, const std::map<std::string, std::string>& options, const nb::dict& columns,
                     const std::map<std::string, std::vector<std::string>>& categories, const Origins& origins,
                     bool raw, bool stacked) {
@@ -291,8 +291,8 @@ nb::tuple aggregate(Context& ctx, const std::map<std::string, std::string>& opti
     ProgressLine quiet{false, err, {}};
     PreparedJob p = prepare_render(pj.job, ctx.session, quiet, err);
     snap_float64(pj, p);
-    if (stacked && !raw && render_category_counts(pj.job, ctx.session, p, quiet, agg, true)) {
-      // One pass: the counts with rows bottom-up already.
+    if (stacked && !raw && render_category_counts(pj.job, ctx.session, p, quiet, agg, true, false)) {
+      // One pass: the counts with rows bottom-up already (and no total: the caller stacks only).
     } else if (stacked && !raw && p.cat_column >= 0) {
       stack = std::make_unique<CategoryStack>(pj.job.spec.height, pj.job.spec.width, p.ncat);
       agg = render_aggregate(pj.job, ctx.session, p, quiet,
@@ -304,6 +304,7 @@ nb::tuple aggregate(Context& ctx, const std::map<std::string, std::string>& opti
     scenes = std::move(p.scenes);
   }
   const std::size_t h = (std::size_t)agg.height, w = (std::size_t)agg.width;
+  const bool no_total = agg.total_raw.empty() && !agg.category_counts.empty();
   nb::object per;
   if (stack) {
     per = stack->array();
@@ -319,8 +320,9 @@ nb::tuple aggregate(Context& ctx, const std::map<std::string, std::string>& opti
                       : counts(agg.per_category_raw[k], agg.per_category[k], agg.height, agg.width));
     per = list;
   }
-  nb::object total = raw ? nb::cast(owned(std::move(agg.total_raw), {h, w}))
-                         : counts(agg.total_raw, agg.total, agg.height, agg.width);
+  nb::object total = no_total ? nb::none()
+                    : raw ? nb::cast(owned(std::move(agg.total_raw), {h, w}))
+                          : counts(agg.total_raw, agg.total, agg.height, agg.width);
   return nb::make_tuple(total, per, ranges_of(*scenes), warnings);
 }
 
