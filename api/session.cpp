@@ -203,8 +203,9 @@ RasterPass& Session::pass(const RenderJob& j) {
 
 bool render_category_counts(const RenderJob& j, Session& session, const PreparedJob& p, ProgressLine& progress,
                             Aggregate& out, bool bottom_up, bool totals) {
-  if (p.cat_column < 0) return false;
+  if (p.cat_column < 0 || j.spec.point_size != 1.0f) return false;   // (before the counts' memory)
   const Scene scene = p.scenes->build({});
+  if (scene.primitive != Scene::Primitive::Points) return false;
   const DeviceTable& dt = session.device_table(j, p.key, *p.table, progress);
   const std::size_t n = (std::size_t)j.spec.width * j.spec.height, K = p.ncat;
   LargeArray<std::uint32_t> counts(n * K);

@@ -147,10 +147,8 @@ void store_values(Column& out, std::size_t n, Get get, double given_origin, bool
   }
   out.exact = exact;
   out.doubles = {};
-  if (dst) {
-    out.external = dst;
-    out.external_rows = n;
-  }
+  out.external = dst;   // (none without dst: values holds them)
+  out.external_rows = dst ? n : 0;
   if (!exact && keep_doubles) {   // the offsets do not hold every value: keep them as read (Column::doubles)
     std::vector<double> keep(n);
     for (std::size_t r = 0; r < n; ++r) keep[r] = get(r);

@@ -310,8 +310,9 @@ nb::tuple aggregate(Context& ctx, const std::map<std::string, std::string>& opti
     per = stack->array();
   } else if (!agg.category_counts.empty()) {
     const std::size_t K = agg.category_counts.size / (h * w);
-    auto* keep = new std::shared_ptr<void>(std::move(agg.category_counts.memory));
-    nb::capsule owner(keep, [](void* p) noexcept { delete static_cast<std::shared_ptr<void>*>(p); });
+    auto keep = std::make_unique<std::shared_ptr<void>>(std::move(agg.category_counts.memory));
+    nb::capsule owner(keep.get(), [](void* p) noexcept { delete static_cast<std::shared_ptr<void>*>(p); });
+    keep.release();   // the capsule owns it now
     per = nb::cast(nb::ndarray<nb::numpy, std::uint32_t>(agg.category_counts.data, {h, w, K}, owner));
   } else {
     nb::list list;

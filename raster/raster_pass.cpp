@@ -3,6 +3,7 @@
 #include <atomic>
 
 #include <algorithm>
+#include <climits>
 #include <cstring>
 #include <cstdlib>
 
@@ -277,7 +278,9 @@ bool RasterPass::render_category_counts(const DeviceTable& base, const Scene& sc
   const DeviceTable& table = table_for(base, scene);
   if ((std::size_t)cat_column >= table.columns) return false;
   const std::size_t n = (std::size_t)width * height, bytes = n * ncat * sizeof(cl_uint);
-  if (bytes / ncat / sizeof(cl_uint) != n || bytes > std::min(rt_.max_alloc(), rt_.global_mem() / 4)) return false;
+  if (n > (std::size_t)INT_MAX || bytes / ncat / sizeof(cl_uint) != n ||   // (the kernel's pixel index is an int)
+      bytes > std::min(rt_.max_alloc(), rt_.global_mem() / 4))
+    return false;
   if ((double)table.rows * (double)std::max<std::size_t>(1, scene.panels.size()) > 4294967295.0) return false;
   try {
     upload_scene(scene);
@@ -297,18 +300,11 @@ bool RasterPass::render_category_counts(const DeviceTable& base, const Scene& sc
     rt_.queue().finish();   // params_ may still be read by the last frame's launches
     upload(rt_, params_, launches);
     // A device that shares the host's memory counts in `out` itself (when it is aligned as it needs);
-    // another into a buffer kept for the next call of this size, then read back.
+    // another into a buffer of its own for this call (not kept: it may be a quarter of the device),
+    // then read back.
     const bool in_place = rt_.host_unified() && reinterpret_cast<std::uintptr_t>(out) % rt_.base_align() == 0;
-    cl::Buffer own;
-    if (in_place) {
-      own = rt_.buffer(CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, bytes, out);
-    } else if (cat_counts_bytes_ != bytes) {
-      cat_counts_ = cl::Buffer();
-      cat_counts_bytes_ = 0;
-      cat_counts_ = rt_.buffer(CL_MEM_READ_WRITE, bytes);
-      cat_counts_bytes_ = bytes;
-    }
-    const cl::Buffer& counts = in_place ? own : cat_counts_;
+    const cl::Buffer counts = in_place ? rt_.buffer(CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, bytes, out)
+                                       : rt_.buffer(CL_MEM_READ_WRITE, bytes);
     if (!(in_place && out_zeroed)) {
       clear_.setArg(0, counts);
       clear_.setArg(1, (cl_ulong)(n * ncat));
@@ -349,6 +345,12 @@ bool RasterPass::render_category_counts(const DeviceTable& base, const Scene& sc
       rt_.queue().enqueueReadBuffer(counts, CL_TRUE, 0, bytes, out);
     }
   } catch (const cl::Error& e) {
+    // Nothing may still be writing into `out` once this returns or throws.
+    try {
+      rt_.queue().finish();
+    } catch (const cl::Error&) {
+    }
+    if (out_of_memory(e.err())) return false;   // the caller renders each category instead
     rethrow_cl_error(e, "rendering the categories on " + rt_.device_label());
   }
   return true;

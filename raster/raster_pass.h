@@ -119,10 +119,11 @@ class RasterPass {
   // Colour-by counts of a scene of 1-pixel points on a native width x height lattice, in one pass over
   // the rows: out[(y * width + x) * ncat + code] = the rows of category `code` of the categorical
   // column cat_column in pixel (x, y) (row 0 = the top, or with bottom_up the bottom; rows without a
-  // category are not counted),
-  // summed over the panels. out_zeroed: out reads zero already (counted in place where it can be). false, and out untouched, where this pass does not apply (another
-  // primitive or size, over 2^32 - 1 rows times panels, counts larger than a quarter of the
-  // device's memory or its largest buffer): then render each category (render_device).
+  // category are not counted), summed over the panels. out_zeroed: out reads zero already (counted
+  // in place where it can be, without clearing). false where this pass does not apply (another
+  // primitive or size, over 2^31 - 1 pixels or 2^32 - 1 rows times panels, counts larger than a
+  // quarter of the device's memory or its largest buffer, the device out of memory; out's values
+  // then undefined): render each category instead (render_device).
   bool render_category_counts(const DeviceTable& table, const Scene& scene, int width, int height, int cat_column,
                               std::size_t ncat, std::uint32_t* out, bool bottom_up = false, bool out_zeroed = false);
 
@@ -142,9 +143,8 @@ class RasterPass {
 
   Owner owner() const { return owner_; }
   std::size_t image_count() const { return owner_ == Owner::Atomic ? 1 : workers_; }
-  // Device bytes this pass holds for images (private images + U + the point cells' block + the
-  // category counts).
-  std::size_t image_bytes() const { return images_bytes_ + u_bytes_ + cell_bytes_ + cat_counts_bytes_; }
+  // Device bytes this pass holds for images (private images + U + the point cells' block).
+  std::size_t image_bytes() const { return images_bytes_ + u_bytes_ + cell_bytes_; }
 
  private:
   Runtime& rt_;
@@ -164,8 +164,6 @@ class RasterPass {
   cl::Buffer cell_buf_;
   std::size_t cell_bytes_ = 0;
   void ensure_cells(std::size_t bytes);
-  cl::Buffer cat_counts_;           // render_category_counts' counts (kept for the next call of that size)
-  std::size_t cat_counts_bytes_ = 0;
   std::string scene_key_;
   cl::Buffer walks_, walk_entries_, hit_heads_, hits_;
   bool hit_lists_ = false;

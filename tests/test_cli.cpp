@@ -598,6 +598,11 @@ TEST(CliAmortized, OnePassColorByEqualsThePerCategoryRenders) {
     ASSERT_EQ(n.code + a.code, 0) << n.err << a.err;
     EXPECT_TRUE(slurp(scratch() / "cat1-amort.png") == slurp(scratch() / "cat1-native.png")) << plot;
     EXPECT_TRUE(slurp(scratch() / "cat1-amort.npy") == slurp(scratch() / "cat1-native.npy")) << plot;
+    // A device too small for every category's counts at once (a quarter of 2 MB < 128 x 72 x 22 x 4
+    // bytes) renders each category natively instead: the same image.
+    CliRun small = run_cli_bin(base + " --out cat1-small.png", "AMORTILE_DEVICE_MEMORY=2M");
+    ASSERT_EQ(small.code, 0) << small.err;
+    EXPECT_TRUE(slurp(scratch() / "cat1-small.png") == slurp(scratch() / "cat1-native.png")) << plot;
   }
 }
 
