@@ -1,5 +1,8 @@
 #include "amort/cases.h"
 
+#include <map>
+#include <memory>
+
 #include <chrono>
 #include <algorithm>
 #include <cmath>
@@ -20,7 +23,8 @@ const std::vector<std::string>& case_names() {
   static const std::vector<std::string> names = {
       "still",        "zoom-in-1",     "zoom-in-3",     "zoom-in-5-offcentre", "zoom-out-5-offcentre",
       "zoom-in-out-2", "fast-pan",     "pan-2-1",       "subpixel-pan",        "rows-filtered",
-      "rows-filtered-announced",       "rows-filtered-moving", "rows-appended", "size-changed"};
+      "rows-filtered-announced",       "rows-filtered-moving", "rows-appended", "size-changed",
+      "level-change-moving"};
   return names;
 }
 
@@ -33,19 +37,20 @@ std::vector<CaseFrame> case_path(const std::string& name, int W, int H, int a) {
   std::vector<CaseFrame> path;
   Camera cam;
   const int cycle = a * a;
+  int level = 0;   // of the frames pushed next (0: the case's)
   auto hold = [&](int frames, int scene = 0) {
-    for (int i = 0; i < frames; ++i) path.push_back({cam, scene, false});
+    for (int i = 0; i < frames; ++i) path.push_back({cam, scene, false, level});
   };
   auto zoom = [&](int frames, double f, double px, double py) {
     for (int i = 0; i < frames; ++i) {
       cam.zoom_about(f, px, py);
-      path.push_back({cam, 0, false});
+      path.push_back({cam, 0, false, level});
     }
   };
   auto pan = [&](int frames, double dx, double dy, int scene = 0) {
     for (int i = 0; i < frames; ++i) {
       cam.pan(dx, dy);
-      path.push_back({cam, scene, false});
+      path.push_back({cam, scene, false, level});
     }
   };
   const double cx = 0.5 * W, cy = 0.5 * H;
@@ -92,6 +97,18 @@ std::vector<CaseFrame> case_path(const std::string& name, int W, int H, int a) {
   } else if (name == "size-changed") {    // point size 1 -> 2, line width 0 -> 1 (unannounced)
     hold(cycle + 4);
     hold(2 * cycle, 2);
+  } else if (name == "level-change-moving") {
+    // Panning (2, 1) a frame at level a; one frame at rest; level a / 2 at rest for its cycle, then
+    // panning; level a again panning; at rest.
+    const int b = std::max(1, a / 2);
+    pan(cycle + 4, 2, 1);
+    hold(1);
+    level = b;
+    hold(b * b);
+    pan(2 * b * b + 3, 2, 1);
+    level = 0;
+    pan(cycle, 2, 1);
+    hold(cycle);
   } else {
     std::string all;
     for (const auto& n : case_names()) all += (all.empty() ? "" : ", ") + n;
@@ -159,8 +176,11 @@ std::vector<CaseFrameScore> run_case(Runtime& rt, RasterPass& pass, const std::v
   UpscalePass upscale(rt);
   std::vector<CaseFrameScore> out;
   int shown = 0;
+  std::map<std::pair<int, int>, std::unique_ptr<SceneBuilder>> other_lows;   // (scene, level) -> its layout
   for (std::size_t f = 0; f < path.size(); ++f) {
     const CaseFrame& cf = path[f];
+    const int fa = cf.level > 0 ? cf.level : a;
+    if (W % fa || H % fa) throw InputError("run_case: the size must be divisible by every frame's level");
     if (cf.scene != shown) {
       for (Amortizer* am : {&paper, &robust}) am->set_scene(*scenes.at(cf.scene).table, *scenes.at(cf.scene).scenes);
       shown = cf.scene;
@@ -180,15 +200,26 @@ std::vector<CaseFrameScore> run_case(Runtime& rt, RasterPass& pass, const std::v
     };
     for (int m : {kPaper, kRobust}) {
       Amortizer& am = m == kPaper ? paper : robust;
-      const FrameInfo info = am.render(cf.camera, a, Mode::Isotropic);
+      const FrameInfo info = am.render(cf.camera, fa, Mode::Isotropic);
       score(m, shade(am.coverage(), W, H, shading), info.total_ms);
     }
     // The baselines: this frame's camera on the low-resolution layout (pixel p / a), shaded, upscaled.
-    const CaseScene& low = low_scenes.at(cf.scene);
-    const Camera low_cam{cf.camera.zoom, cf.camera.off_x / a, cf.camera.off_y / a};
+    CaseScene low = low_scenes.at(cf.scene);
+    if (fa != a) {
+      std::unique_ptr<SceneBuilder>& b = other_lows[{cf.scene, fa}];
+      if (!b) {
+        PlotSpec ls = sc.scenes->spec();
+        ls.width = W / fa;
+        ls.height = H / fa;
+        b = std::make_unique<SceneBuilder>(sc.scenes->table(), ls);
+      }
+      low.scenes = b.get();
+    }
+    const int fw = W / fa, fh = H / fa;
+    const Camera low_cam{cf.camera.zoom, cf.camera.off_x / fa, cf.camera.off_y / fa};
     const auto t0 = Clock::now();
     const RgbaImage low_img =
-        shade(to_coverage(pass.render(*low.table, low.scenes->build(low_cam), native_lattice(lw, lh))), lw, lh, shading);
+        shade(to_coverage(pass.render(*low.table, low.scenes->build(low_cam), native_lattice(fw, fh))), fw, fh, shading);
     const double low_ms = ms_since(t0);
     for (int m : {kBilinear, kFsr}) {
       const auto t1 = Clock::now();

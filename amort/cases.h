@@ -16,6 +16,7 @@ struct CaseFrame {
   Camera camera;
   int scene = 0;           // which of the runner's scenes is shown
   bool announce = false;   // the caller says the scene changed (Amortizer::refresh) at this frame
+  int level = 0;           // this frame's level (0: the case's); the baselines upscale from it too
 };
 
 // Every case name, in chart order.
@@ -50,10 +51,11 @@ struct CaseScene {
   const SceneBuilder* scenes;
 };
 
-// Runs `path` through two amortizers (paper, robust) at level a, isotropic, and the baselines;
-// shading `shading` on every image (the amortized ones from their accumulations). Scene k of the
-// path is scenes[k]; low_scenes[k] is the same scene laid out at (W / a) x (H / a) for the baselines
-// (W and H divisible by a).
+// Runs `path` through two amortizers (paper, robust) at level a (or a frame's own), isotropic, and
+// the baselines; shading `shading` on every image (the amortized ones from their accumulations).
+// Scene k of the path is scenes[k]; low_scenes[k] is the same scene laid out at (W / a) x (H / a)
+// for the baselines (W and H divisible by a, and by every frame's level; a frame at another level
+// lays the scene out at its size itself).
 std::vector<CaseFrameScore> run_case(Runtime& rt, RasterPass& pass, const std::vector<CaseScene>& scenes,
                                      const std::vector<CaseScene>& low_scenes, const std::vector<CaseFrame>& path,
                                      int a, const ShadeOptions& shading,

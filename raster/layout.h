@@ -80,6 +80,7 @@ class SceneBuilder {
   SceneBuilder(const Table& table, PlotSpec spec);
   Scene build(const Camera& camera = {}) const;
   const PlotSpec& spec() const { return spec_; }
+  const Table& table() const { return table_; }
   // Each column's range [lo, hi] (given or from the data), in the order of spec().columns.
   const std::vector<std::pair<double, double>>& ranges() const { return ranges_; }
   // What the user should be told though the scene is valid (each a sentence without a prefix): a

@@ -1141,7 +1141,7 @@ TEST(Cases, RobustRuleStaysAtBilinearOrAboveAndBeatsThePaperWhereItFails) {
   for (auto [kind, size] : std::vector<std::pair<const char*, float>>{{"scatter", 1.0f}, {"pcp", 0.0f}}) {
     CaseRun cr(flights_rows(20000), spec_of(kind, 240, 136, size), a);
     for (const std::string name : {"still", "zoom-in-5-offcentre", "zoom-out-5-offcentre", "fast-pan", "rows-filtered",
-                                   "rows-appended", "size-changed"}) {
+                                   "rows-appended", "size-changed", "level-change-moving"}) {
       const auto scores = cr.run(name, a);
       double paper = 0, robust = 0;
       int paper_below = 0;
@@ -1157,8 +1157,20 @@ TEST(Cases, RobustRuleStaysAtBilinearOrAboveAndBeatsThePaperWhereItFails) {
                   paper / scores.size(), robust / scores.size(), paper_below, scores.size());
       // (A size change is found by detection too, but lines of width 1 differ from aliased ones
       // little: both rules stay above bilinear there, robust 0.002 above the paper's.)
-      if (std::string(kind) == "pcp" && name != "still" && name != "fast-pan" && name != "size-changed") {
+      if (std::string(kind) == "pcp" && name != "still" && name != "fast-pan" && name != "size-changed" &&
+          name != "level-change-moving") {
         EXPECT_GT(robust, paper + 0.01 * scores.size()) << kind << " " << name;
+      }
+      if (name == "level-change-moving") {
+        // Frame 20 is at rest at level 4, frames 21-24 at rest at the same camera at level 2: the
+        // bilinear baseline upscales from twice the resolution there; the amortized frames, exact
+        // after 20 frames of whole-pixel pans, stay exact through the level change.
+        const int at_rest = a * a + 4;
+        EXPECT_GT(scores[at_rest + 1].ssim[kBilinear], scores[at_rest].ssim[kBilinear] + 0.005) << kind;
+        for (int k = at_rest; k <= at_rest + 4; ++k) {
+          EXPECT_EQ(scores[k].ssim[kRobust], 1.0) << kind << " frame " << k;
+          EXPECT_EQ(scores[k].ssim[kPaper], 1.0) << kind << " frame " << k;
+        }
       }
       if ((std::string(kind) == "pcp" && name == "zoom-in-5-offcentre") || name == "rows-filtered") {
         EXPECT_GT(paper_below, 5) << kind << " " << name << ": the case no longer shows the paper rule's failure";
