@@ -198,6 +198,9 @@ def _array_span(a, name):
     by 1 both ways when that is one value."""
     if a.size == 0:
         raise ValueError("the table has no rows: there is nothing to draw and no range to draw it on")
+    lo, hi = float(a.min()), float(a.max())   # two passes; NaN or an infinity shows in them
+    if np.isfinite(lo) and np.isfinite(hi):
+        return (lo - 1.0, hi + 1.0) if lo == hi else (lo, hi)
     fin = a[np.isfinite(a)] if not np.isfinite(a).all() else a
     if np.isinf(a).any():
         raise ValueError(f"column {name!r} holds infinite values; give an explicit range")

@@ -386,3 +386,22 @@ def test_bad_input_raises_the_right_exception_naming_the_problem(flights):
         closed.points(flights, "distance", "delay")
     with pytest.raises(ValueError, match="device"):
         amortile.Device("no-such-device-anywhere")
+
+
+@needs_ds
+def test_ranges_from_the_data_skip_missing_values_and_refuse_infinities():
+    rng = np.random.default_rng(5)
+    df = pd.DataFrame({"x": rng.normal(size=5000) * 1e3 + 7, "y": rng.normal(size=5000)})
+    for holes in [False, True]:
+        if holes:
+            df.loc[::17, "x"] = np.nan
+            df.loc[5::23, "y"] = np.nan
+        ours = amortile.Canvas(plot_width=90, plot_height=70).points(df, "x", "y")
+        theirs = ds.Canvas(plot_width=90, plot_height=70).points(df, "x", "y", agg=ds.count())
+        assert ours.attrs["x_range"] == theirs.attrs["x_range"] and ours.attrs["y_range"] == theirs.attrs["y_range"]
+        np.testing.assert_array_equal(ours.values, theirs.values)
+        assert int(ours.values.sum()) == int((df["x"].notna() & df["y"].notna()).sum())
+    for bad in [np.inf, -np.inf]:
+        df.loc[3, "y"] = bad
+        with pytest.raises(ValueError, match="column 'y' holds infinite values"):
+            amortile.Canvas(plot_width=90, plot_height=70).points(df, "x", "y")
