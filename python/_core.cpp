@@ -211,8 +211,10 @@ void snap_float64(PythonJob& pj, const PreparedJob& p) {
     for (std::size_t k = 0; k < spec.columns.size(); ++k)
       if (pj.table->column_index(spec.columns[k]) == (std::size_t)m->column) {
         const auto [lo, hi] = p.scenes->ranges()[k];
-        snap_to_axis(pj.table->columns[(std::size_t)m->column], d->second.data, d->second.n, d->second.stride, lo, hi,
-                     m->ncells);
+        Column& col = pj.table->columns[(std::size_t)m->column];
+        // make_table's packed block is this call's own: the column is snapped in its slot, packed still.
+        snap_to_axis(col, d->second.data, d->second.n, d->second.stride, lo, hi, m->ncells,
+                     const_cast<float*>(col.external));
         break;
       }
   }

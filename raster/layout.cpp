@@ -136,14 +136,18 @@ AxisMap make_axis(double lo, double hi, int pix0, int ncells, bool flip, int col
 }
 
 void snap_to_axis(Column& column, const double* x, std::size_t n, std::ptrdiff_t stride, double lo, double hi,
-                  int ncells) {
+                  int ncells, float* dst) {
   std::vector<float> edges;
   const AxisMap m = make_axis(lo, hi, 0, ncells, false, 0, edges, column.origin);
   const double S = ncells / (hi - lo), T = -lo * S;   // Datashader's arithmetic (CellRule)
   const float inf = std::numeric_limits<float>::infinity();
-  column.external = nullptr;
-  column.keep.reset();
-  column.values.resize(n);
+  float* out = dst;
+  if (!out) {
+    column.external = nullptr;
+    column.keep.reset();
+    column.values.resize(n);
+    out = column.values.data();
+  }
   bool exact = true;
   for (std::size_t r = 0; r < n; ++r) {
     const double v = x[(std::ptrdiff_t)r * stride];
@@ -162,7 +166,7 @@ void snap_to_axis(Column& column, const double* x, std::size_t n, std::ptrdiff_t
       if (v < lo && f >= m.lo) f = std::nextafter(m.lo, -inf);
       if (v > hi && f <= m.hi) f = std::nextafter(m.hi, inf);
     }
-    column.values[r] = f;
+    out[r] = f;
     exact &= (double)f == d || d != d;
   }
   column.exact = exact;

@@ -132,8 +132,11 @@ bool one_step_exact(const AxisMap& m, const std::vector<float>& edges);
 // where that is in the cell, else the cell's first or last float. Exact for this one axis whatever
 // the values' digits (a column on several axes of other sizes stays exact on this one only); where
 // a cell holds no float at all (cells finer than the offsets' resolution) the nearest is kept.
+// dst: n floats of the caller's to write them to (the column's own slot of a packed table, which
+// stays packed), else Column::values.
 void snap_to_axis(Column& column, const double* x, std::size_t n, std::ptrdiff_t stride, double lo, double hi,
-                  int ncells);
+                  int ncells,
+                  float* dst = nullptr);
 
 // A view column: the values of `column` as read (Column::read_value) as float32 offsets from
 // `origin`, each in the cell Datashader's rule on [lo, hi] with `ncells` cells gives the value as
