@@ -158,6 +158,22 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
 AT_POINT_CELLS(point_cells, at_cell)
 AT_POINT_CELLS(point_cells_near, at_cell_near)
 
+// The cells of a panel (axes mx, my) whose pixels lie inside a native w x h image, [lo, lo + span]
+// on each axis, so that -1 and the cells outside fail one unsigned comparison; 0 when none.
+inline int at_cells_inside(const AxisMap mx, const AxisMap my, const int w, const int h, int* xlo, int* ylo,
+                           uint* xspan, uint* yspan) {
+  const int bx = at_cell_base(mx), sx = at_cell_step(mx);
+  const int by = at_cell_base(my), sy = at_cell_step(my);
+  *xlo = max(0, sx > 0 ? -bx : bx - w + 1);
+  *ylo = max(0, sy > 0 ? -by : by - h + 1);
+  const int xhi = min(mx.ncells - 1, sx > 0 ? w - 1 - bx : bx);
+  const int yhi = min(my.ncells - 1, sy > 0 ? h - 1 - by : by);
+  if (xhi < *xlo || yhi < *ylo) return 0;
+  *xspan = (uint)(xhi - *xlo);
+  *yspan = (uint)(yhi - *ylo);
+  return 1;
+}
+
 __kernel void raster_cells(__global const short* cells_arg, __global const AxisMap* maps_arg,
                            __global const PanelDesc* panels_arg, __global const int* classes_arg,
                            __global const RasterParams* params, uint launch, uint b0, uint b1,
@@ -182,14 +198,9 @@ __kernel void raster_cells(__global const short* cells_arg, __global const AxisM
     const int bx = at_cell_base(mx), sx = at_cell_step(mx);
     const int by = at_cell_base(my), sy = at_cell_step(my);
     if (full) {
-      // The cells whose pixels lie inside the image, [lo, lo + span] on each axis; -1 and the cells
-      // outside fail one unsigned comparison.
-      const int xlo = max(0, sx > 0 ? -bx : bx - lat.native_w + 1);
-      const int xhi = min(mx.ncells - 1, sx > 0 ? lat.native_w - 1 - bx : bx);
-      const int ylo = max(0, sy > 0 ? -by : by - lat.native_h + 1);
-      const int yhi = min(my.ncells - 1, sy > 0 ? lat.native_h - 1 - by : by);
-      if (xhi < xlo || yhi < ylo) continue;
-      const uint xspan = (uint)(xhi - xlo), yspan = (uint)(yhi - ylo);
+      int xlo, ylo;
+      uint xspan, yspan;
+      if (!at_cells_inside(mx, my, lat.native_w, lat.native_h, &xlo, &ylo, &xspan, &yspan)) continue;
       const int base = by * lat.low_w + bx, step_y = sy * lat.low_w;
       for (uint i = first; i < last; ++i) {
         const int a = cx[i], b = cy[i];
@@ -235,12 +246,9 @@ __kernel void raster_cells_categories(__global const short* cells_arg, __global 
     __global const short* cy = cells + (ulong)classes[1 + nc + panels[k].ymap] * n;
     const int bx = at_cell_base(mx), sx = at_cell_step(mx);
     const int by = at_cell_base(my), sy = at_cell_step(my);
-    const int xlo = max(0, sx > 0 ? -bx : bx - lat.native_w + 1);
-    const int xhi = min(mx.ncells - 1, sx > 0 ? lat.native_w - 1 - bx : bx);
-    const int ylo = max(0, sy > 0 ? -by : by - lat.native_h + 1);
-    const int yhi = min(my.ncells - 1, sy > 0 ? lat.native_h - 1 - by : by);
-    if (xhi < xlo || yhi < ylo) continue;
-    const uint xspan = (uint)(xhi - xlo), yspan = (uint)(yhi - ylo);
+    int xlo, ylo;
+    uint xspan, yspan;
+    if (!at_cells_inside(mx, my, lat.native_w, lat.native_h, &xlo, &ylo, &xspan, &yspan)) continue;
     // Pixel (x, y) of cells (a, b): x = bx + sx * a, y = by + sy * b; bottom-up rows are native_h - 1 - y.
     const int base = (bottom_up ? lat.native_h - 1 - by : by) * lat.native_w + bx;
     const int step_y = (bottom_up ? -sy : sy) * lat.native_w;

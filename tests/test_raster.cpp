@@ -970,6 +970,14 @@ TEST(Runtime, AKernelThatFailsToBuildShowsTheBuildLog) {
 }
 
 namespace {
+// The table streamed through the device in 16 KiB chunks, none resident.
+DeviceTable upload_streamed(const Table& t) {
+  TableLimits small;
+  small.max_buffer = 16 << 10;
+  small.max_resident = 0;
+  return upload_table(rt(), t, small);
+}
+
 // --color-by renders draw a category's rows only: on a resident one-chunk table from a copy of its
 // rows in category order (sorted once per upload and column), on a streamed table by the filter.
 // Both the bits of the CPU twin's filter, for points, discs and lines, on native and strided
@@ -979,11 +987,7 @@ TEST(RasterCategories, EachCategoryFromItsOwnRowsEqualsTheTwinsFilter) {
   const int col = (int)t.column_index("origin");
   const std::size_t ncat = t.columns[(std::size_t)col].categories.size();
   ASSERT_GT(ncat, 20u);
-  const DeviceTable dt = upload_table(rt(), t);
-  TableLimits small;
-  small.max_buffer = 16 << 10;
-  small.max_resident = 0;
-  const DeviceTable streamed = upload_table(rt(), t, small);
+  const DeviceTable dt = upload_table(rt(), t), streamed = upload_streamed(t);
   ASSERT_TRUE(streamed.streamed);
   struct Kind { PlotKind kind; float size; std::vector<std::string> columns; };
   for (const Kind& k : {Kind{PlotKind::Scatter, 1, {"distance", "delay"}}, Kind{PlotKind::Splom, 2.5f, {"day", "hour", "delay"}},
@@ -1031,11 +1035,7 @@ TEST(RasterCategories, OnePassCountsEqualEachCategorysTwin) {
   }
   const std::size_t all = t.columns[(std::size_t)col].categories.size();
   ASSERT_GT(all, 20u);
-  const DeviceTable dt = upload_table(rt(), t);
-  TableLimits small;
-  small.max_buffer = 16 << 10;
-  small.max_resident = 0;
-  const DeviceTable streamed = upload_table(rt(), t, small);
+  const DeviceTable dt = upload_table(rt(), t), streamed = upload_streamed(t);
   ASSERT_TRUE(streamed.streamed);
   ASSERT_GT(streamed.chunk_count(), 2u);
   const int W = 150, H = 96;
