@@ -225,6 +225,7 @@ def test_page_shows_a_frame(page):
     assert (h["zoom"], h["offX"], h["offY"]) == (1.0, 0.0, 0.0)
     scene = page.evaluate("() => window.amortile.scene")
     assert scene is not None and scene["plot"] == "scatter"
+    assert page.evaluate("() => document.getElementById('cmap').disabled") is False
     assert [a["dir"] for a in scene["axes"]] == ["x", "y"]
     assert [a["column"] for a in scene["axes"]] == ["distance", "delay"]
     # The frame carries the ticks the page draws (the server's, for the frame's camera).
@@ -320,6 +321,7 @@ def test_color_by_shows_its_legend_and_the_native_colours(browser, tmp_path):
                 """() => { const l = document.getElementById('legend');
                            const r = l.getBoundingClientRect();
                            return {shown: getComputedStyle(l).display !== 'none' && r.width > 0 && r.height > 0,
+                                   cmap_off: document.getElementById('cmap').disabled,
                                    title: l.querySelector('.title').textContent,
                                    entries: Array.from(l.querySelectorAll('.entry')).map(e => ({
                                      name: e.textContent,
@@ -334,6 +336,7 @@ def test_color_by_shows_its_legend_and_the_native_colours(browser, tmp_path):
     said = dict(e.split(" ") for e in r.stderr.strip().split("species: ")[1].split(", "))
     rgb = lambda h: f"rgb({int(h[1:3], 16)}, {int(h[3:5], 16)}, {int(h[5:7], 16)})"
     assert legend["shown"] and legend["title"] == "species"
+    assert legend["cmap_off"] is True   # the categories' colours, not a colormap
     assert legend["entries"] == [{"name": n, "color": rgb(c)} for n, c in said.items()]
     want = render_reference([{"frames": 1}], header["width"], header["height"], tmp_path, "iris", IRIS_BY_SPECIES)
     assert_same_pixels(px, want, "iris-color-by")
