@@ -31,7 +31,9 @@ option(AMORTILE_FUZZ "Build only the libFuzzer harnesses (needs clang)" OFF)
 if(AMORTILE_FUZZ)
   find_package(ZLIB REQUIRED)
   find_package(nlohmann_json 3 REQUIRED)
-  set(_fuzz_flags -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g -O1)
+  # -Wno-pass-failed: at -O1 clang does not vectorize the `omp simd` loops, and says so per loop.
+  set(_fuzz_flags -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g -O1
+      -Wno-pass-failed)
   add_library(amortile_readers STATIC host/table.cpp host/large_array.cpp host/parse.cpp amort/camera_path.cpp raster/layout.cpp)
   target_include_directories(amortile_readers PUBLIC ${CMAKE_SOURCE_DIR})
   target_compile_options(amortile_readers PUBLIC ${_fuzz_flags} -fsanitize=fuzzer-no-link)
