@@ -235,7 +235,7 @@ bool render_category_counts(const RenderJob& j, Session& session, const Prepared
 }
 
 Aggregate render_aggregate(const RenderJob& j, Session& session, const PreparedJob& p, ProgressLine& progress,
-                           const CategorySink& sink) {
+                           const CategorySink& sink, bool coverage) {
   const Scene scene = p.scenes->build({});
   const DeviceTable& dt = session.device_table(j, p.key, *p.table, progress);
   RasterPass& pass = session.pass(j);
@@ -247,7 +247,7 @@ Aggregate render_aggregate(const RenderJob& j, Session& session, const PreparedJ
   if (p.cat_column < 0) {
     auto acc = pass.render(dt, scene, lat, -1, 0.0f,
                            [&](double f) { progress.show("rendering " + std::to_string(int(f * 100)) + "%"); });
-    out.total = to_coverage(acc);
+    if (coverage) out.total = to_coverage(acc);
     out.total_raw = std::move(acc);
     return out;
   }
@@ -266,7 +266,7 @@ Aggregate render_aggregate(const RenderJob& j, Session& session, const PreparedJ
       out.per_category_raw.push_back(std::move(acc));
     }
   }
-  out.total = to_coverage(sum);
+  if (coverage) out.total = to_coverage(sum);
   out.total_raw = std::move(sum);
   return out;
 }

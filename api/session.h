@@ -89,8 +89,9 @@ struct Aggregate {
 bool render_category_counts(const RenderJob& job, Session& session, const PreparedJob& prepared, ProgressLine& progress,
                             Aggregate& out, bool bottom_up = false, bool totals = true);
 using CategorySink = std::function<void(std::size_t code, const std::uint64_t* acc)>;
+// coverage false: total (the floats) stays empty, total_raw holds it (a caller that converts itself).
 Aggregate render_aggregate(const RenderJob& job, Session& session, const PreparedJob& prepared, ProgressLine& progress,
-                           const CategorySink& sink = {});
+                           const CategorySink& sink = {}, bool coverage = true);
 
 // The image with --axes' decorations for `camera` (ticks, frame, names, a colour bar of `scale` or
 // the --color-by legend), or `plot` as it is without --axes.

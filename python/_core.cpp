@@ -183,14 +183,17 @@ nb::dict ranges_of(const SceneBuilder& scenes) {
 // Counts as uint32 when every value is a whole count (1-pixel points, aliased lines, below 2^32),
 // else coverage as float32.
 nb::object counts(const std::vector<std::uint64_t>& raw, const std::vector<float>& coverage, int h, int w) {
-  bool whole = true;
-  for (std::uint64_t v : raw) whole &= v % AT_WEIGHT_ONE == 0 && v / AT_WEIGHT_ONE <= 0xffffffffu;
-  if (whole) {
-    std::vector<std::uint32_t> c(raw.size());
-    for (std::size_t i = 0; i < raw.size(); ++i) c[i] = (std::uint32_t)(raw[i] / AT_WEIGHT_ONE);
-    return nb::cast(owned(std::move(c), {(std::size_t)h, (std::size_t)w}));
+  // One pass: the counts while every value is a whole count, else the coverage (given, or formed
+  // from raw: the same bits).
+  std::vector<std::uint32_t> c(raw.size());
+  std::uint64_t part = 0;   // any bit below one count or above 32 bits of counts
+  for (std::size_t i = 0; i < raw.size(); ++i) {
+    part |= raw[i] & ((AT_WEIGHT_ONE - 1) | ~(std::uint64_t(0xffffffffu) * AT_WEIGHT_ONE));
+    c[i] = (std::uint32_t)(raw[i] / AT_WEIGHT_ONE);
   }
-  return nb::cast(owned(std::vector<float>(coverage), {(std::size_t)h, (std::size_t)w}));
+  if (part == 0) return nb::cast(owned(std::move(c), {(std::size_t)h, (std::size_t)w}));
+  std::vector<float> cov = coverage.size() == raw.size() ? coverage : to_coverage(raw);
+  return nb::cast(owned(std::move(cov), {(std::size_t)h, (std::size_t)w}));
 }
 
 // float64 columns drawn on one axis: offsets that keep Datashader's cell of every double value on
@@ -300,7 +303,7 @@ nb::tuple aggregate(Context& ctx, const std::map<std::string, std::string>& opti
       agg = render_aggregate(pj.job, ctx.session, p, quiet,
                              [&](std::size_t k, const std::uint64_t* acc) { stack->add(k, acc); });
     } else {
-      agg = render_aggregate(pj.job, ctx.session, p, quiet);
+      agg = render_aggregate(pj.job, ctx.session, p, quiet, {}, false);   // counts() forms any coverage itself
     }
     warnings = p.scenes->warnings();
     scenes = std::move(p.scenes);
