@@ -3,9 +3,11 @@
 #include "host/parse.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cctype>
 #include <cstdlib>
 #include <memory>
+#include <thread>
 
 #include "host/error.h"
 
@@ -163,8 +165,24 @@ void CL_CALLBACK buffer_freed(cl_mem, void* data) {
 
 cl::Buffer Runtime::buffer(cl_mem_flags flags, std::size_t bytes, const void* host) {
   bytes = std::max<std::size_t>(1, bytes);
-  if (memory_limit_ && live_->bytes.load() + bytes > memory_limit_)
-    throw cl::Error(CL_MEM_OBJECT_ALLOCATION_FAILURE, "clCreateBuffer (beyond $AMORTILE_DEVICE_MEMORY)");
+  if (memory_limit_ && live_->bytes.load() + bytes > memory_limit_) {
+    // PoCL frees released buffers asynchronously (under load, later): wait for the frees in flight
+    // before calling the simulated device full, until the live bytes have held still for 200 ms
+    // (2 s at most), so that the limit does not depend on the machine's load.
+    queue_.finish();
+    const auto start = std::chrono::steady_clock::now();
+    auto still_since = start;
+    std::size_t seen = live_->bytes.load();
+    while (seen + bytes > memory_limit_) {
+      const auto now = std::chrono::steady_clock::now();
+      if (now - still_since > std::chrono::milliseconds(200) || now - start > std::chrono::seconds(2))
+        throw cl::Error(CL_MEM_OBJECT_ALLOCATION_FAILURE, "clCreateBuffer (beyond $AMORTILE_DEVICE_MEMORY)");
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      const std::size_t b = live_->bytes.load();
+      if (b != seen) still_since = std::chrono::steady_clock::now();
+      seen = b;
+    }
+  }
   cl::Buffer b(context_, flags, bytes, const_cast<void*>(host));
   auto* note = new FreedNote{live_, &live_->buffers, &live_->bytes, bytes};
   ++live_->buffers;

@@ -63,7 +63,8 @@ class Runtime {
   // buffer of the project comes from here, so a leak shows as a count that keeps growing.
   // $AMORTILE_DEVICE_MEMORY (a byte count, e.g. 64M) makes the device look that small: global_mem()
   // and max_alloc() report no more, and a buffer that would take the live bytes beyond it fails as
-  // an exhausted device does (CL_MEM_OBJECT_ALLOCATION_FAILURE).
+  // an exhausted device does (CL_MEM_OBJECT_ALLOCATION_FAILURE), once the frees of released buffers
+  // that OpenCL has in flight have landed (the queue finished, the live bytes still for 200 ms).
   cl::Buffer buffer(cl_mem_flags flags, std::size_t bytes, const void* host = nullptr);
   // Buffers made by buffer() that OpenCL has not freed yet (it frees one once it is released and
   // no enqueued command uses it: call after queue().finish()).
