@@ -136,7 +136,7 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   p.ring_y = ring_y_;
   p.rule = (int)rule_;
   p.scale_tol = scale_tol_;
-  p.fill = bilinear_fill_ ? 1 : 0;
+  p.fill = bilinear_fill_ || (first_fill_ && !history_) ? 1 : 0;
   p.clamp = clamp_ ? 1 : 0;
   p.tiles_w = tiles_w_;
   p.tiles_h = tiles_h_;
@@ -323,7 +323,10 @@ CategoryAmortizer::CategoryAmortizer(Runtime& rt, RasterPass& raster, const Devi
                      " MiB; use a smaller --size, a column of fewer categories, or no --amort");
   for (std::size_t k = 0; k < parts; ++k) {
     parts_.push_back(std::make_unique<Amortizer>(rt, raster, table, scenes, anchor));
-    if (column >= 0) parts_.back()->set_category(column, (float)k);
+    if (column >= 0) {
+      parts_.back()->set_category(column, (float)k);
+      parts_.back()->set_first_frame_fill(scenes.spec().kind == PlotKind::Pcp);
+    }
   }
 }
 

@@ -72,6 +72,13 @@ class Amortizer {
   // instead of the nearest sample. Off by default: measured worse (bench_cases --fill bilinear:
   // density interpolated between point samples loses to the nearest sample after eq_hist).
   void set_bilinear_fill(bool on) { bilinear_fill_ = on; }
+  // Robust: the same on a frame without any history only (a first frame, or after refresh). On for
+  // the parts of a PCP CategoryAmortizer: there the nearest sample gives a block one sample's hue,
+  // and a first PCP frame coloured by 22 regions fell 0.021 SSIM below the bilinear upscale
+  // (bench_cases color-by-changed, flights-100k 480x272, a = 4: nearest 0.709, interpolated 0.734,
+  // bilinear 0.730); later frames do better with the nearest sample (0.748 against 0.744), and so
+  // do scatter's first frames (0.904 against 0.893, bilinear 0.857).
+  void set_first_frame_fill(bool on) { first_fill_ = on; }
   // Robust: history taken at another scale kept, clamped to the range of the current lattice samples
   // around it (on), or dropped for the current frame's nearest sample (off).
   void set_scale_clamp(bool on) { clamp_ = on; }
@@ -123,6 +130,7 @@ class Amortizer {
   float scale_tol_ = kScaleTolerance;
   bool detect_ = true;
   bool bilinear_fill_ = false;
+  bool first_fill_ = false;
   bool clamp_ = true;
   long changes_ = 0;
   int cur_ = 0;
@@ -161,7 +169,8 @@ class Amortizer {
 // One amortizer per category of a categorical column (--color-by), or one for every row: the same
 // camera, level and phases for each, each drawing its category's rows only, so that after a cycle
 // at rest every category's accumulation is its native one and the shaded mix is the native image.
-// A frame's times are the sums of its parts'.
+// A frame's times are the sums of its parts'. A PCP with categories fills a first frame's (no
+// history) pixels from the bilinear interpolation of each category's lattice (set_first_frame_fill).
 class CategoryAmortizer {
  public:
   // column < 0: one amortizer for every row (ncat ignored). Throws InputError when the categories'

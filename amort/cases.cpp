@@ -1,6 +1,7 @@
 #include "amort/cases.h"
 
 #include <map>
+#include <tuple>
 #include <memory>
 
 #include <chrono>
@@ -24,11 +25,13 @@ const std::vector<std::string>& case_names() {
       "still",        "zoom-in-1",     "zoom-in-3",     "zoom-in-5-offcentre", "zoom-out-5-offcentre",
       "zoom-in-out-2", "fast-pan",     "pan-2-1",       "subpixel-pan",        "rows-filtered",
       "rows-filtered-announced",       "rows-filtered-moving", "rows-appended", "size-changed",
-      "level-change-moving"};
+      "level-change-moving", "level-change-early", "mode-change-moving", "level-16", "resize", "color-by-changed",
+      "color-by-changed-moving"};
   return names;
 }
 
 int case_scenes(const std::string& name) {
+  if (name.rfind("color-by-", 0) == 0) return 5;
   if (name == "size-changed") return 3;
   return name.rfind("rows-", 0) == 0 ? 2 : 1;
 }
@@ -37,20 +40,22 @@ std::vector<CaseFrame> case_path(const std::string& name, int W, int H, int a) {
   std::vector<CaseFrame> path;
   Camera cam;
   const int cycle = a * a;
-  int level = 0;   // of the frames pushed next (0: the case's)
+  int level = 0;              // of the frames pushed next (0: the case's)
+  int width = 0, height = 0;  // likewise their size
+  Mode mode = Mode::Isotropic;
   auto hold = [&](int frames, int scene = 0) {
-    for (int i = 0; i < frames; ++i) path.push_back({cam, scene, false, level});
+    for (int i = 0; i < frames; ++i) path.push_back({cam, scene, false, level, width, height, mode});
   };
   auto zoom = [&](int frames, double f, double px, double py) {
     for (int i = 0; i < frames; ++i) {
       cam.zoom_about(f, px, py);
-      path.push_back({cam, 0, false, level});
+      path.push_back({cam, 0, false, level, width, height, mode});
     }
   };
   auto pan = [&](int frames, double dx, double dy, int scene = 0) {
     for (int i = 0; i < frames; ++i) {
       cam.pan(dx, dy);
-      path.push_back({cam, scene, false, level});
+      path.push_back({cam, scene, false, level, width, height, mode});
     }
   };
   const double cx = 0.5 * W, cy = 0.5 * H;
@@ -109,6 +114,51 @@ std::vector<CaseFrame> case_path(const std::string& name, int W, int H, int a) {
     level = 0;
     pan(cycle, 2, 1);
     hold(cycle);
+  } else if (name == "level-change-early") {
+    // Level changes before a cycle completes, panning (2, 1) a frame: 5 frames at level a, 2 at
+    // a / 2, 3 at a again; at rest.
+    const int b = std::max(1, a / 2);
+    pan(5, 2, 1);
+    level = b;
+    pan(2, 2, 1);
+    level = 0;
+    pan(3, 2, 1);
+    hold(cycle);
+  } else if (name == "mode-change-moving") {
+    // Panning (2, 1) a frame: isotropic a x a, then vertical (1 x a: a cycle of a frames) and at
+    // rest, horizontal (a x 1), isotropic again; at rest.
+    pan(cycle + 4, 2, 1);
+    mode = Mode::Vertical;
+    pan(a + 3, 2, 1);
+    hold(a);
+    mode = Mode::Horizontal;
+    pan(a + 1, 2, 1);
+    mode = Mode::Isotropic;
+    pan(cycle, 2, 1);
+    hold(cycle);
+  } else if (name == "level-16") {   // a = 16 (W and H divisible by 16): panning (3, -2), at rest
+    level = 16;
+    pan(64, 3, -2);
+    hold(256);
+  } else if (name == "resize") {
+    // A window resize while panning (2, -1): W x H, then about 3/4 x 2/3 of it (multiples of a),
+    // then W x H again; at rest.
+    // (Up, not down: panning down moved flights' dense band of small delays out of a 136-pixel view
+    // within 20 frames, leaving a few scattered outliers.)
+    pan(cycle + 4, 2, -1);
+    width = std::max(a, W * 3 / 4 / a * a);
+    height = std::max(a, H * 2 / 3 / a * a);
+    pan(cycle, 2, -1);
+    width = height = 0;
+    pan(4, 2, -1);
+    hold(cycle);
+  } else if (name == "color-by-changed") {   // coloured by one column, then another (camera still)
+    hold(cycle + 4, 3);
+    hold(2 * cycle, 4);
+  } else if (name == "color-by-changed-moving") {   // the same while panning (2, 0)
+    pan(cycle + 4, 2, 0, 3);
+    pan(2 * cycle, 2, 0, 4);
+    hold(cycle, 4);
   } else {
     std::string all;
     for (const auto& n : case_names()) all += (all.empty() ? "" : ", ") + n;
@@ -155,6 +205,28 @@ Table rows_at_or_below_median(const Table& t, const std::string& column) {
   return out;
 }
 
+Table with_first_letters(const Table& t, const std::string& column, const std::string& name) {
+  const std::size_t c = t.column_index(column);
+  const Column& src = t.columns[c];
+  if (!src.categorical()) throw InputError("column '" + column + "' holds numbers; its first letters are no categories");
+  std::map<std::string, int> letters;
+  for (const auto& s : src.categories) letters[s.substr(0, 1)] = 0;
+  Column out;
+  out.name = name;
+  for (auto& [l, code] : letters) {
+    code = (int)out.categories.size();
+    out.categories.push_back(l);
+  }
+  std::vector<float> of(src.categories.size());
+  for (std::size_t k = 0; k < of.size(); ++k) of[k] = (float)letters[src.categories[k].substr(0, 1)];
+  out.values.resize(t.rows);
+  const float* v = src.data();
+  for (std::size_t r = 0; r < t.rows; ++r) out.values[r] = v[r] == v[r] ? of[(std::size_t)v[r]] : v[r];
+  Table res = t;
+  res.columns.push_back(std::move(out));
+  return res;
+}
+
 const char* case_method_name(int m) {
   static const char* names[] = {"paper", "robust", "bilinear", "fsr"};
   return m >= 0 && m < kCaseMethods ? names[m] : "?";
@@ -167,29 +239,64 @@ std::vector<CaseFrameScore> run_case(Runtime& rt, RasterPass& pass, const std::v
   const PlotSpec& spec = scenes.at(0).scenes->spec();
   const int W = spec.width, H = spec.height, lw = W / a, lh = H / a;
   if (lw * a != W || lh * a != H) throw InputError("run_case: the size must be divisible by the level");
-  Amortizer paper(rt, pass, *scenes[0].table, *scenes[0].scenes), robust(rt, pass, *scenes[0].table, *scenes[0].scenes);
-  paper.set_rule(ReconRule::Paper);
-  robust.set_rule(ReconRule::Robust);
-  robust.set_scale_tolerance(scale_tol);
-  robust.set_bilinear_fill(bilinear_fill);
-  robust.set_scale_clamp(scale_clamp);
+  // The layout of scene k at w x h: the given ones, else made once.
+  std::map<std::tuple<int, int, int>, std::unique_ptr<SceneBuilder>> made;
+  auto layout = [&](int k, int w, int h) -> const SceneBuilder& {
+    if (w == W && h == H) return *scenes.at(k).scenes;
+    if (w == lw && h == lh) return *low_scenes.at(k).scenes;
+    std::unique_ptr<SceneBuilder>& b = made[{k, w, h}];
+    if (!b) {
+      PlotSpec ls = scenes.at(k).scenes->spec();
+      ls.width = w;
+      ls.height = h;
+      b = std::make_unique<SceneBuilder>(scenes.at(k).scenes->table(), ls);
+    }
+    return *b;
+  };
+  // A scene's native image at w x h through `cam`: its coverage shaded, or per category mixed.
+  auto render_shaded = [&](const CaseScene& sc, const SceneBuilder& b, const Camera& cam, int w, int h) {
+    const Scene s = b.build(cam);
+    if (sc.cat_column < 0) return shade(to_coverage(pass.render(*sc.table, s, native_lattice(w, h))), w, h, shading);
+    std::vector<std::vector<float>> parts;
+    for (std::size_t k = 0; k < sc.ncat; ++k)
+      parts.push_back(to_coverage(pass.render(*sc.table, s, native_lattice(w, h), sc.cat_column, (float)k)));
+    return shade_categorical(parts, w, h, category_colors(sc.ncat), shading);
+  };
+  std::unique_ptr<CategoryAmortizer> paper, robust;
+  int shown = -1, shown_w = 0, shown_h = 0;
   UpscalePass upscale(rt);
   std::vector<CaseFrameScore> out;
-  int shown = 0;
-  std::map<std::pair<int, int>, std::unique_ptr<SceneBuilder>> other_lows;   // (scene, level) -> its layout
   for (std::size_t f = 0; f < path.size(); ++f) {
     const CaseFrame& cf = path[f];
     const int fa = cf.level > 0 ? cf.level : a;
-    if (W % fa || H % fa) throw InputError("run_case: the size must be divisible by every frame's level");
-    if (cf.scene != shown) {
-      for (Amortizer* am : {&paper, &robust}) am->set_scene(*scenes.at(cf.scene).table, *scenes.at(cf.scene).scenes);
-      shown = cf.scene;
-    }
-    if (cf.announce)
-      for (Amortizer* am : {&paper, &robust}) am->refresh();
+    const LevelShape shape = level_shape(fa, cf.mode);
+    const int w = cf.width > 0 ? cf.width : W, h = cf.height > 0 ? cf.height : H;
+    if (w % fa || h % fa) throw InputError("run_case: the size must be divisible by every frame's level");
     const CaseScene& sc = scenes.at(cf.scene);
-    const ReferenceImage ref(shade(to_coverage(pass.render(*sc.table, sc.scenes->build(cf.camera), native_lattice(W, H))),
-                                   W, H, shading));
+    const SceneBuilder& native = layout(cf.scene, w, h);
+    const bool fresh = !paper || w != shown_w || h != shown_h || sc.cat_column != scenes.at(shown).cat_column;
+    if (fresh) {   // a new view: its size or its colour-by column changed
+      paper.reset();
+      robust.reset();
+      for (auto* am : {&paper, &robust}) {
+        *am = std::make_unique<CategoryAmortizer>(rt, pass, *sc.table, native, sc.cat_column, sc.ncat, "case");
+        for (std::size_t k = 0; k < (*am)->size(); ++k) {
+          Amortizer& part = (*am)->part(k);
+          part.set_rule(am == &paper ? ReconRule::Paper : ReconRule::Robust);
+          part.set_scale_tolerance(scale_tol);
+          part.set_bilinear_fill(bilinear_fill);
+          part.set_scale_clamp(scale_clamp);
+        }
+      }
+    } else if (cf.scene != shown) {
+      for (auto* am : {&paper, &robust}) (*am)->set_scene(*sc.table, native);
+    }
+    shown = cf.scene;
+    shown_w = w;
+    shown_h = h;
+    if (cf.announce)
+      for (auto* am : {&paper, &robust}) (*am)->refresh();
+    const ReferenceImage ref(render_shaded(sc, native, cf.camera, w, h));
     CaseFrameScore s;
     s.frame = (int)f;
     auto score = [&](int m, const RgbaImage& img, double ms) {
@@ -199,31 +306,23 @@ std::vector<CaseFrameScore> run_case(Runtime& rt, RasterPass& pass, const std::v
       s.ms[m] = ms;
     };
     for (int m : {kPaper, kRobust}) {
-      Amortizer& am = m == kPaper ? paper : robust;
-      const FrameInfo info = am.render(cf.camera, fa, Mode::Isotropic);
-      score(m, shade(am.coverage(), W, H, shading), info.total_ms);
+      CategoryAmortizer& am = m == kPaper ? *paper : *robust;
+      const FrameInfo info = am.render(cf.camera, fa, cf.mode);
+      const auto parts = am.coverage();
+      score(m, sc.cat_column < 0 ? shade(parts[0], w, h, shading)
+                                 : shade_categorical(parts, w, h, category_colors(sc.ncat), shading),
+            info.total_ms);
     }
-    // The baselines: this frame's camera on the low-resolution layout (pixel p / a), shaded, upscaled.
-    CaseScene low = low_scenes.at(cf.scene);
-    if (fa != a) {
-      std::unique_ptr<SceneBuilder>& b = other_lows[{cf.scene, fa}];
-      if (!b) {
-        PlotSpec ls = sc.scenes->spec();
-        ls.width = W / fa;
-        ls.height = H / fa;
-        b = std::make_unique<SceneBuilder>(sc.scenes->table(), ls);
-      }
-      low.scenes = b.get();
-    }
-    const int fw = W / fa, fh = H / fa;
-    const Camera low_cam{cf.camera.zoom, cf.camera.off_x / fa, cf.camera.off_y / fa};
+    // The baselines: this frame's camera on the low-resolution layout (pixel p / (ax, ay)), shaded,
+    // upscaled.
+    const int fw = w / shape.ax, fh = h / shape.ay;
+    const Camera low_cam{cf.camera.zoom, cf.camera.off_x / shape.ax, cf.camera.off_y / shape.ay};
     const auto t0 = Clock::now();
-    const RgbaImage low_img =
-        shade(to_coverage(pass.render(*low.table, low.scenes->build(low_cam), native_lattice(fw, fh))), fw, fh, shading);
+    const RgbaImage low_img = render_shaded(sc, layout(cf.scene, fw, fh), low_cam, fw, fh);
     const double low_ms = ms_since(t0);
     for (int m : {kBilinear, kFsr}) {
       const auto t1 = Clock::now();
-      const RgbaImage up = upscale.run(low_img, W, H, m == kBilinear ? Upscaler::Bilinear : Upscaler::Fsr);
+      const RgbaImage up = upscale.run(low_img, w, h, m == kBilinear ? Upscaler::Bilinear : Upscaler::Fsr);
       score(m, up, low_ms + ms_since(t1));
     }
     out.push_back(s);

@@ -17,6 +17,8 @@ struct CaseFrame {
   int scene = 0;           // which of the runner's scenes is shown
   bool announce = false;   // the caller says the scene changed (Amortizer::refresh) at this frame
   int level = 0;           // this frame's level (0: the case's); the baselines upscale from it too
+  int width = 0, height = 0;   // this frame's image size (0: the case's): a window resize
+  Mode mode = Mode::Isotropic;   // the level's shape (amort/sampling.h); the baselines upscale from it
 };
 
 // Every case name, in chart order.
@@ -26,7 +28,8 @@ const std::vector<std::string>& case_names();
 std::vector<CaseFrame> case_path(const std::string& name, int width, int height, int a);
 // How many scenes a case shows: scene 0 is the table, 1 its rows at or below the median of a column
 // (rows-filtered*, rows-appended), 2 the table with points of size 2 or lines of width 1 where
-// scene 0 has points of size 1 or aliased lines (size-changed).
+// scene 0 has points of size 1 or aliased lines (size-changed), 3 and 4 the table coloured by two
+// categorical columns (color-by-changed*; CaseScene.cat_column).
 int case_scenes(const std::string& name);
 
 enum CaseMethod { kPaper = 0, kRobust, kBilinear, kFsr, kCaseMethods };
@@ -49,13 +52,23 @@ PlotSpec case_spec(const Table& table, PlotSpec spec);
 struct CaseScene {
   const DeviceTable* table;
   const SceneBuilder* scenes;
+  int cat_column = -1;     // colour-by: the categorical column's index in the table, or -1
+  std::size_t ncat = 0;    // its categories
 };
 
-// Runs `path` through two amortizers (paper, robust) at level a (or a frame's own), isotropic, and
-// the baselines; shading `shading` on every image (the amortized ones from their accumulations).
+// `table` with a categorical column `name` added: the first letter of each value of the categorical
+// column `column` (flights: an airport's region; 22 categories of origin). Throws InputError for
+// a column that is not categorical.
+Table with_first_letters(const Table& table, const std::string& column, const std::string& name);
+
+// Runs `path` through two amortizers (paper, robust) at level a (or a frame's own) and its mode, and
+// the baselines; shading `shading` on every image (the amortized ones from their accumulations;
+// a colour-by scene's per category, mixed as shade_categorical does).
 // Scene k of the path is scenes[k]; low_scenes[k] is the same scene laid out at (W / a) x (H / a)
 // for the baselines (W and H divisible by a, and by every frame's level; a frame at another level
-// lays the scene out at its size itself).
+// or size lays the scene out at its size itself). A frame of another size, or of a scene coloured by
+// another column, starts new amortizers, as a front end's view does (api/view.h): their history
+// starts again.
 std::vector<CaseFrameScore> run_case(Runtime& rt, RasterPass& pass, const std::vector<CaseScene>& scenes,
                                      const std::vector<CaseScene>& low_scenes, const std::vector<CaseFrame>& path,
                                      int a, const ShadeOptions& shading,

@@ -7,6 +7,7 @@
 //               [--size 960x540] [--level 4] [--cases all|name,...] [--out DIR]
 //               [--scale-tol 0.15] [--fill nearest|bilinear] [--off-scale clamp|drop]
 //               (the robust rule's settings)
+// color-by-changed*: coloured by the first letter of origin (22 regions), then of destination.
 // Writes DIR/cases.csv (one row per frame and method) and DIR/cases.json (the device, the settings
 // and per case and method: the mean and lowest SSIM, the frames below bilinear). Charts:
 // bench/tools/plot_cases.py DIR.
@@ -41,8 +42,12 @@ int main(int argc, char** argv) {
     const std::string file = data == "flights-3m" ? "flights-3m.csv.gz" : data == "iris" ? "iris.csv" : "flights-100k.csv";
     if (data != "flights-100k" && data != "flights-3m" && data != "iris")
       throw InputError("--data '" + data + "': use flights-100k, flights-3m or iris");
-    const Table table = load_table(dir + file);
     const bool iris = data == "iris";
+    // color-by-changed*: coloured by the origin's region (first letter), then the destination's
+    // (iris: by species, then by species again under another name).
+    const std::string cat_src[2] = {iris ? "species" : "origin", iris ? "species" : "destination"};
+    const Table table = with_first_letters(with_first_letters(load_table(dir + file), cat_src[0], "region_a"),
+                                           cat_src[1], "region_b");
     const std::vector<std::string> cols4 = iris ? std::vector<std::string>{"sepal_length", "sepal_width", "petal_length", "petal_width"}
                                                 : std::vector<std::string>{"day", "hour", "delay", "distance"};
     const Table table_f = rows_at_or_below_median(table, cols4[3]);
@@ -80,8 +85,14 @@ int main(int argc, char** argv) {
       (spec.kind == PlotKind::Pcp ? wide_low.line_width : wide_low.point_size) = spec.kind == PlotKind::Pcp ? 1.0f : 2.0f;
       const SceneBuilder s0(table, spec), s1(table_f, spec), s2(table, wide), l0(table, low), l1(table_f, low),
           l2(table, wide_low);
-      const std::vector<CaseScene> scenes = {{&dt, &s0}, {&dt_f, &s1}, {&dt, &s2}},
-                                   lows = {{&dt, &l0}, {&dt_f, &l1}, {&dt, &l2}};
+      std::vector<CaseScene> scenes = {{&dt, &s0}, {&dt_f, &s1}, {&dt, &s2}},
+                             lows = {{&dt, &l0}, {&dt_f, &l1}, {&dt, &l2}};
+      for (const char* cat : {"region_a", "region_b"}) {
+        const int c = (int)table.column_index(cat);
+        const std::size_t ncat = table.columns[(std::size_t)c].categories.size();
+        scenes.push_back({&dt, &s0, c, ncat});
+        lows.push_back({&dt, &l0, c, ncat});
+      }
       for (const std::string& name : names) {
         const auto path = case_path(name, W, H, a);
         const auto scores = run_case(rt, pass, scenes, lows, path, a, shading, std::stof(tol), fill == "bilinear",

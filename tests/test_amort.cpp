@@ -1100,33 +1100,41 @@ TEST(Soak, TenThousandFramesKeepMemoryAndBuffersFlat) {
 }
 
 namespace {
-// A hard case (amort/cases.h) at a small size: both scenes keep the full table's ranges.
+// A hard case (amort/cases.h) at a small size: both scenes keep the full table's ranges; scenes 3
+// and 4 colour by the origin's and the destination's first letter.
 struct CaseRun {
-  Table filtered;
+  Table full, filtered;
   DeviceTable dt, dt_f;
   std::unique_ptr<SceneBuilder> s0, s1, s2, l0, l1, l2;   // s2: size-changed (amort/cases.h)
   RasterPass pass;
+  int cat_a, cat_b;
   CaseRun(const Table& t, PlotSpec spec, int a)
-      : filtered(rows_at_or_below_median(t, "distance")), dt(upload_table(rt(), t)), dt_f(upload_table(rt(), filtered)),
-        pass(rt()) {
-    spec = case_spec(t, spec);
+      : full(with_first_letters(with_first_letters(t, "origin", "region_a"), "destination", "region_b")),
+        filtered(rows_at_or_below_median(full, "distance")), dt(upload_table(rt(), full)),
+        dt_f(upload_table(rt(), filtered)), pass(rt()), cat_a((int)full.column_index("region_a")),
+        cat_b((int)full.column_index("region_b")) {
+    spec = case_spec(full, spec);
     PlotSpec low = spec;
     low.width /= a;
     low.height /= a;
-    s0 = std::make_unique<SceneBuilder>(t, spec);
+    s0 = std::make_unique<SceneBuilder>(full, spec);
     s1 = std::make_unique<SceneBuilder>(filtered, spec);
-    l0 = std::make_unique<SceneBuilder>(t, low);
+    l0 = std::make_unique<SceneBuilder>(full, low);
     l1 = std::make_unique<SceneBuilder>(filtered, low);
     for (PlotSpec* p : {&spec, &low}) (p->kind == PlotKind::Pcp ? p->line_width : p->point_size) = p->kind == PlotKind::Pcp ? 1.0f : 2.0f;
-    s2 = std::make_unique<SceneBuilder>(t, spec);
-    l2 = std::make_unique<SceneBuilder>(t, low);
+    s2 = std::make_unique<SceneBuilder>(full, spec);
+    l2 = std::make_unique<SceneBuilder>(full, low);
   }
+  std::size_t ncat(int c) const { return full.columns[(std::size_t)c].categories.size(); }
   std::vector<CaseFrameScore> run(const std::string& name, int a) {
     const PlotSpec& s = s0->spec();
     ShadeOptions shading;
     shading.background = {0, 0, 0, 255};
-    return run_case(rt(), pass, {{&dt, s0.get()}, {&dt_f, s1.get()}, {&dt, s2.get()}},
-                    {{&dt, l0.get()}, {&dt_f, l1.get()}, {&dt, l2.get()}},
+    return run_case(rt(), pass,
+                    {{&dt, s0.get()}, {&dt_f, s1.get()}, {&dt, s2.get()}, {&dt, s0.get(), cat_a, ncat(cat_a)},
+                     {&dt, s0.get(), cat_b, ncat(cat_b)}},
+                    {{&dt, l0.get()}, {&dt_f, l1.get()}, {&dt, l2.get()}, {&dt, l0.get(), cat_a, ncat(cat_a)},
+                     {&dt, l0.get(), cat_b, ncat(cat_b)}},
                     case_path(name, s.width, s.height, a), a, shading);
   }
 };
@@ -1141,7 +1149,8 @@ TEST(Cases, RobustRuleStaysAtBilinearOrAboveAndBeatsThePaperWhereItFails) {
   for (auto [kind, size] : std::vector<std::pair<const char*, float>>{{"scatter", 1.0f}, {"pcp", 0.0f}}) {
     CaseRun cr(flights_rows(20000), spec_of(kind, 240, 136, size), a);
     for (const std::string name : {"still", "zoom-in-5-offcentre", "zoom-out-5-offcentre", "fast-pan", "rows-filtered",
-                                   "rows-appended", "size-changed", "level-change-moving"}) {
+                                   "rows-appended", "size-changed", "level-change-moving", "level-change-early",
+                                   "mode-change-moving", "resize", "color-by-changed", "color-by-changed-moving"}) {
       const auto scores = cr.run(name, a);
       double paper = 0, robust = 0;
       int paper_below = 0;
@@ -1157,8 +1166,9 @@ TEST(Cases, RobustRuleStaysAtBilinearOrAboveAndBeatsThePaperWhereItFails) {
                   paper / scores.size(), robust / scores.size(), paper_below, scores.size());
       // (A size change is found by detection too, but lines of width 1 differ from aliased ones
       // little: both rules stay above bilinear there, robust 0.002 above the paper's.)
-      if (std::string(kind) == "pcp" && name != "still" && name != "fast-pan" && name != "size-changed" &&
-          name != "level-change-moving") {
+      const bool remedied = name == "zoom-in-5-offcentre" || name == "zoom-out-5-offcentre" ||
+                            name == "rows-filtered" || name == "rows-appended";
+      if (std::string(kind) == "pcp" && remedied) {
         EXPECT_GT(robust, paper + 0.01 * scores.size()) << kind << " " << name;
       }
       if (name == "level-change-moving") {
@@ -1172,10 +1182,35 @@ TEST(Cases, RobustRuleStaysAtBilinearOrAboveAndBeatsThePaperWhereItFails) {
           EXPECT_EQ(scores[k].ssim[kPaper], 1.0) << kind << " frame " << k;
         }
       }
+      if (name == "resize" || name == "color-by-changed") {
+        // Exact before the change (whole-pixel pans, or still, for a cycle); a new size or colour-by
+        // column starts a new view, whose history starts again (still at bilinear or above, above).
+        const int change = a * a + 4;
+        EXPECT_EQ(scores[change - 1].ssim[kRobust], 1.0) << kind << " " << name;
+        EXPECT_LT(scores[change].ssim[kRobust], 0.99) << kind << " " << name;
+        if (name == "resize") {
+          EXPECT_GT(scores[change].ssim[kRobust], scores[change].ssim[kBilinear] + 0.01) << kind << " " << name;
+        }
+      }
       if ((std::string(kind) == "pcp" && name == "zoom-in-5-offcentre") || name == "rows-filtered") {
         EXPECT_GT(paper_below, 5) << kind << " " << name << ": the case no longer shows the paper rule's failure";
       }
     }
+  }
+}
+
+TEST(Cases, LevelSixteenStaysAboveBilinearAndConverges) {
+  // a = 16 (a cycle of 256 frames) on a 16 x 9 lattice of a 256 x 144 view, panning (3, -2) for 64
+  // frames and then at rest: never below bilinear, exact after the cycle at rest.
+  for (auto [kind, size] : std::vector<std::pair<const char*, float>>{{"scatter", 1.0f}, {"pcp", 0.0f}}) {
+    CaseRun cr(flights_rows(20000), spec_of(kind, 256, 144, size), 4);
+    const auto scores = cr.run("level-16", 4);
+    ASSERT_EQ(scores.size(), 64u + 256u);
+    for (const auto& s : scores)
+      EXPECT_GE(s.ssim[kRobust], s.ssim[kBilinear] - 0.005) << kind << " frame " << s.frame;
+    EXPECT_LT(scores[63].ssim[kRobust], 0.999) << kind << ": still converging after 64 of 256 frames";
+    EXPECT_EQ(scores.back().ssim[kRobust], 1.0) << kind;
+    EXPECT_EQ(scores.back().ssim[kPaper], 1.0) << kind;
   }
 }
 

@@ -3,7 +3,7 @@
 
     bench/tools/plot_cases.py RESULTS_DIR [--out CHART_DIR] [--markdown]
 
-cases-<renderer>.png: per case, SSIM against the native render of the same frame, frame by frame,
+cases-<renderer>.png (and -2.png, ... past every PER_CHART cases): per case, SSIM against the native render of the same frame, frame by frame,
 for the paper's rule, the robust rule, and the bilinear and FSR upscales of the frame's
 low-resolution render; below it the mean Delta E (CIE76) and the amortized frame time.
 --markdown prints the README's table: per case and renderer, the mean SSIM of each method and the
@@ -21,6 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 STYLE = {"paper": ("#d62728", "-"), "robust": ("#1f77b4", "-"), "bilinear": ("#2ca02c", "--"), "fsr": ("#9467bd", ":")}
 MARGIN = 0.005   # "below bilinear": by more than this
+PER_CHART = 10   # cases side by side in one chart
 
 
 def load(path):
@@ -36,8 +37,7 @@ def load(path):
     return out, cases
 
 
-def chart(data, cases, renderer, path):
-    names = [c for (rn, c) in cases if rn == renderer]
+def chart(data, names, renderer, path):
     if not names:
         return
     fig, axes = plt.subplots(3, len(names), figsize=(2.6 * len(names), 6.4), squeeze=False, sharey="row")
@@ -89,7 +89,10 @@ def main():
     out = args.out or args.results
     os.makedirs(out, exist_ok=True)
     for renderer in sorted({rn for rn, _ in cases}):
-        chart(data, cases, renderer, os.path.join(out, f"cases-{renderer}.png"))
+        names = [c for (rn, c) in cases if rn == renderer]
+        for k in range(0, len(names), PER_CHART):
+            part = "" if k == 0 else f"-{k // PER_CHART + 1}"
+            chart(data, names[k:k + PER_CHART], renderer, os.path.join(out, f"cases-{renderer}{part}.png"))
     if args.markdown:
         markdown(data, cases)
 
