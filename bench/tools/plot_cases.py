@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 STYLE = {"paper": ("#d62728", "-"), "robust": ("#1f77b4", "-"), "bilinear": ("#2ca02c", "--"), "fsr": ("#9467bd", ":")}
 MARGIN = 0.005   # "below bilinear": by more than this
-PER_CHART = 10   # cases side by side in one chart
+PER_CHART = 11   # cases side by side in one chart
 
 
 def load(path):
