@@ -92,12 +92,22 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   // such frames read the rows, and the sort waits until the zoom has held for one frame.
   const bool settled = eager_sort_ || (frame_ > 0 && camera.zoom == prev_camera_.zoom);
   // Level 1 reads every point anyway: buckets pay only from a = 2 on.
+  // A category's points (--color-by) are bucketed from its rows in category order, where the pass
+  // keeps them so (RasterPass::category_range); else its frames filter the table's rows.
   bool bucketed = false;
-  if (bucket_points_ && cat_column_ < 0 && shape.ax * shape.ay > 1 && scene_.primitive == Scene::Primitive::Points && scene_.size == 1.0f) {
+  if (bucket_points_ && shape.ax * shape.ay > 1 && scene_.primitive == Scene::Primitive::Points && scene_.size == 1.0f) {
     bucketed = buckets_.serves(camera, shape, scene_.view_table);
     if (!bucketed && settled) {
-      bucketed = buckets_.build(raster_.table_for(*table_, scene_), scene_, camera, shape);
-      ++sorts_;
+      if (cat_column_ < 0) {
+        bucketed = buckets_.build(raster_.table_for(*table_, scene_), scene_, camera, shape);
+        ++sorts_;
+      } else {
+        std::size_t lo = 0, hi = 0;
+        if (const DeviceTable* sorted = raster_.category_range(*table_, scene_, cat_column_, cat_code_, lo, hi)) {
+          bucketed = buckets_.build(*sorted, scene_, camera, shape, lo, hi);
+          sorts_ += bucketed;   // (an empty category has nothing to sort)
+        }
+      }
     }
   }
   bool segs = false;

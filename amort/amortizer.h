@@ -99,7 +99,8 @@ class Amortizer {
   // level starts without history): what --amort auto draws where amortizing does not pay.
   void set_native_level_one(bool on) { native_level_one_ = on; }
   // Only the rows whose column `column` holds `code` (a --color-by category); -1: every row. Such
-  // frames read the table's rows (no buckets) and keep the history.
+  // frames keep the history; 1-pixel points are bucketed from the category's rows where the raster
+  // pass keeps them in category order (a resident one-chunk table), else read from the rows.
   void set_category(int column, float code);
 
   int width() const { return width_; }

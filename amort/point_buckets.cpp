@@ -1,5 +1,6 @@
 #include "amort/point_buckets.h"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -38,12 +39,16 @@ bool PointBuckets::serves(const Camera& c, LevelShape shape, const std::shared_p
          std::abs(c.off_x - camera_.off_x) < kBias / 2 && std::abs(c.off_y - camera_.off_y) < kBias / 2;
 }
 
-bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Camera& camera, LevelShape shape) {
+bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Camera& camera, LevelShape shape,
+                         std::size_t row_lo, std::size_t row_hi) {
   valid_ = false;
   view_ = scene.view_table;
   if (scene.view_table && table.columns != scene.view_table->columns.size())
     throw std::logic_error("PointBuckets::build: the scene reads a view table; pass RasterPass::table_for");
-  if (scene.primitive != Scene::Primitive::Points || scene.size != 1.0f || table.rows == 0) return false;
+  row_hi = std::min(row_hi, table.rows);
+  if ((row_lo > 0 || row_hi < table.rows) && table.chunk_count() != 1)
+    throw std::logic_error("PointBuckets::build: a row range of a table in chunks");
+  if (scene.primitive != Scene::Primitive::Points || scene.size != 1.0f || row_lo >= row_hi) return false;
   const int classes = shape.ax * shape.ay;
   try {
     rt_.queue().finish();
@@ -62,8 +67,8 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
       bp.raster.nitems = (at_int)scene.panels.size();
       bp.raster.lat.stride_x = shape.ax;
       bp.raster.lat.stride_y = shape.ay;
-      bp.raster.row_begin = 0;
-      bp.raster.row_end = bp.raster.nrows;
+      bp.raster.row_begin = (at_uint)std::min<std::size_t>(row_lo, bp.raster.nrows);
+      bp.raster.row_end = (at_uint)std::min<std::size_t>(row_hi - c0, bp.raster.nrows);
       bp.raster.cat_column = -1;   // point_cells reads it
       bp.bias = kBias;
       up(params[ci], &bp, sizeof bp);
@@ -94,8 +99,9 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
           if (c.rows) rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(slices), cl::NDRange(1));
           continue;
         }
-        for (std::size_t b0 = 0; b0 < c.rows; b0 += block) {
-          const std::size_t b1 = std::min(c.rows, b0 + block);
+        const std::size_t end = std::min(c.rows, row_hi - ci * table.chunk_rows);
+        for (std::size_t b0 = std::min(row_lo, end); b0 < end; b0 += block) {
+          const std::size_t b1 = std::min(end, b0 + block);
           enqueue_point_cells(rt_, cells_k, c.data, maps_, edges_, classes_, params[ci], 0, b0, b1, axis[0], cells_buf_);
           int a = 0;
           for (cl::Buffer* b : {&cells_buf_, &maps_, &panels_, &classes_, &params[ci]}) kc.setArg(a++, *b);

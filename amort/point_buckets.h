@@ -1,6 +1,7 @@
 #pragma once
 // 1-pixel points sorted by lattice class once per (zoom, level shape), so that an amortized frame
 // reads only the points of its own class (1/a² of them) instead of every point.
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
@@ -17,9 +18,12 @@ class PointBuckets {
   // True when the buckets built for `built_camera` serve `camera` (same zoom and level shape, offsets
   // apart by whole pixels) and a scene of that camera reading `view` (Scene::view_table).
   bool serves(const Camera& camera, LevelShape shape, const std::shared_ptr<const Table>& view = nullptr) const;
-  // Sorts the scene's points by class. Returns false (and builds nothing) when the scene is not
-  // 1-pixel points or a point lies beyond the 16-bit entry range.
-  bool build(const DeviceTable& table, const Scene& scene, const Camera& camera, LevelShape shape);
+  // Sorts the scene's points by class, of the table's rows [row_lo, row_hi) (a one-chunk table's
+  // range: a category's rows in category order, RasterPass::category_range). Returns false (and
+  // builds nothing) when the scene is not 1-pixel points, the range is empty, or a point lies beyond
+  // the 16-bit entry range.
+  bool build(const DeviceTable& table, const Scene& scene, const Camera& camera, LevelShape shape,
+             std::size_t row_lo = 0, std::size_t row_hi = SIZE_MAX);
   // Draws the class that frame lattice `lat` samples, for `camera`, through `raster`.
   const cl::Buffer& render(RasterPass& raster, const Camera& camera, const Lattice& lat);
 

@@ -482,6 +482,17 @@ const DeviceTable& RasterPass::table_for(const DeviceTable& table, const Scene& 
   return view_device_;
 }
 
+const DeviceTable* RasterPass::category_range(const DeviceTable& base, const Scene& scene, int cat_column,
+                                              float cat_code, std::size_t& lo, std::size_t& hi) {
+  const CategoryRows* cr = cat_column >= 0 ? category_rows(table_for(base, scene), cat_column) : nullptr;
+  if (!cr) return nullptr;
+  const std::size_t ncat = cr->begin.size() - 1;
+  const bool valid = cat_code >= 0 && cat_code < (float)ncat && cat_code == std::floor(cat_code);
+  lo = valid ? cr->begin[(std::size_t)cat_code] : 0;
+  hi = valid ? cr->begin[(std::size_t)cat_code + 1] : 0;
+  return &cr->device;
+}
+
 const RasterPass::CategoryRows* RasterPass::category_rows(const DeviceTable& table, int column) {
   if (table.streamed || table.chunk_count() != 1 || !table.host || table.rows == 0 || column < 0 ||
       (std::size_t)column >= table.columns || !table.host->columns[(std::size_t)column].categorical())
@@ -536,15 +547,9 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene
   const DeviceTable* use = &table_for(base, scene);
   // The rows [lo, hi) of the table drawn (a category's, in category order).
   std::size_t lo = 0, hi = SIZE_MAX;
-  if (cat_column >= 0) {
-    if (const CategoryRows* cr = category_rows(*use, cat_column)) {
-      const std::size_t ncat = cr->begin.size() - 1;
-      const bool valid = cat_code >= 0 && cat_code < (float)ncat && cat_code == std::floor(cat_code);
-      lo = valid ? cr->begin[(std::size_t)cat_code] : 0;
-      hi = valid ? cr->begin[(std::size_t)cat_code + 1] : 0;
-      use = &cr->device;
-      cat_column = -1;   // every row drawn is of the category
-    }
+  if (const DeviceTable* sorted = category_range(base, scene, cat_column, cat_code, lo, hi)) {
+    use = sorted;
+    cat_column = -1;   // every row drawn is of the category
   }
   const DeviceTable& table = *use;
   const std::size_t n = (std::size_t)lat.low_w * lat.low_h;

@@ -110,6 +110,11 @@ class RasterPass {
   // The table a scene reads on the device: `table`, or the upload of the scene's view table
   // (Scene::view_table, under table's limits; kept until another view table replaces it).
   const DeviceTable& table_for(const DeviceTable& table, const Scene& scene);
+  // Where render_device reads category cat_code of cat_column from: the table in category order and
+  // its rows [lo, hi) (for the scene's view table, if it reads one); nullptr where it filters the
+  // rows instead (a streamed or chunked table, or not a categorical column).
+  const DeviceTable* category_range(const DeviceTable& table, const Scene& scene, int cat_column, float cat_code,
+                                    std::size_t& lo, std::size_t& hi);
   // The same, read back to the host: into `out` (low_w * low_h values), or a new vector.
   void render_into(std::uint64_t* out, const DeviceTable& table, const Scene& scene, const Lattice& lat,
                    int cat_column = -1, float cat_code = 0.0f, const Progress& progress = {});

@@ -976,6 +976,50 @@ TEST(Amortizer, CategoriesConvergeEachToItsNativeRenderAndPanExactly) {
   }
 }
 
+// A category's 1-pixel points are bucketed from its rows in category order: every frame equals the
+// frame drawn from the table's rows filtered to the category (bucket_points off), at rest, under
+// whole-pixel pans and after a zoom, for a scatter and a SPLOM; an empty category draws nothing.
+TEST(Amortizer, CategoryPointsFromBucketsEqualTheFilteredRowsFrames) {
+  Table t = flights_rows(6000);
+  Column cat;
+  cat.name = "group";
+  cat.categories = {"a", "b", "c", "d"};   // "d": no rows
+  std::vector<float> codes(t.rows);
+  for (std::size_t r = 0; r < t.rows; ++r)
+    codes[r] = r % 89 == 0 ? std::nanf("") : (float)((int)t.columns[4].data()[r] % 3);
+  cat.values = codes;
+  t.columns.push_back(std::move(cat));
+  const int column = (int)t.columns.size() - 1;
+  for (const char* kind : {"scatter", "splom"}) {
+    Fixture f(t, spec_of(kind, 150, 100, 1.0f));
+    for (int k = 0; k < 4; ++k) {
+      Amortizer bucketed(rt(), f.pass, f.dt, f.scenes), rows(rt(), f.pass, f.dt, f.scenes, PhaseAnchor::World, false);
+      bucketed.set_category(column, (float)k);
+      rows.set_category(column, (float)k);
+      Camera cam;
+      std::size_t lit = 0;
+      for (int i = 0; i < 40; ++i) {
+        if (i >= 10 && i < 15) cam.pan(2, -1);
+        if (i == 20) cam.zoom_about(1.25, 40, 60);
+        bucketed.render(cam, 3, Mode::Isotropic);
+        rows.render(cam, 3, Mode::Isotropic);
+        const auto got = bucketed.accumulation();
+        EXPECT_EQ(count_diff(got, rows.accumulation()), 0u) << kind << " category " << k << " frame " << i;
+        lit = 0;
+        for (auto v : got) lit += v != 0;
+      }
+      EXPECT_EQ(rows.sorts(), 0) << kind;
+      if (k < 3) {
+        EXPECT_EQ(bucketed.sorts(), 2) << kind << " category " << k << ": sorted at the first camera and the zoom";
+        EXPECT_GT(lit, 200u) << kind << " " << k;
+      } else {
+        EXPECT_EQ(bucketed.sorts(), 0) << kind;
+        EXPECT_EQ(lit, 0u) << kind;
+      }
+    }
+  }
+}
+
 TEST(CameraPath, ParsesStepsAndRefusesNonsense) {
   auto steps = parse_camera_path(R"([{"frames": 2}, {"frames": 3, "pan_px": [4, 0]}, {"frames": 1, "zoom": 2, "about_px": [10, 20]}])", "p.json", 100, 80);
   auto cams = camera_frames(steps);
