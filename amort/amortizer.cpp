@@ -168,6 +168,12 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   ++run_length_;
   const std::size_t cycle = (std::size_t)shape.ax * shape.ay;
   while (run_offsets_.size() > cycle) run_offsets_.pop_front();
+  // History taken at another zoom is clamped (robust): within two cycles of a zoom change, from a
+  // table of the lattice's ranges made once per frame, not from 16 samples per pixel (a SPLOM frame
+  // while zooming, flights-3m at 1920x1080, a = 4: the reconstruction took 45 ms, 13 ms unclamped).
+  if (history_ && camera.zoom != prev_camera_.zoom) zoom_frame_ = frame_;
+  p.clamp_table = robust && clamp_ && history_ && frame_ - zoom_frame_ <= 2 * (long)cycle ? 1 : 0;
+  if (reconstructs && p.clamp_table && !(native_level_one_ && shape.ax * shape.ay == 1)) reconstruct_.clamp_ranges(u, lat);
   // Level 1 with the native shortcut: the frame is the native render, copied; no history kept.
   const bool native_copy = reconstructs && native_level_one_ && shape.ax * shape.ay == 1;
   if (reconstructs && !native_copy && whole && p.detect) {

@@ -126,6 +126,7 @@ class Amortizer {
   cl::Buffer stamps_;                     // per ring cell, the frame stamp that last wrote it
   int episode_ = 0;                       // the stamp of the frame that first found the current change (0: none)
   long last_change_ = 0;                  // the frame that last found one
+  long zoom_frame_ = -(1L << 40);         // the last frame whose zoom differed from its history's
   int tiles_w_ = 0, tiles_h_ = 0;
   ReconRule rule_ = ReconRule::Robust;
   float scale_tol_ = kScaleTolerance;

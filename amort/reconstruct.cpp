@@ -83,8 +83,16 @@ void reconstruct_cpu(const std::vector<std::uint64_t>& u, const std::vector<std:
 ReconstructPass::ReconstructPass(Runtime& rt)
     : rt_(rt), kernel_(rt.kernel("reconstruct.cl", "reconstruct")), still_(rt.kernel("reconstruct.cl", "reconstruct_still")),
       converged_(rt.kernel("reconstruct.cl", "reconstruct_converged")),
-      detect_(rt.kernel("reconstruct.cl", "reconstruct_detect")) {
+      detect_(rt.kernel("reconstruct.cl", "reconstruct_detect")),
+      clamp_table_(rt.kernel("reconstruct.cl", "lattice_clamp_table")) {
   params_ = rt.buffer(CL_MEM_READ_ONLY, sizeof(ReconParams));
+}
+
+// Each pixel's clamp window along one axis (at_clamp_window).
+static std::vector<cl_int> clamp_windows(int n, int stride, int phase) {
+  std::vector<cl_int> t(std::max(n, 1), -1);
+  for (int x = 0; x < n; ++x) t[x] = at_clamp_window(x, stride, phase, n);
+  return t;
 }
 
 // The separable nearest-sample search along one axis, as (coordinate, lattice index) per pixel.
@@ -98,19 +106,49 @@ static std::vector<cl_int2> nearest_table(int n, int stride, int phase) {
 }
 
 void ReconstructPass::prepare(const ReconParams& p) {
-  const Lattice& l = p.lat;
-  if (!(l.native_w == table_w_ && l.native_h == table_h_ && l.stride_x == table_lat_.stride_x &&
-        l.stride_y == table_lat_.stride_y && l.phase_x == table_lat_.phase_x && l.phase_y == table_lat_.phase_y)) {
-    auto tx = nearest_table(l.native_w, l.stride_x, l.phase_x);
-    auto ty = nearest_table(l.native_h, l.stride_y, l.phase_y);
-    rt_.queue().finish();
-    near_x_ = rt_.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, tx.size() * sizeof(cl_int2), tx.data());
-    near_y_ = rt_.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, ty.size() * sizeof(cl_int2), ty.data());
-    table_w_ = l.native_w;
-    table_h_ = l.native_h;
-    table_lat_ = l;
-  }
+  prepare_tables(p.lat);
   rt_.queue().enqueueWriteBuffer(params_, CL_TRUE, 0, sizeof(ReconParams), &p);
+}
+
+void ReconstructPass::prepare_tables(const Lattice& l) {
+  if (l.native_w == table_w_ && l.native_h == table_h_ && l.stride_x == table_lat_.stride_x &&
+      l.stride_y == table_lat_.stride_y && l.phase_x == table_lat_.phase_x && l.phase_y == table_lat_.phase_y)
+    return;
+  auto tx = nearest_table(l.native_w, l.stride_x, l.phase_x);
+  auto ty = nearest_table(l.native_h, l.stride_y, l.phase_y);
+  auto wx = clamp_windows(l.native_w, l.stride_x, l.phase_x);
+  auto wy = clamp_windows(l.native_h, l.stride_y, l.phase_y);
+  rt_.queue().finish();
+  near_x_ = rt_.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, tx.size() * sizeof(cl_int2), tx.data());
+  near_y_ = rt_.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, ty.size() * sizeof(cl_int2), ty.data());
+  cw_x_ = rt_.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, wx.size() * sizeof(cl_int), wx.data());
+  cw_y_ = rt_.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, wy.size() * sizeof(cl_int), wy.data());
+  const std::size_t bytes = (std::size_t)(l.low_w + 1) * (l.low_h + 1) * 2 * sizeof(cl_ulong);
+  if (bytes > ctab_bytes_) {
+    ctab_ = rt_.buffer(CL_MEM_READ_WRITE, bytes);
+    ctab_bytes_ = bytes;
+  }
+  table_w_ = l.native_w;
+  table_h_ = l.native_h;
+  table_lat_ = l;
+}
+
+void ReconstructPass::clamp_ranges(const cl::Buffer& u, const Lattice& l) {
+  try {
+    prepare_tables(l);
+    const int mx = at_axis_samples(l.stride_x, l.phase_x, l.native_w);
+    const int my = at_axis_samples(l.stride_y, l.phase_y, l.native_h);
+    if (mx <= 0 || my <= 0) return;
+    int a = 0;
+    clamp_table_.setArg(a++, u);
+    for (int v : {l.stride_x, l.stride_y, l.phase_x, l.phase_y, l.native_w, l.native_h, l.low_w})
+      clamp_table_.setArg(a++, (cl_int)v);
+    clamp_table_.setArg(a++, ctab_);
+    rt_.queue().enqueueNDRangeKernel(clamp_table_, cl::NullRange, cl::NDRange(round_up(mx + 1, 64), my + 1),
+                                     cl::NDRange(64, 1));
+  } catch (const cl::Error& e) {
+    rethrow_cl_error(e, "reconstructing a frame on " + rt_.device_label());
+  }
 }
 
 void ReconstructPass::launch(cl::Kernel& k, const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap,
@@ -141,6 +179,10 @@ void ReconstructPass::launch(cl::Kernel& k, const cl::Buffer& u, const cl::Buffe
     if (bs) k.setArg(9, *bs);
     if (flags) k.setArg(7, *flags);
     if (stamps) k.setArg(8, *stamps);
+    const int c = b ? 10 : 9;   // then the clamp ranges
+    k.setArg(c, ctab_);
+    k.setArg(c + 1, cw_x_);
+    k.setArg(c + 2, cw_y_);
     rt_.queue().enqueueNDRangeKernel(k, cl::NDRange(x0, y0), cl::NDRange(round_up(w, 64), h), cl::NDRange(64, 1));
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "reconstructing a frame on " + rt_.device_label());

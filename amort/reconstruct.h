@@ -50,6 +50,9 @@ class ReconstructPass {
   void run_converged(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, cl::Buffer& as, const ReconParams& p);
   // Before an in-place frame (robust rule): marks the change tiles of the samples that differ from
   // the pixels' own earlier samples with p.stamp; true when any did (a 4-byte read back).
+  // Tabulates the clamp ranges of lattice frame U (kernels/reconstruct.cl lattice_clamp_table) for
+  // the kernels that run with ReconParams.clamp_table set: once per frame, before them.
+  void clamp_ranges(const cl::Buffer& u, const Lattice& lat);
   bool detect(const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap, const cl::Buffer& as, cl::Buffer& flags,
               const ReconParams& p);
 
@@ -57,12 +60,17 @@ class ReconstructPass {
   Runtime& rt_;
   cl::Kernel kernel_, still_, converged_, detect_;
   void prepare(const ReconParams& p);
+  void prepare_tables(const Lattice& l);
   void launch_lattice(cl::Kernel& k, const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap,
                       const cl::Buffer& as, const ReconParams& p, const cl::Buffer* flags);
   void launch(cl::Kernel& k, const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap, const cl::Buffer& as,
               const ReconParams& p, const cl::Buffer* b, const cl::Buffer* bp, const cl::Buffer* bs,
               const cl::Buffer* flags, const cl::Buffer* stamps, int x0 = 0, int y0 = 0, int w = -1, int h = -1);
+  cl::Kernel clamp_table_;
   cl::Buffer params_, near_x_, near_y_;
+  // clamp_ranges' table and each pixel column's and row's clamp window.
+  cl::Buffer ctab_, cw_x_, cw_y_;
+  std::size_t ctab_bytes_ = 0;
   int table_w_ = -1, table_h_ = -1;
   Lattice table_lat_{};
 };

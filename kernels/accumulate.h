@@ -28,6 +28,30 @@
   uint last = min((uint)(end), first + at_c_)
 #define AT_ROW_SLICE(p, first, last) AT_SLICE((p).row_begin, (p).row_end, first, last)
 
+// at_lattice_index without a division: a lattice coordinate is an exact quotient, found by a
+// multiply and a shift and checked by multiplying back, exact while the image's coordinates times
+// the stride stay below 2^21 (AtLatticeMag.fast; else at_lattice_index itself).
+typedef struct {
+  uint xmag, ymag;
+  int fast;
+} AtLatticeMag;
+
+static inline AtLatticeMag at_lattice_mag(const Lattice lat) {
+  AtLatticeMag m;
+  m.xmag = ((1u << 21) + (uint)lat.stride_x - 1) / (uint)lat.stride_x;
+  m.ymag = ((1u << 21) + (uint)lat.stride_y - 1) / (uint)lat.stride_y;
+  m.fast = lat.native_w * lat.stride_x < (1 << 21) && lat.native_h * lat.stride_y < (1 << 21);
+  return m;
+}
+
+static inline int at_lattice_index_mag(const Lattice lat, const AtLatticeMag m, int x, int y) {
+  if (!m.fast) return at_lattice_index(lat, x, y);
+  const int rx = x - lat.phase_x, ry = y - lat.phase_y;
+  if (x >= lat.native_w || y >= lat.native_h || rx < 0 || ry < 0) return -1;
+  const int s = (int)(((ulong)rx * m.xmag) >> 21), t = (int)(((ulong)ry * m.ymag) >> 21);
+  return s * lat.stride_x == rx && t * lat.stride_y == ry && s < lat.low_w && t < lat.low_h ? t * lat.low_w + s : -1;
+}
+
 // First coordinate >= lo (lo >= 0) on the lattice phase + k * stride.
 static inline int at_first_on_lattice(int lo, int phase, int stride) {
   if (lo <= phase) return phase;

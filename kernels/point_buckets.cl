@@ -125,21 +125,11 @@ __kernel void raster_bucket(__global const uint* entries, __global const RasterP
   const Lattice lat = p.lat;
   __global uint* img = AT_IMAGE(images, lat.low_w * lat.low_h);
   AT_ROW_SLICE(p, first, last);
-  const uint xmag = ((1u << 21) + (uint)lat.stride_x - 1) / (uint)lat.stride_x;
-  const uint ymag = ((1u << 21) + (uint)lat.stride_y - 1) / (uint)lat.stride_y;
-  const int fast = lat.native_w * lat.stride_x < (1 << 21) && lat.native_h * lat.stride_y < (1 << 21);
+  const AtLatticeMag mag = at_lattice_mag(lat);
   for (uint e = first; e < last; ++e) {
     uint v = entries[e];
     int x = (int)(v & 0xFFFFu) - bias + dx, y = (int)(v >> 16) - bias + dy;
-    if (fast) {
-      const int rx = x - lat.phase_x, ry = y - lat.phase_y;
-      if (x >= lat.native_w || y >= lat.native_h || rx < 0 || ry < 0) continue;
-      const int s = (int)(((ulong)rx * xmag) >> 21), t = (int)(((ulong)ry * ymag) >> 21);
-      if (s * lat.stride_x == rx && t * lat.stride_y == ry && s < lat.low_w && t < lat.low_h)
-        AT_ADD(img, t * lat.low_w + s, AT_WEIGHT_ONE);
-      continue;
-    }
-    int i = at_lattice_index(lat, x, y);
+    const int i = at_lattice_index_mag(lat, mag, x, y);
     if (i >= 0) AT_ADD(img, i, AT_WEIGHT_ONE);
   }
 }

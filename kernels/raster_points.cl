@@ -207,10 +207,11 @@ __kernel void raster_cells(__global const short* cells_arg, __global const AxisM
         if ((uint)(a - xlo) <= xspan && (uint)(b - ylo) <= yspan) AT_ADD(img, base + b * step_y + sx * a, AT_WEIGHT_ONE);
       }
     } else {
+      const AtLatticeMag mag = at_lattice_mag(lat);
       for (uint i = first; i < last; ++i) {
         const int a = cx[i], b = cy[i];
         if (a < 0 || b < 0) continue;
-        const int idx = at_lattice_index(lat, bx + sx * a, by + sy * b);
+        const int idx = at_lattice_index_mag(lat, mag, bx + sx * a, by + sy * b);
         if (idx >= 0) AT_ADD(img, idx, AT_WEIGHT_ONE);
       }
     }

@@ -66,6 +66,39 @@ static inline int at_scale_ok(const ReconParams p, float s) {
   return (d < 0.0f ? -d : d) <= p.scale_tol * p.world_sx;
 }
 
+// The clamp ranges of this frame's lattice, one per pair of windows (at_clamp_window along x and
+// y, (mx + 1) x (my + 1) of them): the lowest and highest sample of each window's samples, so that
+// a pixel with history at another scale takes two loads instead of at_lattice_clamp's 16 and its
+// divisions (the same values). cw_x[x], cw_y[y]: each pixel column's and row's window.
+__kernel void lattice_clamp_table(__global const ulong* u, int stride_x, int stride_y, int phase_x, int phase_y,
+                                  int native_w, int native_h, int low_w, __global ulong2* table) {
+  const int mx = at_axis_samples(stride_x, phase_x, native_w);
+  const int my = at_axis_samples(stride_y, phase_y, native_h);
+  const int wx = (int)get_global_id(0), wy = (int)get_global_id(1);
+  if (wx > mx || wy > my || mx <= 0 || my <= 0) return;
+  const int xa = at_clamp_window_lo(wx), xb = at_clamp_window_hi(wx, mx);
+  const int ya = at_clamp_window_lo(wy), yb = at_clamp_window_hi(wy, my);
+  ulong lo = u[ya * low_w + xa], hi = lo;
+  for (int j = ya; j <= yb; ++j)
+    for (int i = xa; i <= xb; ++i) {
+      const ulong w = u[j * low_w + i];
+      lo = w < lo ? w : lo;
+      hi = w > hi ? w : hi;
+    }
+  table[wy * (mx + 1) + wx] = (ulong2)(lo, hi);
+}
+
+// v clamped to the range of the lattice samples around (x, y): from the table when the host made
+// one (p.clamp_table), else at_lattice_clamp.
+static inline ulong at_clamp(const ReconParams p, __global const ulong* u, __global const ulong2* table,
+                             __global const int* cw_x, __global const int* cw_y, int x, int y, ulong v) {
+  if (!p.clamp_table) return at_lattice_clamp(p.lat, u, x, y, v);
+  const int wx = cw_x[x], wy = cw_y[y];
+  if (wx < 0 || wy < 0) return v;
+  const ulong2 r = table[wy * (at_axis_samples(p.lat.stride_x, p.lat.phase_x, p.lat.native_w) + 1) + wx];
+  return v < r.x ? r.x : v > r.y ? r.y : v;
+}
+
 // Robust rule, in-place kernel: the pixel's change tile or one of its neighbours was marked with
 // drop_stamp (a sample there changed while the camera stood still): its history is invalid.
 static inline int at_dropped(const ReconParams p, __global const int* flags, int x, int y) {
@@ -106,7 +139,8 @@ static inline ulong at_current_value(const ReconParams p, __global const ulong* 
 
 __kernel void reconstruct(__global const ulong* u, __global const ulong* a, __global const float2* ap,
                           __global const float* as, __global const ReconParams* params, __global const int2* near_x,
-                          __global const int2* near_y, __global ulong* b, __global float2* bp, __global float* bs) {
+                          __global const int2* near_y, __global ulong* b, __global float2* bp, __global float* bs,
+                          __global const ulong2* ctab, __global const int* cw_x, __global const int* cw_y) {
   AT_RECON_PIXEL(p, W, H, x, y, i, c)
   if (c.is_sample) {
     b[i] = c.uc;
@@ -131,7 +165,7 @@ __kernel void reconstruct(__global const ulong* u, __global const ulong* a, __gl
     bp[i] = c.wc;
     bs[i] = p.world_sx;
   } else {
-    b[i] = off_scale ? at_lattice_clamp(p.lat, u, x, y, a[h]) : a[h];
+    b[i] = off_scale ? at_clamp(p, u, ctab, cw_x, cw_y, x, y, a[h]) : a[h];
     bp[i] = ap[h];
     bs[i] = as[h];
   }
@@ -146,7 +180,8 @@ __kernel void reconstruct(__global const ulong* u, __global const ulong* a, __gl
 // over rectangles of it (global offsets).
 __kernel void reconstruct_still(__global const ulong* u, __global ulong* acc, __global float2* pos,
                                 __global float* sc, __global const ReconParams* params, __global const int2* near_x,
-                                __global const int2* near_y, __global int* flags, __global int* st) {
+                                __global const int2* near_y, __global int* flags, __global int* st,
+                                __global const ulong2* ctab, __global const int* cw_x, __global const int* cw_y) {
   const ReconParams p0 = params[0];
   if ((int)get_global_id(0) >= p0.x_end) return;   // the rectangle's padding to whole work-groups
   AT_RECON_PIXEL(p, W, H, x, y, i, c)
@@ -170,7 +205,7 @@ __kernel void reconstruct_still(__global const ulong* u, __global ulong* acc, __
     sc[cell] = p.world_sx;
     st[cell] = p.stamp;
   } else if (off_scale) {
-    acc[cell] = at_lattice_clamp(p.lat, u, x, y, acc[cell]);
+    acc[cell] = at_clamp(p, u, ctab, cw_x, cw_y, x, y, acc[cell]);
   }
 }
 

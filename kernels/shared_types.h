@@ -130,6 +130,10 @@ typedef struct {
   // after `episode` (the stamp of the frame that first found the change: written since, it shows the
   // scene as it is now). Each write stamps its pixel with `stamp`.
   at_int episode;
+  // Robust with clamp: 1 when the host has tabulated the clamp ranges of this frame's lattice
+  // (reconstruct.cl lattice_clamp_table; the same values as at_lattice_clamp per pixel, which
+  // forms them when 0).
+  at_int clamp_table;
 } ReconParams;
 
 #define AT_CHANGE_TILE 16
@@ -347,6 +351,28 @@ AT_INLINE at_acc at_lattice_clamp(Lattice l, AT_GLOBAL const at_acc* u, at_int x
 }
 
 // Lattice membership and the U index of native pixel (x, y); -1 when it is not a sample this frame.
+// The samples of a lattice axis inside [0, n): at_bilinear_axis's m.
+AT_INLINE at_int at_axis_samples(at_int stride, at_int phase, at_int n) {
+  return phase < n ? (n - phase + stride - 1) / stride : 0;
+}
+
+// Which of the m + 1 windows of at_lattice_clamp pixel x's samples lie in along one axis: 0 before
+// the first sample, 1 + s between samples s and s + 1, m from the last on; -1 when the axis has
+// none. Window w spans the samples [at_clamp_window_lo(w), at_clamp_window_hi(w, m)].
+AT_INLINE at_int at_clamp_window(at_int x, at_int stride, at_int phase, at_int n) {
+  at_int s0, s1, w1;
+  at_bilinear_axis(x, stride, phase, n, &s0, &s1, &w1);
+  if (s0 < 0) return -1;
+  const at_int m = at_axis_samples(stride, phase, n);
+  if (x - phase <= 0) return 0;
+  return s0 == s1 ? m : 1 + s0;
+}
+AT_INLINE at_int at_clamp_window_lo(at_int w) { return w >= 2 ? w - 2 : 0; }
+AT_INLINE at_int at_clamp_window_hi(at_int w, at_int m) {
+  const at_int x1 = w == 0 ? 0 : w >= m ? m - 1 : w;   // at_bilinear_axis's s1
+  return x1 + 1 < m ? x1 + 1 : m - 1;
+}
+
 AT_INLINE at_int at_lattice_index(Lattice l, at_int x, at_int y) {
   if (x < 0 || y < 0 || x >= l.native_w || y >= l.native_h) return -1;
   at_int rx = x - l.phase_x, ry = y - l.phase_y;
@@ -511,7 +537,7 @@ static_assert(sizeof(PcpAxis) == 48, "PcpAxis layout");
 static_assert(sizeof(Lattice) == 32, "Lattice layout");
 static_assert(sizeof(RasterParams) == 76, "RasterParams layout");
 static_assert(sizeof(AtHitHead) == 8, "AtHitHead layout");
-static_assert(sizeof(ReconParams) == 128, "ReconParams layout");
+static_assert(sizeof(ReconParams) == 132, "ReconParams layout");
 static_assert(sizeof(AtLineWalk) == 40, "AtLineWalk layout");
 static_assert(sizeof(AtLineEntry) == 16, "AtLineEntry layout");
 #endif

@@ -167,6 +167,10 @@ TEST(Reconstruct, KernelEqualsTwinOnRandomInputs) {
     cl::Buffer U = on_device(u), A = on_device(a), AP = on_device(ap), AS = on_device(as);
     cl::Buffer B(rt().context(), CL_MEM_READ_WRITE, n * 8), BP(rt().context(), CL_MEM_READ_WRITE, n * 8),
         BS(rt().context(), CL_MEM_READ_WRITE, n * 4);
+    // Every other clamping trial takes the clamp ranges from the lattice's table (the twin forms
+    // them per pixel).
+    p.clamp_table = p.clamp && (trial / 4) % 2;
+    if (p.clamp_table) pass.clamp_ranges(U, lat);
     pass.run(U, A, AP, AS, p, B, BP, BS);
     std::vector<std::uint64_t> b(n);
     std::vector<WorldPos> bp(n);
@@ -242,6 +246,8 @@ TEST(Reconstruct, InPlaceStillCameraEqualsTheTwin) {
     std::vector<float> as(n);
     for (auto& s : as) s = rng() % 4 ? 1.0f : 1.25f;
     std::vector<cl_int> flags((std::size_t)p.tiles_w * p.tiles_h + 1, 0);
+    p.clamp = trial % 5 != 0;   // off-scale history (scale 1.25) clamped, from the table on odd trials
+    p.clamp_table = p.clamp && trial % 2;
     std::uniform_real_distribution<float> jitter(-1.5f, 1.5f);
     for (std::size_t i = 0; i < n; ++i) {
       float wx = ((float)(i % W) + 0.5f) + p.world_ox, wy = ((float)(i / W) + 0.5f) + p.world_oy;
@@ -256,6 +262,7 @@ TEST(Reconstruct, InPlaceStillCameraEqualsTheTwin) {
     cl::Buffer U = on_device(u), A = on_device(a), AP = on_device(ap), AS = on_device(as), F = on_device(flags);
     std::vector<cl_int> stamps(n, 0);
     cl::Buffer ST = on_device(stamps);
+    if (p.clamp_table) pass.clamp_ranges(U, lat);
     pass.run_still(U, A, AP, AS, F, ST, p);
     std::vector<std::uint64_t> b(n);
     std::vector<WorldPos> bp(n);
