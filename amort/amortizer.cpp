@@ -89,8 +89,10 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   }
   // Buckets are sorted for one zoom. While the zoom changes from frame to frame a sort would serve
   // that frame only and cost more than the frame drawn from the table's rows (bench_amort --zoom), so
-  // such frames read the rows, and the sort waits until the zoom has held for one frame.
-  const bool settled = eager_sort_ || (frame_ > 0 && camera.zoom == prev_camera_.zoom);
+  // such frames read the rows, and the sort waits until the zoom has held for one frame. The first
+  // frame sorts at once: a view that starts zooming is rare, and waiting cost a frame from the rows
+  // (a SPLOM of flights-3m at 1920x1080, a = 4: 70 ms before the sort's 140).
+  const bool settled = eager_sort_ || frame_ == 0 || camera.zoom == prev_camera_.zoom;
   // Level 1 reads every point anyway: buckets pay only from a = 2 on.
   // A category's points (--color-by) are bucketed from its rows in category order, where the pass
   // keeps them so (RasterPass::category_range); else its frames filter the table's rows.

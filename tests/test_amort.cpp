@@ -884,7 +884,7 @@ TEST(Amortizer, FractionalTimesZoomedDeepConvergeToDatashadersCells) {
 TEST(Amortizer, ZoomingFramesReadTheRowsAndTheSortWaitsForTheZoomToSettle) {
   // While the zoom changes every frame a sort would serve one frame: the frames read the table's
   // rows, the same bits as an amortizer that sorts at every zoom, and the sort comes once the zoom
-  // has held for one frame (then pans and still frames keep it).
+  // has held for one frame (then pans and still frames keep it). The first frame sorts at once.
   for (auto [kind, size] : std::vector<std::pair<const char*, float>>{{"pcp", 0.0f}, {"splom", 1.0f}}) {
     Fixture f(flights_rows(5000), spec_of(kind, 161, 97, size));
     Amortizer lazy(rt(), f.pass, f.dt, f.scenes), eager(rt(), f.pass, f.dt, f.scenes);
@@ -901,15 +901,15 @@ TEST(Amortizer, ZoomingFramesReadTheRowsAndTheSortWaitsForTheZoomToSettle) {
       cam.zoom_about(t % 2 ? 1.02 : 1.0 / 1.03, 70, 40);
       both(cam);
     }
-    EXPECT_EQ(lazy.sorts(), 0) << kind;
+    EXPECT_EQ(lazy.sorts(), 1) << kind << ": the first frame only";
     EXPECT_EQ(eager.sorts(), 8) << kind;
     both(cam);   // the zoom held: sorted now
-    EXPECT_EQ(lazy.sorts(), 1) << kind;
+    EXPECT_EQ(lazy.sorts(), 2) << kind;
     for (int t = 0; t < 10; ++t) {
       cam.pan(t < 5 ? 1 : 0, 0);
       both(cam);
     }
-    EXPECT_EQ(lazy.sorts(), 1) << kind;
+    EXPECT_EQ(lazy.sorts(), 2) << kind;
     EXPECT_EQ(count_diff(lazy.accumulation(), f.native(cam)), 0u) << kind;
   }
 }
