@@ -95,6 +95,17 @@ int main(int argc, char** argv) {
       }
       for (const std::string& name : names) {
         const auto path = case_path(name, W, H, a);
+        // A case whose levels do not divide the size (level-16 at 960x540) is skipped, by name.
+        bool fits = true;
+        for (const CaseFrame& cf : path) {
+          const int fa = cf.level > 0 ? cf.level : a;
+          fits = fits && (cf.width > 0 ? cf.width : W) % fa == 0 && (cf.height > 0 ? cf.height : H) % fa == 0;
+        }
+        if (!fits) {
+          std::cerr << renderer << " " << name << ": skipped (--size " << size
+                    << " is not divisible by each of its levels; 480x272 is)\n";
+          continue;
+        }
         const auto scores = run_case(rt, pass, scenes, lows, path, a, shading, std::stof(tol), fill == "bilinear",
                                        stale == "clamp");
         nlohmann::json c{{"case", name}, {"renderer", renderer}, {"frames", scores.size()}};

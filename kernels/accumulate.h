@@ -40,7 +40,7 @@ static inline AtLatticeMag at_lattice_mag(const Lattice lat) {
   AtLatticeMag m;
   m.xmag = ((1u << 21) + (uint)lat.stride_x - 1) / (uint)lat.stride_x;
   m.ymag = ((1u << 21) + (uint)lat.stride_y - 1) / (uint)lat.stride_y;
-  m.fast = lat.native_w * lat.stride_x < (1 << 21) && lat.native_h * lat.stride_y < (1 << 21);
+  m.fast = (long)lat.native_w * lat.stride_x < (1 << 21) && (long)lat.native_h * lat.stride_y < (1 << 21);
   return m;
 }
 
