@@ -11,7 +11,7 @@
 // lists ("lists"); the other variants equal "step" there.
 // Each round renders every variant on the same isotropic phases; medians per variant and level.
 //   bench_lines [--data PATH] [--size 1920x1080] [--levels 2,3,4,6,8] [--rounds 3] [--phases 4]
-//               [--out bench_lines.json]
+//               [--mode isotropic|vertical|horizontal] [--out bench_lines.json]
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -32,11 +32,13 @@ using Clock = std::chrono::steady_clock;
 int main(int argc, char** argv) {
   std::string data = AMORTILE_SOURCE_DIR "/data/flights-3m.csv.gz", size = "1920x1080", levels = "2,3,4,6,8";
   std::string out = "bench_lines.json";
-  std::string rounds_s = "3", phases_s = "4";
+  std::string rounds_s = "3", phases_s = "4", mode_s = "isotropic";
   if (!bench::parse_options(argc, argv, {{"--data", &data}, {"--size", &size}, {"--levels", &levels},
-                                         {"--rounds", &rounds_s}, {"--phases", &phases_s}, {"--out", &out}}))
+                                         {"--rounds", &rounds_s}, {"--phases", &phases_s}, {"--mode", &mode_s},
+                                         {"--out", &out}}))
     return 1;
   const int rounds = std::stoi(rounds_s), phases = std::stoi(phases_s);
+  const Mode mode = parse_mode(mode_s);
   Table table = load_table(data);
   Runtime rt;
   DeviceTable dt = upload_table(rt, table);
@@ -59,21 +61,22 @@ int main(int argc, char** argv) {
   nlohmann::json results = nlohmann::json::array();
   for (auto& ls : bench::split(levels)) {
     const int a = std::stoi(ls);
-    auto seq = sampling_sequence(a, a);
+    const LevelShape shape = level_shape(a, mode);
+    auto seq = sampling_sequence(shape.ax, shape.ay);
     seq.resize(std::min<std::size_t>(seq.size(), (std::size_t)phases));
     std::vector<std::vector<double>> ms(variants.size());
     std::vector<std::vector<std::uint64_t>> first(variants.size());
     for (int r = 0; r <= rounds; ++r)   // round 0 warms up (kernel builds, tables)
       for (std::size_t v = 0; v < variants.size(); ++v)
         for (auto [px, py] : seq) {
-          Lattice lat = frame_lattice(W, H, level_shape(a, Mode::Isotropic), px, py);
+          Lattice lat = frame_lattice(W, H, shape, px, py);
           auto t0 = Clock::now();
           auto u = passes[v]->render(dt, scene, lat);
           double t = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
           if (r > 0) ms[v].push_back(t);
           if (r == 0 && px == seq[0].first && py == seq[0].second) first[v] = std::move(u);
         }
-    nlohmann::json row = {{"level", a}, {"device", rt.device_label()}, {"frames_per_variant", ms[0].size()}};
+    nlohmann::json row = {{"level", a}, {"mode", mode_s}, {"device", rt.device_label()}, {"frames_per_variant", ms[0].size()}};
     std::printf("a=%d", a);
     const double step_med = bench::median(ms[0]);
     for (std::size_t v = 0; v < variants.size(); ++v) {
