@@ -161,6 +161,8 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   const double pdx = camera.off_x - prev_camera_.off_x, pdy = camera.off_y - prev_camera_.off_y;
   const bool whole = history_ && camera.zoom == prev_camera_.zoom && pdx == std::floor(pdx) && pdy == std::floor(pdy) &&
                      std::abs(pdx) < width_ && std::abs(pdy) < height_;
+  if (!whole || pdx != 0 || pdy != 0 || shape.ax != run_shape_.ax || shape.ay != run_shape_.ay) run_phases_.clear();
+  run_shape_ = shape;
   if (!whole) {
     run_offsets_.clear();
     run_length_ = 0;
@@ -198,6 +200,7 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
       ++changes_;
       run_offsets_.assign(1, {camera.off_x, camera.off_y});
       run_length_ = 1;
+      run_phases_.clear();
     }
   }
   if (!reconstructs) {
@@ -241,6 +244,17 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
       still(L, 0, mid, T);
       still(L, height_ - B, mid, B);
       reconstruct_.run_converged(u, acc_[cur_], pos_[cur_], scl_[cur_], p);
+    } else if (class_still_ && !moved && !changed && !run_phases_.empty()) {
+      // A still camera within its first cycle: the classes sampled earlier in the run hold their own
+      // samples, which no sample of this frame is nearer than; the rest, and this frame's, may change.
+      std::vector<std::pair<int, int>> classes;
+      for (int ky = 0; ky < shape.ay; ++ky)
+        for (int kx = 0; kx < shape.ax; ++kx)
+          if ((kx == lat.phase_x && ky == lat.phase_y) ||
+              std::find(run_phases_.begin(), run_phases_.end(), std::make_pair(kx, ky)) == run_phases_.end())
+            classes.emplace_back(kx, ky);
+      reconstruct_.run_still_classes(u, acc_[cur_], pos_[cur_], scl_[cur_], flags_, stamps_, p, classes);
+      ++class_still_frames_;
     } else {
       reconstruct_.run_still(u, acc_[cur_], pos_[cur_], scl_[cur_], flags_, stamps_, p);
     }
@@ -254,6 +268,12 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   }
   history_ = !native_copy;
   prev_camera_ = camera;
+  if (reconstructs && !native_copy) {
+    run_phases_.emplace_back(lat.phase_x, lat.phase_y);
+    while (run_phases_.size() > cycle) run_phases_.pop_front();
+  } else {
+    run_phases_.clear();
+  }
 
   FrameInfo info;
   info.frame = frame_++;

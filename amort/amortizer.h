@@ -112,6 +112,10 @@ class Amortizer {
   // Sort at every new zoom, even while the zoom keeps changing (the behaviour before sorts waited
   // for a settled zoom; for benchmarks).
   void set_eager_sort(bool eager) { eager_sort_ = eager; }
+  // false: a still camera's first cycle runs the full in-place rule on every pixel (for comparisons;
+  // the default runs it on the classes not sampled yet, the same bits).
+  void set_class_still(bool on) { class_still_ = on; }
+  long class_still_frames() const { return class_still_frames_; }   // frames that took that path
 
  private:
   Runtime& rt_;
@@ -147,6 +151,13 @@ class Amortizer {
   // the cycle need the full rule; elsewhere a frame writes its lattice only.
   std::deque<std::pair<double, double>> run_offsets_;
   long run_length_ = 0;
+  // The lattice classes (phases) sampled by the run's earlier frames while the camera stood still
+  // at one level shape: their pixels hold their own samples, so a frame of the first cycle runs the
+  // full rule on the classes not sampled yet only (ReconstructPass::run_still_classes).
+  std::deque<std::pair<int, int>> run_phases_;
+  LevelShape run_shape_{0, 0};
+  bool class_still_ = true;
+  long class_still_frames_ = 0;
   template <class T>
   std::vector<T> read_unrotated(const cl::Buffer& buf, const char* what);
   long frame_ = 0;

@@ -82,6 +82,7 @@ void reconstruct_cpu(const std::vector<std::uint64_t>& u, const std::vector<std:
 
 ReconstructPass::ReconstructPass(Runtime& rt)
     : rt_(rt), kernel_(rt.kernel("reconstruct.cl", "reconstruct")), still_(rt.kernel("reconstruct.cl", "reconstruct_still")),
+      still_classes_(rt.kernel("reconstruct.cl", "reconstruct_still_classes")),
       converged_(rt.kernel("reconstruct.cl", "reconstruct_converged")),
       detect_(rt.kernel("reconstruct.cl", "reconstruct_detect")),
       clamp_table_(rt.kernel("reconstruct.cl", "lattice_clamp_table")) {
@@ -197,6 +198,31 @@ void ReconstructPass::run(const cl::Buffer& u, const cl::Buffer& a, const cl::Bu
 void ReconstructPass::run_still(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, cl::Buffer& as, cl::Buffer& flags,
                                 cl::Buffer& stamps, const ReconParams& p, int x0, int y0, int w, int h) {
   launch(still_, u, a, ap, as, p, nullptr, nullptr, nullptr, &flags, &stamps, x0, y0, w, h);
+}
+
+void ReconstructPass::run_still_classes(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, cl::Buffer& as,
+                                        cl::Buffer& flags, cl::Buffer& stamps, const ReconParams& p,
+                                        const std::vector<std::pair<int, int>>& classes) {
+  if (classes.empty()) return;
+  ReconParams q = p;
+  q.x_end = p.lat.native_w;
+  try {
+    prepare(q);
+    std::vector<cl_int2> ks;
+    for (auto [kx, ky] : classes) ks.push_back(cl_int2{{kx, ky}});
+    classes_ = rt_.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, ks.size() * sizeof(cl_int2), ks.data());
+    cl::Kernel& k = still_classes_;
+    int i = 0;
+    for (const cl::Buffer* b : std::initializer_list<const cl::Buffer*>{&u, &a, &ap, &as, &params_, &near_x_, &near_y_,
+                                                                          &flags, &stamps, &ctab_, &cw_x_, &cw_y_, &classes_})
+      k.setArg(i++, *b);
+    const std::size_t cols = (std::size_t)(p.lat.native_w + p.lat.stride_x - 1) / p.lat.stride_x;
+    const std::size_t rows = (std::size_t)(p.lat.native_h + p.lat.stride_y - 1) / p.lat.stride_y;
+    rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(round_up(cols, 64), rows, ks.size()),
+                                     cl::NDRange(64, 1, 1));
+  } catch (const cl::Error& e) {
+    rethrow_cl_error(e, "reconstructing a frame on " + rt_.device_label());
+  }
 }
 
 // The kernels with one work-item per lattice sample take (u, a, ap, as, params[, flags]).

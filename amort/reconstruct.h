@@ -45,6 +45,11 @@ class ReconstructPass {
   // `stamps`: per pixel (ring cell) the stamp of the frame that last wrote it (p.episode).
   void run_still(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, cl::Buffer& as, cl::Buffer& flags,
                  cl::Buffer& stamps, const ReconParams& p, int x0 = 0, int y0 = 0, int w = -1, int h = -1);
+  // run_still over the pixels of the frame lattice's classes (x mod stride_x, y mod stride_y) =
+  // `classes` only: for a still camera whose other classes hold their own samples. Equal to run_still
+  // in that state (tested).
+  void run_still_classes(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, cl::Buffer& as, cl::Buffer& flags,
+                         cl::Buffer& stamps, const ReconParams& p, const std::vector<std::pair<int, int>>& classes);
   // run_still for pixels that hold their own sample (Ap is their world position under p): writes the
   // lattice's pixels only. Equal to run_still in that state (tested).
   void run_converged(const cl::Buffer& u, cl::Buffer& a, cl::Buffer& ap, cl::Buffer& as, const ReconParams& p);
@@ -58,7 +63,7 @@ class ReconstructPass {
 
  private:
   Runtime& rt_;
-  cl::Kernel kernel_, still_, converged_, detect_;
+  cl::Kernel kernel_, still_, still_classes_, converged_, detect_;
   void prepare(const ReconParams& p);
   void prepare_tables(const Lattice& l);
   void launch_lattice(cl::Kernel& k, const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap,
@@ -67,7 +72,7 @@ class ReconstructPass {
               const ReconParams& p, const cl::Buffer* b, const cl::Buffer* bp, const cl::Buffer* bs,
               const cl::Buffer* flags, const cl::Buffer* stamps, int x0 = 0, int y0 = 0, int w = -1, int h = -1);
   cl::Kernel clamp_table_;
-  cl::Buffer params_, near_x_, near_y_;
+  cl::Buffer params_, near_x_, near_y_, classes_;
   // clamp_ranges' table and each pixel column's and row's clamp window.
   cl::Buffer ctab_, cw_x_, cw_y_;
   std::size_t ctab_bytes_ = 0;

@@ -128,7 +128,7 @@ static inline ulong at_current_value(const ReconParams p, __global const ulong* 
   return p.rule && p.fill && !(dh < INFINITY) ? at_bilinear(p.lat, u, x, y) : c.uc;
 }
 
-// Both kernels' start: this work-item's native pixel (x, y), index i, and its current sample c.
+// The ping-pong kernel's start: this work-item's native pixel (x, y), index i, and its current sample c.
 #define AT_RECON_PIXEL(p, W, H, x, y, i, c)                                  \
   const ReconParams p = params[0];                                           \
   const int W = p.lat.native_w, H = p.lat.native_h;                          \
@@ -178,14 +178,13 @@ __kernel void reconstruct(__global const ulong* u, __global const ulong* a, __gl
 // view has no history (its cell holds what left the other side). (A pixel without a current sample
 // keeps its history; with none, it already holds 0 at infinity.) Launched over the whole image or
 // over rectangles of it (global offsets).
-__kernel void reconstruct_still(__global const ulong* u, __global ulong* acc, __global float2* pos,
-                                __global float* sc, __global const ReconParams* params, __global const int2* near_x,
-                                __global const int2* near_y, __global int* flags, __global int* st,
-                                __global const ulong2* ctab, __global const int* cw_x, __global const int* cw_y) {
-  const ReconParams p0 = params[0];
-  if ((int)get_global_id(0) >= p0.x_end) return;   // the rectangle's padding to whole work-groups
-  AT_RECON_PIXEL(p, W, H, x, y, i, c)
-  (void)i;
+static inline void at_still_pixel(const ReconParams p, __global const ulong* u, __global ulong* acc,
+                                  __global float2* pos, __global float* sc, __global const int2* near_x,
+                                  __global const int2* near_y, __global int* flags, __global int* st,
+                                  __global const ulong2* ctab, __global const int* cw_x, __global const int* cw_y,
+                                  int x, int y) {
+  const int W = p.lat.native_w, H = p.lat.native_h;
+  const AtCurrent c = at_current(p, u, near_x, near_y, x, y);
   const int cell = at_ring_cell(p, x, y);
   const int px = x - p.shift_x, py = y - p.shift_y;
   int valid = p.history && px >= 0 && py >= 0 && px < W && py < H;
@@ -207,6 +206,34 @@ __kernel void reconstruct_still(__global const ulong* u, __global ulong* acc, __
   } else if (off_scale) {
     acc[cell] = at_clamp(p, u, ctab, cw_x, cw_y, x, y, acc[cell]);
   }
+}
+
+__kernel void reconstruct_still(__global const ulong* u, __global ulong* acc, __global float2* pos,
+                                __global float* sc, __global const ReconParams* params, __global const int2* near_x,
+                                __global const int2* near_y, __global int* flags, __global int* st,
+                                __global const ulong2* ctab, __global const int* cw_x, __global const int* cw_y) {
+  const ReconParams p = params[0];
+  const int x = (int)get_global_id(0), y = (int)get_global_id(1);
+  if (x >= p.x_end) return;   // the rectangle's padding to whole work-groups
+  if (x >= p.lat.native_w || y >= p.lat.native_h) return;
+  at_still_pixel(p, u, acc, pos, sc, near_x, near_y, flags, st, ctab, cw_x, cw_y, x, y);
+}
+
+// reconstruct_still for the pixels of some lattice classes only: class k = get_global_id(2) is the
+// pixels (classes[k].x + s stride_x, classes[k].y + t stride_y). A still camera's first cycle
+// (amort/amortizer.cpp): a class sampled earlier in the run holds its own samples, which no other
+// sample is nearer than, so only the classes not yet sampled can change.
+__kernel void reconstruct_still_classes(__global const ulong* u, __global ulong* acc, __global float2* pos,
+                                        __global float* sc, __global const ReconParams* params,
+                                        __global const int2* near_x, __global const int2* near_y,
+                                        __global int* flags, __global int* st, __global const ulong2* ctab,
+                                        __global const int* cw_x, __global const int* cw_y,
+                                        __global const int2* classes) {
+  const ReconParams p = params[0];
+  const int2 k = classes[get_global_id(2)];
+  const int x = k.x + (int)get_global_id(0) * p.lat.stride_x, y = k.y + (int)get_global_id(1) * p.lat.stride_y;
+  if (x >= p.lat.native_w || y >= p.lat.native_h) return;
+  at_still_pixel(p, u, acc, pos, sc, near_x, near_y, flags, st, ctab, cw_x, cw_y, x, y);
 }
 
 // The same rule once every pixel holds its own sample (pos[i] is pixel i's world position: every

@@ -1265,6 +1265,57 @@ TEST(Cases, LevelSixteenStaysAboveBilinearAndConverges) {
   }
 }
 
+TEST(Amortizer, AStillFirstCycleByClassesEqualsTheFullInPlaceRule) {
+  // A still camera's first cycle reconstructs only the lattice classes not sampled yet in the run
+  // (run_still_classes); against the same frames with the full in-place rule on every pixel, frame by
+  // frame: at rest, a level change mid-cycle, a whole-pixel pan, a mode change, an unannounced scene
+  // change (robust: detected), both rules, points (buckets), discs and lines. Then the native render.
+  const Table& t = flights_rows(20000);
+  struct Step { double pan_x, pan_y; int a; Mode m; bool change; };
+  const std::vector<Step> steps = {
+      {0, 0, 3, Mode::Isotropic, false}, {0, 0, 3, Mode::Isotropic, false}, {0, 0, 3, Mode::Isotropic, false},
+      {0, 0, 3, Mode::Isotropic, false}, {0, 0, 4, Mode::Isotropic, false}, {0, 0, 4, Mode::Isotropic, false},
+      {0, 0, 4, Mode::Isotropic, false}, {2, -1, 4, Mode::Isotropic, false}, {0, 0, 4, Mode::Isotropic, false},
+      {0, 0, 4, Mode::Isotropic, false}, {0, 0, 4, Mode::Vertical, false},  {0, 0, 4, Mode::Vertical, false},
+      {0, 0, 4, Mode::Isotropic, false}, {0, 0, 4, Mode::Isotropic, false}, {0, 0, 4, Mode::Isotropic, true},
+      {0, 0, 4, Mode::Isotropic, false}, {0, 0, 4, Mode::Isotropic, false}, {0, 0, 4, Mode::Isotropic, false}};
+  std::size_t compared = 0;
+  for (auto [kind, size] : std::vector<std::pair<const char*, float>>{{"scatter", 1}, {"splom", 1}, {"scatter", 3}, {"pcp", 0}, {"pcp", 1.5f}})
+    for (ReconRule rule : {ReconRule::Robust, ReconRule::Paper}) {
+      CaseRun cr(t, spec_of(kind, 176, 112, size), 4);
+      Amortizer by_class(rt(), cr.pass, cr.dt, *cr.s0), full(rt(), cr.pass, cr.dt, *cr.s0);
+      full.set_class_still(false);
+      for (Amortizer* am : {&by_class, &full}) am->set_rule(rule);
+      Camera cam;
+      bool changed = false;
+      for (std::size_t k = 0; k < steps.size(); ++k) {
+        cam.pan(steps[k].pan_x, steps[k].pan_y);
+        if (steps[k].change) {
+          by_class.set_scene(cr.dt_f, *cr.s1);
+          full.set_scene(cr.dt_f, *cr.s1);
+          changed = true;
+        }
+        const FrameInfo a = by_class.render(cam, steps[k].a, steps[k].m);
+        const FrameInfo b = full.render(cam, steps[k].a, steps[k].m);
+        ASSERT_EQ(a.change_detected, b.change_detected);
+        if (steps[k].change && rule == ReconRule::Robust) {
+          EXPECT_TRUE(a.change_detected) << kind;
+        }
+        ASSERT_EQ(count_diff(by_class.accumulation(), full.accumulation()), 0u)
+            << kind << " " << size << " " << rule_name(rule) << " frame " << k;
+        ++compared;
+      }
+      EXPECT_GE(by_class.class_still_frames(), 6) << kind;
+      EXPECT_EQ(full.class_still_frames(), 0);
+      ASSERT_TRUE(changed);
+      // The rest of the cycle at rest: the native render of the changed scene, bit for bit.
+      for (int k = 0; k < 16; ++k) by_class.render(cam, 4, Mode::Isotropic);
+      const auto native = cr.pass.render(cr.dt_f, cr.s1->build(cam), native_lattice(176, 112));
+      EXPECT_EQ(count_diff(by_class.accumulation(), native), 0u) << kind << " " << rule_name(rule);
+    }
+  EXPECT_EQ(compared, 10 * steps.size());
+}
+
 TEST(Amortizer, ASceneChangeUnderAStillCameraIsDetectedAndClearsWithinACycle) {
   // Converged on the full table, then (unannounced) the filtered one: the robust rule's first frame
   // sees samples that differ from the pixels' own earlier ones and drops the history around them;
