@@ -82,12 +82,20 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
     const bool by_cells = !rt_.is_gpu() && axis[0] > 0 && classes_max_cells(scene, axis) <= 32767;
     const std::size_t block = std::size_t(1) << 20;
     cl::Kernel& cells_k = classes_one_step(scene, axis) ? cells_near_ : cells_;
+    // The count pass's cells are kept for the fill pass where they take at most 1/16 of the device's
+    // memory (flights-3m's SPLOM: 24 MB; finding them again took 20-30 ms of a 200 ms sort on PoCL).
+    const std::size_t cell_bytes = (row_hi - std::min(row_lo, row_hi)) * (std::size_t)std::max(axis[0], 0) * sizeof(cl_short);
+    const bool keep_cells = by_cells && cell_bytes <= rt_.global_mem() / 16;
+    std::vector<cl::Buffer> kept;
     if (by_cells) {
       up(classes_, axis.data(), axis.size() * sizeof(at_int));
-      cells_buf_ = rt_.buffer(CL_MEM_READ_WRITE, std::min(block, table.chunk_rows) * axis[0] * sizeof(cl_short));
+      if (!keep_cells)
+        cells_buf_ = rt_.buffer(CL_MEM_READ_WRITE, std::min(block, table.chunk_rows) * axis[0] * sizeof(cl_short));
     }
-    // Runs `k` over every row, chunk by chunk (by_cells: block by block, after the block's cells).
-    auto over_rows = [&](cl::Kernel& k, cl::Kernel& kc) {
+    // Runs `k` over every row, chunk by chunk (by_cells: block by block, after the block's cells, which
+    // the second pass takes from `kept` where the first kept them).
+    auto over_rows = [&](cl::Kernel& k, cl::Kernel& kc, bool second) {
+      std::size_t block_index = 0;
       for (std::size_t ci = 0; ci < params.size(); ++ci) {
         TableChunk c = table.chunk(rt_, ci);
         if (!by_cells) {
@@ -102,9 +110,18 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
         const std::size_t end = std::min(c.rows, row_hi - ci * table.chunk_rows);
         for (std::size_t b0 = std::min(row_lo, end); b0 < end; b0 += block) {
           const std::size_t b1 = std::min(end, b0 + block);
-          enqueue_point_cells(rt_, cells_k, c.data, maps_, edges_, classes_, params[ci], 0, b0, b1, axis[0], cells_buf_);
+          cl::Buffer* cells = &cells_buf_;
+          if (keep_cells && second) {
+            cells = &kept[block_index++];
+          } else {
+            if (keep_cells) {
+              kept.push_back(rt_.buffer(CL_MEM_READ_WRITE, (b1 - b0) * axis[0] * sizeof(cl_short)));
+              cells = &kept.back();
+            }
+            enqueue_point_cells(rt_, cells_k, c.data, maps_, edges_, classes_, params[ci], 0, b0, b1, axis[0], *cells);
+          }
           int a = 0;
-          for (cl::Buffer* b : {&cells_buf_, &maps_, &panels_, &classes_, &params[ci]}) kc.setArg(a++, *b);
+          for (cl::Buffer* b : {cells, &maps_, &panels_, &classes_, &params[ci]}) kc.setArg(a++, *b);
           kc.setArg(a++, (cl_uint)b0);
           kc.setArg(a++, (cl_uint)b1);
           rt_.queue().enqueueNDRangeKernel(kc, cl::NullRange, cl::NDRange(slices), cl::NDRange(1));
@@ -116,7 +133,7 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
     cl::Buffer cbuf = rt_.buffer(CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, counts.size() * 4, counts.data());
     count_.setArg(5, cbuf);
     count_cells_.setArg(7, cbuf);
-    over_rows(count_, count_cells_);
+    over_rows(count_, count_cells_, false);
     rt_.queue().enqueueReadBuffer(cbuf, CL_TRUE, 0, counts.size() * 4, counts.data());
     for (std::size_t g = 0; g < slices; ++g)
       if (counts[g * (classes + 1) + classes] != 0) return false;   // a point beyond the 16-bit entry range
@@ -138,7 +155,7 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
     fill_.setArg(6, entries_);
     fill_cells_.setArg(7, cur);
     fill_cells_.setArg(8, entries_);
-    over_rows(fill_, fill_cells_);
+    over_rows(fill_, fill_cells_, true);
     rt_.queue().finish();
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "bucketing points on " + rt_.device_label());
