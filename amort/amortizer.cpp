@@ -21,9 +21,9 @@ Amortizer::Amortizer(Runtime& rt, RasterPass& raster, const DeviceTable& table, 
   const std::size_t n = (std::size_t)width_ * height_;
   try {
     for (int k = 0; k < 2; ++k) {
-      acc_[k] = rt.buffer(CL_MEM_READ_WRITE, n * sizeof(std::uint64_t));
-      pos_[k] = rt.buffer(CL_MEM_READ_WRITE, n * sizeof(WorldPos));
-      scl_[k] = rt.buffer(CL_MEM_READ_WRITE, n * sizeof(float));
+      acc_[k] = rt.scratch_buffer(n * sizeof(std::uint64_t));
+      pos_[k] = rt.scratch_buffer(n * sizeof(WorldPos));
+      scl_[k] = rt.scratch_buffer(n * sizeof(float));
     }
     tiles_w_ = (width_ + AT_CHANGE_TILE - 1) / AT_CHANGE_TILE;
     tiles_h_ = (height_ + AT_CHANGE_TILE - 1) / AT_CHANGE_TILE;

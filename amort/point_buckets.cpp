@@ -115,7 +115,7 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
             cells = &kept[block_index++];
           } else {
             if (keep_cells) {
-              kept.push_back(rt_.buffer(CL_MEM_READ_WRITE, (b1 - b0) * axis[0] * sizeof(cl_short)));
+              kept.push_back(rt_.scratch_buffer((b1 - b0) * axis[0] * sizeof(cl_short)));
               cells = &kept.back();
             }
             enqueue_point_cells(rt_, cells_k, c.data, maps_, edges_, classes_, params[ci], 0, b0, b1, axis[0], *cells);
@@ -150,7 +150,7 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
     }
     offsets_[classes] = total;
     cl::Buffer cur = rt_.buffer(CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, cursors.size() * 4, cursors.data());
-    entries_ = rt_.buffer(CL_MEM_READ_WRITE, std::max<std::size_t>(4, (std::size_t)total * 4));
+    entries_ = rt_.scratch_buffer(std::max<std::size_t>(4, (std::size_t)total * 4));
     fill_.setArg(5, cur);
     fill_.setArg(6, entries_);
     fill_cells_.setArg(7, cur);

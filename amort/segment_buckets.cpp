@@ -74,7 +74,7 @@ bool SegmentBuckets::build(const DeviceTable& table, const Scene& scene, const C
     ngroups_ = groups.size();
     groups.push_back(cl_int2{{0, (cl_int)total}});
     cl::Buffer cur = rt_.buffer(CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, cursors.size() * 4, cursors.data());
-    entries_ = rt_.buffer(CL_MEM_READ_WRITE, std::max<std::size_t>(4, (std::size_t)total * 4));
+    entries_ = rt_.scratch_buffer(std::max<std::size_t>(4, (std::size_t)total * 4));
     groups_ = up(groups.data(), groups.size() * sizeof(cl_int2));
     over_rows(fill_, cur, entries_);
     rt_.queue().finish();

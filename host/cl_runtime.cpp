@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "host/error.h"
+#include "host/large_array.h"
 
 namespace amortile {
 
@@ -161,6 +162,7 @@ void CL_CALLBACK buffer_freed(cl_mem, void* data) {
   *note->bytes -= note->size;
   delete note;
 }
+void CL_CALLBACK host_memory_freed(cl_mem, void* data) { delete static_cast<std::shared_ptr<void>*>(data); }
 }  // namespace
 
 cl::Buffer Runtime::buffer(cl_mem_flags flags, std::size_t bytes, const void* host) {
@@ -192,6 +194,26 @@ cl::Buffer Runtime::buffer(cl_mem_flags flags, std::size_t bytes, const void* ho
     --live_->buffers;
     live_->bytes -= bytes;
     delete note;
+    throw cl::Error(err, "clSetMemObjectDestructorCallback");
+  }
+  return b;
+}
+
+cl::Buffer Runtime::scratch_buffer(std::size_t bytes) {
+  bytes = std::max<std::size_t>(1, bytes);
+  if (!host_unified_ || bytes < (std::size_t(2) << 20)) return buffer(CL_MEM_READ_WRITE, bytes);
+  std::shared_ptr<void> memory;
+  try {
+    memory = large_alloc(bytes);
+  } catch (const std::bad_alloc&) {
+    return buffer(CL_MEM_READ_WRITE, bytes);
+  }
+  cl::Buffer b = buffer(CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, bytes, memory.get());
+  auto* keep = new std::shared_ptr<void>(memory);
+  const cl_int err = clSetMemObjectDestructorCallback(b(), host_memory_freed, keep);
+  if (err != CL_SUCCESS) {
+    delete keep;   // `memory` outlives b only here: b is released before it
+    b = cl::Buffer();
     throw cl::Error(err, "clSetMemObjectDestructorCallback");
   }
   return b;

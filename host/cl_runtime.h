@@ -66,6 +66,11 @@ class Runtime {
   // an exhausted device does (CL_MEM_OBJECT_ALLOCATION_FAILURE), once the frees of released buffers
   // that OpenCL has in flight have landed (the queue finished, the live bytes still for 200 ms).
   cl::Buffer buffer(cl_mem_flags flags, std::size_t bytes, const void* host = nullptr);
+  // A read-write buffer for scratch data a kernel writes before it reads (contents undefined). On a
+  // host-unified device from 2 MiB up it is fresh host memory of huge pages (host/large_array.h),
+  // used in place: its first touch faults once per 2 MiB, not once per 4 KiB (a 72 MB fill of
+  // point buckets took 107-111 ms into a fresh PoCL buffer, 68-70 ms into touched memory).
+  cl::Buffer scratch_buffer(std::size_t bytes);
   // Buffers made by buffer() that OpenCL has not freed yet (it frees one once it is released and
   // no enqueued command uses it: call after queue().finish()).
   long live_buffers() const { return live_->buffers.load(); }

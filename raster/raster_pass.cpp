@@ -162,7 +162,7 @@ void RasterPass::ensure_images(std::size_t n) {
                       " allows (" + format_bytes(rt_.max_alloc()) + "); use a smaller --size");
   if (images_bytes_ < need) {
     rt_.queue().finish();
-    images_ = rt_.buffer(CL_MEM_READ_WRITE, need);
+    images_ = rt_.scratch_buffer(need);
     images_bytes_ = need;
     // Zeroed once; reduce_images zeroes them after every launch.
     clear_.setArg(0, images_);
@@ -171,7 +171,7 @@ void RasterPass::ensure_images(std::size_t n) {
   }
   if (u_bytes_ < n * sizeof(std::uint64_t)) {
     rt_.queue().finish();
-    u_ = rt_.buffer(CL_MEM_READ_WRITE, n * sizeof(std::uint64_t));
+    u_ = rt_.scratch_buffer(n * sizeof(std::uint64_t));
     u_bytes_ = n * sizeof(std::uint64_t);
   }
 }
@@ -265,7 +265,7 @@ void RasterPass::upload_scene(const Scene& scene) {
 void RasterPass::ensure_cells(std::size_t bytes) {
   if (cell_bytes_ >= bytes) return;
   rt_.queue().finish();
-  cell_buf_ = rt_.buffer(CL_MEM_READ_WRITE, bytes);
+  cell_buf_ = rt_.scratch_buffer(bytes);
   cell_bytes_ = bytes;
 }
 
