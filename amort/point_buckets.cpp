@@ -97,7 +97,12 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
     auto over_rows = [&](cl::Kernel& k, cl::Kernel& kc, bool second) {
       std::size_t block_index = 0;
       for (std::size_t ci = 0; ci < params.size(); ++ci) {
-        TableChunk c = table.chunk(rt_, ci);
+        // The second pass over kept cells reads no table: a streamed chunk is not sent again.
+        TableChunk c;
+        if (keep_cells && second)
+          c.rows = std::min(table.chunk_rows, table.rows - ci * table.chunk_rows);
+        else
+          c = table.chunk(rt_, ci);
         if (!by_cells) {
           k.setArg(0, c.data);
           k.setArg(1, maps_);

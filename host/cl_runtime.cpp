@@ -212,7 +212,7 @@ cl::Buffer Runtime::scratch_buffer(std::size_t bytes) {
   auto* keep = new std::shared_ptr<void>(memory);
   const cl_int err = clSetMemObjectDestructorCallback(b(), host_memory_freed, keep);
   if (err != CL_SUCCESS) {
-    delete keep;   // `memory` outlives b only here: b is released before it
+    delete keep;   // `memory` is freed on return: release b first (no command has used it)
     b = cl::Buffer();
     throw cl::Error(err, "clSetMemObjectDestructorCallback");
   }
