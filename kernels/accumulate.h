@@ -52,6 +52,11 @@ static inline int at_lattice_index_mag(const Lattice lat, const AtLatticeMag m, 
   return s * lat.stride_x == rx && t * lat.stride_y == ry && s < lat.low_w && t < lat.low_h ? t * lat.low_w + s : -1;
 }
 
+// A native lattice: every pixel, no division to find one.
+static inline int at_full_lattice(const Lattice lat) {
+  return lat.stride_x == 1 && lat.stride_y == 1 && lat.phase_x == 0 && lat.phase_y == 0;
+}
+
 // First coordinate >= lo (lo >= 0) on the lattice phase + k * stride.
 static inline int at_first_on_lattice(int lo, int phase, int stride) {
   if (lo <= phase) return phase;

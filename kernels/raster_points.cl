@@ -7,6 +7,10 @@
 // row share. classes[0] = nc (0: none, draw panel by panel), classes[1 .. nc] = a representative map
 // per class, classes[1 + nc + m] = the class of map m.
 #define AT_MAX_CLASSES 16
+// AT_DISC_BOX = 0: every disc by its chords, scalar (the benchmarks' baseline for the box).
+#ifndef AT_DISC_BOX
+#define AT_DISC_BOX 1
+#endif
 #define AT_MAX_PANELS 64
 
 __kernel void raster_points(__global const float* table_arg, __global const AxisMap* maps_arg,
@@ -42,7 +46,7 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
     }
     int cell[AT_MAX_CLASSES];
     // A native lattice needs no division per point (at_lattice_index's are most of a point's cost).
-    const int full = lat.stride_x == 1 && lat.stride_y == 1 && lat.phase_x == 0 && lat.phase_y == 0;
+    const int full = at_full_lattice(lat);
     for (uint r = first; r < last; ++r) {
       if (p.cat_column >= 0 && cat[r] != p.cat_code) continue;
       for (int c = 0; c < nc; ++c) {
@@ -70,7 +74,7 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
     __global const float* xs = table + (ulong)mx.column * p.nrows;
     __global const float* ys = table + (ulong)my.column * p.nrows;
     if (p.size == 1.0f) {
-      const int full = lat.stride_x == 1 && lat.stride_y == 1 && lat.phase_x == 0 && lat.phase_y == 0;
+      const int full = at_full_lattice(lat);
       for (uint r = first; r < last; ++r) {
         if (p.cat_column >= 0 && cat[r] != p.cat_code) continue;
         int cx = at_cell(mx, edges, xs[r]);
@@ -89,13 +93,54 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
       // Rows within reach of the centre, and on each only the columns inside the disc's chord there:
       // every pixel outside has weight 0 (the twin scans whole boxes), so this changes no bit.
       const float reach = p.size * 0.5f + 0.5f;
+#if !AT_OWNER_ATOMIC
+      // A native frame's disc whose box lies inside the image: a box of box_rows rows of box_vecs
+      // 8-pixel vectors, the same for every disc, so that no branch depends on the disc. A pixel
+      // row y gets a weight above 0 only where |y + 0.5 - v| < reach (at_disc_weight), so for y
+      // in (v - reach - 0.5, v + reach - 0.5): floor(v - (reach + 0.5)) + 1 .. floor(v + (reach -
+      // 0.5)), at most ceil(2 reach) rows (and alike for the columns). Forming those bounds in
+      // float errs by at most ulp(v) / 2 < 1/1024 for |u|, |v| < 8192, where the weights are below
+      // 1/512 and at_fixed rounds them to 0: no pixel outside the box has a weight. The box's other
+      // pixels have weight 0, and adding 0 changes nothing. Each lane's weight is at_disc_weight's,
+      // formed from its integer pixel in the same operations, so the bits are those of the loop below.
+      const int box_rows = (int)ceil(2.0f * reach), box_vecs = (box_rows + 7) / 8;
+      const int boxed = AT_DISC_BOX && at_full_lattice(lat) && box_vecs <= 3;
+#endif
       for (uint r = first; r < last; ++r) {
         if (p.cat_column >= 0 && cat[r] != p.cat_code) continue;
         float xv = xs[r], yv = ys[r];
-        if (at_cell(mx, edges, xv) < 0 || at_cell(my, edges, yv) < 0) continue;
+        if (!(xv >= mx.lo && xv <= mx.hi && yv >= my.lo && yv <= my.hi)) continue;   // at_cell < 0: NaN or outside
         // u, v relative to the anchor; x, y image pixels.
         float u = at_coord(mx, xv, p.anchor_x), v = at_coord(my, yv, p.anchor_y);
         const float rr = reach + 0.25f + fmax(fabs(u), fabs(v)) * 4e-6f;
+#if !AT_OWNER_ATOMIC
+        if (boxed) {
+          const float rim = reach;
+          const int bx0 = at_ifloor(u - (rim + 0.5f)) + 1 + p.anchor_x, by0 = at_ifloor(v - (rim + 0.5f)) + 1 + p.anchor_y;
+          const int bx1 = at_ifloor(u + (rim - 0.5f)) + p.anchor_x, by1 = at_ifloor(v + (rim - 0.5f)) + p.anchor_y;
+          if (fmax(fabs(u), fabs(v)) < 8192.0f && bx0 >= 0 && by0 >= 0 && bx0 + 8 * box_vecs <= lat.native_w &&
+              by0 + box_rows <= lat.native_h && bx1 < bx0 + 8 * box_vecs && by1 < by0 + box_rows) {
+            float8 dxx[3];
+            for (int k = 0; k < box_vecs; ++k) {
+              const float8 dx = (convert_float8((int8)(bx0 + 8 * k - p.anchor_x) + (int8)(0, 1, 2, 3, 4, 5, 6, 7)) + 0.5f) - u;
+              dxx[k] = dx * dx;
+            }
+            __global uint* q = img + by0 * lat.low_w + bx0;
+            for (int j = 0; j < box_rows; ++j, q += lat.low_w) {
+              const float cy = (float)(by0 + j - p.anchor_y) + 0.5f - v;
+              const float dy2 = cy * cy;
+              for (int k = 0; k < box_vecs; ++k) {
+                // at_clamp01 (c is never NaN; -0 and 0 give the same weight), then at_fixed of a
+                // value in [0.5, 256.5]: an int conversion is the same and a single instruction.
+                const float8 w = fmin(fmax(rim - sqrt(dxx[k] + dy2), 0.0f), 1.0f);
+                const uint8 f = as_uint8(convert_int8(w * (float)AT_WEIGHT_ONE + 0.5f));
+                vstore8(vload8(0, q + 8 * k) + f, 0, q + 8 * k);
+              }
+            }
+            continue;
+          }
+        }
+#endif
         const int y0 = max(at_ifloor(v - rr) + p.anchor_y, 0);
         const int y1 = min(at_ifloor(v + rr) + p.anchor_y, lat.native_h - 1);
         int y = at_first_on_lattice(y0, lat.phase_y, lat.stride_y);
@@ -108,9 +153,29 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
           const int x1 = min(at_ifloor(u + hx - 0.5f) + p.anchor_x, lat.native_w - 1);
           int x = at_first_on_lattice(x0, lat.phase_x, lat.stride_x);
           if (x > x1) continue;
-          __global uint* q = img + ly * lat.low_w + at_lattice_of(x, lat.phase_x, lat.stride_x);
+          const int lx = at_lattice_of(x, lat.phase_x, lat.stride_x);
+          __global uint* q = img + ly * lat.low_w + lx;
           // at_disc_weight with the row's dy * dy formed once and the pixel centre stepped (exact).
           const float dy2 = cy * cy, rim = p.size * 0.5f + 0.5f, dpx = (float)lat.stride_x;
+#if !AT_OWNER_ATOMIC
+          // The chord 8 lattice pixels at a time, as one vector each, while the 8 lie in the image's
+          // row: a pixel past the chord's end has weight 0 (it lies farther than rr), so adding it
+          // changes nothing. Each lane's centre is formed from its integer pixel as the loop below
+          // forms it, so the weights are the same bits. A private image's adds only.
+          const int cnt = (lat.stride_x == 1 ? x1 - x : (x1 - x) / lat.stride_x) + 1;
+          int done = 0;
+          for (; done < cnt && lx + done + 8 <= lat.low_w; done += 8) {
+            const int8 xi = (int8)(x + lat.stride_x * done - p.anchor_x) + (int8)(0, 1, 2, 3, 4, 5, 6, 7) * lat.stride_x;
+            const float8 dx = (convert_float8(xi) + 0.5f) - u;
+            const float8 c = rim - sqrt(dx * dx + dy2);
+            const float8 w = select(select(c, (float8)1.0f, c > 1.0f), (float8)0.0f, c < 0.0f);   // at_clamp01
+            const uint8 f = convert_uint8(w * (float)AT_WEIGHT_ONE + 0.5f);                       // at_fixed
+            vstore8(vload8(0, q + done) + f, 0, q + done);
+          }
+          if (done >= cnt) continue;
+          x += lat.stride_x * done;
+          q += done;
+#endif
           float px = (float)(x - p.anchor_x) + 0.5f;
           for (; x <= x1; x += lat.stride_x, ++q, px += dpx) {
             const float dx = px - u;
@@ -189,7 +254,7 @@ __kernel void raster_cells(__global const short* cells_arg, __global const AxisM
   const uint n = b1 - b0;
   AT_SLICE(0u, n, first, last);
   const int nc = classes[0];
-  const int full = lat.stride_x == 1 && lat.stride_y == 1 && lat.phase_x == 0 && lat.phase_y == 0;
+  const int full = at_full_lattice(lat);
   for (int k = 0; k < p.nitems; ++k) {
     const AxisMap mx = maps[panels[k].xmap], my = maps[panels[k].ymap];
     __global const short* cx = cells + (ulong)classes[1 + nc + panels[k].xmap] * n;

@@ -643,6 +643,50 @@ TEST(PointsRaster, DiscChordsHoldEveryCoveredPixelAtEverySizeLatticeAndAnchor) {
   }
 }
 
+// A native frame draws each disc whose box lies inside the image as a fixed box of 8-wide vectors
+// (the rest by chords). Discs at every size the box takes and past it, centred on pixel centres,
+// corners and at random, near every border (the box just inside, on and just past the edge) and
+// at anchors off the origin: the twin's bits, so no pixel of a box is lost, doubled or shifted.
+TEST(PointsRaster, NativeDiscBoxesMatchTheTwinAtEverySizeBorderAndAnchor) {
+  std::mt19937 rng(20261224);
+  const float sizes[] = {1.5f, 2.0f, 3.0f, 4.5f, 7.0f, 8.0f, 15.0f, 16.0f, 17.0f, 22.5f, 23.0f, 24.0f, 31.0f};
+  for (int trial = 0; trial < 26; ++trial) {
+    const float size = sizes[trial % 13];
+    const int W = 40 + rng() % 60, H = 30 + rng() % 50;
+    std::uniform_real_distribution<float> unit(0.0f, 1.0f), off(-1.0f, 1.0f);
+    std::vector<std::vector<float>> cols(2);
+    for (int r = 0; r < 120; ++r) {
+      // Pixel coordinates: inside, or within a disc's reach of a border (either side of it).
+      float px = unit(rng) * W, py = unit(rng) * H;
+      const float reach = size * 0.5f + 0.5f;
+      if (r % 4 == 1) px = (rng() % 2 ? 0.0f : (float)W) + off(rng) * (reach + 1.0f);
+      if (r % 4 == 2) py = (rng() % 2 ? 0.0f : (float)H) + off(rng) * (reach + 1.0f);
+      if (r % 5 == 3) { px = std::floor(px) + 0.5f; py = std::floor(py) + 0.5f; }
+      if (r % 5 == 4) { px = std::floor(px); py = std::floor(py); }
+      cols[0].push_back(px / (float)W * 10.0f);
+      cols[1].push_back(py / (float)H * 10.0f);
+    }
+    Table t = rows_table(cols);
+    PlotSpec spec;
+    spec.columns = {"c0", "c1"};
+    spec.x_range = {{0.0, 10.0}};
+    spec.y_range = {{0.0, 10.0}};
+    spec.width = W;
+    spec.height = H;
+    spec.point_size = size;
+    Scene s = build_scene(t, spec);
+    s.anchor_x = (int)(rng() % 9) - 4;
+    s.anchor_y = (int)(rng() % 9) - 4;
+    const Lattice lat = frame_lattice(W, H, {1, 1}, 0, 0);
+    const auto dev = RasterPass(rt()).render(on_device(t), s, lat);
+    const auto cpu = raster_cpu(t, s, lat);
+    std::uint64_t sum = 0;
+    for (auto x : cpu) sum += x;
+    EXPECT_GT(sum, 0u) << "trial " << trial;
+    EXPECT_EQ(count_diff(dev, cpu), 0u) << "trial " << trial << " size " << size << " " << W << "x" << H;
+  }
+}
+
 TEST(TwinEquality, SplomAndPcpOfIrisAndFlights) {
   for (const Table* full : {&iris(), &flights_with_nan()}) {
     bool is_iris = full == &iris();
