@@ -130,6 +130,9 @@ int main(int argc, char** argv) {
       PlotSpec spec = bench::flights_spec(parse_plot(plot), W, H);
       if (spec.kind == PlotKind::Scatter) spec.columns = {"distance", "delay"};
       if (spec.kind != PlotKind::Pcp) spec.point_size = psize;
+      char size_note[32] = "";
+      if (spec.kind != PlotKind::Pcp) std::snprintf(size_note, sizeof size_note, "/size %g", psize);
+      const std::string label = plot + size_note;
       Scene scene = build_scene(table, spec);
       std::map<std::string, std::vector<double>> times;
       std::map<std::string, double> fragments;
@@ -144,7 +147,7 @@ int main(int argc, char** argv) {
           for (auto v : u) f += double(v) / AT_WEIGHT_ONE;
           fragments[o] = f;
           bytes[o] = pass->image_bytes();
-          std::cerr << plot << " " << sz << " " << o << " rep " << r << ": " << ms << " ms\n";
+          std::cerr << label << " " << sz << " " << o << " rep " << r << ": " << ms << " ms\n";
         }
       if (split_s == "on") {
         // The same scene over no rows: what an image costs whatever its data; and without the
@@ -178,7 +181,7 @@ int main(int argc, char** argv) {
         results.push_back(j);
         std::printf("%-7s %-10s split: image %.1f ms (of it read-back %.1f ms), full %.1f ms, per row %.2f ns "
                     "(%.2f ns of core time, %d cores)\n",
-                    plot.c_str(), sz.c_str(), e, f - d, f, per_row_ns, per_row_ns * cores, cores);
+                    label.c_str(), sz.c_str(), e, f - d, f, per_row_ns, per_row_ns * cores, cores);
       }
       double best_private = 0;
       for (auto& [o, ts] : times) {
@@ -194,7 +197,7 @@ int main(int argc, char** argv) {
         results.push_back(j);
       }
       for (auto& [o, ts] : times)
-        std::printf("%-6s %-10s %-8s median %9.1f ms  %.3f G frag/s  ratio to private %.2f\n", plot.c_str(),
+        std::printf("%-6s %-10s %-8s median %9.1f ms  %.3f G frag/s  ratio to private %.2f\n", label.c_str(),
                     sz.c_str(), o.c_str(), ts[ts.size() / 2], fragments[o] / (ts[ts.size() / 2] * 1e-3) / 1e9,
                     best_private > 0 ? ts[ts.size() / 2] / best_private : 0.0);
     }

@@ -7,9 +7,10 @@
 // row share. classes[0] = nc (0: none, draw panel by panel), classes[1 .. nc] = a representative map
 // per class, classes[1 + nc + m] = the class of map m.
 #define AT_MAX_CLASSES 16
-// AT_DISC_BOX = 0: every disc by its chords, scalar (the benchmarks' baseline for the box).
+// AT_DISC_BOX = 0: every disc by its chords, scalar (the benchmarks' baseline for the box);
+// 1: boxes of 8-wide rows only; 2: discs of up to 4 rows as one 4x4 box.
 #ifndef AT_DISC_BOX
-#define AT_DISC_BOX 1
+#define AT_DISC_BOX 2
 #endif
 #define AT_MAX_PANELS 64
 
@@ -105,6 +106,11 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
       // formed from its integer pixel in the same operations, so the bits are those of the loop below.
       const int box_rows = (int)ceil(2.0f * reach), box_vecs = (box_rows + 7) / 8;
       const int boxed = AT_DISC_BOX && at_full_lattice(lat) && box_vecs <= 3;
+      // Discs of up to 4 rows (diameter 3 and below) as one 4x4 box of 16 lanes: half the lanes
+      // of 4 rows of 8, and no row loop. The 4th row or column may lie past the disc's bounds;
+      // its weights are 0 by the argument above.
+      const int small = AT_DISC_BOX >= 2 && box_rows <= 4;
+      const int box_w = small ? 4 : 8 * box_vecs, box_h = small ? 4 : box_rows;
 #endif
       for (uint r = first; r < last; ++r) {
         if (p.cat_column >= 0 && cat[r] != p.cat_code) continue;
@@ -118,14 +124,30 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
           const float rim = reach;
           const int bx0 = at_ifloor(u - (rim + 0.5f)) + 1 + p.anchor_x, by0 = at_ifloor(v - (rim + 0.5f)) + 1 + p.anchor_y;
           const int bx1 = at_ifloor(u + (rim - 0.5f)) + p.anchor_x, by1 = at_ifloor(v + (rim - 0.5f)) + p.anchor_y;
-          if (fmax(fabs(u), fabs(v)) < 8192.0f && bx0 >= 0 && by0 >= 0 && bx0 + 8 * box_vecs <= lat.native_w &&
-              by0 + box_rows <= lat.native_h && bx1 < bx0 + 8 * box_vecs && by1 < by0 + box_rows) {
+          if (fmax(fabs(u), fabs(v)) < 8192.0f && bx0 >= 0 && by0 >= 0 && bx0 + box_w <= lat.native_w &&
+              by0 + box_h <= lat.native_h && bx1 < bx0 + box_w && by1 < by0 + box_h) {
+            __global uint* q = img + by0 * lat.low_w + bx0;
+            if (small) {
+              const float4 dx = (convert_float4((int4)(bx0 - p.anchor_x) + (int4)(0, 1, 2, 3)) + 0.5f) - u;
+              const float4 dy = (convert_float4((int4)(by0 - p.anchor_y) + (int4)(0, 1, 2, 3)) + 0.5f) - v;
+              const float4 dxx = dx * dx, dyy = dy * dy;
+              const float16 d2 = (float16)(dxx + dyy.s0, dxx + dyy.s1, dxx + dyy.s2, dxx + dyy.s3);
+              const float16 w = fmin(fmax(rim - sqrt(d2), 0.0f), 1.0f);
+              const uint16 f = as_uint16(convert_int16(w * (float)AT_WEIGHT_ONE + 0.5f));
+              vstore4(vload4(0, q) + f.s0123, 0, q);
+              q += lat.low_w;
+              vstore4(vload4(0, q) + f.s4567, 0, q);
+              q += lat.low_w;
+              vstore4(vload4(0, q) + f.s89ab, 0, q);
+              q += lat.low_w;
+              vstore4(vload4(0, q) + f.scdef, 0, q);
+              continue;
+            }
             float8 dxx[3];
             for (int k = 0; k < box_vecs; ++k) {
               const float8 dx = (convert_float8((int8)(bx0 + 8 * k - p.anchor_x) + (int8)(0, 1, 2, 3, 4, 5, 6, 7)) + 0.5f) - u;
               dxx[k] = dx * dx;
             }
-            __global uint* q = img + by0 * lat.low_w + bx0;
             for (int j = 0; j < box_rows; ++j, q += lat.low_w) {
               const float cy = (float)(by0 + j - p.anchor_y) + 0.5f - v;
               const float dy2 = cy * cy;
