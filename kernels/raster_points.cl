@@ -8,7 +8,7 @@
 // per class, classes[1 + nc + m] = the class of map m.
 #define AT_MAX_CLASSES 16
 // AT_DISC_BOX = 0: every disc by its chords, scalar (the benchmarks' baseline for the box);
-// 1: boxes of 8-wide rows only; 2: discs of up to 4 rows as one 4x4 box.
+// 1: native boxes of 8-wide rows only; 2: 1x1 and 4x4 boxes too, on every lattice.
 #ifndef AT_DISC_BOX
 #define AT_DISC_BOX 2
 #endif
@@ -95,22 +95,31 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
       // every pixel outside has weight 0 (the twin scans whole boxes), so this changes no bit.
       const float reach = p.size * 0.5f + 0.5f;
 #if !AT_OWNER_ATOMIC
-      // A native frame's disc whose box lies inside the image: a box of box_rows rows of box_vecs
-      // 8-pixel vectors, the same for every disc, so that no branch depends on the disc. A pixel
-      // row y gets a weight above 0 only where |y + 0.5 - v| < reach (at_disc_weight), so for y
-      // in (v - reach - 0.5, v + reach - 0.5): floor(v - (reach + 0.5)) + 1 .. floor(v + (reach -
-      // 0.5)), at most ceil(2 reach) rows (and alike for the columns). Forming those bounds in
-      // float errs by at most ulp(v) / 2 < 1/1024 for |u|, |v| < 8192, where the weights are below
-      // 1/512 and at_fixed rounds them to 0: no pixel outside the box has a weight. The box's other
-      // pixels have weight 0, and adding 0 changes nothing. Each lane's weight is at_disc_weight's,
-      // formed from its integer pixel in the same operations, so the bits are those of the loop below.
+      // A disc whose box lies inside the image: a box of pixels from the box's corner, the same
+      // for every disc, so that no branch depends on the disc. A pixel row y gets a weight above 0
+      // only where |y + 0.5 - v| < reach (at_disc_weight), so for y in (v - reach - 0.5, v + reach
+      // - 0.5): floor(v - (reach + 0.5)) + 1 .. floor(v + (reach - 0.5)), at most ceil(2 reach)
+      // rows (and alike for the columns). Forming those bounds in float errs by at most ulp(v) / 2
+      // < 1/1024 for |u|, |v| < 8192, where the weights are below 1/512 and at_fixed rounds them
+      // to 0: no pixel outside the bounds has a weight. The box's other pixels have weight 0, and
+      // adding 0 changes nothing. Each lane's weight is at_disc_weight's, formed from its integer
+      // pixel in the same operations, so the bits are those of the chords below. Of a frame's
+      // lattice, box_rows native rows hold at most lw columns and lh rows, and the box is:
+      // - one pixel where lw = lh = 1 (a lattice frame's stride as wide as the disc);
+      // - 4 x 4 lattice pixels as one 16-lane vector where lw, lh <= 4 (native discs of diameter
+      //   3 and below, and larger ones on strided lattices);
+      // - on a native lattice, box_rows rows of box_vecs 8-pixel vectors.
       const int box_rows = (int)ceil(2.0f * reach), box_vecs = (box_rows + 7) / 8;
-      const int boxed = AT_DISC_BOX && at_full_lattice(lat) && box_vecs <= 3;
-      // Discs of up to 4 rows (diameter 3 and below) as one 4x4 box of 16 lanes: half the lanes
-      // of 4 rows of 8, and no row loop. The 4th row or column may lie past the disc's bounds;
-      // its weights are 0 by the argument above.
-      const int small = AT_DISC_BOX >= 2 && box_rows <= 4;
-      const int box_w = small ? 4 : 8 * box_vecs, box_h = small ? 4 : box_rows;
+      const int lw = (box_rows + lat.stride_x - 1) / lat.stride_x, lh = (box_rows + lat.stride_y - 1) / lat.stride_y;
+      const int one = AT_DISC_BOX >= 2 && lw == 1 && lh == 1;
+      const int small = AT_DISC_BOX >= 2 && !one && lw <= 4 && lh <= 4;
+      const int wide = AT_DISC_BOX && !one && !small && at_full_lattice(lat) && box_vecs <= 3;
+      const int side = one ? 1 : 4;
+      const float inv_sx = 1.0f / (float)lat.stride_x, inv_sy = 1.0f / (float)lat.stride_y;
+      // The lattice columns and rows inside the image (low_w, low_h hold every phase's: at some
+      // phases the last lies past the image, where the twin draws nothing).
+      const int in_w = (lat.native_w - lat.phase_x + lat.stride_x - 1) / lat.stride_x;
+      const int in_h = (lat.native_h - lat.phase_y + lat.stride_y - 1) / lat.stride_y;
 #endif
       for (uint r = first; r < last; ++r) {
         if (p.cat_column >= 0 && cat[r] != p.cat_code) continue;
@@ -120,47 +129,58 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
         float u = at_coord(mx, xv, p.anchor_x), v = at_coord(my, yv, p.anchor_y);
         const float rr = reach + 0.25f + fmax(fabs(u), fabs(v)) * 4e-6f;
 #if !AT_OWNER_ATOMIC
-        if (boxed) {
-          const float rim = reach;
-          const int bx0 = at_ifloor(u - (rim + 0.5f)) + 1 + p.anchor_x, by0 = at_ifloor(v - (rim + 0.5f)) + 1 + p.anchor_y;
-          const int bx1 = at_ifloor(u + (rim - 0.5f)) + p.anchor_x, by1 = at_ifloor(v + (rim - 0.5f)) + p.anchor_y;
-          if (fmax(fabs(u), fabs(v)) < 8192.0f && bx0 >= 0 && by0 >= 0 && bx0 + box_w <= lat.native_w &&
-              by0 + box_h <= lat.native_h && bx1 < bx0 + box_w && by1 < by0 + box_h) {
-            __global uint* q = img + by0 * lat.low_w + bx0;
-            if (small) {
-              const float4 dx = (convert_float4((int4)(bx0 - p.anchor_x) + (int4)(0, 1, 2, 3)) + 0.5f) - u;
-              const float4 dy = (convert_float4((int4)(by0 - p.anchor_y) + (int4)(0, 1, 2, 3)) + 0.5f) - v;
-              const float4 dxx = dx * dx, dyy = dy * dy;
-              const float16 d2 = (float16)(dxx + dyy.s0, dxx + dyy.s1, dxx + dyy.s2, dxx + dyy.s3);
-              const float16 w = fmin(fmax(rim - sqrt(d2), 0.0f), 1.0f);
-              const uint16 f = as_uint16(convert_int16(w * (float)AT_WEIGHT_ONE + 0.5f));
-              vstore4(vload4(0, q) + f.s0123, 0, q);
-              q += lat.low_w;
-              vstore4(vload4(0, q) + f.s4567, 0, q);
-              q += lat.low_w;
-              vstore4(vload4(0, q) + f.s89ab, 0, q);
-              q += lat.low_w;
-              vstore4(vload4(0, q) + f.scdef, 0, q);
+        const float rim = reach;
+        const int bx0 = at_ifloor(u - (rim + 0.5f)) + 1 + p.anchor_x, by0 = at_ifloor(v - (rim + 0.5f)) + 1 + p.anchor_y;
+        const int bx1 = at_ifloor(u + (rim - 0.5f)) + p.anchor_x, by1 = at_ifloor(v + (rim - 0.5f)) + p.anchor_y;
+        const int inside = fmax(fabs(u), fabs(v)) < 8192.0f && bx0 >= 0 && by0 >= 0;
+        if ((one || small) && inside) {
+          // The box's first lattice column and row at or past the bounds' first.
+          const int s0 = at_lattice_ceil(bx0 - lat.phase_x, lat.stride_x, inv_sx);
+          const int t0 = at_lattice_ceil(by0 - lat.phase_y, lat.stride_y, inv_sy);
+          if (s0 + side <= in_w && t0 + side <= in_h && lat.phase_x + (s0 + side) * lat.stride_x > bx1 &&
+              lat.phase_y + (t0 + side) * lat.stride_y > by1) {
+            const int x0 = lat.phase_x + s0 * lat.stride_x - p.anchor_x, y0 = lat.phase_y + t0 * lat.stride_y - p.anchor_y;
+            __global uint* q = img + t0 * lat.low_w + s0;
+            if (one) {
+              *q += at_disc_weight(u, v, p.size, x0, y0);
               continue;
             }
-            float8 dxx[3];
-            for (int k = 0; k < box_vecs; ++k) {
-              const float8 dx = (convert_float8((int8)(bx0 + 8 * k - p.anchor_x) + (int8)(0, 1, 2, 3, 4, 5, 6, 7)) + 0.5f) - u;
-              dxx[k] = dx * dx;
-            }
-            for (int j = 0; j < box_rows; ++j, q += lat.low_w) {
-              const float cy = (float)(by0 + j - p.anchor_y) + 0.5f - v;
-              const float dy2 = cy * cy;
-              for (int k = 0; k < box_vecs; ++k) {
-                // at_clamp01 (c is never NaN; -0 and 0 give the same weight), then at_fixed of a
-                // value in [0.5, 256.5]: an int conversion is the same and a single instruction.
-                const float8 w = fmin(fmax(rim - sqrt(dxx[k] + dy2), 0.0f), 1.0f);
-                const uint8 f = as_uint8(convert_int8(w * (float)AT_WEIGHT_ONE + 0.5f));
-                vstore8(vload8(0, q + 8 * k) + f, 0, q + 8 * k);
-              }
-            }
+            const float4 dx = (convert_float4((int4)x0 + (int4)(0, 1, 2, 3) * lat.stride_x) + 0.5f) - u;
+            const float4 dy = (convert_float4((int4)y0 + (int4)(0, 1, 2, 3) * lat.stride_y) + 0.5f) - v;
+            const float4 dxx = dx * dx, dyy = dy * dy;
+            const float16 d2 = (float16)(dxx + dyy.s0, dxx + dyy.s1, dxx + dyy.s2, dxx + dyy.s3);
+            // at_clamp01 (the value is never NaN; -0 and 0 give the same weight), then at_fixed of
+            // a value in [0.5, 256.5]: an int conversion is the same and a single instruction.
+            const float16 w = fmin(fmax(rim - sqrt(d2), 0.0f), 1.0f);
+            const uint16 f = as_uint16(convert_int16(w * (float)AT_WEIGHT_ONE + 0.5f));
+            vstore4(vload4(0, q) + f.s0123, 0, q);
+            q += lat.low_w;
+            vstore4(vload4(0, q) + f.s4567, 0, q);
+            q += lat.low_w;
+            vstore4(vload4(0, q) + f.s89ab, 0, q);
+            q += lat.low_w;
+            vstore4(vload4(0, q) + f.scdef, 0, q);
             continue;
           }
+        }
+        if (wide && inside && bx0 + 8 * box_vecs <= lat.native_w && by0 + box_rows <= lat.native_h &&
+            bx1 < bx0 + 8 * box_vecs && by1 < by0 + box_rows) {
+          float8 dxx[3];
+          for (int k = 0; k < box_vecs; ++k) {
+            const float8 dx = (convert_float8((int8)(bx0 + 8 * k - p.anchor_x) + (int8)(0, 1, 2, 3, 4, 5, 6, 7)) + 0.5f) - u;
+            dxx[k] = dx * dx;
+          }
+          __global uint* q = img + by0 * lat.low_w + bx0;
+          for (int j = 0; j < box_rows; ++j, q += lat.low_w) {
+            const float cy = (float)(by0 + j - p.anchor_y) + 0.5f - v;
+            const float dy2 = cy * cy;
+            for (int k = 0; k < box_vecs; ++k) {
+              const float8 w = fmin(fmax(rim - sqrt(dxx[k] + dy2), 0.0f), 1.0f);   // as above
+              const uint8 f = as_uint8(convert_int8(w * (float)AT_WEIGHT_ONE + 0.5f));
+              vstore8(vload8(0, q + 8 * k) + f, 0, q + 8 * k);
+            }
+          }
+          continue;
         }
 #endif
         const int y0 = max(at_ifloor(v - rr) + p.anchor_y, 0);
@@ -186,7 +206,7 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
           // forms it, so the weights are the same bits. A private image's adds only.
           const int cnt = (lat.stride_x == 1 ? x1 - x : (x1 - x) / lat.stride_x) + 1;
           int done = 0;
-          for (; done < cnt && lx + done + 8 <= lat.low_w; done += 8) {
+          for (; done < cnt && lx + done + 8 <= in_w; done += 8) {
             const int8 xi = (int8)(x + lat.stride_x * done - p.anchor_x) + (int8)(0, 1, 2, 3, 4, 5, 6, 7) * lat.stride_x;
             const float8 dx = (convert_float8(xi) + 0.5f) - u;
             const float8 c = rim - sqrt(dx * dx + dy2);

@@ -643,14 +643,14 @@ TEST(PointsRaster, DiscChordsHoldEveryCoveredPixelAtEverySizeLatticeAndAnchor) {
   }
 }
 
-// A native frame draws each disc whose box lies inside the image as a fixed box of 8-wide vectors
-// (the rest by chords). Discs at every size the box takes and past it, centred on pixel centres,
+// Each disc whose box lies inside the image is drawn as a fixed box: one pixel, 4x4 lattice pixels
+// or (native) rows of 8-wide vectors; the rest by chords. Discs at every size the boxes take and past it, centred on pixel centres,
 // corners and at random, near every border (the box just inside, on and just past the edge) and
 // at anchors off the origin: the twin's bits, so no pixel of a box is lost, doubled or shifted.
-TEST(PointsRaster, NativeDiscBoxesMatchTheTwinAtEverySizeBorderAndAnchor) {
+TEST(PointsRaster, DiscBoxesMatchTheTwinAtEverySizeLatticeBorderAndAnchor) {
   std::mt19937 rng(20261224);
   const float sizes[] = {1.5f, 2.0f, 3.0f, 4.5f, 7.0f, 8.0f, 15.0f, 16.0f, 17.0f, 22.5f, 23.0f, 24.0f, 31.0f};
-  for (int trial = 0; trial < 26; ++trial) {
+  for (int trial = 0; trial < 91; ++trial) {
     const float size = sizes[trial % 13];
     const int W = 40 + rng() % 60, H = 30 + rng() % 50;
     std::uniform_real_distribution<float> unit(0.0f, 1.0f), off(-1.0f, 1.0f);
@@ -677,13 +677,17 @@ TEST(PointsRaster, NativeDiscBoxesMatchTheTwinAtEverySizeBorderAndAnchor) {
     Scene s = build_scene(t, spec);
     s.anchor_x = (int)(rng() % 9) - 4;
     s.anchor_y = (int)(rng() % 9) - 4;
-    const Lattice lat = frame_lattice(W, H, {1, 1}, 0, 0);
-    const auto dev = RasterPass(rt()).render(on_device(t), s, lat);
-    const auto cpu = raster_cpu(t, s, lat);
-    std::uint64_t sum = 0;
-    for (auto x : cpu) sum += x;
-    EXPECT_GT(sum, 0u) << "trial " << trial;
-    EXPECT_EQ(count_diff(dev, cpu), 0u) << "trial " << trial << " size " << size << " " << W << "x" << H;
+    // The native frame, and a lattice frame at a random stride (1..6 per axis) and phase.
+    const int ax = 1 + rng() % 6, ay = 1 + rng() % 6;
+    for (const Lattice& lat : {frame_lattice(W, H, {1, 1}, 0, 0), frame_lattice(W, H, {ax, ay}, rng() % ax, rng() % ay)}) {
+      const auto dev = RasterPass(rt()).render(on_device(t), s, lat);
+      const auto cpu = raster_cpu(t, s, lat);
+      std::uint64_t sum = 0;
+      for (auto x : cpu) sum += x;
+      EXPECT_GT(sum, 0u) << "trial " << trial;
+      EXPECT_EQ(count_diff(dev, cpu), 0u) << "trial " << trial << " size " << size << " " << W << "x" << H << " lattice "
+                                          << lat.stride_x << "x" << lat.stride_y << " phase " << lat.phase_x << "," << lat.phase_y;
+    }
   }
 }
 
