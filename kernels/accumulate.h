@@ -64,14 +64,13 @@ static inline int at_first_on_lattice(int lo, int phase, int stride) {
   return phase + ((lo - phase + stride - 1) / stride) * stride;
 }
 
-// The first lattice index k >= 0 with stride * k >= n (n > -stride), without a division: the float
-// quotient errs by far less than 1 for the image's coordinates, and one step either way corrects it.
+// The first lattice index k >= 0 with stride * k >= n (n > -stride), without a division or a branch
+// (for loops the compiler vectorizes): the float quotient errs by far less than 1 for the image's
+// coordinates, and one step either way corrects it.
 static inline int at_lattice_ceil(int n, int stride, float inv_stride) {
-  if (n <= 0) return 0;
-  if (stride == 1) return n;
-  int k = (int)ceil((float)n * inv_stride);
-  if ((k - 1) * stride >= n) --k;
-  if (k * stride < n) ++k;
+  int k = max((int)ceil((float)n * inv_stride), 0);
+  k -= (k - 1) * stride >= n && k > 0;
+  k += k * stride < n;
   return k;
 }
 

@@ -13,6 +13,7 @@
 #define AT_DISC_BOX 2
 #endif
 #define AT_MAX_PANELS 64
+#define AT_DISC_BLOCK 64
 
 __kernel void raster_points(__global const float* table_arg, __global const AxisMap* maps_arg,
                             __global const float* edges_arg, __global const PanelDesc* panels_arg,
@@ -121,37 +122,56 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
       const int in_w = (lat.native_w - lat.phase_x + lat.stride_x - 1) / lat.stride_x;
       const int in_h = (lat.native_h - lat.phase_y + lat.stride_y - 1) / lat.stride_y;
 #endif
-      for (uint r = first; r < last; ++r) {
-        if (p.cat_column >= 0 && cat[r] != p.cat_code) continue;
-        float xv = xs[r], yv = ys[r];
-        if (!(xv >= mx.lo && xv <= mx.hi && yv >= my.lo && yv <= my.hi)) continue;   // at_cell < 0: NaN or outside
-        // u, v relative to the anchor; x, y image pixels.
-        float u = at_coord(mx, xv, p.anchor_x), v = at_coord(my, yv, p.anchor_y);
-        const float rr = reach + 0.25f + fmax(fabs(u), fabs(v)) * 4e-6f;
+      for (uint r0 = first; r0 < last; r0 += AT_DISC_BLOCK) {
+      const uint nb = min((uint)AT_DISC_BLOCK, last - r0);
 #if !AT_OWNER_ATOMIC
-        const float rim = reach;
-        const int bx0 = at_ifloor(u - (rim + 0.5f)) + 1 + p.anchor_x, by0 = at_ifloor(v - (rim + 0.5f)) + 1 + p.anchor_y;
-        const int bx1 = at_ifloor(u + (rim - 0.5f)) + p.anchor_x, by1 = at_ifloor(v + (rim - 0.5f)) + p.anchor_y;
-        const int inside = fmax(fabs(u), fabs(v)) < 8192.0f && bx0 >= 0 && by0 >= 0;
-        if ((one || small) && inside) {
+      // The one-pixel and 4x4 boxes a block of rows at a time: first each row's box (its corner and
+      // whether it lies inside the image and holds the disc, the conditions above) in a loop with
+      // no branch, which the compiler vectorizes, then the adds. A row whose box fails, -1, takes
+      // the path below (the 8-wide rows or the chords).
+      int at[AT_DISC_BLOCK], ox[AT_DISC_BLOCK], oy[AT_DISC_BLOCK];
+      float ua[AT_DISC_BLOCK], va[AT_DISC_BLOCK];
+      if (one || small) {
+        for (uint i = 0; i < nb; ++i) {
+          const float xv = xs[r0 + i], yv = ys[r0 + i];
+          const int keep = (p.cat_column < 0 || cat[r0 + i] == p.cat_code) && xv >= mx.lo && xv <= mx.hi && yv >= my.lo &&
+                           yv <= my.hi;
+          const float u = at_coord(mx, xv, p.anchor_x), v = at_coord(my, yv, p.anchor_y);
+          const int bx0 = at_ifloor(u - (reach + 0.5f)) + 1 + p.anchor_x, by0 = at_ifloor(v - (reach + 0.5f)) + 1 + p.anchor_y;
+          const int bx1 = at_ifloor(u + (reach - 0.5f)) + p.anchor_x, by1 = at_ifloor(v + (reach - 0.5f)) + p.anchor_y;
           // The box's first lattice column and row at or past the bounds' first.
           const int s0 = at_lattice_ceil(bx0 - lat.phase_x, lat.stride_x, inv_sx);
           const int t0 = at_lattice_ceil(by0 - lat.phase_y, lat.stride_y, inv_sy);
-          if (s0 + side <= in_w && t0 + side <= in_h && lat.phase_x + (s0 + side) * lat.stride_x > bx1 &&
-              lat.phase_y + (t0 + side) * lat.stride_y > by1) {
-            const int x0 = lat.phase_x + s0 * lat.stride_x - p.anchor_x, y0 = lat.phase_y + t0 * lat.stride_y - p.anchor_y;
-            __global uint* q = img + t0 * lat.low_w + s0;
+          const int x0 = lat.phase_x + s0 * lat.stride_x, y0 = lat.phase_y + t0 * lat.stride_y;
+          const int ok = fmax(fabs(u), fabs(v)) < 8192.0f && bx0 >= 0 && by0 >= 0 && s0 + side <= in_w &&
+                         t0 + side <= in_h && x0 + side * lat.stride_x > bx1 && y0 + side * lat.stride_y > by1;
+          at[i] = keep ? (ok ? t0 * lat.low_w + s0 : -1) : -2;
+          ua[i] = u;
+          va[i] = v;
+          ox[i] = x0 - p.anchor_x;
+          oy[i] = y0 - p.anchor_y;
+        }
+      }
+#endif
+      for (uint r = r0; r < r0 + nb; ++r) {
+#if !AT_OWNER_ATOMIC
+        if (one || small) {
+          const int a = at[r - r0];
+          if (a == -2) continue;
+          if (a >= 0) {
+            const float u = ua[r - r0], v = va[r - r0];
+            __global uint* q = img + a;
             if (one) {
-              *q += at_disc_weight(u, v, p.size, x0, y0);
+              *q += at_disc_weight(u, v, p.size, ox[r - r0], oy[r - r0]);
               continue;
             }
-            const float4 dx = (convert_float4((int4)x0 + (int4)(0, 1, 2, 3) * lat.stride_x) + 0.5f) - u;
-            const float4 dy = (convert_float4((int4)y0 + (int4)(0, 1, 2, 3) * lat.stride_y) + 0.5f) - v;
+            const float4 dx = (convert_float4((int4)ox[r - r0] + (int4)(0, 1, 2, 3) * lat.stride_x) + 0.5f) - u;
+            const float4 dy = (convert_float4((int4)oy[r - r0] + (int4)(0, 1, 2, 3) * lat.stride_y) + 0.5f) - v;
             const float4 dxx = dx * dx, dyy = dy * dy;
             const float16 d2 = (float16)(dxx + dyy.s0, dxx + dyy.s1, dxx + dyy.s2, dxx + dyy.s3);
             // at_clamp01 (the value is never NaN; -0 and 0 give the same weight), then at_fixed of
             // a value in [0.5, 256.5]: an int conversion is the same and a single instruction.
-            const float16 w = fmin(fmax(rim - sqrt(d2), 0.0f), 1.0f);
+            const float16 w = fmin(fmax(reach - sqrt(d2), 0.0f), 1.0f);
             const uint16 f = as_uint16(convert_int16(w * (float)AT_WEIGHT_ONE + 0.5f));
             vstore4(vload4(0, q) + f.s0123, 0, q);
             q += lat.low_w;
@@ -163,6 +183,18 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
             continue;
           }
         }
+#endif
+        if (p.cat_column >= 0 && cat[r] != p.cat_code) continue;
+        float xv = xs[r], yv = ys[r];
+        if (!(xv >= mx.lo && xv <= mx.hi && yv >= my.lo && yv <= my.hi)) continue;   // at_cell < 0: NaN or outside
+        // u, v relative to the anchor; x, y image pixels.
+        float u = at_coord(mx, xv, p.anchor_x), v = at_coord(my, yv, p.anchor_y);
+        const float rr = reach + 0.25f + fmax(fabs(u), fabs(v)) * 4e-6f;
+#if !AT_OWNER_ATOMIC
+        const float rim = reach;
+        const int bx0 = at_ifloor(u - (rim + 0.5f)) + 1 + p.anchor_x, by0 = at_ifloor(v - (rim + 0.5f)) + 1 + p.anchor_y;
+        const int bx1 = at_ifloor(u + (rim - 0.5f)) + p.anchor_x, by1 = at_ifloor(v + (rim - 0.5f)) + p.anchor_y;
+        const int inside = fmax(fabs(u), fabs(v)) < 8192.0f && bx0 >= 0 && by0 >= 0;
         if (wide && inside && bx0 + 8 * box_vecs <= lat.native_w && by0 + box_rows <= lat.native_h &&
             bx1 < bx0 + 8 * box_vecs && by1 < by0 + box_rows) {
           float8 dxx[3];
@@ -224,6 +256,7 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
             AT_ADD(q, 0, at_fixed(at_clamp01(rim - sqrt(dx * dx + dy2))));
           }
         }
+      }
       }
     }
   }
