@@ -69,10 +69,15 @@ TEST(CliDeterminism, SameBitsAcrossThreadsWorkGroupsAndImplementations) {
   };
   if (has_rusticl()) variants.push_back({"rusticl", "RUSTICL_ENABLE=llvmpipe", "--device rusticl"});
   else ADD_FAILURE() << "Rusticl (mesa-opencl-icd, RUSTICL_ENABLE=llvmpipe) is not available";
-  for (std::string extra : {"", " --line-width 1.5", " --plot splom --point-size 3"}) {
+  // PCP aliased and anti-aliased; discs as 4x4 boxes (SPLOM, size 3), as rows of 8-wide vectors
+  // (size 8) and on lattice frames (one pixel and 4x4 boxes, amortized).
+  const std::string scatter = "render --data " + kData + "flights-100k.csv --plot scatter --x distance --y delay --size 401x233 --quiet";
+  for (std::string extra : {"", " --line-width 1.5", " --plot splom --point-size 3", "scatter --point-size 8",
+                            "scatter --point-size 3 --amort 4 --frames 5", "scatter --point-size 9 --amort 3 --frames 4"}) {
     std::string args = kPcp + extra;
     if (extra.find("splom") != std::string::npos)
       args = "render --data " + kData + "flights-100k.csv --plot splom --columns day,hour,delay --size 401x233 --quiet --point-size 3";
+    if (extra.rfind("scatter", 0) == 0) args = scatter + extra.substr(7);
     std::string ref_npy, ref_png;
     for (auto& v : variants) {
       CliRun r = run_cli_bin(args + " " + v.args + " --out " + v.name + ".png --aggregate " + v.name + ".npy", v.env);
