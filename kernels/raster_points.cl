@@ -7,7 +7,8 @@
 // row share. classes[0] = nc (0: none, draw panel by panel), classes[1 .. nc] = a representative map
 // per class, classes[1 + nc + m] = the class of map m.
 #define AT_MAX_CLASSES 16
-// AT_DISC_BOX = 0: every disc by its chords, scalar (the benchmarks' baseline for the box);
+// AT_DISC_BOX = 0: every disc by its chords, 8 pixels at a time where they fit (the benchmarks'
+// baseline for the boxes);
 // 1: native boxes of 8-wide rows only; 2: 1x1 and 4x4 boxes too, on every lattice.
 #ifndef AT_DISC_BOX
 #define AT_DISC_BOX 2

@@ -613,6 +613,21 @@ TEST(LinesRaster, AntialiasedBandsHoldEveryCoveredPixelAtEveryAngleWidthLatticeA
   }
 }
 
+// Discs of the given size from columns c0, c1 over [0, 10]^2 on a W x H image, at a random anchor.
+static Scene disc_scene(const Table& t, int W, int H, float size, std::mt19937& rng) {
+  PlotSpec spec;
+  spec.columns = {"c0", "c1"};
+  spec.x_range = {{0.0, 10.0}};
+  spec.y_range = {{0.0, 10.0}};
+  spec.width = W;
+  spec.height = H;
+  spec.point_size = size;
+  Scene s = build_scene(t, spec);
+  s.anchor_x = (int)(rng() % 9) - 4;
+  s.anchor_y = (int)(rng() % 9) - 4;
+  return s;
+}
+
 TEST(PointsRaster, DiscChordsHoldEveryCoveredPixelAtEverySizeLatticeAndAnchor) {
   std::mt19937 rng(20261222);
   const float sizes[] = {1.5f, 2.0f, 3.0f, 4.0f, 5.5f, 9.0f, 16.0f};
@@ -629,16 +644,7 @@ TEST(PointsRaster, DiscChordsHoldEveryCoveredPixelAtEverySizeLatticeAndAnchor) {
       cols[1].push_back(y);
     }
     Table t = rows_table(cols);
-    PlotSpec spec;
-    spec.columns = {"c0", "c1"};
-    spec.x_range = {{0.0, 10.0}};
-    spec.y_range = {{0.0, 10.0}};
-    spec.width = W;
-    spec.height = H;
-    spec.point_size = sizes[trial % 7];
-    Scene s = build_scene(t, spec);
-    s.anchor_x = (int)(rng() % 9) - 4;
-    s.anchor_y = (int)(rng() % 9) - 4;
+    Scene s = disc_scene(t, W, H, sizes[trial % 7], rng);
     expect_twin_on_random_lattice(t, s, rng, "trial " + std::to_string(trial) + " size " + std::to_string(s.size));
   }
 }
@@ -667,16 +673,7 @@ TEST(PointsRaster, DiscBoxesMatchTheTwinAtEverySizeLatticeBorderAndAnchor) {
       cols[1].push_back(py / (float)H * 10.0f);
     }
     Table t = rows_table(cols);
-    PlotSpec spec;
-    spec.columns = {"c0", "c1"};
-    spec.x_range = {{0.0, 10.0}};
-    spec.y_range = {{0.0, 10.0}};
-    spec.width = W;
-    spec.height = H;
-    spec.point_size = size;
-    Scene s = build_scene(t, spec);
-    s.anchor_x = (int)(rng() % 9) - 4;
-    s.anchor_y = (int)(rng() % 9) - 4;
+    Scene s = disc_scene(t, W, H, size, rng);
     // The native frame, and a lattice frame at a random stride (1..6 per axis) and phase.
     const int ax = 1 + rng() % 6, ay = 1 + rng() % 6;
     for (const Lattice& lat : {frame_lattice(W, H, {1, 1}, 0, 0), frame_lattice(W, H, {ax, ay}, rng() % ax, rng() % ay)}) {
