@@ -652,7 +652,7 @@ TEST(PointsRaster, DiscChordsHoldEveryCoveredPixelAtEverySizeLatticeAndAnchor) {
 // Each disc whose box lies inside the image is drawn as a fixed box: one pixel, 4x4 lattice pixels
 // or (native) rows of 8-wide vectors; the rest by chords. Discs at every size the boxes take and past it, centred on pixel centres,
 // corners and at random, near every border (the box just inside, on and just past the edge) and
-// at anchors off the origin: the twin's bits, so no pixel of a box is lost, doubled or shifted.
+// at anchors off the origin, with NaN rows: the twin's bits, so no pixel of a box is lost, doubled or shifted.
 TEST(PointsRaster, DiscBoxesMatchTheTwinAtEverySizeLatticeBorderAndAnchor) {
   std::mt19937 rng(20261224);
   const float sizes[] = {1.5f, 2.0f, 3.0f, 4.5f, 7.0f, 8.0f, 15.0f, 16.0f, 17.0f, 22.5f, 23.0f, 24.0f, 31.0f};
@@ -669,15 +669,20 @@ TEST(PointsRaster, DiscBoxesMatchTheTwinAtEverySizeLatticeBorderAndAnchor) {
       if (r % 4 == 2) py = (rng() % 2 ? 0.0f : (float)H) + off(rng) * (reach + 1.0f);
       if (r % 5 == 3) { px = std::floor(px) + 0.5f; py = std::floor(py) + 0.5f; }
       if (r % 5 == 4) { px = std::floor(px); py = std::floor(py); }
-      cols[0].push_back(px / (float)W * 10.0f);
+      cols[0].push_back(r % 37 == 5 ? std::nanf("") : px / (float)W * 10.0f);
       cols[1].push_back(py / (float)H * 10.0f);
     }
     Table t = rows_table(cols);
     Scene s = disc_scene(t, W, H, size, rng);
+    // Private images (the boxes' owner), one work-item: its 120 rows take two blocks of the kernel's
+    // 64-row loop.
+    RasterConfig one_image;
+    one_image.owner = Owner::Private;
+    one_image.workers = 1;
     // The native frame, and a lattice frame at a random stride (1..6 per axis) and phase.
     const int ax = 1 + rng() % 6, ay = 1 + rng() % 6;
     for (const Lattice& lat : {frame_lattice(W, H, {1, 1}, 0, 0), frame_lattice(W, H, {ax, ay}, rng() % ax, rng() % ay)}) {
-      const auto dev = RasterPass(rt()).render(on_device(t), s, lat);
+      const auto dev = RasterPass(rt(), one_image).render(on_device(t), s, lat);
       const auto cpu = raster_cpu(t, s, lat);
       std::uint64_t sum = 0;
       for (auto x : cpu) sum += x;
