@@ -16,6 +16,13 @@
 #define AT_MAX_PANELS 64
 #define AT_DISC_BLOCK 64
 
+// The image pixels a disc of reach `reach` at (u, v) (relative to the anchor) can give a weight
+// above 0: x in [bx0, bx1], y in [by0, by1], as (bx0, by0, bx1, by1); see the boxes below.
+static inline int4 at_disc_bounds(const float u, const float v, const float reach, const int ax, const int ay) {
+  return (int4)(at_ifloor(u - (reach + 0.5f)) + 1 + ax, at_ifloor(v - (reach + 0.5f)) + 1 + ay,
+                at_ifloor(u + (reach - 0.5f)) + ax, at_ifloor(v + (reach - 0.5f)) + ay);
+}
+
 __kernel void raster_points(__global const float* table_arg, __global const AxisMap* maps_arg,
                             __global const float* edges_arg, __global const PanelDesc* panels_arg,
                             __global const int* classes, __global const RasterParams* params, uint launch,
@@ -124,140 +131,130 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
       const int in_h = (lat.native_h - lat.phase_y + lat.stride_y - 1) / lat.stride_y;
 #endif
       for (uint r0 = first; r0 < last; r0 += AT_DISC_BLOCK) {
-      const uint nb = min((uint)AT_DISC_BLOCK, last - r0);
+        const uint nb = min((uint)AT_DISC_BLOCK, last - r0);
 #if !AT_OWNER_ATOMIC
-      // The one-pixel and 4x4 boxes a block of rows at a time: first each row's box (its corner and
-      // whether it lies inside the image and holds the disc, the conditions above) in a loop with
-      // no branch, which the compiler vectorizes, then the adds. A row whose box fails, -1, takes
-      // the path below (the 8-wide rows or the chords).
-      int at[AT_DISC_BLOCK], ox[AT_DISC_BLOCK], oy[AT_DISC_BLOCK];
-      float ua[AT_DISC_BLOCK], va[AT_DISC_BLOCK];
-      if (one || small) {
-        for (uint i = 0; i < nb; ++i) {
-          const float xv = xs[r0 + i], yv = ys[r0 + i];
-          const int keep = (p.cat_column < 0 || cat[r0 + i] == p.cat_code) && xv >= mx.lo && xv <= mx.hi && yv >= my.lo &&
-                           yv <= my.hi;
-          const float u = at_coord(mx, xv, p.anchor_x), v = at_coord(my, yv, p.anchor_y);
-          const int bx0 = at_ifloor(u - (reach + 0.5f)) + 1 + p.anchor_x, by0 = at_ifloor(v - (reach + 0.5f)) + 1 + p.anchor_y;
-          const int bx1 = at_ifloor(u + (reach - 0.5f)) + p.anchor_x, by1 = at_ifloor(v + (reach - 0.5f)) + p.anchor_y;
-          // The box's first lattice column and row at or past the bounds' first.
-          const int s0 = at_lattice_ceil(bx0 - lat.phase_x, lat.stride_x, inv_sx);
-          const int t0 = at_lattice_ceil(by0 - lat.phase_y, lat.stride_y, inv_sy);
-          const int x0 = lat.phase_x + s0 * lat.stride_x, y0 = lat.phase_y + t0 * lat.stride_y;
-          const int ok = fmax(fabs(u), fabs(v)) < 8192.0f && bx0 >= 0 && by0 >= 0 && s0 + side <= in_w &&
-                         t0 + side <= in_h && x0 + side * lat.stride_x > bx1 && y0 + side * lat.stride_y > by1;
-          at[i] = keep ? (ok ? t0 * lat.low_w + s0 : -1) : -2;
-          ua[i] = u;
-          va[i] = v;
-          ox[i] = x0 - p.anchor_x;
-          oy[i] = y0 - p.anchor_y;
-        }
-      }
-#endif
-      for (uint r = r0; r < r0 + nb; ++r) {
-#if !AT_OWNER_ATOMIC
+        // The one-pixel and 4x4 boxes a block of rows at a time: first each row's box (its corner and
+        // whether it lies inside the image and holds the disc, the conditions above) in a loop with
+        // no branch, which the compiler vectorizes, then the adds. A row whose box fails, -1, takes
+        // the path below (the 8-wide rows or the chords).
+        int at[AT_DISC_BLOCK], ox[AT_DISC_BLOCK], oy[AT_DISC_BLOCK];
+        float ua[AT_DISC_BLOCK], va[AT_DISC_BLOCK];
         if (one || small) {
-          const int a = at[r - r0];
-          if (a == -2) continue;
-          if (a >= 0) {
-            const float u = ua[r - r0], v = va[r - r0];
-            __global uint* q = img + a;
-            if (one) {
-              *q += at_disc_weight(u, v, p.size, ox[r - r0], oy[r - r0]);
+          for (uint i = 0; i < nb; ++i) {
+            const float xv = xs[r0 + i], yv = ys[r0 + i];
+            const int keep = (p.cat_column < 0 || cat[r0 + i] == p.cat_code) && xv >= mx.lo && xv <= mx.hi && yv >= my.lo &&
+                             yv <= my.hi;
+            const float u = at_coord(mx, xv, p.anchor_x), v = at_coord(my, yv, p.anchor_y);
+            const int4 b = at_disc_bounds(u, v, reach, p.anchor_x, p.anchor_y);
+            const int bx0 = b.x, by0 = b.y, bx1 = b.z, by1 = b.w;
+            // The box's first lattice column and row at or past the bounds' first.
+            const int s0 = at_lattice_ceil(bx0 - lat.phase_x, lat.stride_x, inv_sx);
+            const int t0 = at_lattice_ceil(by0 - lat.phase_y, lat.stride_y, inv_sy);
+            const int x0 = lat.phase_x + s0 * lat.stride_x, y0 = lat.phase_y + t0 * lat.stride_y;
+            const int ok = fmax(fabs(u), fabs(v)) < 8192.0f && bx0 >= 0 && by0 >= 0 && s0 + side <= in_w &&
+                           t0 + side <= in_h && x0 + side * lat.stride_x > bx1 && y0 + side * lat.stride_y > by1;
+            at[i] = keep ? (ok ? t0 * lat.low_w + s0 : -1) : -2;
+            ua[i] = u;
+            va[i] = v;
+            ox[i] = x0 - p.anchor_x;
+            oy[i] = y0 - p.anchor_y;
+          }
+        }
+#endif
+        for (uint r = r0; r < r0 + nb; ++r) {
+#if !AT_OWNER_ATOMIC
+          if (one || small) {
+            const int a = at[r - r0];
+            if (a == -2) continue;
+            if (a >= 0) {
+              const float u = ua[r - r0], v = va[r - r0];
+              __global uint* q = img + a;
+              if (one) {
+                *q += at_disc_weight(u, v, p.size, ox[r - r0], oy[r - r0]);
+                continue;
+              }
+              const float4 dx = (convert_float4((int4)ox[r - r0] + (int4)(0, 1, 2, 3) * lat.stride_x) + 0.5f) - u;
+              const float4 dy = (convert_float4((int4)oy[r - r0] + (int4)(0, 1, 2, 3) * lat.stride_y) + 0.5f) - v;
+              const float4 dxx = dx * dx, dyy = dy * dy;
+              const float16 d2 = (float16)(dxx + dyy.s0, dxx + dyy.s1, dxx + dyy.s2, dxx + dyy.s3);
+              const uint16 f = at_fixed_clamped16(reach - sqrt(d2));
+              vstore4(vload4(0, q) + f.s0123, 0, q);
+              q += lat.low_w;
+              vstore4(vload4(0, q) + f.s4567, 0, q);
+              q += lat.low_w;
+              vstore4(vload4(0, q) + f.s89ab, 0, q);
+              q += lat.low_w;
+              vstore4(vload4(0, q) + f.scdef, 0, q);
               continue;
             }
-            const float4 dx = (convert_float4((int4)ox[r - r0] + (int4)(0, 1, 2, 3) * lat.stride_x) + 0.5f) - u;
-            const float4 dy = (convert_float4((int4)oy[r - r0] + (int4)(0, 1, 2, 3) * lat.stride_y) + 0.5f) - v;
-            const float4 dxx = dx * dx, dyy = dy * dy;
-            const float16 d2 = (float16)(dxx + dyy.s0, dxx + dyy.s1, dxx + dyy.s2, dxx + dyy.s3);
-            // at_clamp01 (the value is never NaN; -0 and 0 give the same weight), then at_fixed of
-            // a value in [0.5, 256.5]: an int conversion is the same and a single instruction.
-            const float16 w = fmin(fmax(reach - sqrt(d2), 0.0f), 1.0f);
-            const uint16 f = as_uint16(convert_int16(w * (float)AT_WEIGHT_ONE + 0.5f));
-            vstore4(vload4(0, q) + f.s0123, 0, q);
-            q += lat.low_w;
-            vstore4(vload4(0, q) + f.s4567, 0, q);
-            q += lat.low_w;
-            vstore4(vload4(0, q) + f.s89ab, 0, q);
-            q += lat.low_w;
-            vstore4(vload4(0, q) + f.scdef, 0, q);
+          }
+#endif
+          if (p.cat_column >= 0 && cat[r] != p.cat_code) continue;
+          float xv = xs[r], yv = ys[r];
+          if (!(xv >= mx.lo && xv <= mx.hi && yv >= my.lo && yv <= my.hi)) continue;   // at_cell < 0: NaN or outside
+          // u, v relative to the anchor; x, y image pixels.
+          float u = at_coord(mx, xv, p.anchor_x), v = at_coord(my, yv, p.anchor_y);
+          const float rr = reach + 0.25f + fmax(fabs(u), fabs(v)) * 4e-6f;
+#if !AT_OWNER_ATOMIC
+          const int4 b = at_disc_bounds(u, v, reach, p.anchor_x, p.anchor_y);
+          const int bx0 = b.x, by0 = b.y, bx1 = b.z, by1 = b.w;
+          if (wide && fmax(fabs(u), fabs(v)) < 8192.0f && bx0 >= 0 && by0 >= 0 && bx0 + 8 * box_vecs <= lat.native_w &&
+              by0 + box_rows <= lat.native_h && bx1 < bx0 + 8 * box_vecs && by1 < by0 + box_rows) {
+            float8 dxx[3];
+            for (int k = 0; k < box_vecs; ++k) {
+              const float8 dx = (convert_float8((int8)(bx0 + 8 * k - p.anchor_x) + (int8)(0, 1, 2, 3, 4, 5, 6, 7)) + 0.5f) - u;
+              dxx[k] = dx * dx;
+            }
+            __global uint* q = img + by0 * lat.low_w + bx0;
+            for (int j = 0; j < box_rows; ++j, q += lat.low_w) {
+              const float cy = (float)(by0 + j - p.anchor_y) + 0.5f - v;
+              const float dy2 = cy * cy;
+              for (int k = 0; k < box_vecs; ++k) {
+                vstore8(vload8(0, q + 8 * k) + at_fixed_clamped8(reach - sqrt(dxx[k] + dy2)), 0, q + 8 * k);
+              }
+            }
             continue;
           }
-        }
 #endif
-        if (p.cat_column >= 0 && cat[r] != p.cat_code) continue;
-        float xv = xs[r], yv = ys[r];
-        if (!(xv >= mx.lo && xv <= mx.hi && yv >= my.lo && yv <= my.hi)) continue;   // at_cell < 0: NaN or outside
-        // u, v relative to the anchor; x, y image pixels.
-        float u = at_coord(mx, xv, p.anchor_x), v = at_coord(my, yv, p.anchor_y);
-        const float rr = reach + 0.25f + fmax(fabs(u), fabs(v)) * 4e-6f;
+          const int y0 = max(at_ifloor(v - rr) + p.anchor_y, 0);
+          const int y1 = min(at_ifloor(v + rr) + p.anchor_y, lat.native_h - 1);
+          int y = at_first_on_lattice(y0, lat.phase_y, lat.stride_y);
+          for (int ly = at_lattice_of(y, lat.phase_y, lat.stride_y); y <= y1; y += lat.stride_y, ++ly) {
+            const float cy = (float)(y - p.anchor_y) + 0.5f - v;
+            const float h2 = rr * rr - cy * cy;
+            if (h2 <= 0.0f) continue;
+            const float hx = sqrt(h2);
+            const int x0 = max(-at_ifloor(hx + 0.5f - u) + p.anchor_x, 0);      // ceil(u - hx - 0.5)
+            const int x1 = min(at_ifloor(u + hx - 0.5f) + p.anchor_x, lat.native_w - 1);
+            int x = at_first_on_lattice(x0, lat.phase_x, lat.stride_x);
+            if (x > x1) continue;
+            const int lx = at_lattice_of(x, lat.phase_x, lat.stride_x);
+            __global uint* q = img + ly * lat.low_w + lx;
+            // at_disc_weight with the row's dy * dy formed once and the pixel centre stepped (exact).
+            const float dy2 = cy * cy, rim = p.size * 0.5f + 0.5f, dpx = (float)lat.stride_x;
 #if !AT_OWNER_ATOMIC
-        const float rim = reach;
-        const int bx0 = at_ifloor(u - (rim + 0.5f)) + 1 + p.anchor_x, by0 = at_ifloor(v - (rim + 0.5f)) + 1 + p.anchor_y;
-        const int bx1 = at_ifloor(u + (rim - 0.5f)) + p.anchor_x, by1 = at_ifloor(v + (rim - 0.5f)) + p.anchor_y;
-        const int inside = fmax(fabs(u), fabs(v)) < 8192.0f && bx0 >= 0 && by0 >= 0;
-        if (wide && inside && bx0 + 8 * box_vecs <= lat.native_w && by0 + box_rows <= lat.native_h &&
-            bx1 < bx0 + 8 * box_vecs && by1 < by0 + box_rows) {
-          float8 dxx[3];
-          for (int k = 0; k < box_vecs; ++k) {
-            const float8 dx = (convert_float8((int8)(bx0 + 8 * k - p.anchor_x) + (int8)(0, 1, 2, 3, 4, 5, 6, 7)) + 0.5f) - u;
-            dxx[k] = dx * dx;
-          }
-          __global uint* q = img + by0 * lat.low_w + bx0;
-          for (int j = 0; j < box_rows; ++j, q += lat.low_w) {
-            const float cy = (float)(by0 + j - p.anchor_y) + 0.5f - v;
-            const float dy2 = cy * cy;
-            for (int k = 0; k < box_vecs; ++k) {
-              const float8 w = fmin(fmax(rim - sqrt(dxx[k] + dy2), 0.0f), 1.0f);   // as above
-              const uint8 f = as_uint8(convert_int8(w * (float)AT_WEIGHT_ONE + 0.5f));
-              vstore8(vload8(0, q + 8 * k) + f, 0, q + 8 * k);
+            // The chord 8 lattice pixels at a time, as one vector each, while the 8 lie in the image's
+            // row: a pixel past the chord's end has weight 0 (it lies farther than rr), so adding it
+            // changes nothing. Each lane's centre is formed from its integer pixel as the loop below
+            // forms it, so the weights are the same bits. A private image's adds only.
+            const int cnt = (lat.stride_x == 1 ? x1 - x : (x1 - x) / lat.stride_x) + 1;
+            int done = 0;
+            for (; done < cnt && lx + done + 8 <= in_w; done += 8) {
+              const int8 xi = (int8)(x + lat.stride_x * done - p.anchor_x) + (int8)(0, 1, 2, 3, 4, 5, 6, 7) * lat.stride_x;
+              const float8 dx = (convert_float8(xi) + 0.5f) - u;
+              vstore8(vload8(0, q + done) + at_fixed_clamped8(rim - sqrt(dx * dx + dy2)), 0, q + done);
+            }
+            if (done >= cnt) continue;
+            x += lat.stride_x * done;
+            q += done;
+#endif
+            float px = (float)(x - p.anchor_x) + 0.5f;
+            for (; x <= x1; x += lat.stride_x, ++q, px += dpx) {
+              const float dx = px - u;
+              AT_ADD(q, 0, at_fixed(at_clamp01(rim - sqrt(dx * dx + dy2))));
             }
           }
-          continue;
         }
-#endif
-        const int y0 = max(at_ifloor(v - rr) + p.anchor_y, 0);
-        const int y1 = min(at_ifloor(v + rr) + p.anchor_y, lat.native_h - 1);
-        int y = at_first_on_lattice(y0, lat.phase_y, lat.stride_y);
-        for (int ly = at_lattice_of(y, lat.phase_y, lat.stride_y); y <= y1; y += lat.stride_y, ++ly) {
-          const float cy = (float)(y - p.anchor_y) + 0.5f - v;
-          const float h2 = rr * rr - cy * cy;
-          if (h2 <= 0.0f) continue;
-          const float hx = sqrt(h2);
-          const int x0 = max(-at_ifloor(hx + 0.5f - u) + p.anchor_x, 0);      // ceil(u - hx - 0.5)
-          const int x1 = min(at_ifloor(u + hx - 0.5f) + p.anchor_x, lat.native_w - 1);
-          int x = at_first_on_lattice(x0, lat.phase_x, lat.stride_x);
-          if (x > x1) continue;
-          const int lx = at_lattice_of(x, lat.phase_x, lat.stride_x);
-          __global uint* q = img + ly * lat.low_w + lx;
-          // at_disc_weight with the row's dy * dy formed once and the pixel centre stepped (exact).
-          const float dy2 = cy * cy, rim = p.size * 0.5f + 0.5f, dpx = (float)lat.stride_x;
-#if !AT_OWNER_ATOMIC
-          // The chord 8 lattice pixels at a time, as one vector each, while the 8 lie in the image's
-          // row: a pixel past the chord's end has weight 0 (it lies farther than rr), so adding it
-          // changes nothing. Each lane's centre is formed from its integer pixel as the loop below
-          // forms it, so the weights are the same bits. A private image's adds only.
-          const int cnt = (lat.stride_x == 1 ? x1 - x : (x1 - x) / lat.stride_x) + 1;
-          int done = 0;
-          for (; done < cnt && lx + done + 8 <= in_w; done += 8) {
-            const int8 xi = (int8)(x + lat.stride_x * done - p.anchor_x) + (int8)(0, 1, 2, 3, 4, 5, 6, 7) * lat.stride_x;
-            const float8 dx = (convert_float8(xi) + 0.5f) - u;
-            const float8 c = rim - sqrt(dx * dx + dy2);
-            const float8 w = select(select(c, (float8)1.0f, c > 1.0f), (float8)0.0f, c < 0.0f);   // at_clamp01
-            const uint8 f = convert_uint8(w * (float)AT_WEIGHT_ONE + 0.5f);                       // at_fixed
-            vstore8(vload8(0, q + done) + f, 0, q + done);
-          }
-          if (done >= cnt) continue;
-          x += lat.stride_x * done;
-          q += done;
-#endif
-          float px = (float)(x - p.anchor_x) + 0.5f;
-          for (; x <= x1; x += lat.stride_x, ++q, px += dpx) {
-            const float dx = px - u;
-            AT_ADD(q, 0, at_fixed(at_clamp01(rim - sqrt(dx * dx + dy2))));
-          }
-        }
-      }
       }
     }
   }
