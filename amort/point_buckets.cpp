@@ -82,6 +82,7 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
     const bool by_cells = !rt_.is_gpu() && axis[0] > 0 && classes_max_cells(scene, axis) <= 32767;
     const std::size_t block = std::size_t(1) << 20;
     cl::Kernel& cells_k = classes_one_step(scene, axis) ? cells_near_ : cells_;
+    const std::vector<float> margins = classes_margins(scene, axis);
     // The count pass's cells are kept for the fill pass where they take at most 1/16 of the device's
     // memory (flights-3m's SPLOM: 24 MB; finding them again took 20-30 ms of a 200 ms sort on PoCL).
     const std::size_t cell_bytes = (row_hi - std::min(row_lo, row_hi)) * (std::size_t)std::max(axis[0], 0) * sizeof(cl_short);
@@ -123,7 +124,7 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
               kept.push_back(rt_.scratch_buffer((b1 - b0) * axis[0] * sizeof(cl_short)));
               cells = &kept.back();
             }
-            enqueue_point_cells(rt_, cells_k, c.data, maps_, edges_, classes_, params[ci], 0, b0, b1, axis[0], *cells);
+            enqueue_point_cells(rt_, cells_k, c.data, maps_, edges_, classes_, params[ci], 0, b0, b1, margins, *cells);
           }
           int a = 0;
           for (cl::Buffer* b : {cells, &maps_, &panels_, &classes_, &params[ci]}) kc.setArg(a++, *b);

@@ -270,10 +270,12 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
 // class passed one_step_exact (the usual case); its loop has no inner loop and no branch, so that the
 // compiler vectorizes it (PoCL does not vectorize the one-row-per-work-item form of it across
 // work-items: its edge lookups are gathers).
+#define AT_CELL_BLOCK 64
 #define AT_POINT_CELLS(NAME, CELL)                                                                     \
   __kernel void NAME(__global const float* restrict table_arg, __global const AxisMap* restrict maps_arg, \
                      __global const float* restrict edges_arg, __global const int* restrict classes_arg, \
                      __global const RasterParams* restrict params, uint launch, uint b0, uint b1, int cls, \
+                     float margin,                                                                    \
                      __global short* restrict cells_arg) {                                            \
     const RasterParams p = params[launch];                                                            \
     __global const float* table = table_arg;                                                          \
@@ -286,7 +288,29 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
     AT_SLICE(0u, n, first, last);                                                                     \
     __global const float* restrict col = table + (ulong)m.column * p.nrows + b0;                      \
     __global short* restrict out = cells + (ulong)cls * n;                                            \
-    for (uint i = first; i < last; ++i) out[i] = (short)CELL(m, edges, col[i]);                       \
+    if (margin >= 0.5f) {                                                                             \
+      for (uint i = first; i < last; ++i) out[i] = (short)CELL(m, edges, col[i]);                     \
+    } else {                                                                                          \
+      /* The float estimate alone (no edge lookups: gathers), a block at a time in a loop with no  */ \
+      /* branch; a block where some value lies within `margin` of a cell's end takes CELL for all. */ \
+      const float lo = m.lo, hi = m.hi, scale = m.scale, top = 1.0f - margin;                         \
+      const int ncells = m.ncells;                                                                    \
+      for (uint b = first; b < last; b += AT_CELL_BLOCK) {                                           \
+        const uint e = min(last, b + AT_CELL_BLOCK);                                                  \
+        int unsure = 0;                                                                               \
+        for (uint i = b; i < e; ++i) {                                                                \
+          const float v = col[i];                                                                     \
+          const int in = v >= lo && v <= hi;                                                          \
+          const float t = ((in ? v : lo) - lo) * scale;                                               \
+          const int c = (int)t;                                                                       \
+          const float f = t - (float)c; /* exact */                                                   \
+          out[i] = (short)(in ? c : -1);                                                              \
+          unsure |= in & (f < margin | f > top | c >= ncells);                                        \
+        }                                                                                             \
+        if (unsure)                                                                                   \
+          for (uint i = b; i < e; ++i) out[i] = (short)CELL(m, edges, col[i]);                        \
+      }                                                                                               \
+    }                                                                                                 \
     if (p.cat_column >= 0) {                                                                          \
       __global const float* restrict cat = table + (ulong)p.cat_column * p.nrows + b0;                \
       for (uint i = first; i < last; ++i)                                                             \

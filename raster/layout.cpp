@@ -240,6 +240,32 @@ bool one_step_exact(const AxisMap& m, const std::vector<float>& edges) {
   return true;
 }
 
+float sure_margin(const AxisMap& m, const std::vector<float>& edges) {
+  const float* ed = edges.data() + m.edge_offset;
+  auto flush = [](float x) { return std::fabs(x) < std::numeric_limits<float>::min() ? 0.0f : x; };
+  // t as point_cells forms it, (v - lo) * scale, with and without subnormals flushed.
+  auto t_of = [&](float v, bool flushed) -> double {
+    return flushed ? flush(flush(flush(v) - flush(m.lo)) * m.scale) : (v - m.lo) * m.scale;
+  };
+  constexpr float kMargins[] = {1.0f / 4096, 1.0f / 1024, 1.0f / 256, 1.0f / 64, 1.0f / 16};
+  for (const float eps : kMargins) {
+    bool ok = true;
+    // A value v sure of cell c (t in [c + eps, c + 1 - eps]) whose cell is c* < c lies below edge c,
+    // so t(v) <= t(prev(edge c)) (t is monotone in v); one whose cell is c* > c lies at or past
+    // edge c + 1, so t(v) >= t(edge c + 1). Both are ruled out for every c where, at every inner
+    // edge c, t(prev(edge c)) < c + eps and t(edge c) > c - eps.
+    for (int c = 1; c < m.ncells && ok; ++c) {
+      const float e = ed[c], below = std::nextafter(e, -std::numeric_limits<float>::infinity());
+      for (const bool flushed : {false, true}) {   // in double: c +- eps is exact there
+        if (below >= m.lo && !(t_of(below, flushed) < c + (double)eps)) ok = false;
+        if (e <= m.hi && !(t_of(e, flushed) > c - (double)eps)) ok = false;
+      }
+    }
+    if (ok) return eps;
+  }
+  return 1.0f;
+}
+
 static std::vector<int> resolve_columns(const Table& table, const std::vector<std::string>& names) {
   std::vector<int> out;
   for (auto& n : names) out.push_back((int)table.column_index(n));

@@ -126,6 +126,13 @@ float axis_edge(double lo, double hi, double origin, int ncells, int c);
 // subnormal intermediate results to zero, which OpenCL devices may do).
 bool one_step_exact(const AxisMap& m, const std::vector<float>& edges);
 
+// The margin `eps` within which point_cells trusts the float estimate alone: a value v in [m.lo,
+// m.hi] whose t = (v - m.lo) * m.scale (as the device forms it, with or without subnormals flushed)
+// lies in [c + eps, c + 1 - eps] for a cell c < ncells is in cell c by the edges (at_cell's cell),
+// checked at every edge. The smallest of 2^-12, 2^-10, ..., 2^-4 that holds; 1 when none does (the
+// estimate is then never trusted).
+float sure_margin(const AxisMap& m, const std::vector<float>& edges);
+
 // Stores the values x[r * stride] (double, NaN = missing) of a column as float32 offsets from its
 // origin that the axis [lo, hi] of `ncells` cells (make_axis's edges) puts in the cell Datashader's
 // rule gives the double value, and outside [lo, hi] exactly when the double is: the nearest offset

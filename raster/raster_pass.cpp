@@ -221,22 +221,31 @@ bool classes_one_step(const Scene& scene, const std::vector<at_int>& classes) {
   return true;
 }
 
+std::vector<float> classes_margins(const Scene& scene, const std::vector<at_int>& classes) {
+  std::vector<float> out;
+  for (int c = 0; c < classes[0]; ++c) out.push_back(sure_margin(scene.maps[classes[1 + c]], scene.edges));
+  return out;
+}
+
 void enqueue_point_cells(Runtime& rt, cl::Kernel& k, const cl::Buffer& chunk, const cl::Buffer& maps,
                          const cl::Buffer& edges, const cl::Buffer& classes, const cl::Buffer& params,
-                         cl_uint launch, std::size_t b0, std::size_t b1, int nclasses, const cl::Buffer& cells) {
+                         cl_uint launch, std::size_t b0, std::size_t b1, const std::vector<float>& margins,
+                         const cl::Buffer& cells) {
   int a = 0;
   for (const cl::Buffer* b : {&chunk, &maps, &edges, &classes, &params}) k.setArg(a++, *b);
   k.setArg(a++, launch);
   k.setArg(a++, (cl_uint)b0);
   k.setArg(a++, (cl_uint)b1);
   const int cls_arg = a++;
+  const int margin_arg = a++;
   k.setArg(a++, cells);
   // A GPU (and llvmpipe): one work-item per row. A CPU: eight slices per core, each a vectorized loop.
   const bool per_row = rt.is_gpu() || rt.short_loops();
   const cl::NDRange global(per_row ? round_up(b1 - b0, 256) : std::max<std::size_t>(1, rt.compute_units()) * 8);
   const cl::NDRange local(per_row ? 256 : 1);
-  for (int c = 0; c < nclasses; ++c) {
+  for (std::size_t c = 0; c < margins.size(); ++c) {
     k.setArg(cls_arg, (cl_int)c);
+    k.setArg(margin_arg, (cl_float)margins[c]);
     rt.queue().enqueueNDRangeKernel(k, cl::NullRange, global, local);
   }
 }
@@ -257,6 +266,7 @@ void RasterPass::upload_scene(const Scene& scene) {
     nclasses_ = classes[0];
     class_cells_max_ = classes_max_cells(scene, classes);
     classes_near_ = classes_one_step(scene, classes);
+    margins_ = classes_margins(scene, classes);
     upload(rt_, classes_, classes);
     scene_key_ = std::move(key);
   }
@@ -328,7 +338,7 @@ bool RasterPass::render_category_counts(const DeviceTable& base, const Scene& sc
       k.setArg(8, chunk.data);
       for (std::size_t b0 = 0; b0 < launches[li].nrows; b0 += block) {
         const std::size_t b1 = std::min<std::size_t>(launches[li].nrows, b0 + block);
-        enqueue_point_cells(rt_, cells_k, chunk.data, maps_, edges_, classes_, params_, (cl_uint)li, b0, b1, nclasses_,
+        enqueue_point_cells(rt_, cells_k, chunk.data, maps_, edges_, classes_, params_, (cl_uint)li, b0, b1, margins_,
                             cell_buf_);
         k.setArg(6, (cl_uint)b0);
         k.setArg(7, (cl_uint)b1);
@@ -651,7 +661,7 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene
         for (std::size_t b0 = r0; b0 < r1; b0 += block) {
           const std::size_t b1 = std::min(r1, b0 + block);
           enqueue_point_cells(rt_, cells_k, current.data, maps_, edges_, classes_, params_, (cl_uint)li, b0, b1,
-                              nclasses_, cell_buf_);
+                              margins_, cell_buf_);
           raster_cells_.setArg(6, (cl_uint)b0);
           raster_cells_.setArg(7, (cl_uint)b1);
           rt_.queue().enqueueNDRangeKernel(raster_cells_, cl::NullRange, cl::NDRange(workers_),

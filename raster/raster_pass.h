@@ -89,11 +89,14 @@ std::vector<at_int> axis_classes(const Scene& scene);
 // The classes' largest cell count, and whether every class passes one_step_exact (raster/layout.h).
 int classes_max_cells(const Scene& scene, const std::vector<at_int>& classes);
 bool classes_one_step(const Scene& scene, const std::vector<at_int>& classes);
+// Each class's sure_margin (raster/layout.h), for point_cells.
+std::vector<float> classes_margins(const Scene& scene, const std::vector<at_int>& classes);
 // Enqueues kernels/raster_points.cl's point_cells or point_cells_near `k` for rows [b0, b1) of a
 // table chunk, one launch per axis class: the cells of every class into `cells`.
 void enqueue_point_cells(Runtime& rt, cl::Kernel& k, const cl::Buffer& chunk, const cl::Buffer& maps,
                          const cl::Buffer& edges, const cl::Buffer& classes, const cl::Buffer& params,
-                         cl_uint launch, std::size_t b0, std::size_t b1, int nclasses, const cl::Buffer& cells);
+                         cl_uint launch, std::size_t b0, std::size_t b1, const std::vector<float>& margins,
+                         const cl::Buffer& cells);
 
 using Progress = std::function<void(double fraction)>;
 
@@ -166,6 +169,7 @@ class RasterPass {
   cl::Buffer maps_, edges_, items_, classes_, params_;
   int nclasses_ = 0, class_cells_max_ = 0;   // the scene's axis classes and their largest cell count
   bool classes_near_ = false;                // every class passes one_step_exact
+  std::vector<float> margins_;               // each class's sure_margin
   cl::Buffer cell_buf_;
   std::size_t cell_bytes_ = 0;
   void ensure_cells(std::size_t bytes);

@@ -765,6 +765,104 @@ TEST(PointCells, OneStepCellsEqualTheSearchOverEveryFloatWhereTheCheckAllowsThem
   EXPECT_EQ(floats, 8u);
 }
 
+// Whether point_cells takes the float estimate of v alone under margin eps, and the cell it takes.
+static bool sure_cell(const AxisMap& m, float eps, float v, int& cell) {
+  if (!(v >= m.lo && v <= m.hi)) return false;
+  const float t = (v - m.lo) * m.scale;
+  cell = (int)t;
+  const float f = t - (float)cell;
+  return f >= eps && f <= 1.0f - eps && cell < m.ncells;
+}
+
+// The floats of [m.lo, m.hi] whose float estimate is another cell than at_cell's (the ones the
+// sure margin must keep from the estimate alone).
+static std::vector<float> estimate_misses(const AxisMap& m, const std::vector<float>& edges) {
+  std::vector<float> out;
+  for (float v = m.lo; v <= m.hi; v = std::nextafter(v, std::numeric_limits<float>::infinity()))
+    if (at_cell_estimate(m, v) != at_cell(m, edges.data(), v)) out.push_back(v);
+  return out;
+}
+
+TEST(PointCells, SureEstimatesAreTheCellsOverEveryFloat) {
+  struct Case { double lo, hi; int n; double origin; };
+  // Every float of each range; ranges whose estimates miss a cell now and then (the cells a few
+  // floats wide), up to the 32767 cells point_cells takes, and offsets from a column's origin.
+  std::size_t misses = 0;
+  for (Case c : {Case{1000, 1001, 7, 0}, Case{1000, 1001, 640, 0}, Case{1000, 1001, 4096, 0}, Case{-3.5, -3.25, 1080, 0},
+                 Case{0.1, 0.10001, 333, 0}, Case{1.0 / 1024, 1.0 / 1024 + 1e-6, 3840, 0}, Case{1, 2, 32767, 0},
+                 Case{2.5, 29.5, 1920, 0}, Case{1.7e9, 1.7e9 + 86400, 1080, 1.7e9 - 50000}}) {
+    std::vector<float> edges;
+    AxisMap m = make_axis(c.lo, c.hi, 0, c.n, false, 0, edges, c.origin);
+    const float eps = sure_margin(m, edges);
+    EXPECT_LE(eps, 1.0f / 16) << c.lo << " " << c.hi << " " << c.n;   // these axes do take the estimate
+    std::size_t sure = 0, floats = 0, wrong = 0;
+    const float inf = std::numeric_limits<float>::infinity();
+    for (float v = m.lo; v <= m.hi; v = std::nextafter(v, inf), ++floats) {
+      int cell;
+      if (!sure_cell(m, eps, v, cell)) continue;
+      ++sure;
+      wrong += cell != at_cell(m, edges.data(), v);
+    }
+    EXPECT_EQ(wrong, 0u) << c.lo << " " << c.hi << " " << c.n << " margin " << eps;
+    EXPECT_GT(sure, floats / 2) << c.lo << " " << c.hi << " " << c.n;
+    misses += estimate_misses(m, edges).size();
+  }
+  EXPECT_GT(misses, 0u);   // the estimates alone would be wrong somewhere
+  // The estimate 7.8 cells off (see above): never sure.
+  std::vector<float> edges;
+  AxisMap m = make_axis(1e8 + 3, 1e8 + 67, 0, 100, false, 0, edges);
+  EXPECT_EQ(sure_margin(m, edges), 1.0f);
+}
+
+TEST(PointCells, BlocksWithUnsureValuesGiveTheTwinsBits) {
+  // Values whose float estimate misses at_cell's cell (found over every float of the axis) among
+  // sure ones, one in some 64-row blocks at every lane, none in others: the unsure blocks take the
+  // edge lookups, the sure ones the estimate, and the image is the twin's and Datashader's.
+  const double lo = 1, hi = 1.9;   // its estimates miss by a cell both ways
+  const int W = 30000, H = 7;
+  std::vector<float> edges;
+  const AxisMap m = make_axis(lo, hi, 0, W, false, 0, edges);
+  // Estimates a cell above and a cell below at_cell's, taken in turn.
+  std::vector<float> above, below, misses;
+  for (float v : estimate_misses(m, edges)) (at_cell_estimate(m, v) > at_cell(m, edges.data(), v) ? above : below).push_back(v);
+  ASSERT_GT(above.size(), 10u);
+  ASSERT_GT(below.size(), 10u);
+  for (std::size_t i = 0; i < 100; ++i) misses.push_back(i % 2 ? above[i * 7 % above.size()] : below[i * 7 % below.size()]);
+  ASSERT_LT(sure_margin(m, edges), 0.5f);
+  Table t;
+  t.rows = 64 * 200 + 17;
+  std::vector<float> xs(t.rows), ys(t.rows);
+  std::uint32_t state = 12345;
+  auto next = [&] { return state = state * 1664525u + 1013904223u; };
+  for (std::size_t r = 0; r < t.rows; ++r) {
+    xs[r] = (float)(lo + (hi - lo) * (next() >> 8) / 16777216.0);
+    ys[r] = (float)(r % H) + 0.5f;
+  }
+  for (std::size_t b = 0; b < t.rows / 64; b += 3) xs[b * 64 + b % 64] = misses[(b / 3) % misses.size()];
+  t.columns = {Column{"x", xs, {}}, Column{"y", ys, {}}};
+  PlotSpec spec;
+  spec.columns = {"x", "y"};
+  spec.x_range = {{lo, hi}};
+  spec.y_range = {{0.0, (double)H}};
+  spec.width = W;
+  spec.height = H;
+  spec.margin = 0;
+  const Scene s = build_scene(t, spec);
+  const Lattice lat = native_lattice(W, H);
+  const auto twin = raster_cpu(t, s, lat);
+  auto expect = ds_histogram(t, "x", "y", lo, hi, 0.0, H, W, H);
+  for (std::size_t workers : {1, 2, 3}) {
+    RasterConfig cfg;
+    cfg.owner = Owner::Private;
+    cfg.workers = workers;
+    RasterPass pass(rt(), cfg);
+    auto dev = pass.render(on_device(t), s, lat);
+    EXPECT_EQ(count_diff(dev, twin), 0u) << workers;
+    for (auto& v : dev) v /= AT_WEIGHT_ONE;
+    EXPECT_EQ(count_diff(dev, expect), 0u) << workers;
+  }
+}
+
 TEST(PointCells, FarEstimatesBlocksCategoriesAndWorkersGiveTheTwinsBits) {
   // An axis that one step cannot serve (above) takes the searching kernel; Datashader's rule holds.
   {
