@@ -2,7 +2,8 @@
 // shapes (private images against the naive global-atomic baseline), interleaved in one process.
 //   bench_native [--data PATH] [--sizes 1920x1080,3840x2160] [--reps N] [--owners private,atomic]
 //                [--plots pcp,splom] [--variant-defines "-DNAME ..."] [--point-size 1] [--out results.json]
-// --owners private-rows: private images, SPLOM points row by row (RasterConfig::point_cells off).
+// --owners private-rows: private images, SPLOM points row by row (RasterConfig::point_cells off);
+// private-images: 1-pixel points' cells into private images, not image rows as owners (owned_rows off).
 // --variant-defines adds a variant "private+defines": the private kernels built with those defines
 // (kernel A/B comparisons in one process).
 // --point-size S,...: the scatter's and SPLOM's points as discs of diameter S, each in turn (default 1).
@@ -109,6 +110,7 @@ int main(int argc, char** argv) {
     RasterConfig c;
     c.owner = o == "atomic" ? Owner::Atomic : Owner::Private;
     c.point_cells = o != "private-rows";   // private-rows: SPLOM row by row (raster_points), not cells first
+    c.owned_rows = o != "private-images";   // private-images: the cells into private images, not by image row
     c.chunk_rows = table.rows;
     passes[o] = std::make_unique<RasterPass>(rt, c);
   }

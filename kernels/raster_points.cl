@@ -380,6 +380,55 @@ __kernel void raster_cells(__global const short* cells_arg, __global const AxisM
   }
 }
 
+// raster_cells on a native lattice with image rows as owners (the CPU path of a native frame): the
+// G work-items each take every row of the block, and work-item g adds only the points in the image
+// rows y with y mod G = g, straight into the 64-bit accumulation U (zeroed before the frame's first
+// launch; no private images to zero and sum, no 32-bit bound on the rows of a launch). y / G is
+// mul_hi(y, divm), which the host checks for every row of the image. The adds are found a block
+// at a time in a loop with no branch, which the compiler vectorizes; a point of another owner (or
+// outside the image) is added to one of this work-item's 8 spare slots past U's pixels instead, so
+// that the adds take no branch either (a list of this work-item's adds, formed without a branch, was
+// slower on PoCL). Integer sums: the same bits in any order. Each work-item reads every panel's cells:
+// the host takes this path for one panel (a scatter), where it saves the images' clear and sum.
+#define AT_OWNED_BLOCK 64
+__kernel void raster_cells_owned(__global const short* cells_arg, __global const AxisMap* maps_arg,
+                                 __global const PanelDesc* panels_arg, __global const int* classes_arg,
+                                 __global const RasterParams* params, uint launch, uint b0, uint b1, uint divm,
+                                 __global ulong* u_arg) {
+  const RasterParams p = params[launch];
+  __global const short* cells = cells_arg;
+  __global const AxisMap* maps = maps_arg;
+  __global const PanelDesc* panels = panels_arg;
+  __global const int* classes = classes_arg;
+  __global ulong* u = u_arg;
+  const Lattice lat = p.lat;
+  const uint n = b1 - b0, G = (uint)get_global_size(0), g = (uint)get_global_id(0);
+  const int spare = lat.low_w * lat.low_h + 8 * (int)g;
+  const int nc = classes[0];
+  for (int k = 0; k < p.nitems; ++k) {
+    const AxisMap mx = maps[panels[k].xmap], my = maps[panels[k].ymap];
+    __global const short* cx = cells + (ulong)classes[1 + nc + panels[k].xmap] * n;
+    __global const short* cy = cells + (ulong)classes[1 + nc + panels[k].ymap] * n;
+    const int bx = at_cell_base(mx), sx = at_cell_step(mx);
+    const int by = at_cell_base(my), sy = at_cell_step(my);
+    int xlo, ylo;
+    uint xspan, yspan;
+    if (!at_cells_inside(mx, my, lat.native_w, lat.native_h, &xlo, &ylo, &xspan, &yspan)) continue;
+    const int base = by * lat.low_w + bx, step_y = sy * lat.low_w;
+    for (uint i0 = 0; i0 < n; i0 += AT_OWNED_BLOCK) {
+      const uint e = min(n - i0, (uint)AT_OWNED_BLOCK);
+      int at[AT_OWNED_BLOCK];
+      for (uint j = 0; j < e; ++j) {
+        const int a = cx[i0 + j], b = cy[i0 + j];
+        const uint y = (uint)(by + sy * b);
+        const int mine = (uint)(a - xlo) <= xspan && (uint)(b - ylo) <= yspan && y - mul_hi(y, divm) * G == g;
+        at[j] = mine ? base + b * step_y + sx * a : spare + (int)(j & 7);
+      }
+      for (uint j = 0; j < e; ++j) u[at[j]] += AT_WEIGHT_ONE;
+    }
+  }
+}
+
 // Colour-by counts of 1-pixel points in one pass over the rows (RasterPass::render_category_counts):
 // every row of the block [b0, b1) that has a category adds 1 to its pixel's count of that category,
 // counts[pixel * ncat + code] (uint32, categories innermost as Datashader's count_cat aggregate;

@@ -140,6 +140,7 @@ RasterPass::RasterPass(Runtime& rt, RasterConfig config) : rt_(rt), config_(conf
   cells_ = rt.kernel("raster_points.cl", "point_cells", defines);
   cells_near_ = rt.kernel("raster_points.cl", "point_cells_near", defines);
   raster_cells_ = rt.kernel("raster_points.cl", "raster_cells", defines);
+  raster_owned_ = rt.kernel("raster_points.cl", "raster_cells_owned", defines);
   cells_categories_ = rt.kernel("raster_points.cl", "raster_cells_categories", defines);
   clear_ = rt.kernel("reduce.cl", "clear_images");
   reduce_ = rt.kernel("reduce.cl", "reduce_images");
@@ -152,10 +153,10 @@ static void upload(Runtime& rt, cl::Buffer& buf, const std::vector<T>& v) {
   if (!v.empty()) rt.queue().enqueueWriteBuffer(buf, CL_TRUE, 0, v.size() * sizeof(T), v.data());
 }
 
-void RasterPass::ensure_images(std::size_t n) {
+void RasterPass::ensure_images(std::size_t n, bool with_images) {
   const std::size_t images = image_count();
   // Images live as long as this pass and are reused frame to frame.
-  std::size_t need = n * images * sizeof(std::uint32_t);
+  std::size_t need = with_images ? n * images * sizeof(std::uint32_t) : 0;
   if (need > rt_.max_alloc())
     throw DeviceError("the frame's " + std::to_string(images) + " accumulation images need " +
                       format_bytes(need) + " in one buffer, more than " + rt_.device_label() +
@@ -169,10 +170,11 @@ void RasterPass::ensure_images(std::size_t n) {
     clear_.setArg(1, (cl_ulong)(need / sizeof(std::uint32_t)));
     rt_.queue().enqueueNDRangeKernel(clear_, cl::NullRange, cl::NDRange(round_up(need / 4, 256)), cl::NDRange(256));
   }
-  if (u_bytes_ < n * sizeof(std::uint64_t)) {
+  const std::size_t u_need = (n + 8 * workers_) * sizeof(std::uint64_t);   // raster_cells_owned's spare slots
+  if (u_bytes_ < u_need) {
     rt_.queue().finish();
-    u_ = rt_.scratch_buffer(n * sizeof(std::uint64_t));
-    u_bytes_ = n * sizeof(std::uint64_t);
+    u_ = rt_.scratch_buffer(u_need);
+    u_bytes_ = u_need;
   }
 }
 
@@ -566,9 +568,22 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene
   const std::size_t images = image_count();
   if (n == 0) throw InputError("internal: an empty lattice");
   try {
-    ensure_images(n);
     const bool points = scene.primitive == Scene::Primitive::Points;
     upload_scene(scene);
+    // Size-1 SPLOM points on private images go cells first, then panel by panel (raster_cells). One
+    // panel on a native lattice: image rows as owners (raster_cells_owned), where y / workers is
+    // mul_hi(y, divm). Every owner reads every panel's cells, so that a SPLOM keeps private images
+    // (bench_native --owners private,private-images, flights-3m on PoCL with 2 cores: the scatter
+    // 6.3 against 8.6 ms at 1920x1080, 39 against 44 at 3840x2160; 6 SPLOM panels 24 against 21.5
+    // and 83 against 60 ms: each owner reads all 6 panels' cells, twice the private images' reads).
+    const bool by_cells = points && owner_ == Owner::Private && config_.point_cells && scene.size == 1.0f &&
+                          nclasses_ > 0 && class_cells_max_ <= 32767;
+    const cl_uint divm = workers_ > 1 ? (cl_uint)(((std::uint64_t(1) << 32) + workers_ - 1) / workers_) : 0;
+    bool owned = by_cells && config_.owned_rows && workers_ > 1 && scene.panels.size() == 1 && lat.stride_x == 1 && lat.stride_y == 1 &&
+                 lat.phase_x == 0 && lat.phase_y == 0;
+    for (std::uint64_t y = 0; owned && y < (std::uint64_t)lat.native_h; ++y)
+      owned = ((y * divm) >> 32) == y / workers_;
+    ensure_images(n, !owned);
     RasterParams p{};
     p.lat = lat;
     p.nitems = points ? (at_int)scene.panels.size() : (at_int)scene.axes.size();
@@ -597,10 +612,8 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene
       k.setArg(a++, hit_heads_);
       k.setArg(a++, hits_);
     }
-    k.setArg(a++, images_);
-    // Size-1 SPLOM points on private images go cells first, then panel by panel (raster_cells).
-    const bool by_cells = points && owner_ == Owner::Private && config_.point_cells && p.size == 1.0f &&
-                          nclasses_ > 0 && class_cells_max_ <= 32767;
+    if (!owned) k.setArg(a, images_);
+    ++a;
     const std::size_t block = by_cells ? std::max<std::size_t>(1, config_.cell_block_rows) : SIZE_MAX;
     // A row adds at most AT_WEIGHT_ONE per panel / segment to one pixel: bound the rows of a launch
     // so that no 32-bit image pixel can overflow before reduce_images empties it. A private image
@@ -610,7 +623,7 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene
     const std::size_t max_rows = std::max<std::size_t>(1, config_.chunk_rows);
     const std::size_t blocks = by_cells ? max_rows / block + 2 : 1;
     const std::size_t spread = owner_ == Owner::Private && safe > blocks ? workers_ * (safe - blocks) : 0;
-    const std::size_t chunk = std::min(std::max(safe, spread), max_rows);
+    const std::size_t chunk = owned ? max_rows : std::min(std::max(safe, spread), max_rows);   // owned: 64-bit adds
     cl::Kernel& cells_k = classes_near_ ? cells_near_ : cells_;
     if (by_cells) {
       ensure_cells(std::min(block, std::min(chunk, table.chunk_rows)) * nclasses_ * sizeof(cl_short));
@@ -618,7 +631,18 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene
       raster_cells_.setArg(1, maps_);
       raster_cells_.setArg(2, items_);
       raster_cells_.setArg(3, classes_);
-      raster_cells_.setArg(8, images_);
+      if (!owned) raster_cells_.setArg(8, images_);
+      raster_owned_.setArg(0, cell_buf_);
+      raster_owned_.setArg(1, maps_);
+      raster_owned_.setArg(2, items_);
+      raster_owned_.setArg(3, classes_);
+      raster_owned_.setArg(8, divm);
+      raster_owned_.setArg(9, u_);
+    }
+    if (owned) {   // U from zero: the owners add into it over every launch
+      clear_.setArg(0, u_);
+      clear_.setArg(1, (cl_ulong)(n * 2));   // 32-bit words
+      rt_.queue().enqueueNDRangeKernel(clear_, cl::NullRange, cl::NDRange(round_up(n * 2, 256)), cl::NDRange(256));
     }
     reduce_.setArg(0, images_);
     reduce_.setArg(1, (cl_uint)images);
@@ -648,6 +672,7 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene
     upload(rt_, params_, launches);
     k.setArg(params_arg, params_);
     if (by_cells) raster_cells_.setArg(4, params_);
+    if (by_cells) raster_owned_.setArg(4, params_);
     TableChunk current;
     for (std::size_t li = 0; li < launches.size(); ++li) {
       const std::size_t r0 = launches[li].row_begin, r1 = launches[li].row_end;
@@ -657,15 +682,15 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene
       }
       k.setArg(launch_arg, (cl_uint)li);
       if (by_cells) {
-        raster_cells_.setArg(5, (cl_uint)li);
+        cl::Kernel& kc = owned ? raster_owned_ : raster_cells_;
+        kc.setArg(5, (cl_uint)li);
         for (std::size_t b0 = r0; b0 < r1; b0 += block) {
           const std::size_t b1 = std::min(r1, b0 + block);
           enqueue_point_cells(rt_, cells_k, current.data, maps_, edges_, classes_, params_, (cl_uint)li, b0, b1,
                               margins_, cell_buf_);
-          raster_cells_.setArg(6, (cl_uint)b0);
-          raster_cells_.setArg(7, (cl_uint)b1);
-          rt_.queue().enqueueNDRangeKernel(raster_cells_, cl::NullRange, cl::NDRange(workers_),
-                                           cl::NDRange(config_.local_size));
+          kc.setArg(6, (cl_uint)b0);
+          kc.setArg(7, (cl_uint)b1);
+          rt_.queue().enqueueNDRangeKernel(kc, cl::NullRange, cl::NDRange(workers_), cl::NDRange(config_.local_size));
         }
       }
       std::size_t global, local;
@@ -677,8 +702,10 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene
         global = workers_;
       }
       if (r1 > r0 && !by_cells) rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(global), cl::NDRange(local));
-      reduce_.setArg(3, (cl_uint)(li == 0 ? 0 : 1));
-      rt_.queue().enqueueNDRangeKernel(reduce_, cl::NullRange, cl::NDRange(round_up(n, 256)), cl::NDRange(256));
+      if (!owned) {
+        reduce_.setArg(3, (cl_uint)(li == 0 ? 0 : 1));
+        rt_.queue().enqueueNDRangeKernel(reduce_, cl::NullRange, cl::NDRange(round_up(n, 256)), cl::NDRange(256));
+      }
       if (progress && table.rows) {
         rt_.queue().finish();
         progress(double(current.row0 + r1) / double(table.rows));

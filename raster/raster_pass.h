@@ -75,6 +75,10 @@ struct RasterConfig {
   // panel (raster_cells). false: row by row in raster_points (the GPU path; kept for comparisons).
   bool point_cells = true;
   std::size_t cell_block_rows = std::size_t(1) << 20;
+  // One panel's cells on a native lattice with image rows as owners (raster_cells_owned): every
+  // worker reads every row's cells and adds the points of its own image rows straight into the
+  // 64-bit accumulation, with no private images to zero and sum. false: private images.
+  bool owned_rows = true;
   std::string defines;                 // extra kernel build options (benchmarks of kernel variants)
 };
 
@@ -159,11 +163,13 @@ class RasterPass {
   RasterConfig config_;
   Owner owner_;
   std::size_t workers_;
-  cl::Kernel points_, lines_, clear_, reduce_, bucket_, segs_, cells_, cells_near_, raster_cells_, cells_categories_;
+  cl::Kernel points_, lines_, clear_, reduce_, bucket_, segs_, cells_, cells_near_, raster_cells_, cells_categories_,
+      raster_owned_;
   void upload_scene(const Scene& scene);
   void launch_entries(cl::Kernel& k, int launch_arg, const std::vector<RasterParams>& launches, std::size_t n);
   void upload_line_tables(const Scene& scene, const Lattice& lat, RasterParams& p);
-  void ensure_images(std::size_t n);
+  // U of n pixels (and 8 spare slots per worker past them), and the private images unless !images.
+  void ensure_images(std::size_t n, bool images = true);
   cl::Buffer images_, u_;
   std::size_t images_bytes_ = 0, u_bytes_ = 0;
   cl::Buffer maps_, edges_, items_, classes_, params_;

@@ -863,6 +863,42 @@ TEST(PointCells, BlocksWithUnsureValuesGiveTheTwinsBits) {
   }
 }
 
+TEST(PointCells, ImageRowOwnersGiveTheTwinsBitsOverLaunchesFramesAndWorkers) {
+  // One panel on a native lattice: image rows as owners, adding into U. Flights with NaN, a view
+  // that leaves some points outside the image on every side; many launches and blocks (U adds
+  // over them), frames one after another with a strided one between (U from zero each frame),
+  // and owner counts that do not divide the image's rows.
+  const Table& t = flights_with_nan();
+  PlotSpec spec;
+  spec.columns = {"distance", "delay"};
+  spec.x_range = {{300.0, 2500.0}};
+  spec.y_range = {{-40.0, 200.0}};
+  spec.width = 173;
+  spec.height = 101;
+  const Scene s = build_scene(t, spec);
+  const Lattice lat = native_lattice(spec.width, spec.height);
+  const Lattice strided = frame_lattice(spec.width, spec.height, {2, 3}, 1, 2);
+  const auto twin = raster_cpu(t, s, lat), twin_strided = raster_cpu(t, s, strided);
+  std::uint64_t drawn = 0;
+  for (auto v : twin) drawn += v / AT_WEIGHT_ONE;
+  ASSERT_GT(drawn, t.rows / 2);
+  ASSERT_LT(drawn, t.rows - t.rows / 20);   // some points fall outside
+  struct Cfg { std::size_t workers, chunk, block; };
+  for (Cfg c : {Cfg{2, 1u << 22, 1u << 20}, Cfg{3, 7777, 1000}, Cfg{4, 1u << 22, 4096}, Cfg{7, 30000, 1u << 20}}) {
+    RasterConfig cfg;
+    cfg.owner = Owner::Private;
+    cfg.workers = c.workers;
+    cfg.chunk_rows = c.chunk;
+    cfg.cell_block_rows = c.block;
+    RasterPass pass(rt(), cfg);
+    const std::string what = std::to_string(c.workers) + " owners, launches of " + std::to_string(c.chunk);
+    EXPECT_EQ(count_diff(pass.render(on_device(t), s, lat), twin), 0u) << what;
+    EXPECT_EQ(count_diff(pass.render(on_device(t), s, lat), twin), 0u) << what << ", again";
+    EXPECT_EQ(count_diff(pass.render(on_device(t), s, strided), twin_strided), 0u) << what << ", strided";
+    EXPECT_EQ(count_diff(pass.render(on_device(t), s, lat), twin), 0u) << what << ", after the strided";
+  }
+}
+
 TEST(PointCells, FarEstimatesBlocksCategoriesAndWorkersGiveTheTwinsBits) {
   // An axis that one step cannot serve (above) takes the searching kernel; Datashader's rule holds.
   {
