@@ -15,6 +15,12 @@
 #endif
 #define AT_MAX_PANELS 64
 #define AT_DISC_BLOCK 64
+// Rows per block of the cells' adds (raster_cells, raster_cells_owned). AT_CELLS_BLOCK = 0: raster_cells
+// adds a native frame's points one by one behind a branch (the benchmarks' baseline for the blocks).
+#define AT_OWNED_BLOCK 64
+#ifndef AT_CELLS_BLOCK
+#define AT_CELLS_BLOCK 1
+#endif
 
 // The image pixels a disc of reach `reach` at (u, v) (relative to the anchor) can give a weight
 // above 0: x in [bx0, bx1], y in [by0, by1], as (bx0, by0, bx1, by1); see the boxes below.
@@ -364,10 +370,27 @@ __kernel void raster_cells(__global const short* cells_arg, __global const AxisM
       uint xspan, yspan;
       if (!at_cells_inside(mx, my, lat.native_w, lat.native_h, &xlo, &ylo, &xspan, &yspan)) continue;
       const int base = by * lat.low_w + bx, step_y = sy * lat.low_w;
+#if AT_CELLS_BLOCK && !AT_OWNER_ATOMIC
+      // A block's pixels in a loop with no branch, which the compiler vectorizes, then the adds; a
+      // point outside the image goes to one of this image's 8 spare slots past the last image
+      // (bench_native, flights-3m SPLOM on PoCL: 14.2 against 20.0 ms at 1920x1080, 54.4 against
+      // 52.6 at 3840x2160).
+      const int spare = ((int)get_global_size(0) - (int)get_global_id(0)) * lat.low_w * lat.low_h + 8 * (int)get_global_id(0);
+      for (uint i0 = first; i0 < last; i0 += AT_OWNED_BLOCK) {
+        const uint e = min(last - i0, (uint)AT_OWNED_BLOCK);
+        int at[AT_OWNED_BLOCK];
+        for (uint j = 0; j < e; ++j) {
+          const int a = cx[i0 + j], b = cy[i0 + j];
+          at[j] = (uint)(a - xlo) <= xspan && (uint)(b - ylo) <= yspan ? base + b * step_y + sx * a : spare + (int)(j & 7);
+        }
+        for (uint j = 0; j < e; ++j) img[at[j]] += AT_WEIGHT_ONE;
+      }
+#else
       for (uint i = first; i < last; ++i) {
         const int a = cx[i], b = cy[i];
         if ((uint)(a - xlo) <= xspan && (uint)(b - ylo) <= yspan) AT_ADD(img, base + b * step_y + sx * a, AT_WEIGHT_ONE);
       }
+#endif
     } else {
       const AtLatticeMag mag = at_lattice_mag(lat);
       for (uint i = first; i < last; ++i) {
@@ -390,7 +413,6 @@ __kernel void raster_cells(__global const short* cells_arg, __global const AxisM
 // that the adds take no branch either (a list of this work-item's adds, formed without a branch, was
 // slower on PoCL). Integer sums: the same bits in any order. Each work-item reads every panel's cells:
 // the host takes this path for one panel (a scatter), where it saves the images' clear and sum.
-#define AT_OWNED_BLOCK 64
 __kernel void raster_cells_owned(__global const short* cells_arg, __global const AxisMap* maps_arg,
                                  __global const PanelDesc* panels_arg, __global const int* classes_arg,
                                  __global const RasterParams* params, uint launch, uint b0, uint b1, uint divm,

@@ -156,7 +156,8 @@ static void upload(Runtime& rt, cl::Buffer& buf, const std::vector<T>& v) {
 void RasterPass::ensure_images(std::size_t n, bool with_images) {
   const std::size_t images = image_count();
   // Images live as long as this pass and are reused frame to frame.
-  std::size_t need = with_images ? n * images * sizeof(std::uint32_t) : 0;
+  // raster_cells' 8 spare slots per image past the images.
+  std::size_t need = with_images ? (n * images + 8 * images) * sizeof(std::uint32_t) : 0;
   if (need > rt_.max_alloc())
     throw DeviceError("the frame's " + std::to_string(images) + " accumulation images need " +
                       format_bytes(need) + " in one buffer, more than " + rt_.device_label() +
