@@ -342,6 +342,20 @@ inline int at_cells_inside(const AxisMap mx, const AxisMap my, const int w, cons
   return 1;
 }
 
+// Declares panel k's cells for the block's n rows (cx, cy: its x and y classes' cells; pixel = base
+// + step * cell along each axis: bx, sx, by, sy) and, in `inside`, whether any of its cells' pixels
+// lie inside the native w x h image, [xlo, xlo + xspan] x [ylo, ylo + yspan] (at_cells_inside).
+// Needs cells, maps, panels and classes in scope.
+#define AT_PANEL_CELLS(k, n, w, h)                                                               \
+  const AxisMap at_mx_ = maps[panels[k].xmap], at_my_ = maps[panels[k].ymap];                    \
+  __global const short* cx = cells + (ulong)classes[1 + classes[0] + panels[k].xmap] * (n);      \
+  __global const short* cy = cells + (ulong)classes[1 + classes[0] + panels[k].ymap] * (n);      \
+  const int bx = at_cell_base(at_mx_), sx = at_cell_step(at_mx_);                                \
+  const int by = at_cell_base(at_my_), sy = at_cell_step(at_my_);                                \
+  int xlo = 0, ylo = 0;                                                                          \
+  uint xspan = 0, yspan = 0;                                                                     \
+  const int inside = at_cells_inside(at_mx_, at_my_, (w), (h), &xlo, &ylo, &xspan, &yspan)
+
 __kernel void raster_cells(__global const short* cells_arg, __global const AxisMap* maps_arg,
                            __global const PanelDesc* panels_arg, __global const int* classes_arg,
                            __global const RasterParams* params, uint launch, uint b0, uint b1,
@@ -356,19 +370,11 @@ __kernel void raster_cells(__global const short* cells_arg, __global const AxisM
   // This work-item's share of the block's rows.
   const uint n = b1 - b0;
   AT_SLICE(0u, n, first, last);
-  const int nc = classes[0];
   const int full = at_full_lattice(lat);
   for (int k = 0; k < p.nitems; ++k) {
-    const AxisMap mx = maps[panels[k].xmap], my = maps[panels[k].ymap];
-    __global const short* cx = cells + (ulong)classes[1 + nc + panels[k].xmap] * n;
-    __global const short* cy = cells + (ulong)classes[1 + nc + panels[k].ymap] * n;
-    // Pixel = base + step * cell along each axis.
-    const int bx = at_cell_base(mx), sx = at_cell_step(mx);
-    const int by = at_cell_base(my), sy = at_cell_step(my);
+    AT_PANEL_CELLS(k, n, lat.native_w, lat.native_h);
+    if (!inside) continue;   // no pixel of the panel in the image, on any lattice
     if (full) {
-      int xlo, ylo;
-      uint xspan, yspan;
-      if (!at_cells_inside(mx, my, lat.native_w, lat.native_h, &xlo, &ylo, &xspan, &yspan)) continue;
       const int base = by * lat.low_w + bx, step_y = sy * lat.low_w;
 #if AT_CELLS_BLOCK && !AT_OWNER_ATOMIC
       // A block's pixels in a loop with no branch, which the compiler vectorizes, then the adds; a
@@ -426,16 +432,9 @@ __kernel void raster_cells_owned(__global const short* cells_arg, __global const
   const Lattice lat = p.lat;
   const uint n = b1 - b0, G = (uint)get_global_size(0), g = (uint)get_global_id(0);
   const int spare = lat.low_w * lat.low_h + 8 * (int)g;
-  const int nc = classes[0];
   for (int k = 0; k < p.nitems; ++k) {
-    const AxisMap mx = maps[panels[k].xmap], my = maps[panels[k].ymap];
-    __global const short* cx = cells + (ulong)classes[1 + nc + panels[k].xmap] * n;
-    __global const short* cy = cells + (ulong)classes[1 + nc + panels[k].ymap] * n;
-    const int bx = at_cell_base(mx), sx = at_cell_step(mx);
-    const int by = at_cell_base(my), sy = at_cell_step(my);
-    int xlo, ylo;
-    uint xspan, yspan;
-    if (!at_cells_inside(mx, my, lat.native_w, lat.native_h, &xlo, &ylo, &xspan, &yspan)) continue;
+    AT_PANEL_CELLS(k, n, lat.native_w, lat.native_h);
+    if (!inside) continue;
     const int base = by * lat.low_w + bx, step_y = sy * lat.low_w;
     for (uint i0 = 0; i0 < n; i0 += AT_OWNED_BLOCK) {
       const uint e = min(n - i0, (uint)AT_OWNED_BLOCK);
@@ -472,17 +471,10 @@ __kernel void raster_cells_categories(__global const short* cells_arg, __global 
   const Lattice lat = p.lat;
   const uint n = b1 - b0;
   AT_SLICE(0u, n, first, last);
-  const int nc = classes[0];
   const float top = (float)ncat;
   for (int k = 0; k < p.nitems; ++k) {
-    const AxisMap mx = maps[panels[k].xmap], my = maps[panels[k].ymap];
-    __global const short* cx = cells + (ulong)classes[1 + nc + panels[k].xmap] * n;
-    __global const short* cy = cells + (ulong)classes[1 + nc + panels[k].ymap] * n;
-    const int bx = at_cell_base(mx), sx = at_cell_step(mx);
-    const int by = at_cell_base(my), sy = at_cell_step(my);
-    int xlo, ylo;
-    uint xspan, yspan;
-    if (!at_cells_inside(mx, my, lat.native_w, lat.native_h, &xlo, &ylo, &xspan, &yspan)) continue;
+    AT_PANEL_CELLS(k, n, lat.native_w, lat.native_h);
+    if (!inside) continue;
     // Pixel (x, y) of cells (a, b): x = bx + sx * a, y = by + sy * b; bottom-up rows are native_h - 1 - y.
     const int base = (bottom_up ? lat.native_h - 1 - by : by) * lat.native_w + bx;
     const int step_y = (bottom_up ? -sy : sy) * lat.native_w;

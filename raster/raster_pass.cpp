@@ -628,15 +628,11 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene
     cl::Kernel& cells_k = classes_near_ ? cells_near_ : cells_;
     if (by_cells) {
       ensure_cells(std::min(block, std::min(chunk, table.chunk_rows)) * nclasses_ * sizeof(cl_short));
-      raster_cells_.setArg(0, cell_buf_);
-      raster_cells_.setArg(1, maps_);
-      raster_cells_.setArg(2, items_);
-      raster_cells_.setArg(3, classes_);
+      for (cl::Kernel* kc : {&raster_cells_, &raster_owned_}) {
+        int arg = 0;
+        for (const cl::Buffer* b : {&cell_buf_, &maps_, &items_, &classes_}) kc->setArg(arg++, *b);
+      }
       if (!owned) raster_cells_.setArg(8, images_);
-      raster_owned_.setArg(0, cell_buf_);
-      raster_owned_.setArg(1, maps_);
-      raster_owned_.setArg(2, items_);
-      raster_owned_.setArg(3, classes_);
       raster_owned_.setArg(8, divm);
       raster_owned_.setArg(9, u_);
     }
