@@ -67,7 +67,9 @@ DrawnLevel run_sequence(const RenderJob& j, const PreparedJob& prepared, const D
   for (long f = 0; f < frames; ++f) scenes.build(cameras[f]);   // a camera that goes too far fails now
   CategoryAmortizer amortizer(rt, pass, dt, scenes, prepared.cat_column, prepared.ncat, j.color_by, j.anchor);
   amortizer.set_rule(j.rule);
-  amortizer.set_native_level_one(j.auto_level);   // auto at level 1: the native render, no reconstruction
+  // Level 1 (auto's, or every frame of --amort 1): the native render, no reconstruction, whose output
+  // would be the same (every pixel on the lattice takes its own sample).
+  amortizer.set_native_level_one(j.auto_level || level == 1);
   std::map<int, std::pair<double, long>> level_ms;   // per level: summed frame time, frames (auto's note)
   const bool writes = !shared || shared->writes;
   if (shared) amortizer.set_lattice_hook(shared->hook);
