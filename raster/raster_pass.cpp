@@ -573,17 +573,20 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene
     upload_scene(scene);
     // Size-1 SPLOM points on private images go cells first, then panel by panel (raster_cells). One
     // panel on a native lattice: image rows as owners (raster_cells_owned), where y / workers is
-    // mul_hi(y, divm). Every owner reads every panel's cells, so that a SPLOM keeps private images
-    // (bench_native --owners private,private-images, flights-3m on PoCL with 2 cores: the scatter
-    // 6.3 against 8.6 ms at 1920x1080, 39 against 44 at 3840x2160; 6 SPLOM panels 24 against 21.5
-    // and 83 against 60 ms: each owner reads all 6 panels' cells, twice the private images' reads).
+    // mul_hi(y, divm). Every owner reads every row's cells (G times the reads) where private images
+    // clear and sum G images: owners where (G - 1) rows < 1.5 G pixels (bench_native --owners
+    // private,private-images, flights-3m on PoCL with 2 cores, 3M rows: even at 1280x720, owners
+    // 15% faster at 1920x1080 and 6% at 3840x2160, private images 18% faster at 960x540; `owners-by-
+    // size.json`). A SPLOM keeps private images: 6 panels with owners took 24 against 21.5 ms.
     const bool by_cells = points && owner_ == Owner::Private && config_.point_cells && scene.size == 1.0f &&
                           nclasses_ > 0 && class_cells_max_ <= 32767;
     const cl_uint divm = workers_ > 1 ? (cl_uint)(((std::uint64_t(1) << 32) + workers_ - 1) / workers_) : 0;
-    bool owned = by_cells && config_.owned_rows && workers_ > 1 && scene.panels.size() == 1 && lat.stride_x == 1 && lat.stride_y == 1 &&
-                 lat.phase_x == 0 && lat.phase_y == 0;
+    const std::size_t drawn = std::min(hi, table.rows) - std::min(lo, std::min(hi, table.rows));
+    bool owned = by_cells && config_.owned_rows && workers_ > 1 && scene.panels.size() == 1 && lat.stride_x == 1 &&
+                 lat.stride_y == 1 && lat.phase_x == 0 && lat.phase_y == 0 && 2 * (workers_ - 1) * drawn < 3 * workers_ * n;
     for (std::uint64_t y = 0; owned && y < (std::uint64_t)lat.native_h; ++y)
       owned = ((y * divm) >> 32) == y / workers_;
+    last_owned_ = owned;
     ensure_images(n, !owned);
     RasterParams p{};
     p.lat = lat;

@@ -154,6 +154,8 @@ class RasterPass {
   long category_sorts() const { return category_sorts_; }
 
   Owner owner() const { return owner_; }
+  // Whether the last render_device drew with image rows as owners (RasterConfig::owned_rows).
+  bool last_owned() const { return last_owned_; }
   std::size_t image_count() const { return owner_ == Owner::Atomic ? 1 : workers_; }
   // Device bytes this pass holds for images (private images + U + the point cells' block).
   std::size_t image_bytes() const { return images_bytes_ + u_bytes_ + cell_bytes_; }
@@ -176,6 +178,7 @@ class RasterPass {
   int nclasses_ = 0, class_cells_max_ = 0;   // the scene's axis classes and their largest cell count
   bool classes_near_ = false;                // every class passes one_step_exact
   std::vector<float> margins_;               // each class's sure_margin
+  bool last_owned_ = false;
   cl::Buffer cell_buf_;
   std::size_t cell_bytes_ = 0;
   void ensure_cells(std::size_t bytes);

@@ -867,8 +867,9 @@ TEST(PointCells, ImageRowOwnersGiveTheTwinsBitsOverLaunchesFramesAndWorkers) {
   // One panel on a native lattice: image rows as owners, adding into U. Flights with NaN, a view
   // that leaves some points outside the image on every side; many launches and blocks (U adds
   // over them), frames one after another with a strided one between (U from zero each frame),
-  // and owner counts that do not divide the image's rows.
-  const Table& t = flights_with_nan();
+  // and owner counts that do not divide the image's rows. 6000 rows on 17,473 pixels: owners for
+  // any count of them; 100,000 rows: private images for 2 (the rows over 3 times the pixels).
+  const Table& t = flights_head();
   PlotSpec spec;
   spec.columns = {"distance", "delay"};
   spec.x_range = {{300.0, 2500.0}};
@@ -882,9 +883,9 @@ TEST(PointCells, ImageRowOwnersGiveTheTwinsBitsOverLaunchesFramesAndWorkers) {
   std::uint64_t drawn = 0;
   for (auto v : twin) drawn += v / AT_WEIGHT_ONE;
   ASSERT_GT(drawn, t.rows / 2);
-  ASSERT_LT(drawn, t.rows - t.rows / 20);   // some points fall outside
+  ASSERT_LT(drawn, t.rows - t.rows / 50);   // some points fall outside
   struct Cfg { std::size_t workers, chunk, block; };
-  for (Cfg c : {Cfg{2, 1u << 22, 1u << 20}, Cfg{3, 7777, 1000}, Cfg{4, 1u << 22, 4096}, Cfg{7, 30000, 1u << 20}}) {
+  for (Cfg c : {Cfg{2, 1u << 22, 1u << 20}, Cfg{3, 2500, 1000}, Cfg{4, 1u << 22, 777}, Cfg{7, 4000, 1u << 20}}) {
     RasterConfig cfg;
     cfg.owner = Owner::Private;
     cfg.workers = c.workers;
@@ -893,9 +894,48 @@ TEST(PointCells, ImageRowOwnersGiveTheTwinsBitsOverLaunchesFramesAndWorkers) {
     RasterPass pass(rt(), cfg);
     const std::string what = std::to_string(c.workers) + " owners, launches of " + std::to_string(c.chunk);
     EXPECT_EQ(count_diff(pass.render(on_device(t), s, lat), twin), 0u) << what;
+    EXPECT_TRUE(pass.last_owned()) << what;
     EXPECT_EQ(count_diff(pass.render(on_device(t), s, lat), twin), 0u) << what << ", again";
     EXPECT_EQ(count_diff(pass.render(on_device(t), s, strided), twin_strided), 0u) << what << ", strided";
+    EXPECT_FALSE(pass.last_owned()) << what;
     EXPECT_EQ(count_diff(pass.render(on_device(t), s, lat), twin), 0u) << what << ", after the strided";
+    EXPECT_TRUE(pass.last_owned()) << what;
+  }
+  const Table& all = flights_with_nan();
+  const Scene sa = build_scene(all, spec);
+  RasterConfig cfg;
+  cfg.owner = Owner::Private;
+  cfg.workers = 2;
+  RasterPass pass(rt(), cfg);
+  EXPECT_EQ(count_diff(pass.render(on_device(all), sa, lat), raster_cpu(all, sa, lat)), 0u);
+  EXPECT_FALSE(pass.last_owned());
+}
+
+TEST(PointCells, ASmallFramesSpareSlotsDoNotReachALargerFramesImages) {
+  // Private images add a point outside the image to a spare slot past the frame's images: inside
+  // the buffer of an earlier, larger frame, where the next larger frame's images lie again.
+  const Table& t = flights_with_nan();
+  PlotSpec big;
+  big.kind = PlotKind::Splom;
+  big.columns = {"day", "hour", "delay"};
+  big.width = 300;
+  big.height = 200;
+  PlotSpec small = big;
+  small.width = 60;
+  small.height = 40;
+  small.margin = 2;
+  small.column_ranges = {{20.0, 100.0}, {3.0, 20.0}, {-10.0, 60.0}};   // points outside every panel
+  const Scene sb = build_scene(t, big), ss = build_scene(t, small);
+  const Lattice lb = native_lattice(big.width, big.height), ls = native_lattice(small.width, small.height);
+  const auto twin_big = raster_cpu(t, sb, lb), twin_small = raster_cpu(t, ss, ls);
+  RasterConfig cfg;
+  cfg.owner = Owner::Private;
+  cfg.workers = 2;
+  RasterPass pass(rt(), cfg);
+  EXPECT_EQ(count_diff(pass.render(on_device(t), sb, lb), twin_big), 0u);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_EQ(count_diff(pass.render(on_device(t), ss, ls), twin_small), 0u) << k;
+    EXPECT_EQ(count_diff(pass.render(on_device(t), sb, lb), twin_big), 0u) << k;
   }
 }
 
