@@ -380,23 +380,27 @@ __kernel void raster_cells(__global const short* cells_arg, __global const AxisM
       // A block's pixels in a loop with no branch, which the compiler vectorizes, then the adds; a
       // point outside the image goes to one of this image's 8 spare slots past the last image
       // (bench_native, flights-3m SPLOM on PoCL: 14.2 against 20.0 ms at 1920x1080, 54.4 against
-      // 52.6 at 3840x2160).
-      const int spare = ((int)get_global_size(0) - (int)get_global_id(0)) * lat.low_w * lat.low_h + 8 * (int)get_global_id(0);
-      for (uint i0 = first; i0 < last; i0 += AT_OWNED_BLOCK) {
-        const uint e = min(last - i0, (uint)AT_OWNED_BLOCK);
-        int at[AT_OWNED_BLOCK];
-        for (uint j = 0; j < e; ++j) {
-          const int a = cx[i0 + j], b = cy[i0 + j];
-          at[j] = (uint)(a - xlo) <= xspan && (uint)(b - ylo) <= yspan ? base + b * step_y + sx * a : spare + (int)(j & 7);
+      // 52.6 at 3840x2160). The spare slots' offsets from this image take 32 bits: where the
+      // images pass 2^31 words (8 GiB), the loop below.
+      const ulong G = get_global_size(0), g = get_global_id(0), np = (ulong)lat.low_w * lat.low_h;
+      if (G * (np + 8) < 0x80000000ul) {
+        const int spare = (int)((G - g) * np + 8 * g);
+        for (uint i0 = first; i0 < last; i0 += AT_OWNED_BLOCK) {
+          const uint e = min(last - i0, (uint)AT_OWNED_BLOCK);
+          int at[AT_OWNED_BLOCK];
+          for (uint j = 0; j < e; ++j) {
+            const int a = cx[i0 + j], b = cy[i0 + j];
+            at[j] = (uint)(a - xlo) <= xspan && (uint)(b - ylo) <= yspan ? base + b * step_y + sx * a : spare + (int)(j & 7);
+          }
+          for (uint j = 0; j < e; ++j) img[at[j]] += AT_WEIGHT_ONE;
         }
-        for (uint j = 0; j < e; ++j) img[at[j]] += AT_WEIGHT_ONE;
+        continue;   // the next panel
       }
-#else
+#endif
       for (uint i = first; i < last; ++i) {
         const int a = cx[i], b = cy[i];
         if ((uint)(a - xlo) <= xspan && (uint)(b - ylo) <= yspan) AT_ADD(img, base + b * step_y + sx * a, AT_WEIGHT_ONE);
       }
-#endif
     } else {
       const AtLatticeMag mag = at_lattice_mag(lat);
       for (uint i = first; i < last; ++i) {

@@ -978,9 +978,10 @@ TEST(PointCells, FarEstimatesBlocksCategoriesAndWorkersGiveTheTwinsBits) {
   const float code = 3.0f;
   const auto twin = raster_cpu(t, s, lat), twin_cat = raster_cpu(t, s, lat, origin, code);
   ASSERT_NE(count_diff(twin, twin_cat), 0u);
-  struct Cfg { std::size_t block, chunk, workers, local; bool cells; };
-  for (Cfg c : {Cfg{777, 5000, 3, 1, true}, Cfg{1u << 20, 1u << 22, 4, 2, true}, Cfg{4096, 1u << 22, 1, 1, true},
-                Cfg{1u << 20, 7777, 2, 1, false}}) {
+  // (-DAT_CELLS_BLOCK=0: the adds one by one, which images past 2^31 words take.)
+  struct Cfg { std::size_t block, chunk, workers, local; bool cells; std::string defines; };
+  for (Cfg c : {Cfg{777, 5000, 3, 1, true, ""}, Cfg{1u << 20, 1u << 22, 4, 2, true, ""}, Cfg{4096, 1u << 22, 1, 1, true, ""},
+                Cfg{1u << 20, 7777, 2, 1, false, ""}, Cfg{777, 5000, 3, 1, true, "-DAT_CELLS_BLOCK=0"}}) {
     RasterConfig cfg;
     cfg.owner = Owner::Private;
     cfg.cell_block_rows = c.block;
@@ -988,8 +989,9 @@ TEST(PointCells, FarEstimatesBlocksCategoriesAndWorkersGiveTheTwinsBits) {
     cfg.workers = c.workers;
     cfg.local_size = c.local;
     cfg.point_cells = c.cells;
+    cfg.defines = c.defines;
     RasterPass pass(rt(), cfg);
-    EXPECT_EQ(count_diff(pass.render(on_device(t), s, lat), twin), 0u) << c.block << " " << c.workers;
+    EXPECT_EQ(count_diff(pass.render(on_device(t), s, lat), twin), 0u) << c.block << " " << c.workers << c.defines;
     EXPECT_EQ(count_diff(pass.render(on_device(t), s, lat, origin, code), twin_cat), 0u) << c.block << " " << c.workers;
   }
 }
