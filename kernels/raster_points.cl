@@ -378,19 +378,19 @@ __kernel void raster_cells(__global const short* cells_arg, __global const AxisM
       const int base = by * lat.low_w + bx, step_y = sy * lat.low_w;
 #if AT_CELLS_BLOCK && !AT_OWNER_ATOMIC
       // A block's pixels in a loop with no branch, which the compiler vectorizes, then the adds; a
-      // point outside the image goes to one of this image's 8 spare slots past the last image
+      // point outside the image goes to one of this image's spare slots past the last image
       // (bench_native, flights-3m SPLOM on PoCL: 14.2 against 20.0 ms at 1920x1080, 54.4 against
       // 52.6 at 3840x2160). The spare slots' offsets from this image take 32 bits: where the
       // images pass 2^31 words (8 GiB), the loop below.
       const ulong G = get_global_size(0), g = get_global_id(0), np = (ulong)lat.low_w * lat.low_h;
-      if (G * (np + 8) < 0x80000000ul) {
-        const int spare = (int)((G - g) * np + 8 * g);
+      if (G * (np + AT_SPARE_STRIDE) < 0x80000000ul) {
+        const int spare = (int)((G - g) * np + AT_SPARE_STRIDE * g);
         for (uint i0 = first; i0 < last; i0 += AT_OWNED_BLOCK) {
           const uint e = min(last - i0, (uint)AT_OWNED_BLOCK);
           int at[AT_OWNED_BLOCK];
           for (uint j = 0; j < e; ++j) {
             const int a = cx[i0 + j], b = cy[i0 + j];
-            at[j] = (uint)(a - xlo) <= xspan && (uint)(b - ylo) <= yspan ? base + b * step_y + sx * a : spare + (int)(j & 7);
+            at[j] = (uint)(a - xlo) <= xspan && (uint)(b - ylo) <= yspan ? base + b * step_y + sx * a : spare + (int)(j & (AT_SPARE_SLOTS - 1));
           }
           for (uint j = 0; j < e; ++j) img[at[j]] += AT_WEIGHT_ONE;
         }
@@ -419,40 +419,47 @@ __kernel void raster_cells(__global const short* cells_arg, __global const AxisM
 // launch; no private images to zero and sum, no 32-bit bound on the rows of a launch). y / G is
 // mul_hi(y, divm), which the host checks for every row of the image. The adds are found a block
 // at a time in a loop with no branch, which the compiler vectorizes; a point of another owner (or
-// outside the image) is added to one of this work-item's 8 spare slots past U's pixels instead, so
+// outside the image) is added to one of this work-item's spare slots past U's pixels instead, so
 // that the adds take no branch either (a list of this work-item's adds, formed without a branch, was
 // slower on PoCL). Integer sums: the same bits in any order. Each work-item reads every panel's cells:
 // the host takes this path for one panel (a scatter), where it saves the images' clear and sum.
-__kernel void raster_cells_owned(__global const short* cells_arg, __global const AxisMap* maps_arg,
-                                 __global const PanelDesc* panels_arg, __global const int* classes_arg,
-                                 __global const RasterParams* params, uint launch, uint b0, uint b1, uint divm,
-                                 __global ulong* u_arg) {
-  const RasterParams p = params[launch];
-  __global const short* cells = cells_arg;
-  __global const AxisMap* maps = maps_arg;
-  __global const PanelDesc* panels = panels_arg;
-  __global const int* classes = classes_arg;
-  __global ulong* u = u_arg;
-  const Lattice lat = p.lat;
-  const uint n = b1 - b0, G = (uint)get_global_size(0), g = (uint)get_global_id(0);
-  const int spare = lat.low_w * lat.low_h + 8 * (int)g;
-  for (int k = 0; k < p.nitems; ++k) {
-    AT_PANEL_CELLS(k, n, lat.native_w, lat.native_h);
-    if (!inside) continue;
-    const int base = by * lat.low_w + bx, step_y = sy * lat.low_w;
-    for (uint i0 = 0; i0 < n; i0 += AT_OWNED_BLOCK) {
-      const uint e = min(n - i0, (uint)AT_OWNED_BLOCK);
-      int at[AT_OWNED_BLOCK];
-      for (uint j = 0; j < e; ++j) {
-        const int a = cx[i0 + j], b = cy[i0 + j];
-        const uint y = (uint)(by + sy * b);
-        const int mine = (uint)(a - xlo) <= xspan && (uint)(b - ylo) <= yspan && y - mul_hi(y, divm) * G == g;
-        at[j] = mine ? base + b * step_y + sx * a : spare + (int)(j & 7);
-      }
-      for (uint j = 0; j < e; ++j) u[at[j]] += AT_WEIGHT_ONE;
-    }
+// raster_cells_counts: the same into 32-bit counts of points (1 each, not AT_WEIGHT_ONE), for a
+// frame read back to the host (RasterPass::render_into), which widens them: half the words to clear,
+// add into and read back (bench_native, flights-3m scatter at 1920x1080: the clear 0.46 -> 0.23 ms,
+// the read-back 0.53 -> 0.31 ms).
+#define AT_CELLS_OWNED(NAME, T, ONE, STRIDE)                                                                     \
+  __kernel void NAME(__global const short* cells_arg, __global const AxisMap* maps_arg,                          \
+                   __global const PanelDesc* panels_arg, __global const int* classes_arg,                        \
+                   __global const RasterParams* params, uint launch, uint b0, uint b1, uint divm,                \
+                   __global T* u_arg) {                                                                          \
+    const RasterParams p = params[launch];                                                                       \
+    __global const short* cells = cells_arg;                                                                     \
+    __global const AxisMap* maps = maps_arg;                                                                     \
+    __global const PanelDesc* panels = panels_arg;                                                               \
+    __global const int* classes = classes_arg;                                                                   \
+    __global T* u = u_arg;                                                                                       \
+    const Lattice lat = p.lat;                                                                                   \
+    const uint n = b1 - b0, G = (uint)get_global_size(0), g = (uint)get_global_id(0);                            \
+    const int spare = lat.low_w * lat.low_h + (STRIDE) * (int)g;                                                 \
+    for (int k = 0; k < p.nitems; ++k) {                                                                         \
+      AT_PANEL_CELLS(k, n, lat.native_w, lat.native_h);                                                          \
+      if (!inside) continue;                                                                                     \
+      const int base = by * lat.low_w + bx, step_y = sy * lat.low_w;                                             \
+      for (uint i0 = 0; i0 < n; i0 += AT_OWNED_BLOCK) {                                                          \
+        const uint e = min(n - i0, (uint)AT_OWNED_BLOCK);                                                        \
+        int at[AT_OWNED_BLOCK];                                                                                  \
+        for (uint j = 0; j < e; ++j) {                                                                           \
+          const int a = cx[i0 + j], b = cy[i0 + j];                                                              \
+          const uint y = (uint)(by + sy * b);                                                                    \
+          const int mine = (uint)(a - xlo) <= xspan && (uint)(b - ylo) <= yspan && y - mul_hi(y, divm) * G == g; \
+          at[j] = mine ? base + b * step_y + sx * a : spare + (int)(j & (AT_SPARE_SLOTS - 1));                   \
+        }                                                                                                        \
+        for (uint j = 0; j < e; ++j) u[at[j]] += (ONE);                                                          \
+      }                                                                                                          \
+    }                                                                                                            \
   }
-}
+AT_CELLS_OWNED(raster_cells_owned, ulong, AT_WEIGHT_ONE, AT_SPARE_STRIDE / 2)
+AT_CELLS_OWNED(raster_cells_counts, uint, 1, AT_SPARE_STRIDE)
 
 // Colour-by counts of 1-pixel points in one pass over the rows (RasterPass::render_category_counts):
 // every row of the block [b0, b1) that has a category adds 1 to its pixel's count of that category,

@@ -9,9 +9,9 @@ __kernel void clear_images(__global uint* images, ulong n) {
 
 __kernel void reduce_images(__global uint* images, uint nimages, ulong n, uint accumulate, __global ulong* out) {
   ulong i = get_global_id(0);
-  // raster_cells' 8 spare slots per image past the images: zeroed too, as a later frame's larger
-  // images may cover them.
-  for (ulong j = i; j < 8ul * nimages; j += get_global_size(0)) images[nimages * n + j] = 0;
+  // raster_cells' spare slots past the images: zeroed too, as a later frame's larger images may
+  // cover them.
+  for (ulong j = i; j < (ulong)AT_SPARE_STRIDE * nimages; j += get_global_size(0)) images[nimages * n + j] = 0;
   if (i >= n) return;
   ulong s = accumulate ? out[i] : 0;
   for (uint k = 0; k < nimages; ++k) {

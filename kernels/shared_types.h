@@ -39,6 +39,13 @@ typedef std::uint64_t at_acc;
 // AT_WEIGHT_ONE; accumulators are 64-bit, so 2^56 full-coverage hits fit before anything wraps.
 #define AT_WEIGHT_ONE 256
 
+// The spare slots past a frame's images (or U) where a worker's adds that land nowhere go, so that
+// its loop of adds takes no branch: 8 per worker, each worker's in a 64-byte cache line of its own
+// (AT_SPARE_STRIDE 32-bit words apart). Two workers' slots in one line made every such add a
+// cache-line transfer between cores (raster_cells_owned with 32-bit counts: 4.6 against 1.8 ms).
+#define AT_SPARE_SLOTS 8
+#define AT_SPARE_STRIDE 16
+
 // Maps the values of one table column onto the cells of one screen axis. Cell c holds the values in
 // [edges[c], edges[c+1]); the last cell also holds v == edges[ncells] (both ends inclusive, as in
 // Datashader). edges[] are exact: the host picks edges[c] as the smallest float with

@@ -141,6 +141,7 @@ RasterPass::RasterPass(Runtime& rt, RasterConfig config) : rt_(rt), config_(conf
   cells_near_ = rt.kernel("raster_points.cl", "point_cells_near", defines);
   raster_cells_ = rt.kernel("raster_points.cl", "raster_cells", defines);
   raster_owned_ = rt.kernel("raster_points.cl", "raster_cells_owned", defines);
+  raster_counts_ = rt.kernel("raster_points.cl", "raster_cells_counts", defines);
   cells_categories_ = rt.kernel("raster_points.cl", "raster_cells_categories", defines);
   clear_ = rt.kernel("reduce.cl", "clear_images");
   reduce_ = rt.kernel("reduce.cl", "reduce_images");
@@ -156,8 +157,8 @@ static void upload(Runtime& rt, cl::Buffer& buf, const std::vector<T>& v) {
 void RasterPass::ensure_images(std::size_t n, bool with_images) {
   const std::size_t images = image_count();
   // Images live as long as this pass and are reused frame to frame.
-  // raster_cells' 8 spare slots per image past the images.
-  std::size_t need = with_images ? (n * images + 8 * images) * sizeof(std::uint32_t) : 0;
+  // raster_cells' spare slots past the images (AT_SPARE_STRIDE words per image).
+  std::size_t need = with_images ? (n * images + AT_SPARE_STRIDE * images) * sizeof(std::uint32_t) : 0;
   if (need > rt_.max_alloc())
     throw DeviceError("the frame's " + std::to_string(images) + " accumulation images need " +
                       format_bytes(need) + " in one buffer, more than " + rt_.device_label() +
@@ -171,7 +172,7 @@ void RasterPass::ensure_images(std::size_t n, bool with_images) {
     clear_.setArg(1, (cl_ulong)(need / sizeof(std::uint32_t)));
     rt_.queue().enqueueNDRangeKernel(clear_, cl::NullRange, cl::NDRange(round_up(need / 4, 256)), cl::NDRange(256));
   }
-  const std::size_t u_need = (n + 8 * workers_) * sizeof(std::uint64_t);   // raster_cells_owned's spare slots
+  const std::size_t u_need = (n + AT_SPARE_STRIDE / 2 * workers_) * sizeof(std::uint64_t);   // raster_cells_owned's spares
   if (u_bytes_ < u_need) {
     rt_.queue().finish();
     u_ = rt_.scratch_buffer(u_need);
@@ -557,6 +558,13 @@ const RasterPass::CategoryRows* RasterPass::category_rows(const DeviceTable& tab
 
 const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene& scene, const Lattice& lat,
                                             int cat_column, float cat_code, const Progress& progress) {
+  bool counted = false;
+  return render_frame(base, scene, lat, cat_column, cat_code, progress, false, counted);
+}
+
+const cl::Buffer& RasterPass::render_frame(const DeviceTable& base, const Scene& scene, const Lattice& lat,
+                                           int cat_column, float cat_code, const Progress& progress, bool counts,
+                                           bool& counted) {
   const DeviceTable* use = &table_for(base, scene);
   // The rows [lo, hi) of the table drawn (a category's, in category order).
   std::size_t lo = 0, hi = SIZE_MAX;
@@ -587,7 +595,16 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene
     for (std::uint64_t y = 0; owned && y < (std::uint64_t)lat.native_h; ++y)
       owned = ((y * divm) >> 32) == y / workers_;
     last_owned_ = owned;
+    // A row adds 1 to one pixel at most: 32-bit counts hold any table of up to 2^32 - 1 rows.
+    counted = owned && counts && drawn <= 0xFFFFFFFFull;
     ensure_images(n, !owned);
+    if (counted && counts_bytes_ < (n + AT_SPARE_STRIDE * workers_) * sizeof(cl_uint)) {
+      rt_.queue().finish();
+      counts_bytes_ = (n + AT_SPARE_STRIDE * workers_) * sizeof(cl_uint);
+      counts_ = rt_.scratch_buffer(counts_bytes_);
+    }
+    cl::Kernel& owned_k = counted ? raster_counts_ : raster_owned_;
+    const cl::Buffer& acc = counted ? counts_ : u_;
     RasterParams p{};
     p.lat = lat;
     p.nitems = points ? (at_int)scene.panels.size() : (at_int)scene.axes.size();
@@ -631,18 +648,19 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene
     cl::Kernel& cells_k = classes_near_ ? cells_near_ : cells_;
     if (by_cells) {
       ensure_cells(std::min(block, std::min(chunk, table.chunk_rows)) * nclasses_ * sizeof(cl_short));
-      for (cl::Kernel* kc : {&raster_cells_, &raster_owned_}) {
+      for (cl::Kernel* kc : {&raster_cells_, &owned_k}) {
         int arg = 0;
         for (const cl::Buffer* b : {&cell_buf_, &maps_, &items_, &classes_}) kc->setArg(arg++, *b);
       }
       if (!owned) raster_cells_.setArg(8, images_);
-      raster_owned_.setArg(8, divm);
-      raster_owned_.setArg(9, u_);
+      owned_k.setArg(8, divm);
+      owned_k.setArg(9, acc);
     }
-    if (owned) {   // U from zero: the owners add into it over every launch
-      clear_.setArg(0, u_);
-      clear_.setArg(1, (cl_ulong)(n * 2));   // 32-bit words
-      rt_.queue().enqueueNDRangeKernel(clear_, cl::NullRange, cl::NDRange(round_up(n * 2, 256)), cl::NDRange(256));
+    if (owned) {   // U (or the counts) from zero: the owners add into it over every launch
+      const std::size_t words = counted ? n : n * 2;
+      clear_.setArg(0, acc);
+      clear_.setArg(1, (cl_ulong)words);
+      rt_.queue().enqueueNDRangeKernel(clear_, cl::NullRange, cl::NDRange(round_up(words, 256)), cl::NDRange(256));
     }
     reduce_.setArg(0, images_);
     reduce_.setArg(1, (cl_uint)images);
@@ -672,7 +690,7 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene
     upload(rt_, params_, launches);
     k.setArg(params_arg, params_);
     if (by_cells) raster_cells_.setArg(4, params_);
-    if (by_cells) raster_owned_.setArg(4, params_);
+    if (by_cells) owned_k.setArg(4, params_);
     TableChunk current;
     for (std::size_t li = 0; li < launches.size(); ++li) {
       const std::size_t r0 = launches[li].row_begin, r1 = launches[li].row_end;
@@ -682,7 +700,7 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene
       }
       k.setArg(launch_arg, (cl_uint)li);
       if (by_cells) {
-        cl::Kernel& kc = owned ? raster_owned_ : raster_cells_;
+        cl::Kernel& kc = owned ? owned_k : raster_cells_;
         kc.setArg(5, (cl_uint)li);
         for (std::size_t b0 = r0; b0 < r1; b0 += block) {
           const std::size_t b1 = std::min(r1, b0 + block);
@@ -714,14 +732,26 @@ const cl::Buffer& RasterPass::render_device(const DeviceTable& base, const Scene
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "rendering on " + rt_.device_label());
   }
-  return u_;
+  return counted ? counts_ : u_;
 }
 
 void RasterPass::render_into(std::uint64_t* out, const DeviceTable& table, const Scene& scene, const Lattice& lat,
                              int cat_column, float cat_code, const Progress& progress) {
-  const cl::Buffer& u = render_device(table, scene, lat, cat_column, cat_code, progress);
+  bool counted = false;
+  const cl::Buffer& u = render_frame(table, scene, lat, cat_column, cat_code, progress, true, counted);
+  last_counted_ = counted;
+  const std::size_t n = (std::size_t)lat.low_w * lat.low_h;
   try {
-    rt_.queue().enqueueReadBuffer(u, CL_TRUE, 0, (std::size_t)lat.low_w * lat.low_h * sizeof(std::uint64_t), out);
+    if (!counted) {
+      rt_.queue().enqueueReadBuffer(u, CL_TRUE, 0, n * sizeof(std::uint64_t), out);
+      return;
+    }
+    // Counts of points, widened to U's units (mapped: no copy on a device that shares the host's
+    // memory).
+    auto* c = static_cast<const std::uint32_t*>(
+        rt_.queue().enqueueMapBuffer(u, CL_TRUE, CL_MAP_READ, 0, n * sizeof(std::uint32_t)));
+    for (std::size_t i = 0; i < n; ++i) out[i] = (std::uint64_t)c[i] * AT_WEIGHT_ONE;
+    rt_.queue().enqueueUnmapMemObject(u, const_cast<std::uint32_t*>(c));
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "reading the frame back from " + rt_.device_label());
   }

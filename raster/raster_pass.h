@@ -154,11 +154,13 @@ class RasterPass {
   long category_sorts() const { return category_sorts_; }
 
   Owner owner() const { return owner_; }
-  // Whether the last render_device drew with image rows as owners (RasterConfig::owned_rows).
+  // Whether the last render_device drew with image rows as owners (RasterConfig::owned_rows), and
+  // whether the last render_into drew them as 32-bit counts, widened on the host.
   bool last_owned() const { return last_owned_; }
+  bool last_counted() const { return last_counted_; }
   std::size_t image_count() const { return owner_ == Owner::Atomic ? 1 : workers_; }
   // Device bytes this pass holds for images (private images + U + the point cells' block).
-  std::size_t image_bytes() const { return images_bytes_ + u_bytes_ + cell_bytes_; }
+  std::size_t image_bytes() const { return images_bytes_ + u_bytes_ + cell_bytes_ + counts_bytes_; }
 
  private:
   Runtime& rt_;
@@ -166,19 +168,23 @@ class RasterPass {
   Owner owner_;
   std::size_t workers_;
   cl::Kernel points_, lines_, clear_, reduce_, bucket_, segs_, cells_, cells_near_, raster_cells_, cells_categories_,
-      raster_owned_;
+      raster_owned_, raster_counts_;
+  // render_device; where `counts` and the frame is one panel drawn by image-row owners, into 32-bit
+  // counts of points instead of U (raster_cells_counts): then `counted` and the counts' buffer.
+  const cl::Buffer& render_frame(const DeviceTable& table, const Scene& scene, const Lattice& lat, int cat_column,
+                                 float cat_code, const Progress& progress, bool counts, bool& counted);
   void upload_scene(const Scene& scene);
   void launch_entries(cl::Kernel& k, int launch_arg, const std::vector<RasterParams>& launches, std::size_t n);
   void upload_line_tables(const Scene& scene, const Lattice& lat, RasterParams& p);
   // U of n pixels (and 8 spare slots per worker past them), and the private images unless !images.
   void ensure_images(std::size_t n, bool images = true);
-  cl::Buffer images_, u_;
-  std::size_t images_bytes_ = 0, u_bytes_ = 0;
+  cl::Buffer images_, u_, counts_;
+  std::size_t images_bytes_ = 0, u_bytes_ = 0, counts_bytes_ = 0;
   cl::Buffer maps_, edges_, items_, classes_, params_;
   int nclasses_ = 0, class_cells_max_ = 0;   // the scene's axis classes and their largest cell count
   bool classes_near_ = false;                // every class passes one_step_exact
   std::vector<float> margins_;               // each class's sure_margin
-  bool last_owned_ = false;
+  bool last_owned_ = false, last_counted_ = false;
   cl::Buffer cell_buf_;
   std::size_t cell_bytes_ = 0;
   void ensure_cells(std::size_t bytes);

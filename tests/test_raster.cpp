@@ -864,7 +864,8 @@ TEST(PointCells, BlocksWithUnsureValuesGiveTheTwinsBits) {
 }
 
 TEST(PointCells, ImageRowOwnersGiveTheTwinsBitsOverLaunchesFramesAndWorkers) {
-  // One panel on a native lattice: image rows as owners, adding into U. Flights with NaN, a view
+  // One panel on a native lattice: image rows as owners, adding into U (or, for a frame read back,
+  // into 32-bit counts, widened on the host). Flights with NaN, a view
   // that leaves some points outside the image on every side; many launches and blocks (U adds
   // over them), frames one after another with a strided one between (U from zero each frame),
   // and owner counts that do not divide the image's rows. 6000 rows on 17,473 pixels: owners for
@@ -894,6 +895,12 @@ TEST(PointCells, ImageRowOwnersGiveTheTwinsBitsOverLaunchesFramesAndWorkers) {
     RasterPass pass(rt(), cfg);
     const std::string what = std::to_string(c.workers) + " owners, launches of " + std::to_string(c.chunk);
     EXPECT_EQ(count_diff(pass.render(on_device(t), s, lat), twin), 0u) << what;
+    EXPECT_TRUE(pass.last_owned()) << what;
+    EXPECT_TRUE(pass.last_counted()) << what;   // read back: 32-bit counts, widened
+    // On the device (as the amortizer reads it): 64-bit U, between frames of counts.
+    std::vector<std::uint64_t> u(twin.size());
+    rt().queue().enqueueReadBuffer(pass.render_device(on_device(t), s, lat), CL_TRUE, 0, u.size() * 8, u.data());
+    EXPECT_EQ(count_diff(u, twin), 0u) << what << ", U on the device";
     EXPECT_TRUE(pass.last_owned()) << what;
     EXPECT_EQ(count_diff(pass.render(on_device(t), s, lat), twin), 0u) << what << ", again";
     EXPECT_EQ(count_diff(pass.render(on_device(t), s, strided), twin_strided), 0u) << what << ", strided";
