@@ -237,7 +237,7 @@ bool render_category_counts(const RenderJob& j, Session& session, const Prepared
 }
 
 Aggregate render_aggregate(const RenderJob& j, Session& session, const PreparedJob& p, ProgressLine& progress,
-                           const CategorySink& sink, bool coverage) {
+                           const CategorySink& sink, bool coverage, bool counts) {
   const Scene scene = p.scenes->build({});
   const DeviceTable& dt = session.device_table(j, p.key, *p.table, progress);
   RasterPass& pass = session.pass(j);
@@ -247,10 +247,14 @@ Aggregate render_aggregate(const RenderJob& j, Session& session, const PreparedJ
   out.width = j.spec.width;
   out.height = j.spec.height;
   if (p.cat_column < 0) {
-    auto acc = pass.render(dt, scene, lat, -1, 0.0f,
-                           [&](double f) { progress.show("rendering " + std::to_string(int(f * 100)) + "%"); });
-    if (coverage) out.total = to_coverage(acc);
-    out.total_raw = std::move(acc);
+    const Progress show = [&](double f) { progress.show("rendering " + std::to_string(int(f * 100)) + "%"); };
+    if (counts) {
+      pass.render_counts(out.total_counts, out.total_raw, dt, scene, lat, show);
+      if (!out.total_counts.empty()) return out;
+    } else {
+      out.total_raw = pass.render(dt, scene, lat, -1, 0.0f, show);
+    }
+    if (coverage) out.total = to_coverage(out.total_raw);
     return out;
   }
   std::vector<std::uint64_t> sum(n, 0), acc;   // acc: one category's, reused with a sink

@@ -5,6 +5,7 @@ range), at --size; aggregation alone, and aggregation plus shading (each library
 Variants interleaved per round; medians; the first call of each (amortile: the kernels' build) apart.
 
     PYTHONPATH=build/python .venv/bin/python bench/python_bench.py [--size 1920x1080] [--rounds 5]
+        [--scenes scatter,splom,pcp]
 """
 import argparse
 import json
@@ -28,8 +29,12 @@ def main():
     ap.add_argument("--data", default=str(ROOT / "data" / "flights-3m.csv.gz"))
     ap.add_argument("--size", default="1920x1080")
     ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--scenes", default="scatter,splom,pcp", help="of scatter, splom, pcp")
     ap.add_argument("--out", default=None, help="a JSON file for the results")
     a = ap.parse_args()
+    scenes = a.scenes.split(",")
+    if not scenes or any(s not in ("scatter", "splom", "pcp") for s in scenes):
+        ap.error(f"--scenes {a.scenes}: not a list of scatter, splom, pcp")
     W, H = map(int, a.size.split("x"))
     cols = ["day", "hour", "delay", "distance"]
     df = pd.read_csv(a.data)
@@ -67,6 +72,8 @@ def main():
     variants = {}
     for scene, (fa, fd) in {"scatter": (at_scatter, ds_scatter), "splom": (at_splom, ds_splom),
                             "pcp": (at_pcp, ds_pcp)}.items():
+        if scene not in scenes:
+            continue
         variants[f"amortile {scene}"] = (fa, at_shade)
         variants[f"datashader {scene}"] = (fd, ds_shade)
     first, agg_ms, total_ms = {}, {k: [] for k in variants}, {k: [] for k in variants}
@@ -91,7 +98,7 @@ def main():
         m_agg, m_tot = statistics.median(agg_ms[name]), statistics.median(total_ms[name])
         res["variants"][name] = {"first_ms": first[name], "agg_ms": m_agg, "total_ms": m_tot}
         print(f"{name:22} {first[name]:10.1f} {m_agg:10.1f} {m_tot:13.1f}")
-    for scene in ["scatter", "splom", "pcp"]:
+    for scene in scenes:
         at, d = res["variants"][f"amortile {scene}"], res["variants"][f"datashader {scene}"]
         print(f"{scene}: amortile is {d['agg_ms'] / at['agg_ms']:.2f}x Datashader's speed (aggregation), "
               f"{d['total_ms'] / at['total_ms']:.2f}x (with shading)")

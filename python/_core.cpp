@@ -46,6 +46,11 @@ struct Context {
   Session session;
   std::mutex mutex;
   bool closed = false;
+  // The last table's block of packed columns (make_table), taken again by a table of the same size
+  // once nothing else holds it: a fresh block pays a page fault per page (the copy into it takes
+  // twice as long). Up to 512 MiB; read and replaced with the GIL held.
+  std::shared_ptr<void> block;
+  std::size_t block_bytes = 0;
   void check() const {
     if (closed) throw DeviceError("this device context is closed; create a new one (amortile.Canvas(..., device=...))");
   }
@@ -76,7 +81,8 @@ struct Doubles {
 using Origins = std::map<std::string, double>;
 
 std::shared_ptr<Table> make_table(const nb::dict& columns, const std::map<std::string, std::vector<std::string>>& categories,
-                                  std::map<std::size_t, Doubles>* doubles = nullptr, const Origins& origins = {}) {
+                                  std::map<std::size_t, Doubles>* doubles = nullptr, const Origins& origins = {},
+                                  Context* reuse = nullptr) {
   auto t = std::make_shared<Table>();
   t->source = "<python>";
   struct Source {
@@ -105,7 +111,14 @@ std::shared_ptr<Table> make_table(const nb::dict& columns, const std::map<std::s
   }
   if (sources.empty()) throw InputError("no columns to draw");
   const std::size_t rows = t->rows;
-  std::shared_ptr<void> block = large_alloc(rows * sources.size() * sizeof(float));
+  const std::size_t bytes = rows * sources.size() * sizeof(float);
+  std::shared_ptr<void> block;
+  if (reuse && reuse->block && reuse->block.use_count() == 1 && reuse->block_bytes == bytes) block = reuse->block;
+  else block = large_alloc(bytes);
+  if (reuse) {
+    reuse->block = bytes <= (std::size_t(512) << 20) ? block : nullptr;
+    reuse->block_bytes = bytes;
+  }
   float* base = static_cast<float*>(block.get());
   for (Source& s : sources) {
     Column c;
@@ -163,7 +176,7 @@ struct PythonJob {
           name == "camera-path")
         throw InputError("option '" + name + "' is not for the Python module");
     job = validate_render(options_of(options, data), false);
-    table = make_table(columns, categories, &doubles, origins);
+    table = make_table(columns, categories, &doubles, origins, &c);
     table->source = "the table";
     key = table_key(job);
   }
@@ -303,13 +316,14 @@ nb::tuple aggregate(Context& ctx, const std::map<std::string, std::string>& opti
       agg = render_aggregate(pj.job, ctx.session, p, quiet,
                              [&](std::size_t k, const std::uint64_t* acc) { stack->add(k, acc); });
     } else {
-      agg = render_aggregate(pj.job, ctx.session, p, quiet, {}, false);   // counts() forms any coverage itself
+      // counts() forms any coverage itself; the counts of a frame drawn as counts as they are.
+      agg = render_aggregate(pj.job, ctx.session, p, quiet, {}, false, !raw);
     }
     warnings = p.scenes->warnings();
     scenes = std::move(p.scenes);
   }
   const std::size_t h = (std::size_t)agg.height, w = (std::size_t)agg.width;
-  const bool no_total = agg.total_raw.empty() && !agg.category_counts.empty();
+  const bool no_total = agg.total_raw.empty() && agg.total_counts.empty() && !agg.category_counts.empty();
   nb::object per;
   if (stack) {
     per = stack->array();
@@ -327,6 +341,7 @@ nb::tuple aggregate(Context& ctx, const std::map<std::string, std::string>& opti
     per = list;
   }
   nb::object total = no_total ? nb::none()
+                    : !agg.total_counts.empty() ? nb::cast(owned(std::move(agg.total_counts), {h, w}))
                     : raw ? nb::cast(owned(std::move(agg.total_raw), {h, w}))
                           : counts(agg.total_raw, agg.total, agg.height, agg.width);
   return nb::make_tuple(total, per, ranges_of(*scenes), warnings);

@@ -741,17 +741,48 @@ void RasterPass::render_into(std::uint64_t* out, const DeviceTable& table, const
   const cl::Buffer& u = render_frame(table, scene, lat, cat_column, cat_code, progress, true, counted);
   last_counted_ = counted;
   const std::size_t n = (std::size_t)lat.low_w * lat.low_h;
+  if (counted) {   // counts of points, widened to U's units
+    with_counts(n, [&](const std::uint32_t* c) {
+      for (std::size_t i = 0; i < n; ++i) out[i] = (std::uint64_t)c[i] * AT_WEIGHT_ONE;
+    });
+    return;
+  }
   try {
-    if (!counted) {
-      rt_.queue().enqueueReadBuffer(u, CL_TRUE, 0, n * sizeof(std::uint64_t), out);
-      return;
-    }
-    // Counts of points, widened to U's units (mapped: no copy on a device that shares the host's
-    // memory).
-    auto* c = static_cast<const std::uint32_t*>(
-        rt_.queue().enqueueMapBuffer(u, CL_TRUE, CL_MAP_READ, 0, n * sizeof(std::uint32_t)));
-    for (std::size_t i = 0; i < n; ++i) out[i] = (std::uint64_t)c[i] * AT_WEIGHT_ONE;
-    rt_.queue().enqueueUnmapMemObject(u, const_cast<std::uint32_t*>(c));
+    rt_.queue().enqueueReadBuffer(u, CL_TRUE, 0, n * sizeof(std::uint64_t), out);
+  } catch (const cl::Error& e) {
+    rethrow_cl_error(e, "reading the frame back from " + rt_.device_label());
+  }
+}
+
+void RasterPass::with_counts(std::size_t n, const std::function<void(const std::uint32_t*)>& use) {
+  // Mapped: no copy on a device that shares the host's memory.
+  const std::uint32_t* c = nullptr;
+  try {
+    c = static_cast<const std::uint32_t*>(
+        rt_.queue().enqueueMapBuffer(counts_, CL_TRUE, CL_MAP_READ, 0, n * sizeof(std::uint32_t)));
+    use(c);
+    rt_.queue().enqueueUnmapMemObject(counts_, const_cast<std::uint32_t*>(c));
+  } catch (const cl::Error& e) {
+    rethrow_cl_error(e, "reading the frame back from " + rt_.device_label());
+  }
+}
+
+void RasterPass::render_counts(std::vector<std::uint32_t>& counts, std::vector<std::uint64_t>& raw,
+                               const DeviceTable& table, const Scene& scene, const Lattice& lat,
+                               const Progress& progress) {
+  const std::size_t n = (std::size_t)lat.low_w * lat.low_h;
+  bool counted = false;
+  const cl::Buffer& u = render_frame(table, scene, lat, -1, 0.0f, progress, true, counted);
+  last_counted_ = counted;
+  counts.clear();
+  raw.clear();
+  if (counted) {
+    with_counts(n, [&](const std::uint32_t* c) { counts.assign(c, c + n); });
+    return;
+  }
+  raw.resize(n);
+  try {
+    rt_.queue().enqueueReadBuffer(u, CL_TRUE, 0, n * sizeof(std::uint64_t), raw.data());
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "reading the frame back from " + rt_.device_label());
   }

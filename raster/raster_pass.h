@@ -127,6 +127,10 @@ class RasterPass {
                    int cat_column = -1, float cat_code = 0.0f, const Progress& progress = {});
   std::vector<std::uint64_t> render(const DeviceTable& table, const Scene& scene, const Lattice& lat,
                                     int cat_column = -1, float cat_code = 0.0f, const Progress& progress = {});
+  // The same as counts of points where the frame is drawn as counts (one panel of 1-pixel points by
+  // image-row owners, last_counted()): into `counts` (resized), `raw` left empty; else into `raw`.
+  void render_counts(std::vector<std::uint32_t>& counts, std::vector<std::uint64_t>& raw, const DeviceTable& table,
+                     const Scene& scene, const Lattice& lat, const Progress& progress = {});
 
   // Colour-by counts of a scene of 1-pixel points on a native width x height lattice, in one pass over
   // the rows: out[(y * width + x) * ncat + code] = the rows of category `code` of the categorical
@@ -173,6 +177,8 @@ class RasterPass {
   // counts of points instead of U (raster_cells_counts): then `counted` and the counts' buffer.
   const cl::Buffer& render_frame(const DeviceTable& table, const Scene& scene, const Lattice& lat, int cat_column,
                                  float cat_code, const Progress& progress, bool counts, bool& counted);
+  // Calls `use` with the n counts of the frame just drawn as counts (mapped), then unmaps them.
+  void with_counts(std::size_t n, const std::function<void(const std::uint32_t*)>& use);
   void upload_scene(const Scene& scene);
   void launch_entries(cl::Kernel& k, int launch_arg, const std::vector<RasterParams>& launches, std::size_t n);
   void upload_line_tables(const Scene& scene, const Lattice& lat, RasterParams& p);

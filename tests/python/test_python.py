@@ -254,6 +254,27 @@ def test_contiguous_float_columns_are_not_copied():
         del cols, agg
 
 
+def test_tables_of_one_size_one_after_another_each_give_their_own_counts():
+    # The module takes the last table's block of packed columns again for the next table of the same
+    # size: each render must read its own values, and a block a view still holds is not taken.
+    rng = np.random.default_rng(11)
+    n, w, h = 60_000, 120, 80
+    frames = [pd.DataFrame({"x": rng.random(n).astype(dt), "y": (rng.random(n) ** k).astype(dt)})
+              for k, dt in [(1, np.float32), (3, np.float32), (2, np.float64), (5, np.float32)]]
+
+    def expect(df):   # numpy's histogram of the same cells: both ends inclusive, row 0 = y's bottom
+        x, y = df["x"].to_numpy(np.float64), df["y"].to_numpy(np.float64)
+        return np.histogram2d(y, x, bins=(h, w), range=((0, 1), (0, 1)))[0]
+
+    cv = amortile.Canvas(plot_width=w, plot_height=h, x_range=(0, 1), y_range=(0, 1))
+    view = amortile.View(cv, frames[0], "x", "y", level=1)
+    for df in frames[1:] + frames[::-1][:-1]:   # the view's table not last
+        agg = cv.points(df, "x", "y")
+        assert agg.dtype == np.uint32
+        np.testing.assert_array_equal(agg.values, expect(df))
+    np.testing.assert_array_equal(view.frame()[0].values, expect(frames[0]))
+
+
 def test_the_gil_is_released_while_rendering(flights):
     big = pd.concat([flights] * 6, ignore_index=True)
     ticks = []
