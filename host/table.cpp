@@ -102,12 +102,70 @@ double choose_origin(double lo, double hi) {
 }
 
 namespace {
+// scan_values' loop: the min and max of the values that are not NaN (an infinity among them shows
+// there; the finite ones are then found again), branch-free with the order of the min, max and or
+// free, so that it vectorizes. Cloned for AVX2 on x86-64, where the baseline build vectorizes no
+// double-to-float conversion (flights-3m's 3M doubles: 2.7 against 1.0 ms, AMD EPYC VM).
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__SANITIZE_ADDRESS__)
+#define AT_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define AT_CLONES
+#endif
+template <class T>
+[[gnu::always_inline]] inline ValueScan scan_loop(const T* v, std::size_t n, float* out) {
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  double lo = kInf, hi = -kInf;
+  int inexact = 0;
+  if (out) {
+#pragma omp simd reduction(min : lo) reduction(max : hi) reduction(| : inexact)
+    for (std::size_t r = 0; r < n; ++r) {
+      const double x = (double)v[r];
+      const float f = (float)x;
+      out[r] = f;
+      const bool num = x == x;
+      const double a = num ? x : kInf, b = num ? x : -kInf;
+      lo = a < lo ? a : lo;
+      hi = b > hi ? b : hi;
+      inexact |= (int)((double)f != x) & (int)num;
+    }
+  } else {
+#pragma omp simd reduction(min : lo) reduction(max : hi) reduction(| : inexact)
+    for (std::size_t r = 0; r < n; ++r) {
+      const double x = (double)v[r];
+      const bool num = x == x;
+      const double a = num ? x : kInf, b = num ? x : -kInf;
+      lo = a < lo ? a : lo;
+      hi = b > hi ? b : hi;
+      inexact |= (int)((double)(float)x != x) & (int)num;
+    }
+  }
+  ValueScan s;
+  s.inexact = inexact != 0;
+  s.infinite = lo == -kInf || hi == kInf;
+  if (!s.infinite) {
+    s.lo = lo;
+    s.hi = hi;
+    return s;
+  }
+  for (std::size_t r = 0; r < n; ++r) {   // rare: the finite values' range again
+    const double x = (double)v[r];
+    if (x - x == 0.0) {
+      s.lo = std::min(s.lo, x);
+      s.hi = std::max(s.hi, x);
+    }
+  }
+  return s;
+}
+AT_CLONES ValueScan scan_doubles(const double* v, std::size_t n, float* out) { return scan_loop(v, n, out); }
+AT_CLONES ValueScan scan_floats(const float* v, std::size_t n, float* out) { return scan_loop(v, n, out); }
+
 // Fills the column from n values get(r) (double, NaN = missing): the range, and the values as they
 // are in float32 (origin 0) in one pass; a second pass for the offsets from another origin where
 // the values are not all float32 as they are (or a given origin is not 0). The values go to `dst`
 // when given (n floats the caller owns: the column is `external` to them), else Column::values.
 template <class Get>
-void store_values(Column& out, std::size_t n, Get get, double given_origin, bool keep_doubles, float* dst) {
+void store_values(Column& out, std::size_t n, Get get, double given_origin, bool keep_doubles, float* dst,
+                  const double* contiguous = nullptr) {
   out.values.clear();
   float* vals = dst;
   if (!vals) {
@@ -115,25 +173,38 @@ void store_values(Column& out, std::size_t n, Get get, double given_origin, bool
     vals = out.values.data();
   }
   const bool origin_zero = !(given_origin == given_origin) || given_origin == 0.0;
-  constexpr double kInf = std::numeric_limits<double>::infinity();
-  double lo = kInf, hi = -kInf;
-  int inexact = 0;   // a value is not a float32 as it is (with none, origin 0 changes nothing)
-  // Branch-free with the order of the min, max and or free (no NaN reaches them), so that it vectorizes.
-#pragma omp simd reduction(min : lo) reduction(max : hi) reduction(| : inexact)
-  for (std::size_t r = 0; r < n; ++r) {
-    const double v = get(r);
-    const float f = (float)v;
-    if (origin_zero) vals[r] = f;
-    const bool finite = v - v == 0.0;
-    const double a = finite ? v : kInf, b = finite ? v : -kInf;
-    lo = a < lo ? a : lo;
-    hi = b > hi ? b : hi;
-    inexact |= (int)((double)f != v) & (int)(v == v);
+  // The range, and whether a value is not a float32 as it is (with none, origin 0 changes nothing).
+  ValueScan scan;
+  if (contiguous) {
+    scan = scan_doubles(contiguous, n, origin_zero ? vals : nullptr);
+  } else {
+    constexpr double kInf = std::numeric_limits<double>::infinity();
+    double lo = kInf, hi = -kInf;
+    int inexact = 0, infinite = 0;
+    // Branch-free with the order of the min, max and or free (no NaN reaches them), so that it vectorizes.
+#pragma omp simd reduction(min : lo) reduction(max : hi) reduction(| : inexact, infinite)
+    for (std::size_t r = 0; r < n; ++r) {
+      const double v = get(r);
+      const float f = (float)v;
+      if (origin_zero) vals[r] = f;
+      const bool finite = v - v == 0.0;
+      const double a = finite ? v : kInf, b = finite ? v : -kInf;
+      lo = a < lo ? a : lo;
+      hi = b > hi ? b : hi;
+      inexact |= (int)((double)f != v) & (int)(v == v);
+      infinite |= (int)!finite & (int)(v == v);
+    }
+    scan.lo = lo;
+    scan.hi = hi;
+    scan.inexact = inexact != 0;
+    scan.infinite = infinite != 0;
   }
-  const bool float_exact = inexact == 0;
+  const double lo = scan.lo, hi = scan.hi;
+  const bool float_exact = !scan.inexact;
   out.seen.all_float32 = float_exact;
   out.seen.lo = lo;
   out.seen.hi = hi;
+  out.seen.infinite = scan.infinite;
   out.origin = given_origin == given_origin ? given_origin : float_exact || !(lo <= hi) ? 0.0 : choose_origin(lo, hi);
   bool exact = float_exact;   // the values written above are the offsets from origin 0
   if (!(origin_zero && out.origin == 0.0)) {
@@ -157,10 +228,14 @@ void store_values(Column& out, std::size_t n, Get get, double given_origin, bool
 }
 }  // namespace
 
+ValueScan scan_values(const double* values, std::size_t n, float* out) { return scan_doubles(values, n, out); }
+ValueScan scan_values(const float* values, std::size_t n, float* out) { return scan_floats(values, n, out); }
+
+
 void set_values(Column& column, const double* values, std::size_t n, std::ptrdiff_t stride, double origin,
                 bool keep_doubles, float* dst) {
   if (stride == 1)   // the common case, compiled for contiguous loads
-    store_values(column, n, [&](std::size_t r) { return values[r]; }, origin, keep_doubles, dst);
+    store_values(column, n, [&](std::size_t r) { return values[r]; }, origin, keep_doubles, dst, values);
   else
     store_values(column, n, [&](std::size_t r) { return values[(std::ptrdiff_t)r * stride]; }, origin, keep_doubles, dst);
 }

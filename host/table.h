@@ -23,6 +23,7 @@ struct ColumnSeen {
   bool all_float32 = true;    // every value read is a float32 as it is (then the origin is 0)
   double lo = std::numeric_limits<double>::infinity();   // the finite values' min and max
   double hi = -std::numeric_limits<double>::infinity();
+  bool infinite = false;      // an infinite value was read (set_values)
 };
 
 // Doubles n values `stride` elements apart, kept alive by `keep` (a vector of them, or a caller's array).
@@ -105,6 +106,16 @@ struct Table {
 // multiple of a power of two at most a quarter of the spread (so whole numbers stay whole, and
 // value - origin is exact in double).
 double choose_origin(double lo, double hi);
+// What one pass over n contiguous values sees (scan_values): the min and max of the finite values
+// (infinite: one is infinite), and whether one is not a float32 as it is.
+struct ValueScan {
+  double lo = std::numeric_limits<double>::infinity(), hi = -std::numeric_limits<double>::infinity();
+  bool infinite = false, inexact = false;
+};
+// That pass, writing each value as float32 to `out` where out is not null.
+ValueScan scan_values(const double* values, std::size_t n, float* out);
+ValueScan scan_values(const float* values, std::size_t n, float* out);
+
 // Sets the column's origin, values and exact flag from values in double (NaN = missing).
 void set_values(Column& column, const std::vector<double>& values);
 // The same from n doubles `stride` elements apart (no copy of them is made). `origin`, when given

@@ -18,6 +18,7 @@
 #include <memory>
 #include <mutex>
 #include <sstream>
+#include <thread>
 
 #include "amort/amortizer.h"
 #include "api/options.h"
@@ -120,18 +121,51 @@ std::shared_ptr<Table> make_table(const nb::dict& columns, const std::map<std::s
     reuse->block_bytes = bytes;
   }
   float* base = static_cast<float*>(block.get());
-  for (Source& s : sources) {
-    Column c;
+  // Each column into its slot: a pass over its values (float64: the range, the origin and the
+  // offsets), the columns on threads of their own where they are large (no Python inside).
+  std::vector<Column> filled(sources.size());
+  auto fill = [&](std::size_t k) {
+    const Source& s = sources[k];
+    Column& c = filled[k];
     c.name = s.name;
-    float* dst = base + t->columns.size() * rows;
-    if (s.is32) {
-      std::copy(s.f32.data(), s.f32.data() + rows, dst);
+    float* dst = base + k * rows;
+    if (s.is32) {   // copied as they are, and what set_values sees of float64 values (Column::seen)
+      const ValueScan scan = scan_values(s.f32.data(), rows, dst);
+      c.seen.lo = scan.lo;
+      c.seen.hi = scan.hi;
+      c.seen.infinite = scan.infinite;
       c.external = dst;
       c.external_rows = rows;
     } else {
-      const auto o = origins.find(c.name);
+      const auto o = origins.find(s.name);
       set_values(c, s.f64.data(), rows, s.f64.stride(0),
                  o == origins.end() ? std::numeric_limits<double>::quiet_NaN() : o->second, false, dst);
+    }
+  };
+  const std::size_t threads = rows < (std::size_t(1) << 18) ? 1 : std::min<std::size_t>(sources.size(), std::max(1u, std::thread::hardware_concurrency()));
+  if (threads <= 1) {
+    for (std::size_t k = 0; k < sources.size(); ++k) fill(k);
+  } else {
+    nb::gil_scoped_release release;
+    std::vector<std::thread> pool;
+    std::exception_ptr failed;
+    std::mutex failed_mutex;
+    for (std::size_t w = 0; w < threads; ++w)
+      pool.emplace_back([&, w] {
+        try {
+          for (std::size_t k = w; k < sources.size(); k += threads) fill(k);
+        } catch (...) {
+          std::lock_guard<std::mutex> lock(failed_mutex);
+          if (!failed) failed = std::current_exception();
+        }
+      });
+    for (auto& th : pool) th.join();
+    if (failed) std::rethrow_exception(failed);
+  }
+  for (std::size_t k = 0; k < sources.size(); ++k) {
+    Source& s = sources[k];
+    Column c = std::move(filled[k]);
+    if (!s.is32) {
       if (!c.exact) c.doubles = {s.f64.data(), rows, s.f64.stride(0), keep_alive(s.value)};   // the array's own, no copy
       if (doubles) (*doubles)[t->columns.size()] = {s.f64.data(), rows, s.f64.stride(0)};
     }
@@ -159,6 +193,28 @@ OptionMap options_of(const std::map<std::string, std::string>& options, const st
   return o;
 }
 
+// The ranges a job does not give, as Datashader takes them from the data (and as the module's
+// Python did before): min..max of each drawn column's finite values in double, widened by 1 both
+// ways when that is one value, (0, 1) with none, an error for an infinite value: of the values as
+// make_table read them (Column::seen, in the pass that stores them; a float64 column's offsets may
+// round them).
+void fill_data_ranges(PlotSpec& spec, const Table& t) {
+  if (spec.kind == PlotKind::Pcp) return;   // the Python gives its one y range
+  auto range_of = [&](const std::string& name) {
+    const Column& c = t.columns.at(t.column_index(name));
+    if (c.seen.infinite) throw InputError("column '" + c.name + "' holds infinite values; give an explicit range");
+    if (!(c.seen.lo <= c.seen.hi)) return std::pair<double, double>{0.0, 1.0};
+    if (c.seen.lo == c.seen.hi) return std::pair<double, double>{c.seen.lo - 1.0, c.seen.hi + 1.0};
+    return std::pair<double, double>{c.seen.lo, c.seen.hi};
+  };
+  if (spec.kind == PlotKind::Scatter && spec.columns.size() == 2) {
+    if (!spec.x_range) spec.x_range = range_of(spec.columns[0]);
+    if (!spec.y_range) spec.y_range = range_of(spec.columns[1]);
+  } else if (spec.kind == PlotKind::Splom && spec.column_ranges.empty()) {
+    for (const std::string& name : spec.columns) spec.column_ranges.push_back(range_of(name));
+  }
+}
+
 // A job on a table of Python columns, prepared in `ctx` under a key of its own; forgotten when done.
 struct PythonJob {
   Context& ctx;
@@ -177,6 +233,7 @@ struct PythonJob {
         throw InputError("option '" + name + "' is not for the Python module");
     job = validate_render(options_of(options, data), false);
     table = make_table(columns, categories, &doubles, origins, &c);
+    if (table->rows > 0) fill_data_ranges(job.spec, *table);
     table->source = "the table";
     key = table_key(job);
   }

@@ -1471,3 +1471,49 @@ TEST(TableNpyFile, LoadFromFileInBlocksIsTheParsersTable) {
     check("<u2", le_bytes<std::uint16_t>(u16), fortran);
   }
 }
+
+TEST(ScanValues, RangeInfinitiesAndInexactValuesEqualAPlainLoopAtEveryLengthAndMix) {
+  // scan_values (the AVX2 clone where the CPU has it) against a loop of its definition: NaN skipped,
+  // infinities flagged and left out of the range, a value not a float32 as it is, each as float32.
+  std::mt19937_64 gen(3);
+  const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
+  for (std::size_t n : {0, 1, 3, 7, 8, 9, 31, 64, 1000, 4099}) {
+    for (int mix = 0; mix < 8; ++mix) {
+      std::vector<double> d(n);
+      for (auto& v : d) v = (double)(std::int64_t)(gen() % 20001) - 10000.0;   // whole: float32 as they are
+      if (n > 0) {
+        if (mix & 1) d[gen() % n] += 0.1;                                       // one inexact value
+        if (mix & 2) for (std::size_t k = 0; k < 1 + n / 5; ++k) d[gen() % n] = nan;
+        if (mix & 4) d[gen() % n] = (gen() & 1) ? inf : -inf;
+      }
+      std::vector<float> f(n);
+      for (std::size_t i = 0; i < n; ++i) f[i] = (float)d[i];
+      double lo = inf, hi = -inf;
+      bool infinite = false, inexact = false;
+      for (double v : d) {
+        if (std::isinf(v)) infinite = true;
+        if (std::isfinite(v)) lo = std::min(lo, v), hi = std::max(hi, v);
+        if (v == v && (double)(float)v != v) inexact = true;
+      }
+      const std::string what = std::to_string(n) + " values, mix " + std::to_string(mix);
+      std::vector<float> out(n, -1.0f);
+      const amortile::ValueScan s = amortile::scan_values(d.data(), n, out.data());
+      EXPECT_EQ(s.lo, lo) << what;
+      EXPECT_EQ(s.hi, hi) << what;
+      EXPECT_EQ(s.infinite, infinite) << what;
+      EXPECT_EQ(s.inexact, inexact) << what;
+      for (std::size_t i = 0; i < n; ++i) ASSERT_EQ(std::bit_cast<std::uint32_t>(out[i]), std::bit_cast<std::uint32_t>(f[i])) << what << " at " << i;
+      const amortile::ValueScan s2 = amortile::scan_values(d.data(), n, nullptr);
+      EXPECT_TRUE(s2.lo == s.lo && s2.hi == s.hi && s2.inexact == s.inexact && s2.infinite == s.infinite) << what;
+      // float32 values: never inexact; the same range of the floats.
+      const amortile::ValueScan s3 = amortile::scan_values(f.data(), n, out.data());
+      double flo = inf, fhi = -inf;
+      for (float v : f)
+        if (std::isfinite(v)) flo = std::min(flo, (double)v), fhi = std::max(fhi, (double)v);
+      EXPECT_EQ(s3.lo, flo) << what;
+      EXPECT_EQ(s3.hi, fhi) << what;
+      EXPECT_EQ(s3.infinite, infinite) << what;
+      EXPECT_FALSE(s3.inexact) << what;
+    }
+  }
+}

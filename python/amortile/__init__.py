@@ -193,21 +193,11 @@ def _categorical(name, col):
     return f, cats
 
 
-def _array_span(a, name):
-    """A column's range as the library takes it from the data: min..max of its finite values, widened
-    by 1 both ways when that is one value."""
-    if a.size == 0:
+def _need_rows(cols):
+    """The ranges the canvas does not give come from the data, in the module's C++ as it stores the
+    columns (python/_core.cpp fill_data_ranges): none without rows."""
+    if any(a.size == 0 for a in cols.values()):
         raise ValueError("the table has no rows: there is nothing to draw and no range to draw it on")
-    lo, hi = float(a.min()), float(a.max())   # two passes; NaN or an infinity shows in them
-    if np.isfinite(lo) and np.isfinite(hi):
-        return (lo - 1.0, hi + 1.0) if lo == hi else (lo, hi)
-    fin = a[np.isfinite(a)] if not np.isfinite(a).all() else a
-    if np.isinf(a).any():
-        raise ValueError(f"column {name!r} holds infinite values; give an explicit range")
-    if fin.size == 0:
-        return (0.0, 1.0)
-    lo, hi = float(fin.min()), float(fin.max())
-    return (lo - 1.0, hi + 1.0) if lo == hi else (lo, hi)
 
 
 def _float_text(v):
@@ -282,9 +272,13 @@ class Canvas:
         cats = {}
         options = {"plot": "scatter", "x": x, "y": y, "size": self._size(), "margin": "0",
                    "point-size": _float_text(point_size)}
-        # Ranges from the data as Datashader takes them: the values' own min and max, in double.
-        options["x-range"] = _range_text(self.x_range or _array_span(cols[x], x), "x_range")
-        options["y-range"] = _range_text(self.y_range or _array_span(cols[y], y), "y_range")
+        # Ranges from the data as Datashader takes them, the values' own min and max in double: the
+        # module's C++ finds them as it stores the columns.
+        _need_rows(cols)
+        if self.x_range is not None:
+            options["x-range"] = _range_text(self.x_range, "x_range")
+        if self.y_range is not None:
+            options["y-range"] = _range_text(self.y_range, "y_range")
         if kind == "count" and column is not None and column not in (x, y):
             # count(column): rows where that column is NaN are not drawn.
             mask = np.isnan(_numeric(column, _raw(source, column)))
@@ -370,9 +364,9 @@ class Canvas:
             total, ranges = _dask_splom(self, source, columns, point_size)
         else:
             cols = _columns(source, columns)
+            _need_rows(cols)   # each column's range from the data (the module's C++)
             options = {"plot": "splom", "columns": ",".join(cols), "size": self._size(),
-                       "point-size": _float_text(point_size),
-                       "ranges": ";".join(_range_text(_array_span(a, c), "range") for c, a in cols.items())}
+                       "point-size": _float_text(point_size)}
             total, _, ranges, _ = self.device._ctx.aggregate(options, cols, {})
         out = _up(total)
         if _xr is None:
@@ -622,9 +616,9 @@ class View:
             self._axes = None
         elif plot == "splom":
             cols = _columns(source, columns)
+            _need_rows(cols)   # each column's range from the data (the module's C++)
             options = {"plot": "splom", "columns": ",".join(cols), "size": canvas._size(),
-                       "point-size": _float_text(point_size),
-                       "ranges": ";".join(_range_text(_array_span(a, c), "range") for c, a in cols.items())}
+                       "point-size": _float_text(point_size)}
             cats = {}
             self._axes = None
         else:
