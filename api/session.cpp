@@ -237,7 +237,7 @@ bool render_category_counts(const RenderJob& j, Session& session, const Prepared
 }
 
 Aggregate render_aggregate(const RenderJob& j, Session& session, const PreparedJob& p, ProgressLine& progress,
-                           const CategorySink& sink, bool coverage, bool counts) {
+                           const CategorySink& sink, bool coverage, bool counts, bool counts_bottom_up) {
   const Scene scene = p.scenes->build({});
   const DeviceTable& dt = session.device_table(j, p.key, *p.table, progress);
   RasterPass& pass = session.pass(j);
@@ -249,7 +249,7 @@ Aggregate render_aggregate(const RenderJob& j, Session& session, const PreparedJ
   if (p.cat_column < 0) {
     const Progress show = [&](double f) { progress.show("rendering " + std::to_string(int(f * 100)) + "%"); };
     if (counts) {
-      pass.render_counts(out.total_counts, out.total_raw, dt, scene, lat, show);
+      pass.render_counts(out.total_counts, out.total_raw, dt, scene, lat, show, counts_bottom_up);
       if (!out.total_counts.empty()) return out;
     } else {
       out.total_raw = pass.render(dt, scene, lat, -1, 0.0f, show);

@@ -78,8 +78,9 @@ struct Aggregate {
   // The same as fixed-point integers (AT_WEIGHT_ONE = one 1-pixel point), exact for any count.
   std::vector<std::uint64_t> total_raw;
   std::vector<std::vector<std::uint64_t>> per_category_raw;
-  // render_aggregate with counts: the total as counts of points (row 0 = the top) in place of
-  // total_raw and total, where the frame was drawn as counts (RasterPass::render_counts).
+  // render_aggregate with counts: the total as counts of points (row 0 = the top, or the bottom with
+  // counts_bottom_up) in place of total_raw and total, where the frame was drawn as counts
+  // (RasterPass::render_counts).
   std::vector<std::uint32_t> total_counts;
   // render_category_counts: (height, width, categories) counts, row 0 = the top (or the bottom).
   LargeArray<std::uint32_t> category_counts;
@@ -95,7 +96,8 @@ using CategorySink = std::function<void(std::size_t code, const std::uint64_t* a
 // coverage false: total (the floats) stays empty, total_raw holds it (a caller that converts itself).
 // counts (without a colour-by column): total_counts instead where the frame was drawn as counts.
 Aggregate render_aggregate(const RenderJob& job, Session& session, const PreparedJob& prepared, ProgressLine& progress,
-                           const CategorySink& sink = {}, bool coverage = true, bool counts = false);
+                           const CategorySink& sink = {}, bool coverage = true, bool counts = false,
+                           bool counts_bottom_up = false);
 
 // The image with --axes' decorations for `camera` (ticks, frame, names, a colour bar of `scale` or
 // the --color-by legend), or `plot` as it is without --axes.

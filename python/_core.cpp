@@ -186,6 +186,18 @@ nb::ndarray<nb::numpy, T> owned(std::vector<T>&& v, std::initializer_list<std::s
   return nb::ndarray<nb::numpy, T>(heap->data(), shape, owner);
 }
 
+// An h x w image stored with rows bottom-up, as an array with row 0 = the top (a view of negative
+// row stride): the Python's flip to y ascending (a[::-1]) is then the storage itself, no copy.
+template <class T>
+nb::object top_down_view(std::vector<T>&& v, std::size_t h, std::size_t w) {
+  if (h == 0 || w == 0) return nb::cast(owned(std::move(v), {h, w}));
+  auto* heap = new std::vector<T>(std::move(v));
+  nb::capsule owner(heap, [](void* p) noexcept { delete static_cast<std::vector<T>*>(p); });
+  const std::size_t shape[2] = {h, w};
+  const std::int64_t strides[2] = {-(std::int64_t)w, 1};
+  return nb::cast(nb::ndarray<nb::numpy, T>(heap->data() + (h - 1) * w, 2, shape, owner, strides));
+}
+
 OptionMap options_of(const std::map<std::string, std::string>& options, const std::string& data) {
   OptionMap o(options.begin(), options.end());
   o["data"] = data;
@@ -374,7 +386,7 @@ nb::tuple aggregate(Context& ctx, const std::map<std::string, std::string>& opti
                              [&](std::size_t k, const std::uint64_t* acc) { stack->add(k, acc); });
     } else {
       // counts() forms any coverage itself; the counts of a frame drawn as counts as they are.
-      agg = render_aggregate(pj.job, ctx.session, p, quiet, {}, false, !raw);
+      agg = render_aggregate(pj.job, ctx.session, p, quiet, {}, false, !raw, true);
     }
     warnings = p.scenes->warnings();
     scenes = std::move(p.scenes);
@@ -398,7 +410,7 @@ nb::tuple aggregate(Context& ctx, const std::map<std::string, std::string>& opti
     per = list;
   }
   nb::object total = no_total ? nb::none()
-                    : !agg.total_counts.empty() ? nb::cast(owned(std::move(agg.total_counts), {h, w}))
+                    : !agg.total_counts.empty() ? top_down_view(std::move(agg.total_counts), h, w)
                     : raw ? nb::cast(owned(std::move(agg.total_raw), {h, w}))
                           : counts(agg.total_raw, agg.total, agg.height, agg.width);
   return nb::make_tuple(total, per, ranges_of(*scenes), warnings);

@@ -769,7 +769,7 @@ void RasterPass::with_counts(std::size_t n, const std::function<void(const std::
 
 void RasterPass::render_counts(std::vector<std::uint32_t>& counts, std::vector<std::uint64_t>& raw,
                                const DeviceTable& table, const Scene& scene, const Lattice& lat,
-                               const Progress& progress) {
+                               const Progress& progress, bool bottom_up) {
   const std::size_t n = (std::size_t)lat.low_w * lat.low_h;
   bool counted = false;
   const cl::Buffer& u = render_frame(table, scene, lat, -1, 0.0f, progress, true, counted);
@@ -777,7 +777,12 @@ void RasterPass::render_counts(std::vector<std::uint32_t>& counts, std::vector<s
   counts.clear();
   raw.clear();
   if (counted) {
-    with_counts(n, [&](const std::uint32_t* c) { counts.assign(c, c + n); });
+    with_counts(n, [&](const std::uint32_t* c) {
+      if (!bottom_up) return counts.assign(c, c + n);
+      counts.resize(n);
+      const std::size_t w = (std::size_t)lat.low_w, h = (std::size_t)lat.low_h;
+      for (std::size_t y = 0; y < h; ++y) std::copy(c + y * w, c + (y + 1) * w, counts.data() + (h - 1 - y) * w);
+    });
     return;
   }
   raw.resize(n);

@@ -128,9 +128,10 @@ class RasterPass {
   std::vector<std::uint64_t> render(const DeviceTable& table, const Scene& scene, const Lattice& lat,
                                     int cat_column = -1, float cat_code = 0.0f, const Progress& progress = {});
   // The same as counts of points where the frame is drawn as counts (one panel of 1-pixel points by
-  // image-row owners, last_counted()): into `counts` (resized), `raw` left empty; else into `raw`.
+  // image-row owners, last_counted()): into `counts` (resized; rows bottom-up with bottom_up), `raw`
+  // left empty; else into `raw` (row 0 = the top).
   void render_counts(std::vector<std::uint32_t>& counts, std::vector<std::uint64_t>& raw, const DeviceTable& table,
-                     const Scene& scene, const Lattice& lat, const Progress& progress = {});
+                     const Scene& scene, const Lattice& lat, const Progress& progress = {}, bool bottom_up = false);
 
   // Colour-by counts of a scene of 1-pixel points on a native width x height lattice, in one pass over
   // the rows: out[(y * width + x) * ncat + code] = the rows of category `code` of the categorical
