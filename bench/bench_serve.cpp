@@ -10,6 +10,9 @@
 //                          between commands, as in an interactive session: the first command of a
 //                          plot and level also builds its point buckets and fills its history). Each
 //                          frame is raster (+ reconstruction) and eq_hist shading to RGBA: an image.
+//                          A native raster is the aggregate the Python module returns: counts of
+//                          points where the frame is drawn as counts (RasterPass::render_counts: a
+//                          1-pixel scatter), else the fixed-point sums.
 //                          Replies "ms=<mean per image> raster_ms=<mean raster part>"; AGG.npy gets
 //                          the native accumulation (float32, row 0 = top) when given.
 //   quit
@@ -78,9 +81,12 @@ int main(int argc, char** argv) {
       if (level <= 1) {
         const Scene scene = scenes.build({});
         auto t0 = Clock::now();
-        auto acc = pass.render(dt, scene, native_lattice(W, H));
+        std::vector<std::uint32_t> counts;
+        std::vector<std::uint64_t> acc;
+        pass.render_counts(counts, acc, dt, scene, native_lattice(W, H));
         raster = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-        const auto cov = to_coverage(acc);
+        std::vector<float> cov(counts.begin(), counts.end());
+        if (counts.empty()) cov = to_coverage(acc);
         RgbaImage img = shade(cov, W, H, shading);
         total = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
         if (!agg.empty()) write_npy_f32(agg, cov.data(), H, W);

@@ -268,7 +268,10 @@ class Canvas:
     def _scatter(self, source, x, y, agg, point_size):
         kind, column = _reduction(agg)
         cols = _columns(source, [x, y])
-        x, y = list(cols) if len(cols) == 2 else (list(cols)[0],) * 2
+        if len(cols) != 2:   # an xarray.DataArray cannot have two dims of one name (Datashader fails the same way)
+            raise ValueError(f"x and y are both column {x!r}: the aggregate's dims need two names; "
+                             "draw it against a copy of itself under another name")
+        x, y = list(cols)
         cats = {}
         options = {"plot": "scatter", "x": x, "y": y, "size": self._size(), "margin": "0",
                    "point-size": _float_text(point_size)}

@@ -396,6 +396,8 @@ def test_bad_input_raises_the_right_exception_naming_the_problem(flights):
         cv.points({"x": np.zeros(3), "y": np.zeros(4)}, "x", "y")
     with pytest.raises(ValueError, match="no rows"):
         cv.points({"x": np.zeros(0), "y": np.zeros(0)}, "x", "y")
+    with pytest.raises(ValueError, match="x and y are both column 'delay'"):
+        cv.points(flights, "delay", "delay")
     with pytest.raises(NotImplementedError, match="sum"):
         cv.points(flights, "distance", "delay", agg=ds.sum("delay") if ds else type("sum", (), {})())
     with pytest.raises(NotImplementedError, match="axis=0"):
