@@ -106,7 +106,7 @@ namespace {
 // there; the finite ones are then found again), branch-free with the order of the min, max and or
 // free, so that it vectorizes. Cloned for AVX2 on x86-64, where the baseline build vectorizes no
 // double-to-float conversion (flights-3m's 3M doubles: 2.7 against 1.0 ms, AMD EPYC VM).
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__SANITIZE_ADDRESS__)
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
 #define AT_CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define AT_CLONES
