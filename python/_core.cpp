@@ -147,18 +147,24 @@ std::shared_ptr<Table> make_table(const nb::dict& columns, const std::map<std::s
     for (std::size_t k = 0; k < sources.size(); ++k) fill(k);
   } else {
     nb::gil_scoped_release release;
-    std::vector<std::thread> pool;
     std::exception_ptr failed;
     std::mutex failed_mutex;
-    for (std::size_t w = 0; w < threads; ++w)
-      pool.emplace_back([&, w] {
-        try {
-          for (std::size_t k = w; k < sources.size(); k += threads) fill(k);
-        } catch (...) {
-          std::lock_guard<std::mutex> lock(failed_mutex);
-          if (!failed) failed = std::current_exception();
-        }
-      });
+    auto work = [&](std::size_t w) {
+      try {
+        for (std::size_t k = w; k < sources.size(); k += threads) fill(k);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(failed_mutex);
+        if (!failed) failed = std::current_exception();
+      }
+    };
+    std::vector<std::thread> pool;
+    std::size_t w = 1;   // worker 0's share on this thread, and any share whose thread did not start
+    try {
+      for (; w < threads; ++w) pool.emplace_back(work, w);
+    } catch (const std::system_error&) {
+      for (; w < threads; ++w) work(w);
+    }
+    work(0);
     for (auto& th : pool) th.join();
     if (failed) std::rethrow_exception(failed);
   }

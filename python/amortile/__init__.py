@@ -200,6 +200,22 @@ def _need_rows(cols):
         raise ValueError("the table has no rows: there is nothing to draw and no range to draw it on")
 
 
+def _array_span(a, name):
+    """A column's range as the library takes it from the data (python/_core.cpp fill_data_ranges, for
+    the columns it is given as they are): min..max of its finite values, widened by 1 both ways when
+    that is one value."""
+    lo, hi = float(a.min()), float(a.max())   # two passes; NaN or an infinity shows in them
+    if np.isfinite(lo) and np.isfinite(hi):
+        return (lo - 1.0, hi + 1.0) if lo == hi else (lo, hi)
+    if np.isinf(a).any():
+        raise ValueError(f"column {name!r} holds infinite values; give an explicit range")
+    fin = a[np.isfinite(a)]
+    if fin.size == 0:
+        return (0.0, 1.0)
+    lo, hi = float(fin.min()), float(fin.max())
+    return (lo - 1.0, hi + 1.0) if lo == hi else (lo, hi)
+
+
 def _float_text(v):
     return repr(float(v))
 
@@ -277,13 +293,17 @@ class Canvas:
                    "point-size": _float_text(point_size)}
         # Ranges from the data as Datashader takes them, the values' own min and max in double: the
         # module's C++ finds them as it stores the columns.
-        _need_rows(cols)
+        if self.x_range is None or self.y_range is None:
+            _need_rows(cols)
         if self.x_range is not None:
             options["x-range"] = _range_text(self.x_range, "x_range")
         if self.y_range is not None:
             options["y-range"] = _range_text(self.y_range, "y_range")
         if kind == "count" and column is not None and column not in (x, y):
-            # count(column): rows where that column is NaN are not drawn.
+            # count(column): rows where that column is NaN are not drawn, x made NaN there; x's range
+            # stays the whole column's (Datashader's bounds do not depend on the reduction).
+            if self.x_range is None:
+                options["x-range"] = _range_text(_array_span(cols[x], x), "x_range")
             mask = np.isnan(_numeric(column, _raw(source, column)))
             cols[x] = np.where(mask, np.nan, cols[x]).astype(cols[x].dtype, copy=False)
         if kind == "count_cat":

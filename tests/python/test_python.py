@@ -143,6 +143,14 @@ def test_count_of_a_column_and_count_cat_equal_datashader():
     for agg in [ds.count("z"), amortile.count("z"), ds.count("x")]:
         theirs = dcv.points(df, "x", "y", agg=ds.count(agg.column))
         np.testing.assert_array_equal(cv.points(df, "x", "y", agg=agg).values, theirs.values)
+    # Ranges from the data: x's extremes in rows that count("z") leaves out still bound x.
+    wide = df.copy()
+    wide.loc[0, ["x", "z"]] = [-7.5, np.nan]
+    wide.loc[1, ["x", "z"]] = [31.0, np.nan]
+    ours = amortile.Canvas(plot_width=80, plot_height=60).points(wide, "x", "y", agg=amortile.count("z"))
+    theirs = ds.Canvas(plot_width=80, plot_height=60).points(wide, "x", "y", agg=ds.count("z"))
+    assert ours.attrs["x_range"] == theirs.attrs["x_range"] == (-7.5, 31.0)
+    np.testing.assert_array_equal(ours.values, theirs.values)
     for agg in [ds.count_cat("kind"), amortile.count_cat("kind")]:
         ours, theirs = cv.points(df, "x", "y", agg=agg), dcv.points(df, "x", "y", agg=ds.count_cat("kind"))
         assert ours.dims == theirs.dims
@@ -258,7 +266,7 @@ def test_tables_of_one_size_one_after_another_each_give_their_own_counts():
     # The module takes the last table's block of packed columns again for the next table of the same
     # size: each render must read its own values, and a block a view still holds is not taken.
     rng = np.random.default_rng(11)
-    n, w, h = 60_000, 120, 80
+    n, w, h = 300_000, 120, 80   # over 2^18 rows: the columns packed on threads
     frames = [pd.DataFrame({"x": rng.random(n).astype(dt), "y": (rng.random(n) ** k).astype(dt)})
               for k, dt in [(1, np.float32), (3, np.float32), (2, np.float64), (5, np.float32)]]
 
@@ -396,6 +404,9 @@ def test_bad_input_raises_the_right_exception_naming_the_problem(flights):
         cv.points({"x": np.zeros(3), "y": np.zeros(4)}, "x", "y")
     with pytest.raises(ValueError, match="no rows"):
         cv.points({"x": np.zeros(0), "y": np.zeros(0)}, "x", "y")
+    # No rows but both ranges given: an empty image (the command line's too).
+    empty = amortile.Canvas(plot_width=10, plot_height=8, x_range=(0, 1), y_range=(0, 1))
+    assert int(empty.points({"x": np.zeros(0), "y": np.zeros(0)}, "x", "y").values.sum()) == 0
     with pytest.raises(ValueError, match="x and y are both column 'delay'"):
         cv.points(flights, "delay", "delay")
     with pytest.raises(NotImplementedError, match="sum"):
