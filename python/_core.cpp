@@ -362,8 +362,9 @@ struct CategoryStack {
   nb::object array() { return coverage.empty() ? interleaved(counts) : interleaved(coverage); }
 };
 
-// Renders a job natively: (total, [per category], ranges, warnings); arrays with row 0 = the top.
-// raw: the fixed-point integers themselves (uint64, AT_WEIGHT_ONE = one point), for sums of shards
+// Renders a job natively: (total, [per category], ranges, warnings); arrays with row 0 = the top
+// (a 1-pixel scatter's counts as a view of negative row stride: top_down_view). Ranges the options
+// do not give come from the data (fill_data_ranges). raw: the fixed-point integers themselves (uint64, AT_WEIGHT_ONE = one point), for sums of shards
 // that must stay exact; origins: the float64 columns' origins (shards of one column take the whole's).
 // stacked (not raw): the categories as one (height, width, categories) array, rows bottom-up
 // (CategoryStack), in place of the list; the total None where the one pass over the rows gave them.
