@@ -17,6 +17,7 @@
 #include <cstring>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -271,15 +272,21 @@ nb::dict ranges_of(const SceneBuilder& scenes) {
 // Counts as uint32 when every value is a whole count (1-pixel points, aliased lines, below 2^32),
 // else coverage as float32.
 nb::object counts(const std::vector<std::uint64_t>& raw, const std::vector<float>& coverage, int h, int w) {
-  // One pass: the counts while every value is a whole count, else the coverage (given, or formed
-  // from raw: the same bits).
+  // One pass: the counts while every value is a whole count (stored rows bottom-up, returned as a
+  // view with row 0 = the top: top_down_view), else the coverage (given, or formed from raw: the
+  // same bits).
+  const std::size_t H = (std::size_t)h, W = (std::size_t)w;
   std::vector<std::uint32_t> c(raw.size());
   std::uint64_t part = 0;   // any bit below one count or above 32 bits of counts
-  for (std::size_t i = 0; i < raw.size(); ++i) {
-    part |= raw[i] & ((AT_WEIGHT_ONE - 1) | ~(std::uint64_t(0xffffffffu) * AT_WEIGHT_ONE));
-    c[i] = (std::uint32_t)(raw[i] / AT_WEIGHT_ONE);
+  for (std::size_t y = 0; y < H; ++y) {
+    const std::uint64_t* in = raw.data() + y * W;
+    std::uint32_t* out = c.data() + (H - 1 - y) * W;
+    for (std::size_t x = 0; x < W; ++x) {
+      part |= in[x] & ((AT_WEIGHT_ONE - 1) | ~(std::uint64_t(0xffffffffu) * AT_WEIGHT_ONE));
+      out[x] = (std::uint32_t)(in[x] / AT_WEIGHT_ONE);
+    }
   }
-  if (part == 0) return nb::cast(owned(std::move(c), {(std::size_t)h, (std::size_t)w}));
+  if (part == 0) return top_down_view(std::move(c), H, W);
   std::vector<float> cov = coverage.size() == raw.size() ? coverage : to_coverage(raw);
   return nb::cast(owned(std::move(cov), {(std::size_t)h, (std::size_t)w}));
 }
@@ -295,17 +302,22 @@ void snap_float64(PythonJob& pj, const PreparedJob& p) {
   std::map<int, int> uses;
   for (const AxisMap* m : maps) ++uses[m->column];
   const PlotSpec& spec = p.scenes->spec();
+  std::set<int> done;
   for (const AxisMap* m : maps) {
     auto d = pj.doubles.find((std::size_t)m->column);
-    if (d == pj.doubles.end() || uses[m->column] != 1) continue;
+    if (d == pj.doubles.end() || !done.insert(m->column).second) continue;
     if (pj.table->columns[(std::size_t)m->column].exact) continue;   // its offsets are its values already
     for (std::size_t k = 0; k < spec.columns.size(); ++k)
       if (pj.table->column_index(spec.columns[k]) == (std::size_t)m->column) {
         const auto [lo, hi] = p.scenes->ranges()[k];
         Column& col = pj.table->columns[(std::size_t)m->column];
         // make_table's packed block is this call's own: the column is snapped in its slot, packed still.
-        snap_to_axis(col, d->second.data, d->second.n, d->second.stride, lo, hi, m->ncells,
-                     const_cast<float*>(col.external));
+        // On several axes (a SPLOM's, of two sizes), its ends only: no value of [lo, hi] is lost.
+        if (uses[m->column] == 1)
+          snap_to_axis(col, d->second.data, d->second.n, d->second.stride, lo, hi, m->ncells,
+                       const_cast<float*>(col.external));
+        else
+          clamp_to_range(col, d->second.data, d->second.n, d->second.stride, lo, hi, const_cast<float*>(col.external));
         break;
       }
   }

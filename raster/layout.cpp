@@ -172,6 +172,28 @@ void snap_to_axis(Column& column, const double* x, std::size_t n, std::ptrdiff_t
   column.exact = exact;
 }
 
+void clamp_to_range(Column& column, const double* x, std::size_t n, std::ptrdiff_t stride, double lo, double hi,
+                    float* dst) {
+  std::vector<float> edges;
+  const AxisMap m = make_axis(lo, hi, 0, 1, false, 0, edges, column.origin);   // the ends need no cells
+  const float inf = std::numeric_limits<float>::infinity();
+  bool exact = true;
+  for (std::size_t r = 0; r < n; ++r) {
+    const double v = x[(std::ptrdiff_t)r * stride];
+    const double d = v - column.origin;
+    float f = dst[r];
+    if (v >= lo && v <= hi) {
+      f = std::min(std::max(f, m.lo), m.hi);
+    } else if (v == v) {
+      if (v < lo && f >= m.lo) f = std::nextafter(m.lo, -inf);
+      if (v > hi && f <= m.hi) f = std::nextafter(m.hi, inf);
+    }
+    dst[r] = f;
+    exact &= (double)f == d || d != d;
+  }
+  column.exact = exact;
+}
+
 double view_origin(double lo, double hi) {
   int e = 0;
   std::frexp(std::max(hi - lo, std::numeric_limits<double>::min()), &e);   // hi - lo <= 2^e

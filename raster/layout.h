@@ -144,6 +144,12 @@ float sure_margin(const AxisMap& m, const std::vector<float>& edges);
 void snap_to_axis(Column& column, const double* x, std::size_t n, std::ptrdiff_t stride, double lo, double hi,
                   int ncells,
                   float* dst = nullptr);
+// The ends of snap_to_axis only, for a column on axes of several sizes over one range [lo, hi] (a
+// SPLOM's): the offsets in `dst` (the column's, from x) inside the range's floats exactly when the
+// double is inside [lo, hi], so that no value of the data's own range falls off every axis (its
+// cell on each axis stays the offset's).
+void clamp_to_range(Column& column, const double* x, std::size_t n, std::ptrdiff_t stride, double lo, double hi,
+                    float* dst);
 
 // A view column: the values of `column` as read (Column::read_value) as float32 offsets from
 // `origin`, each in the cell Datashader's rule on [lo, hi] with `ncells` cells gives the value as

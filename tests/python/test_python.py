@@ -283,6 +283,20 @@ def test_tables_of_one_size_one_after_another_each_give_their_own_counts():
     np.testing.assert_array_equal(view.frame()[0].values, expect(frames[0]))
 
 
+def test_a_splom_of_float64_columns_keeps_every_row_of_the_datas_own_ranges():
+    # A column on axes of two sizes (a SPLOM's x and y) cannot be snapped to both grids; the float32
+    # offsets of its extremes could round past its range's floats and fall off every panel (6-18 of
+    # 20,000 rows a SPLOM were lost). Each row lies in the data's own ranges: in every panel.
+    for seed in range(4):
+        rng = np.random.default_rng(seed)
+        d = {k: rng.normal(size=20_000) * 10.0 ** float(rng.integers(-3, 6)) + float(rng.integers(-10**6, 10**6))
+             for k in "abcd"}
+        s = amortile.Canvas(plot_width=400, plot_height=300).splom(d, list("abcd"))
+        assert int(s.values.sum()) == 6 * 20_000, seed
+        for k, (lo, hi) in s.attrs["ranges"].items():
+            assert (lo, hi) == (float(d[k].min()), float(d[k].max()))
+
+
 def test_the_gil_is_released_while_rendering(flights):
     big = pd.concat([flights] * 6, ignore_index=True)
     ticks = []
