@@ -447,7 +447,8 @@ struct PyView {
     ctx.session.tables[job->key] = job->table;
     std::ostringstream err;
     ProgressLine quiet{false, err, {}};
-    prepare_render(job->job, ctx.session, quiet, err);   // checks columns and ranges as a render does
+    const PreparedJob p = prepare_render(job->job, ctx.session, quiet, err);   // checks columns and ranges as a render does
+    snap_float64(*job, p);   // the native camera's cells of float64 values: the aggregate's
     view = std::make_unique<View>(ctx.session, job->job, job->table, width, height);
   }
   ~PyView() {

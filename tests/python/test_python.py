@@ -380,6 +380,23 @@ def test_a_view_converges_to_the_native_aggregate_and_pans(flights, tmp_path):
     assert info["level"] == 3 and not info["converged"]
 
 
+def test_a_view_of_float64_decimals_converges_to_the_aggregate():
+    # A view's table gets the aggregate's float64 offsets (snapped to the native camera's axes): the
+    # converged frame is Canvas.points' (which equals Datashader's), extremes and cell edges included
+    # (without: 3 rows lost, 5 pixels off).
+    rng = np.random.default_rng(4)
+    n = 200_000
+    d = {"x": rng.random(n) * 1e-3 + 12345.678, "y": rng.random(n) * 7.1 + 0.3}
+    cv = amortile.Canvas(plot_width=300, plot_height=200)
+    want = cv.points(d, "x", "y").values
+    for level in [1, 2]:
+        view = amortile.View(cv, d, "x", "y", level=level)
+        for _ in range(level * level):
+            agg, info = view.frame()
+        assert info["converged"]
+        np.testing.assert_array_equal(agg.values, want.astype(agg.dtype), err_msg=f"level {level}")
+
+
 def test_a_count_cat_view_converges_to_count_cat_per_category_and_pans(flights):
     """View(agg=count_cat): each frame is (y, x, category); after a cycle at rest, and after a pan and
     a cycle, every category's plane is Canvas.points(count_cat)'s of that camera."""
