@@ -1107,10 +1107,13 @@ TEST(Soak, TenThousandFramesKeepMemoryAndBuffersFlat) {
     int level = 2;
     Mode mode = Mode::Isotropic;
     long warm_buffers = 0;
-    // Resident memory: the most of the first half after the warm-up against the most of the second.
-    // (Run as a process of its own the heap can settle later than the warm-up, 220-228 MiB at frame
-    // 1000 and 230 MiB at most in every run; a leak keeps growing, into the second half.)
-    std::size_t rss0 = 0, rss_max = 0, programs_warm = 0;
+    // Resident memory: the median of the first half's samples after the warm-up against the median
+    // of the second's. (Run as a process of its own the heap can settle later than the warm-up,
+    // 220-228 MiB at frame 1000 and 230 MiB at most in every run, and a sample can stand out by
+    // 1-3 MiB: the two halves' largest samples differed by -0.6..+1.3% over runs of one build. A
+    // leak keeps growing: 1 KiB a frame moves the second half's median by 4.4 MiB, 2%.)
+    std::vector<std::size_t> rss_first, rss_second;
+    std::size_t programs_warm = 0;
     const int frames = 10000, warm = 1000;
     for (int f = 0; f < frames; ++f) {
       if (f % 37 == 0) level = 1 + (int)(rng() % 6);
@@ -1132,14 +1135,18 @@ TEST(Soak, TenThousandFramesKeepMemoryAndBuffersFlat) {
           programs_warm = rt().program_count();
         } else {
           EXPECT_LE(live, warm_buffers) << "frame " << f;
-          if (f < (warm + frames) / 2) rss0 = std::max(rss0, rss);
-          else rss_max = std::max(rss_max, rss);
+          (f < (warm + frames) / 2 ? rss_first : rss_second).push_back(rss);
         }
       }
     }
+    auto median = [](std::vector<std::size_t> v) {
+      std::sort(v.begin(), v.end());
+      return v.empty() ? std::size_t(0) : v[v.size() / 2];
+    };
+    const std::size_t rss0 = median(rss_first), rss_max = median(rss_second);
     EXPECT_GT(rss0, 0u);
-    std::printf("soak: resident at most %.1f MiB in the first half after the warm-up, %.1f MiB in the second (%+.2f%%); "
-                "%ld buffers live\n",
+    std::printf("soak: resident memory's median %.1f MiB in the first half after the warm-up, %.1f MiB in the second "
+                "(%+.2f%%); %ld buffers live\n",
                 rss0 / 1048576.0, rss_max / 1048576.0, 100.0 * ((double)rss_max / rss0 - 1), warm_buffers);
 #if !defined(__SANITIZE_ADDRESS__)
     // (AddressSanitizer holds freed memory in quarantine; there LeakSanitizer checks the heap.)
