@@ -1,12 +1,14 @@
 // Native raster benchmark: frame time, fragments per second and device memory of the raster kernel
 // shapes (private images against the naive global-atomic baseline), interleaved in one process.
 //   bench_native [--data PATH] [--sizes 1920x1080,3840x2160] [--reps N] [--owners private,atomic]
-//                [--plots pcp,splom] [--variant-defines "-DNAME ..."] [--point-size 1] [--out results.json]
+//                [--plots pcp,splom] [--variant-defines "-DNAME ..."] [--point-size 1] [--line-width 0]
+//                [--out results.json]
 // --owners private-rows: private images, SPLOM points row by row (RasterConfig::point_cells off);
 // private-images: 1-pixel points' cells into private images, not image rows as owners (owned_rows off).
 // --variant-defines adds a variant "private+defines": the private kernels built with those defines
 // (kernel A/B comparisons in one process).
 // --point-size S,...: the scatter's and SPLOM's points as discs of diameter S, each in turn (default 1).
+// --line-width W,...: the PCP's lines at each width in turn (default 0, aliased; W > 0 anti-aliased).
 // --plots none: no frame times (with --memory on: only the memory, of any table).
 // --memory on: resident memory (VmRSS) once the table is loaded and packed (pack_columns), and what
 // a device table adds to it, shared (the host's columns in place, where the device shares host
@@ -41,11 +43,11 @@ using bench::split;
 int main(int argc, char** argv) {
   std::string data = AMORTILE_SOURCE_DIR "/data/flights-3m.csv.gz", out = "bench_native.json";
   std::string sizes = "1920x1080,3840x2160", owners = "private,atomic", plots = "pcp,splom";
-  std::string reps_s = "3", variant_defines, memory = "off", split_s = "off", point_size = "1";
+  std::string reps_s = "3", variant_defines, memory = "off", split_s = "off", point_size = "1", line_width = "0";
   if (!bench::parse_options(argc, argv, {{"--data", &data}, {"--sizes", &sizes}, {"--reps", &reps_s}, {"--owners", &owners},
                                          {"--plots", &plots}, {"--variant-defines", &variant_defines}, {"--out", &out},
                                          {"--memory", &memory}, {"--split", &split_s},
-                                         {"--point-size", &point_size}}))
+                                         {"--point-size", &point_size}, {"--line-width", &line_width}}))
     return 1;
   const int reps = std::stoi(reps_s);
   auto t0 = Clock::now();
@@ -126,14 +128,15 @@ int main(int argc, char** argv) {
     // Each plot, and each point plot at each --point-size.
     std::vector<std::pair<std::string, float>> runs;
     for (auto& plot : plots == "none" ? std::vector<std::string>{} : split(plots))
-      if (parse_plot(plot) == PlotKind::Pcp) runs.emplace_back(plot, 1.0f);
-      else for (auto& ps : split(point_size)) runs.emplace_back(plot, std::stof(ps));
+      for (auto& v : split(parse_plot(plot) == PlotKind::Pcp ? line_width : point_size)) runs.emplace_back(plot, std::stof(v));
     for (auto& [plot, psize] : runs) {
       PlotSpec spec = bench::flights_spec(parse_plot(plot), W, H);
       if (spec.kind == PlotKind::Scatter) spec.columns = {"distance", "delay"};
       if (spec.kind != PlotKind::Pcp) spec.point_size = psize;
+      else spec.line_width = psize;
       char size_note[32] = "";
       if (spec.kind != PlotKind::Pcp) std::snprintf(size_note, sizeof size_note, "/size %g", psize);
+      else if (psize > 0) std::snprintf(size_note, sizeof size_note, "/width %g", psize);
       const std::string label = plot + size_note;
       Scene scene = build_scene(table, spec);
       std::map<std::string, std::vector<double>> times;
@@ -175,7 +178,7 @@ int main(int argc, char** argv) {
         const double e = bench::median(t_empty), d = bench::median(t_device), f = bench::median(t_full);
         const double per_row_ns = table.rows ? (f - e) * 1e6 / (double)table.rows : 0.0;
         const int cores = (int)rt.compute_units();
-        nlohmann::json j = {{"device", rt.device_label()}, {"plot", plot}, {"point_size", spec.point_size}, {"width", W}, {"height", H},
+        nlohmann::json j = {{"device", rt.device_label()}, {"plot", plot}, {"point_size", spec.point_size}, {"line_width", spec.line_width}, {"width", W}, {"height", H},
                             {"owner", passes.begin()->first}, {"rows", table.rows}, {"split", true},
                             {"image_ms", e}, {"readback_ms", f - d}, {"full_ms", f},
                             {"per_row_ns", per_row_ns}, {"per_row_core_ns", per_row_ns * cores},
@@ -190,7 +193,7 @@ int main(int argc, char** argv) {
         std::sort(ts.begin(), ts.end());
         double med = ts[ts.size() / 2];
         if (o == "private") best_private = med;
-        nlohmann::json j = {{"device", rt.device_label()}, {"plot", plot}, {"point_size", spec.point_size}, {"width", W}, {"height", H},
+        nlohmann::json j = {{"device", rt.device_label()}, {"plot", plot}, {"point_size", spec.point_size}, {"line_width", spec.line_width}, {"width", W}, {"height", H},
                             {"owner", o}, {"rows", table.rows}, {"reps", reps}, {"median_ms", med},
                             {"times_ms", ts}, {"fragments", fragments[o]},
                             {"gfragments_per_s", fragments[o] / (med * 1e-3) / 1e9},

@@ -173,6 +173,16 @@ static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, in
   }
 }
 
+// t = ct + tr at the four corners of a block (the major axis' parts ct0, ct1 at its first and last
+// sample, the minor axis' tr0, tr1 at its band's ends) inside (0.001, 0.999): then t is inside (0, 1)
+// at every pixel of the block (t is affine; the margin covers the rounding), and the weight is the
+// distance to the line alone. False for NaN. Float sums commute: these are the twin's t.
+static inline int at_block_inside(float ct0, float ct1, float tr0, float tr1) {
+  const float t00 = ct0 + tr0, t01 = ct0 + tr1, t10 = ct1 + tr0, t11 = ct1 + tr1;
+  return (t00 > 0.001f) & (t00 < 0.999f) & (t01 > 0.001f) & (t01 < 0.999f) & (t10 > 0.001f) & (t10 < 0.999f) &
+         (t11 > 0.001f) & (t11 < 0.999f);
+}
+
 // Anti-aliased segment: visit the lattice samples along the major axis, and on each only the pixels
 // of the minor axis inside the band that the segment can reach there (at_segment_halfwidth): about
 // 2 reach sqrt(1 + slope^2) + 0.5 of them, against the lattice's stride. The weight of every pixel
@@ -182,6 +192,7 @@ __attribute__((noinline)) static void at_aa_segment(float ua, float va, float ub
                                  int has_next, float nx, float ny, const Lattice lat, int ax, int ay,
                                  __global uint* img) {
   const AtSegment seg = at_segment_make(ua, va, ub, vb, w, has_prev, has_next, nx, ny);
+  const float mag = fmax(fmax(fabs(ua), fabs(ub)), fmax(fabs(va), fabs(vb)));
   const int transposed = fabs(vb - va) > fabs(ub - ua);
   // Major axis coordinates (a), minor (b).
   const float a0 = transposed ? va : ua, a1 = transposed ? vb : ub;
@@ -194,7 +205,6 @@ __attribute__((noinline)) static void at_aa_segment(float ua, float va, float ub
   const int step_a = transposed ? lat.low_w : 1, step_b = transposed ? 1 : lat.low_w;
   const float da = a1 - a0;
   const float slope = da != 0.0f ? (b1 - b0) / da : 0.0f;
-  const float mag = fmax(fmax(fabs(a0), fabs(a1)), fmax(fabs(b0), fabs(b1)));
   const float hwid = at_segment_halfwidth(seg.reach, slope, mag);
   const float ahalf = seg.reach + 0.25f + mag * 4e-6f;
   // The segment's start and its projection and normal coefficients in (major, minor) order.
@@ -230,11 +240,7 @@ __attribute__((noinline)) static void at_aa_segment(float ua, float va, float ub
       const float8 ct8 = da8 * ta, cn8 = da8 * na;
       if (b <= bhi) {
         const float tlo = ((float)(b - ob) + 0.5f - B0) * tb, thi = ((float)(bhi - ob) + 0.5f - B0) * tb;
-        const float8 t0 = ct8 + tlo, t1 = ct8 + thi;
-        const float8 tmin = fmin(t0, t1), tmax = fmax(t0, t1);
-        if (!(fmin(fmin(tmin.s0, tmin.s7), fmin(tmin.s3, tmin.s4)) > 0.001f &&
-              fmax(fmax(tmax.s0, tmax.s7), fmax(tmax.s3, tmax.s4)) < 0.999f))
-          break;
+        if (!at_block_inside(ct8.s0, ct8.s7, tlo, thi)) break;
         __global uint* q = img + (sb == 1 ? b : (b - pb) / sb) * step_b + la;
         float cb = (float)(b - ob) + 0.5f;
         for (; b <= bhi; b += sb, q += step_b, cb += (float)sb) {
@@ -244,6 +250,29 @@ __attribute__((noinline)) static void at_aa_segment(float ua, float va, float ub
         }
       }
       a += 8 * sa; la += 8; lo_fx += 8 * step_fx; ca += 8.0f * dca;
+    }
+    // Rows, 8 at a time, each row's run as one 8-wide vector from its first pixel (the lanes past
+    // the run get weight 0): where every lane of the 8 rows lies inside the image and the block
+    // inside the segment's length (at_block_inside over the rows' joint band).
+    while (transposed && sb == 1 && width_fx < (8L << 32) && a + 7 * sa <= ahi) {
+      const long lo_end = lo_fx + 7 * step_fx, lo_min = min(lo_fx, lo_end), lo_max = max(lo_fx, lo_end);
+      const int blo = (int)((lo_min + 0xFFFFFFFFL) >> 32) + ob;
+      const int bhi = (int)((lo_max + width_fx) >> 32) + ob;
+      if (blo < 0 || (int)((lo_max + 0xFFFFFFFFL) >> 32) + ob + 7 >= Hb) break;
+      const float tlo = ((float)(blo - ob) + 0.5f - B0) * tb, thi = ((float)(bhi - ob) + 0.5f - B0) * tb;
+      if (!at_block_inside((ca - A0) * ta, (ca + 7.0f * dca - A0) * ta, tlo, thi)) break;
+      __global uint* row = img + la * step_a;
+#define AT_AA_ROWS_BLOCK(N, LANES)                                                                         \
+      for (int j = 0; j < 8; ++j, row += step_a, lo_fx += step_fx, ca += dca) {                           \
+        const int b = (int)((lo_fx + 0xFFFFFFFFL) >> 32) + ob;                                            \
+        const float##N d = fabs((ca - A0) * na + ((((float)(b - ob) + 0.5f) + (float##N)LANES) - B0) * nb); \
+        const float##N cov = fmin(fmax(seg.reach - d, 0.0f), 1.0f) * seg.intensity;                     \
+        vstore##N(vload##N(0, row + b) + convert_uint##N(cov * (float)AT_WEIGHT_ONE + 0.5f), 0, row + b); \
+      }
+      if (width_fx < (4L << 32)) { AT_AA_ROWS_BLOCK(4, (0.0f, 1.0f, 2.0f, 3.0f)) }   // runs of up to 4 pixels
+      else { AT_AA_ROWS_BLOCK(8, (0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f)) }
+#undef AT_AA_ROWS_BLOCK
+      a += 8 * sa; la += 8;
     }
     if (a > ahi) break;
 #endif
@@ -270,6 +299,12 @@ __attribute__((noinline)) static void at_aa_segment(float ua, float va, float ub
         const float4 d4 = fabs(cn + ((cb + (float4)(0.0f, 1.0f, 2.0f, 3.0f)) - B0) * nb);
         const float4 cov = fmin(fmax(seg.reach - d4, 0.0f), 1.0f) * seg.intensity;
         vstore4(vload4(0, q) + convert_uint4(cov * (float)AT_WEIGHT_ONE + 0.5f), 0, q);
+        continue;
+      }
+      if (transposed && sb == 1 && bhi - b < 8 && b + 7 < Hb) {   // the same, 8 wide (rows of shallow segments)
+        const float8 d8 = fabs(cn + ((cb + (float8)(0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f)) - B0) * nb);
+        const float8 cov = fmin(fmax(seg.reach - d8, 0.0f), 1.0f) * seg.intensity;
+        vstore8(vload8(0, q) + convert_uint8(cov * (float)AT_WEIGHT_ONE + 0.5f), 0, q);
         continue;
       }
 #endif
