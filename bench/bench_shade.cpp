@@ -1,6 +1,6 @@
 // Shading cost per image: an accumulation of flights-3m (SPLOM or PCP) turned into float coverage
 // and shaded with eq_hist (the peers' shading), timed apart; medians of --rounds.
-//   bench_shade [--data PATH] [--plot splom] [--size 1920x1080] [--rounds 7]
+//   bench_shade [--data PATH] [--plot splom] [--size 1920x1080] [--line-width 0] [--rounds 7]
 #include <chrono>
 #include <cstdio>
 #include <iostream>
@@ -15,15 +15,18 @@ using namespace amortile;
 using Clock = std::chrono::steady_clock;
 
 int main(int argc, char** argv) {
-  std::string data = AMORTILE_SOURCE_DIR "/data/flights-3m.csv.gz", plot = "splom", size = "1920x1080", rounds_s = "7";
-  if (!bench::parse_options(argc, argv, {{"--data", &data}, {"--plot", &plot}, {"--size", &size}, {"--rounds", &rounds_s}}))
+  std::string data = AMORTILE_SOURCE_DIR "/data/flights-3m.csv.gz", plot = "splom", size = "1920x1080", rounds_s = "7", line_width = "0";
+  if (!bench::parse_options(argc, argv, {{"--data", &data}, {"--plot", &plot}, {"--size", &size}, {"--rounds", &rounds_s},
+                                         {"--line-width", &line_width}}))
     return 1;
   Table table = load_table(data);
   Runtime rt;
   DeviceTable dt = upload_table(rt, table);
   RasterPass pass(rt);
   auto [W, H] = bench::size_of(size);
-  SceneBuilder scenes(table, bench::flights_spec(parse_plot(plot), W, H));
+  PlotSpec spec = bench::flights_spec(parse_plot(plot), W, H);
+  spec.line_width = std::stof(line_width);
+  SceneBuilder scenes(table, spec);
   const auto acc = pass.render(dt, scenes.build({}), native_lattice(W, H));
   ShadeOptions o;
   o.how = How::EqHist;
@@ -38,7 +41,7 @@ int main(int argc, char** argv) {
     cov_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
     shade_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
   }
-  std::printf("device %s, %s %s: to_coverage %.2f ms, shade (eq_hist) %.2f ms (medians)\n", rt.device_label().c_str(),
-              plot.c_str(), size.c_str(), bench::median(cov_ms), bench::median(shade_ms));
+  std::printf("device %s, %s (line width %s) %s: to_coverage %.2f ms, shade (eq_hist) %.2f ms (medians)\n", rt.device_label().c_str(),
+              plot.c_str(), line_width.c_str(), size.c_str(), bench::median(cov_ms), bench::median(shade_ms));
   return 0;
 }

@@ -62,27 +62,54 @@ inline std::uint32_t float_key(float v) {
 // Calls emit(i, t) with t in [0, 1] for every data pixel i under the transfer `how`, and empty(i)
 // for every empty pixel, in pixel order. Linear, log and cbrt: t = f(v - vmin) / f(vmax - vmin), with f the identity, log1p
 // or cbrt (f(0) = 0 for each). eq_hist: exact ranks (see the top of this file).
-// eq_hist counts whole numbers below 2^16 (the counts of 1-pixel points and aliased lines, most
-// images' values) in a table and sorts only the others.
-constexpr std::uint32_t kSmall = 65536;
-inline bool small_of(float v) {
-  // By conversion, not std::floor: without SSE4.1 floor is a library call per pixel.
-  return v >= 1.0f && v < (float)kSmall && static_cast<float>(static_cast<std::uint32_t>(v)) == v;
-}
+// eq_hist counts the values on a grid in a table and sorts only the others. The grid is the whole
+// numbers below 2^16 (the counts of 1-pixel points and aliased lines, most images' values) or, where
+// more of an image's values lie on it, the multiples of 1/256 below 4096 (anti-aliased coverage:
+// AT_WEIGHT_ONE fixed point, which to_coverage turns into these floats exactly).
+struct Grid {
+  float scale;          // a power of two: key = v * scale and value = key / scale are exact
+  std::uint32_t size;   // keys 1 .. size - 1
+  bool holds(float v) const {
+    // By conversion, not std::floor: without SSE4.1 floor is a library call per pixel.
+    const float x = v * scale;
+    return x >= 1.0f && x < static_cast<float>(size) && static_cast<float>(static_cast<std::uint32_t>(x)) == x;
+  }
+  std::uint32_t key(float v) const { return static_cast<std::uint32_t>(v * scale); }
+  float value(std::uint32_t key) const { return static_cast<float>(key) / scale; }
+};
+constexpr Grid kWhole{1.0f, 65536}, kFixed{256.0f, 1u << 20};
 
 template <class Emit, class Empty>
 void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty empty, ShadeScale* scale = nullptr) {
   float vmin_f = std::numeric_limits<float>::infinity(), vmax_f = -vmin_f;
-  std::size_t count = 0, others = 0;
-  std::vector<std::uint32_t> small(how == How::EqHist ? kSmall : 0, 0);
+  std::size_t count = 0, others = 0, fixed = 0, large = 0;
+  Grid grid = kWhole;
+  std::vector<std::uint32_t> small(how == How::EqHist ? grid.size : 0, 0);
   for (const float v : values) {
     if (!is_data(v)) continue;
     ++count;
     vmin_f = std::min(vmin_f, v);
     vmax_f = std::max(vmax_f, v);
     if (how != How::EqHist) continue;
-    if (small_of(v)) ++small[static_cast<std::uint32_t>(v)];
-    else ++others;
+    if (kWhole.holds(v)) {
+      ++small[kWhole.key(v)];
+      large += v >= 4096.0f;
+    } else {
+      ++others;
+      fixed += kFixed.holds(v);
+    }
+  }
+  // The fixed grid holds the whole numbers below 4096 too: it holds more of the values when more of
+  // those off the whole grid lie on it than there are whole numbers from 4096 up. Count those then.
+  if (how == How::EqHist && fixed > large) {
+    grid = kFixed;
+    small.assign(grid.size, 0);
+    others = 0;
+    for (const float v : values) {
+      if (!is_data(v)) continue;
+      if (grid.holds(v)) ++small[grid.key(v)];
+      else ++others;
+    }
   }
   const double vmin = vmin_f, vmax = vmax_f;
   if (scale) {
@@ -125,7 +152,7 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
   if (others > 0) {
     std::size_t k = 0;
     for (std::size_t i = 0; i < values.size(); ++i)
-      if (is_data(values[i]) && !small_of(values[i])) a[k++] = (static_cast<std::uint64_t>(float_key(values[i])) << 32) | i;
+      if (is_data(values[i]) && !grid.holds(values[i])) a[k++] = (static_cast<std::uint64_t>(float_key(values[i])) << 32) | i;
   }
   if (others > 0) {
     constexpr int kShift[3] = {32, 43, 54};
@@ -151,7 +178,7 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
   // Merge the two ascending sets: value by value, cum = how many data values are <= it.
   // cdf(v) = cum(v) / N; t = (cum - cum(vmin)) / (N - cum(vmin)).
   const double n = static_cast<double>(count);
-  std::vector<float> t_small(kSmall, 0.0f), ts(others ? values.size() : 0);
+  std::vector<float> t_small(grid.size, 0.0f), ts(others ? values.size() : 0);
   auto value_of = [&](std::size_t k) { return values[static_cast<std::uint32_t>(a[k])]; };
   double cmin = -1.0;
   std::size_t cum = 0, i = 0;
@@ -170,9 +197,9 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
       next_t = std::floor(t * 256.0 + 1e-9) / 256.0 + 1.0 / 256.0;
     }
   };
-  while (i < others || s < kSmall) {
-    while (s < kSmall && small[s] == 0) ++s;
-    const bool take_other = i < others && (s >= kSmall || value_of(i) < static_cast<float>(s));
+  while (i < others || s < grid.size) {
+    while (s < grid.size && small[s] == 0) ++s;
+    const bool take_other = i < others && (s >= grid.size || value_of(i) < grid.value(s));
     if (take_other) {
       const std::uint32_t key = static_cast<std::uint32_t>(a[i] >> 32);
       std::size_t j = i + 1;
@@ -182,26 +209,26 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
       for (std::size_t k = i; k < j; ++k) ts[static_cast<std::uint32_t>(a[k])] = t;
       record(value_of(i), t);
       i = j;
-    } else if (s < kSmall) {
+    } else if (s < grid.size) {
       cum += small[s];
       t_small[s] = t_of(static_cast<double>(cum));
-      record(static_cast<double>(s), t_small[s]);
+      record(static_cast<double>(grid.value(s)), t_small[s]);
       ++s;
     }
   }
   a = std::vector<std::uint64_t>();
+  if constexpr (requires { emit.keys(grid.size); }) emit.keys(grid.size);
   for (std::size_t p = 0; p < values.size(); ++p) {
     const float v = values[p];
     if (!is_data(v)) {
       empty(p);
-    } else if (small_of(v)) {
-      const std::uint32_t sv = static_cast<std::uint32_t>(v);
-      // An emitter that also takes the small value can cache its colour per value.
-      if constexpr (std::is_invocable_v<Emit, std::size_t, float, std::uint32_t>) emit(p, t_small[sv], sv);
+    } else if (grid.holds(v)) {
+      const std::uint32_t sv = grid.key(v);
+      // An emitter that takes the key and the keys' t can cache its colour per key (and read t once).
+      if constexpr (std::is_invocable_v<Emit, std::size_t, const float*, std::uint32_t>) emit(p, t_small.data(), sv);
       else emit(p, t_small[sv]);
     } else {
-      if constexpr (std::is_invocable_v<Emit, std::size_t, float, std::uint32_t>) emit(p, ts[p], 0u);
-      else emit(p, ts[p]);
+      emit(p, ts[p]);
     }
   }
 }
@@ -332,17 +359,21 @@ RgbaImage shade(const std::vector<float>& values, int width, int height, const S
   RgbaImage img = sized(width, height);
   std::uint8_t* out = img.pixels.data();
   const Rgba bg = options.background;
-  // eq_hist gives every pixel of one small whole value the same t: its colour is computed once.
-  std::vector<std::uint32_t> cache(options.how == How::EqHist ? kSmall : 0, 0);   // 0: not yet (alpha 255 when set)
+  // eq_hist gives every pixel of one value on its grid the same t: its colour is computed once.
+  std::vector<std::uint32_t> cache;   // per key of the grid: 0 not yet (alpha 255 when set)
   struct Emit {
     const Lut& lookup;
     std::uint8_t* out;
     std::vector<std::uint32_t>& cache;
+    std::uint32_t* colour = nullptr;
+    void keys(std::uint32_t n) {
+      cache.assign(n, 0);
+      colour = cache.data();
+    }
     void operator()(std::size_t i, float t) const { lookup(t, out + i * 4); }
-    void operator()(std::size_t i, float t, std::uint32_t sv) const {
-      if (sv == 0) return lookup(t, out + i * 4);
-      std::uint32_t& c = cache[sv];
-      if (c == 0) lookup(t, reinterpret_cast<std::uint8_t*>(&c));
+    void operator()(std::size_t i, const float* t_of_key, std::uint32_t key) const {
+      std::uint32_t& c = colour[key];
+      if (c == 0) lookup(t_of_key[key], reinterpret_cast<std::uint8_t*>(&c));
       std::memcpy(out + i * 4, &c, 4);
     }
   };

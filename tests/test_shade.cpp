@@ -358,6 +358,57 @@ TEST(Shade, EqHistRanksMixedWholeFractionalAndLargeValues) {
   EXPECT_GT(checked, 8000u);
 }
 
+// Shading anti-aliased coverage, mostly multiples of 1/256 below 4096 (the fixed grid counted in a
+// table), among values off it: multiples of 1/256 from 4096 up, of 1/512 and 1/1024, negative ones,
+// whole numbers, empty pixels, NaN and infinity. Every pixel's colour, and every (value, t) of the
+// colour bar's record, against a brute-force rank reference.
+TEST(Shade, EqHistRanksCoverageOnTheFixedGridAndOffIt) {
+  std::mt19937 rng(20261224);
+  const int w = 233, h = 71;
+  std::vector<float> values(w * h);
+  for (float& v : values) {
+    const int kind = (int)(rng() % 10);
+    const int k = 1 + (int)(rng() % 3000);
+    v = kind <= 4 ? (float)k / 256.0f
+        : kind == 5 ? 4096.0f + (float)(rng() % 2000) / 256.0f
+        : kind == 6 ? (float)(2 * k + 1) / (rng() % 2 ? 512.0f : 1024.0f)
+        : kind == 7 ? (rng() % 3 == 0 ? -(float)k / 256.0f : (float)(k % 40))
+        : kind == 8 ? 0.0f
+                    : (rng() % 2 ? std::numeric_limits<float>::quiet_NaN() : std::numeric_limits<float>::infinity());
+  }
+  ShadeScale scale;
+  const RgbaImage img = shade(values, w, h, opts(How::EqHist, "greys"), &scale);
+  std::vector<float> data;
+  for (float v : values)
+    if (v != 0.0f && std::isfinite(v)) data.push_back(v);
+  std::sort(data.begin(), data.end());
+  const double n = (double)data.size();
+  const double cmin = (double)(std::upper_bound(data.begin(), data.end(), data.front()) - data.begin());
+  auto t_ref = [&](double v) {
+    const double cum = (double)(std::upper_bound(data.begin(), data.end(), (float)v) - data.begin());
+    return (cum - cmin) / (n - cmin);
+  };
+  const auto& g = colormap("greys");
+  std::size_t checked = 0;
+  for (int i = 0; i < w * h; ++i) {
+    const float v = values[i];
+    if (!(v != 0.0f && std::isfinite(v))) continue;
+    const double pos = t_ref(v) * 255.0;
+    const int lo = std::min(254, (int)pos);
+    const double expect = g[lo][0] + (pos - lo) * (g[lo + 1][0] - g[lo][0]);
+    ASSERT_LE(std::abs(img.pixels[i * 4] - expect), 0.51) << "pixel " << i << " value " << v;
+    ++checked;
+  }
+  EXPECT_GT(checked, 11000u);
+  ASSERT_GT(scale.ranks.size(), 100u);
+  EXPECT_EQ(scale.ranks.front().first, data.front());
+  EXPECT_EQ(scale.ranks.back().first, data.back());
+  for (auto [v, t] : scale.ranks) {
+    EXPECT_TRUE(std::binary_search(data.begin(), data.end(), (float)v)) << v;
+    EXPECT_NEAR(t, t_ref(v), 1e-6) << v;
+  }
+}
+
 TEST(Shade, LargeImageEqHist) {
   // 3840x2160, a smooth ramp with empties: the output must be deterministic and monotone.
   const int w = 3840, h = 2160;
