@@ -173,6 +173,17 @@ static inline void at_bresenham(int a0, int b0, int A, int B, int ia, int ib, in
   }
 }
 
+// ceil((lo - phase) / stride), the index of the first sample at or past lo of a lattice axis (0 for
+// lo <= phase): by a multiply with rdiv = ceil(2^21 / stride) and a shift, exact for
+// 0 <= x < 2^21 / stride (the error x (rdiv - 2^21 / stride) / 2^21 stays below 1 / stride), which
+// `exact` says of every x an axis of (n + stride) pixels gives.
+static inline int at_first_index(int lo, int phase, int stride, uint rdiv, int exact) {
+  if (lo <= phase) return 0;
+  if (stride == 1) return lo - phase;
+  const int x = lo - phase + stride - 1;
+  return exact ? (int)(((ulong)x * rdiv) >> 21) : x / stride;
+}
+
 // t = ct + tr at the four corners of a block (the major axis' parts ct0, ct1 at its first and last
 // sample, the minor axis' tr0, tr1 at its band's ends) inside (0.001, 0.999): then t is inside (0, 1)
 // at every pixel of the block (t is affine; the margin covers the rounding), and the weight is the
@@ -192,6 +203,9 @@ __attribute__((noinline)) static void at_aa_segment(float ua, float va, float ub
                                  int has_next, float nx, float ny, const Lattice lat, int ax, int ay,
                                  __global uint* img) {
   const AtSegment seg = at_segment_make(ua, va, ub, vb, w, has_prev, has_next, nx, ny);
+  // The vector paths scale by intensity * AT_WEIGHT_ONE at once: x * i * 2^8 rounds as (x * i) * 2^8
+  // (at_fixed) does while x * i is a normal float, and both round to 0 where it is not.
+  const float wone = seg.intensity * (float)AT_WEIGHT_ONE;
   const float mag = fmax(fmax(fabs(ua), fabs(ub)), fmax(fabs(va), fabs(vb)));
   const int transposed = fabs(vb - va) > fabs(ub - ua);
   // Major axis coordinates (a), minor (b).
@@ -224,6 +238,10 @@ __attribute__((noinline)) static void at_aa_segment(float ua, float va, float ub
   const long width_fx = (long)(2.0f * hwid * 4294967296.0f);
   const long step_fx = (long)(slope * (float)sa * 4294967296.0f);
   const float dca = (float)sa;
+  // The minor axis' first lattice index per column by a multiply and a shift (two divisions a column
+  // were most of a strided frame's per-column cost).
+  const uint rdiv_b = ((1u << 21) + (uint)sb - 1) / (uint)sb;
+  const int rdiv_exact = (Hb + sb) * sb < (1 << 21);
   for (int la = (a - pa) / sa; a <= ahi; a += sa, ++la, lo_fx += step_fx, ca += dca) {
 #if !AT_OWNER_ATOMIC
     // A shallow segment: 8 lattice columns at a time, row by row over their joint band: contiguous
@@ -234,19 +252,20 @@ __attribute__((noinline)) static void at_aa_segment(float ua, float va, float ub
       const long lo_end = lo_fx + 7 * step_fx;
       const int blo = max((int)((min(lo_fx, lo_end) + 0xFFFFFFFFL) >> 32) + ob, 0);
       const int bhi = min((int)((max(lo_fx, lo_end) + width_fx) >> 32) + ob, Hb - 1);
-      int b = sb == 1 ? blo : at_first_on_lattice(blo, pb, sb);
+      const int lb = at_first_index(min(blo, Hb), pb, sb, rdiv_b, rdiv_exact);   // past Hb: none
+      int b = pb + lb * sb;
       const float8 ca8 = ca + dca * (float8)(0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f);
       const float8 da8 = ca8 - A0;
       const float8 ct8 = da8 * ta, cn8 = da8 * na;
       if (b <= bhi) {
         const float tlo = ((float)(b - ob) + 0.5f - B0) * tb, thi = ((float)(bhi - ob) + 0.5f - B0) * tb;
         if (!at_block_inside(ct8.s0, ct8.s7, tlo, thi)) break;
-        __global uint* q = img + (sb == 1 ? b : (b - pb) / sb) * step_b + la;
+        __global uint* q = img + lb * step_b + la;
         float cb = (float)(b - ob) + 0.5f;
         for (; b <= bhi; b += sb, q += step_b, cb += (float)sb) {
           const float8 d8 = fabs(cn8 + (cb - B0) * nb);
-          const float8 cov = fmin(fmax(seg.reach - d8, 0.0f), 1.0f) * seg.intensity;
-          vstore8(vload8(0, q) + convert_uint8(cov * (float)AT_WEIGHT_ONE + 0.5f), 0, q);
+          const float8 cov = fmin(fmax(seg.reach - d8, 0.0f), 1.0f) * wone;
+          vstore8(vload8(0, q) + convert_uint8(cov + 0.5f), 0, q);
         }
       }
       a += 8 * sa; la += 8; lo_fx += 8 * step_fx; ca += 8.0f * dca;
@@ -266,8 +285,8 @@ __attribute__((noinline)) static void at_aa_segment(float ua, float va, float ub
       for (int j = 0; j < 8; ++j, row += step_a, lo_fx += step_fx, ca += dca) {                           \
         const int b = (int)((lo_fx + 0xFFFFFFFFL) >> 32) + ob;                                            \
         const float##N d = fabs((ca - A0) * na + ((((float)(b - ob) + 0.5f) + (float##N)LANES) - B0) * nb); \
-        const float##N cov = fmin(fmax(seg.reach - d, 0.0f), 1.0f) * seg.intensity;                     \
-        vstore##N(vload##N(0, row + b) + convert_uint##N(cov * (float)AT_WEIGHT_ONE + 0.5f), 0, row + b); \
+        const float##N cov = fmin(fmax(seg.reach - d, 0.0f), 1.0f) * wone;                     \
+        vstore##N(vload##N(0, row + b) + convert_uint##N(cov + 0.5f), 0, row + b); \
       }
       if (width_fx < (4L << 32)) { AT_AA_ROWS_BLOCK(4, (0.0f, 1.0f, 2.0f, 3.0f)) }   // runs of up to 4 pixels
       else { AT_AA_ROWS_BLOCK(8, (0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f)) }
@@ -278,9 +297,10 @@ __attribute__((noinline)) static void at_aa_segment(float ua, float va, float ub
 #endif
     const int blo = max((int)((lo_fx + 0xFFFFFFFFL) >> 32) + ob, 0);
     const int bhi = min((int)((lo_fx + width_fx) >> 32) + ob, Hb - 1);
-    int b = sb == 1 ? blo : at_first_on_lattice(blo, pb, sb);
+    const int lb = at_first_index(min(blo, Hb), pb, sb, rdiv_b, rdiv_exact);   // past Hb: none
+    int b = pb + lb * sb;
     if (b > bhi) continue;
-    __global uint* q = img + la * step_a + (sb == 1 ? b : (b - pb) / sb) * step_b;
+    __global uint* q = img + la * step_a + lb * step_b;
     float cb = (float)(b - ob) + 0.5f;
     const float dcb = (float)sb;
     // Inside the segment's length along this column (t well inside (0, 1) at both ends of the span,
@@ -291,20 +311,20 @@ __attribute__((noinline)) static void at_aa_segment(float ua, float va, float ub
     const float ct = da_ * ta, cn = da_ * na;
     const float t_lo = ct + (cb - B0) * tb;
     const float t_hi = ct + ((float)(bhi - ob) + 0.5f - B0) * tb;
-    if (fmin(t_lo, t_hi) > 0.001f && fmax(t_lo, t_hi) < 0.999f) {
+    if ((t_lo > 0.001f) & (t_lo < 0.999f) & (t_hi > 0.001f) & (t_hi < 0.999f)) {   // plain compares: false for NaN
 #if !AT_OWNER_ATOMIC
       // A steep segment's row: its pixels are contiguous (step_b = 1); up to 4 of them (widths up
       // to about 1.3) as one 4-wide load, add and store from b (those past bhi get weight 0).
       if (transposed && sb == 1 && bhi - b < 4 && b + 3 < Hb) {
         const float4 d4 = fabs(cn + ((cb + (float4)(0.0f, 1.0f, 2.0f, 3.0f)) - B0) * nb);
-        const float4 cov = fmin(fmax(seg.reach - d4, 0.0f), 1.0f) * seg.intensity;
-        vstore4(vload4(0, q) + convert_uint4(cov * (float)AT_WEIGHT_ONE + 0.5f), 0, q);
+        const float4 cov = fmin(fmax(seg.reach - d4, 0.0f), 1.0f) * wone;
+        vstore4(vload4(0, q) + convert_uint4(cov + 0.5f), 0, q);
         continue;
       }
       if (transposed && sb == 1 && bhi - b < 8 && b + 7 < Hb) {   // the same, 8 wide (rows of shallow segments)
         const float8 d8 = fabs(cn + ((cb + (float8)(0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f)) - B0) * nb);
-        const float8 cov = fmin(fmax(seg.reach - d8, 0.0f), 1.0f) * seg.intensity;
-        vstore8(vload8(0, q) + convert_uint8(cov * (float)AT_WEIGHT_ONE + 0.5f), 0, q);
+        const float8 cov = fmin(fmax(seg.reach - d8, 0.0f), 1.0f) * wone;
+        vstore8(vload8(0, q) + convert_uint8(cov + 0.5f), 0, q);
         continue;
       }
 #endif
