@@ -614,20 +614,23 @@ TEST(LinesRaster, AntialiasedBandsHoldEveryCoveredPixelAtEveryAngleWidthLatticeA
 }
 
 // Steep segments are drawn 8 rows at a time, each row's run as one 4- or 8-wide vector from its first
-// pixel, where the block's rows lie inside the image and the segment's length. Steep segments of
+// pixel, and shallow ones 8 columns at a time over their joint band, where
+// the block's rows lie inside the image and the segment's length. Steep and shallow segments of
 // widths 0.5..3 (runs of up to 4 and of 5..8 pixels) at every slope, with axes on and near the left
-// and right borders (runs crossing an edge, just inside it, on it), joins, NaN breaks, short segments,
-// anchors off the origin, on the native frame and on lattices of whole columns (stride_y 2..4):
-// the twin's bits, so no pixel of a run is lost, doubled or shifted, and nothing is written past a row.
-TEST(LinesRaster, AntialiasedRowBlocksMatchTheTwinAtEverySlopeWidthAndBorder) {
+// and right borders (runs crossing an edge, just inside it, on it), near the top and bottom, joins,
+// NaN breaks, short segments, anchors off the origin, on the native frame and on lattices of whole
+// columns (stride_y 2..4): the twin's bits, so no pixel of a run is lost, doubled or shifted, and
+// nothing is written past a row.
+TEST(LinesRaster, AntialiasedBlocksMatchTheTwinAtEverySlopeWidthAndBorder) {
   std::mt19937 rng(20261225);
   const float widths[] = {0.5f, 1.0f, 1.5f, 2.0f, 3.0f};
-  for (int trial = 0; trial < 30; ++trial) {
+  for (int trial = 0; trial < 40; ++trial) {
     const int W = 48 + rng() % 90, H = 60 + rng() % 80;
-    // Axes 1..H/3 apart (steep segments), starting on the left border, near it or inside, and a
-    // last one on or near the right border.
+    // Axes 1..H/3 apart (steep segments) or W/4..W/2 apart (shallow ones, odd trials), starting on
+    // the left border, near it or inside, and a last one on or near the right border.
     std::vector<int> xs{(int)(rng() % 4)};
-    for (int k = 0; k < 2; ++k) xs.push_back(std::min(xs.back() + 1 + (int)(rng() % (H / 3)), W - 1));
+    const int gap = trial % 2 ? W / 4 + (int)(rng() % (W / 4)) : 0;
+    for (int k = 0; k < 2; ++k) xs.push_back(std::min(xs.back() + (gap ? gap : 1 + (int)(rng() % (H / 3))), W - 1));
     xs.push_back(W - 1 - (int)(rng() % 4));
     if (xs[3] <= xs[2]) xs[3] = xs[2];
     Scene s = hand_pcp(W, H, xs, 0.0, 1.0, widths[trial % 5]);
@@ -637,11 +640,13 @@ TEST(LinesRaster, AntialiasedRowBlocksMatchTheTwinAtEverySlopeWidthAndBorder) {
     for (PcpAxis& a : s.axes) a.x_u -= (float)s.anchor_x;
     std::vector<std::vector<float>> cols(4);
     std::uniform_real_distribution<float> v(0.0f, 1.0f);
-    for (int r = 0; r < 80; ++r) {
-      const int kind = r % 5;   // random, near the top and bottom, short, NaN breaks
+    for (int r = 0; r < 96; ++r) {
+      const int kind = r % 6;   // random, near the top and bottom, short, NaN breaks, along a border
+      const bool top = rng() % 2;
       for (int k = 0; k < 4; ++k) {
         float val = v(rng);
         if (kind == 1) val = k % 2 ? 0.02f * v(rng) : 1.0f - 0.02f * v(rng);
+        if (kind == 5) val = top ? 1.0f - 0.015f * v(rng) : 0.015f * v(rng);
         if (kind == 2 && k > 0) val = std::clamp(cols[k - 1].back() + 0.1f * (v(rng) - 0.5f), 0.0f, 1.0f);
         if (kind == 3 && k == 1 && r % 10 == 3) val = std::nanf("");
         cols[k].push_back(val);
