@@ -319,6 +319,40 @@ TEST(ShadeCategorical, TooFewColoursOrWrongSize) {
   EXPECT_THROW(shade_categorical({{1, 2}}, 3, 1, kRedBlue, opts(How::Linear, "fire")), std::invalid_argument);
 }
 
+// eq_hist by brute force: t of a value from its rank among all data values (non-zero and finite),
+// cdf(v) = #(data <= v) / N, t = (cdf(v) - cdf(vmin)) / (1 - cdf(vmin)).
+struct RankReference {
+  std::vector<float> data;
+  double n = 0, cmin = 0;
+  explicit RankReference(const std::vector<float>& values) {
+    for (float v : values)
+      if (v != 0.0f && std::isfinite(v)) data.push_back(v);
+    std::sort(data.begin(), data.end());
+    n = (double)data.size();
+    cmin = (double)(std::upper_bound(data.begin(), data.end(), data.front()) - data.begin());
+  }
+  double t(float v) const {
+    const double cum = (double)(std::upper_bound(data.begin(), data.end(), v) - data.begin());
+    return (cum - cmin) / (n - cmin);
+  }
+  // Every data pixel's grey (the red channel of "greys") against the reference; the pixels checked.
+  std::size_t check_greys(const std::vector<float>& values, const RgbaImage& img) const {
+    const auto& g = colormap("greys");
+    std::size_t checked = 0;
+    for (std::size_t i = 0; i < values.size(); ++i) {
+      const float v = values[i];
+      if (!(v != 0.0f && std::isfinite(v))) continue;
+      const double pos = t(v) * 255.0;
+      const int lo = std::min(254, (int)pos);
+      const double expect = g[lo][0] + (pos - lo) * (g[lo + 1][0] - g[lo][0]);
+      EXPECT_LE(std::abs(img.pixels[i * 4] - expect), 0.51) << "pixel " << i << " value " << v;
+      if (std::abs(img.pixels[i * 4] - expect) > 0.51) break;
+      ++checked;
+    }
+    return checked;
+  }
+};
+
 TEST(Shade, EqHistRanksMixedWholeFractionalAndLargeValues) {
   // Whole numbers below 2^16 are counted in a table and the rest sorted: every pixel's colour against
   // a brute-force rank reference, on values that interleave the two sets (k, k + 0.5, and whole
@@ -337,25 +371,7 @@ TEST(Shade, EqHistRanksMixedWholeFractionalAndLargeValues) {
                     : (rng() % 50 == 0 ? std::numeric_limits<float>::quiet_NaN() : std::numeric_limits<float>::infinity());
   }
   const RgbaImage img = shade(values, w, h, opts(How::EqHist, "greys"));
-  std::vector<float> data;
-  for (float v : values)
-    if (v != 0.0f && std::isfinite(v)) data.push_back(v);
-  std::sort(data.begin(), data.end());
-  const double n = (double)data.size();
-  const double cmin = (double)(std::upper_bound(data.begin(), data.end(), data.front()) - data.begin());
-  const auto& g = colormap("greys");
-  std::size_t checked = 0;
-  for (int i = 0; i < w * h; ++i) {
-    const float v = values[i];
-    if (!(v != 0.0f && std::isfinite(v))) continue;
-    const double cum = (double)(std::upper_bound(data.begin(), data.end(), v) - data.begin());
-    const double pos = (cum - cmin) / (n - cmin) * 255.0;
-    const int lo = std::min(254, (int)pos);
-    const double expect = g[lo][0] + (pos - lo) * (g[lo + 1][0] - g[lo][0]);
-    ASSERT_LE(std::abs(img.pixels[i * 4] - expect), 0.51) << "pixel " << i << " value " << v;
-    ++checked;
-  }
-  EXPECT_GT(checked, 8000u);
+  EXPECT_GT(RankReference(values).check_greys(values, img), 8000u);
 }
 
 // Shading anti-aliased coverage, mostly multiples of 1/256 below 4096 (the fixed grid counted in a
@@ -378,34 +394,14 @@ TEST(Shade, EqHistRanksCoverageOnTheFixedGridAndOffIt) {
   }
   ShadeScale scale;
   const RgbaImage img = shade(values, w, h, opts(How::EqHist, "greys"), &scale);
-  std::vector<float> data;
-  for (float v : values)
-    if (v != 0.0f && std::isfinite(v)) data.push_back(v);
-  std::sort(data.begin(), data.end());
-  const double n = (double)data.size();
-  const double cmin = (double)(std::upper_bound(data.begin(), data.end(), data.front()) - data.begin());
-  auto t_ref = [&](double v) {
-    const double cum = (double)(std::upper_bound(data.begin(), data.end(), (float)v) - data.begin());
-    return (cum - cmin) / (n - cmin);
-  };
-  const auto& g = colormap("greys");
-  std::size_t checked = 0;
-  for (int i = 0; i < w * h; ++i) {
-    const float v = values[i];
-    if (!(v != 0.0f && std::isfinite(v))) continue;
-    const double pos = t_ref(v) * 255.0;
-    const int lo = std::min(254, (int)pos);
-    const double expect = g[lo][0] + (pos - lo) * (g[lo + 1][0] - g[lo][0]);
-    ASSERT_LE(std::abs(img.pixels[i * 4] - expect), 0.51) << "pixel " << i << " value " << v;
-    ++checked;
-  }
-  EXPECT_GT(checked, 11000u);
+  const RankReference ref(values);
+  EXPECT_GT(ref.check_greys(values, img), 11000u);
   ASSERT_GT(scale.ranks.size(), 100u);
-  EXPECT_EQ(scale.ranks.front().first, data.front());
-  EXPECT_EQ(scale.ranks.back().first, data.back());
+  EXPECT_EQ(scale.ranks.front().first, ref.data.front());
+  EXPECT_EQ(scale.ranks.back().first, ref.data.back());
   for (auto [v, t] : scale.ranks) {
-    EXPECT_TRUE(std::binary_search(data.begin(), data.end(), (float)v)) << v;
-    EXPECT_NEAR(t, t_ref(v), 1e-6) << v;
+    EXPECT_TRUE(std::binary_search(ref.data.begin(), ref.data.end(), (float)v)) << v;
+    EXPECT_NEAR(t, ref.t((float)v), 1e-6) << v;
   }
 }
 
