@@ -560,17 +560,34 @@ TEST(LinesRaster, AntialiasedJoinCountsSharedVertexOnce) {
   EXPECT_EQ(count_diff(device_render(t3, s3), device_render(t2, s2)), 0u);
 }
 
-// On a random strided lattice (strides 1..5, any phase): the kernels' image equals the twin's, and
-// the scene draws something there.
-static void expect_twin_on_random_lattice(const Table& t, const Scene& s, std::mt19937& rng, const std::string& what) {
-  const int ax = 1 + rng() % 5, ay = 1 + rng() % 5;
-  const Lattice lat = frame_lattice(s.width, s.height, {ax, ay}, rng() % ax, rng() % ay);
-  const auto dev = RasterPass(rt()).render(on_device(t), s, lat);
+// On lattice `lat`: the kernels' image (RasterPass with `config`) equals the twin's, and the scene
+// draws something there.
+static void expect_twin_on(const Table& t, const Scene& s, const Lattice& lat, const RasterConfig& config,
+                           const std::string& what) {
+  const auto dev = RasterPass(rt(), config).render(on_device(t), s, lat);
   const auto cpu = raster_cpu(t, s, lat);
   std::uint64_t sum = 0;
   for (auto x : cpu) sum += x;
   EXPECT_GT(sum, 0u) << what;
-  EXPECT_EQ(count_diff(dev, cpu), 0u) << what << " lattice " << ax << "x" << ay;
+  EXPECT_EQ(count_diff(dev, cpu), 0u) << what << " " << s.width << "x" << s.height << " lattice " << lat.stride_x << "x"
+                                      << lat.stride_y << " phase " << lat.phase_x << "," << lat.phase_y;
+}
+
+// On a random strided lattice (strides 1..5, any phase).
+static void expect_twin_on_random_lattice(const Table& t, const Scene& s, std::mt19937& rng, const std::string& what) {
+  const int ax = 1 + rng() % 5, ay = 1 + rng() % 5;
+  expect_twin_on(t, s, frame_lattice(s.width, s.height, {ax, ay}, rng() % ax, rng() % ay), RasterConfig{}, what);
+}
+
+// A PCP of W x H with axes at xs whose x_u lie up to 2 * jitter left of the pixel centres, at a random
+// anchor within 4 pixels of the origin.
+static Scene jittered_pcp(int W, int H, const std::vector<int>& xs, float width, float jitter, std::mt19937& rng) {
+  Scene s = hand_pcp(W, H, xs, 0.0, 1.0, width);
+  for (PcpAxis& a : s.axes) a.x_u = (float)a.x_pix + 0.5f - jitter * (float)(rng() % 3);
+  s.anchor_x = (int)(rng() % 9) - 4;
+  s.anchor_y = (int)(rng() % 9) - 4;
+  for (PcpAxis& a : s.axes) a.x_u -= (float)s.anchor_x;
+  return s;
 }
 
 // The kernels visit, per major column, only the minor-axis band that a segment can reach (and per
@@ -588,11 +605,7 @@ TEST(LinesRaster, AntialiasedBandsHoldEveryCoveredPixelAtEveryAngleWidthLatticeA
       const int g = trial % 5 == 0 && k == 1 ? 0 : (k == 2 ? 1 : 1 + (int)(rng() % (W / 2)));
       xs.push_back(std::min(xs.back() + g, W - 1));
     }
-    Scene s = hand_pcp(W, H, xs, 0.0, 1.0, widths[trial % 7]);
-    for (PcpAxis& a : s.axes) a.x_u = (float)a.x_pix + 0.5f - 0.37f * (float)(rng() % 3);
-    s.anchor_x = (int)(rng() % 9) - 4;
-    s.anchor_y = (int)(rng() % 9) - 4;
-    for (PcpAxis& a : s.axes) a.x_u -= (float)s.anchor_x;
+    Scene s = jittered_pcp(W, H, xs, widths[trial % 7], 0.37f, rng);
     std::vector<std::vector<float>> cols(4);
     std::uniform_real_distribution<float> v(0.0f, 1.0f);
     for (int r = 0; r < 60; ++r) {
@@ -633,11 +646,7 @@ TEST(LinesRaster, AntialiasedBlocksMatchTheTwinAtEverySlopeWidthAndBorder) {
     for (int k = 0; k < 2; ++k) xs.push_back(std::min(xs.back() + (gap ? gap : 1 + (int)(rng() % (H / 3))), W - 1));
     xs.push_back(W - 1 - (int)(rng() % 4));
     if (xs[3] <= xs[2]) xs[3] = xs[2];
-    Scene s = hand_pcp(W, H, xs, 0.0, 1.0, widths[trial % 5]);
-    for (PcpAxis& a : s.axes) a.x_u = (float)a.x_pix + 0.5f - 0.41f * (float)(rng() % 3);
-    s.anchor_x = (int)(rng() % 9) - 4;
-    s.anchor_y = (int)(rng() % 9) - 4;
-    for (PcpAxis& a : s.axes) a.x_u -= (float)s.anchor_x;
+    Scene s = jittered_pcp(W, H, xs, widths[trial % 5], 0.41f, rng);
     std::vector<std::vector<float>> cols(4);
     std::uniform_real_distribution<float> v(0.0f, 1.0f);
     for (int r = 0; r < 96; ++r) {
@@ -654,15 +663,8 @@ TEST(LinesRaster, AntialiasedBlocksMatchTheTwinAtEverySlopeWidthAndBorder) {
     }
     Table t = rows_table(cols);
     const int sy = 2 + rng() % 3;
-    for (const Lattice& lat : {frame_lattice(W, H, {1, 1}, 0, 0), frame_lattice(W, H, {1, sy}, 0, (int)(rng() % sy))}) {
-      const auto dev = RasterPass(rt()).render(on_device(t), s, lat);
-      const auto cpu = raster_cpu(t, s, lat);
-      std::uint64_t sum = 0;
-      for (auto x : cpu) sum += x;
-      EXPECT_GT(sum, 0u) << "trial " << trial;
-      EXPECT_EQ(count_diff(dev, cpu), 0u) << "trial " << trial << " width " << s.size << " " << W << "x" << H << " lattice 1x"
-                                          << lat.stride_y << " phase " << lat.phase_y;
-    }
+    for (const Lattice& lat : {frame_lattice(W, H, {1, 1}, 0, 0), frame_lattice(W, H, {1, sy}, 0, (int)(rng() % sy))})
+      expect_twin_on(t, s, lat, RasterConfig{}, "trial " + std::to_string(trial) + " width " + std::to_string(s.size));
   }
 }
 
@@ -734,15 +736,8 @@ TEST(PointsRaster, DiscBoxesMatchTheTwinAtEverySizeLatticeBorderAndAnchor) {
     one_image.workers = 1;
     // The native frame, and a lattice frame at a random stride (1..6 per axis) and phase.
     const int ax = 1 + rng() % 6, ay = 1 + rng() % 6;
-    for (const Lattice& lat : {frame_lattice(W, H, {1, 1}, 0, 0), frame_lattice(W, H, {ax, ay}, rng() % ax, rng() % ay)}) {
-      const auto dev = RasterPass(rt(), one_image).render(on_device(t), s, lat);
-      const auto cpu = raster_cpu(t, s, lat);
-      std::uint64_t sum = 0;
-      for (auto x : cpu) sum += x;
-      EXPECT_GT(sum, 0u) << "trial " << trial;
-      EXPECT_EQ(count_diff(dev, cpu), 0u) << "trial " << trial << " size " << size << " " << W << "x" << H << " lattice "
-                                          << lat.stride_x << "x" << lat.stride_y << " phase " << lat.phase_x << "," << lat.phase_y;
-    }
+    for (const Lattice& lat : {frame_lattice(W, H, {1, 1}, 0, 0), frame_lattice(W, H, {ax, ay}, rng() % ax, rng() % ay)})
+      expect_twin_on(t, s, lat, one_image, "trial " + std::to_string(trial) + " size " + std::to_string(size));
   }
 }
 
