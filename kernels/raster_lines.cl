@@ -270,8 +270,8 @@ __attribute__((noinline)) static void at_aa_segment(float ua, float va, float ub
       }
       a += 8 * sa; la += 8; lo_fx += 8 * step_fx; ca += 8.0f * dca;
     }
-    // Rows, 8 at a time, each row's run as one 8-wide vector from its first pixel (the lanes past
-    // the run get weight 0): where every lane of the 8 rows lies inside the image and the block
+    // Rows, 8 at a time, each row's run as one 4-wide (runs of up to 4 pixels) or 8-wide vector from
+    // its first pixel (the lanes past the run get weight 0): where every lane of the 8 rows lies inside the image and the block
     // inside the segment's length (at_block_inside over the rows' joint band).
     while (transposed && sb == 1 && width_fx < (8L << 32) && a + 7 * sa <= ahi) {
       const long lo_end = lo_fx + 7 * step_fx, lo_min = min(lo_fx, lo_end), lo_max = max(lo_fx, lo_end);
@@ -321,7 +321,7 @@ __attribute__((noinline)) static void at_aa_segment(float ua, float va, float ub
         vstore4(vload4(0, q) + convert_uint4(cov + 0.5f), 0, q);
         continue;
       }
-      if (transposed && sb == 1 && bhi - b < 8 && b + 7 < Hb) {   // the same, 8 wide (rows of shallow segments)
+      if (transposed && sb == 1 && bhi - b < 8 && b + 7 < Hb) {   // the same, 8 wide (widths to about 3)
         const float8 d8 = fabs(cn + ((cb + (float8)(0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f)) - B0) * nb);
         const float8 cov = fmin(fmax(seg.reach - d8, 0.0f), 1.0f) * wone;
         vstore8(vload8(0, q) + convert_uint8(cov + 0.5f), 0, q);
