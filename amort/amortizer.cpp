@@ -387,14 +387,23 @@ FrameInfo CategoryAmortizer::render(const Camera& camera, int level, Mode mode) 
 
 std::vector<std::vector<float>> CategoryAmortizer::coverage(std::vector<float>* total) {
   std::vector<std::vector<float>> out;
-  std::vector<std::uint64_t> sum;
-  if (total) sum.assign((std::size_t)parts_[0]->width() * parts_[0]->height(), 0);
-  for (auto& p : parts_) {
-    out.emplace_back((std::size_t)p->width() * p->height());
-    p->coverage_into(out.back().data(), total ? sum.data() : nullptr);
-  }
-  if (total) *total = to_coverage(sum);
+  coverage_into(out, total);
   return out;
+}
+
+void CategoryAmortizer::coverage_into(std::vector<std::vector<float>>& out, std::vector<float>* total) {
+  const std::size_t n = (std::size_t)parts_[0]->width() * parts_[0]->height();
+  std::vector<std::uint64_t> sum;
+  if (total) sum.assign(n, 0);
+  out.resize(parts_.size());
+  for (std::size_t k = 0; k < parts_.size(); ++k) {
+    out[k].resize(n);
+    parts_[k]->coverage_into(out[k].data(), total ? sum.data() : nullptr);
+  }
+  if (total) {
+    total->resize(n);
+    to_coverage(sum.data(), n, total->data());
+  }
 }
 
 std::vector<std::vector<std::uint64_t>> CategoryAmortizer::accumulation() {

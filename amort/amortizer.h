@@ -194,6 +194,9 @@ class CategoryAmortizer {
   // Per category (one entry without categories): coverage, or the fixed-point accumulation.
   // total: also every category's coverage together, from their summed fixed point.
   std::vector<std::vector<float>> coverage(std::vector<float>* total = nullptr);
+  // The same into `out` (one vector per category) and `total`, keeping their buffers where they are
+  // large enough (a view's frames: no fresh buffers to allocate and fault in per frame).
+  void coverage_into(std::vector<std::vector<float>>& out, std::vector<float>* total = nullptr);
   std::vector<std::vector<std::uint64_t>> accumulation();
   void refresh();
   void set_scene(const DeviceTable& table, const SceneBuilder& scenes);

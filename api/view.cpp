@@ -127,9 +127,14 @@ void View::refresh() {
   have_frame_ = false;
 }
 
-RgbaImage View::shaded() const {
-  return cat_column_ < 0 ? shade(coverage_, width_, height_, job_.shade)
-                         : shade_categorical(parts_, width_, height_, category_colors(ncat_), job_.shade);
+std::shared_ptr<const RgbaImage> View::shaded() {
+  if (!shade_frames_) return nullptr;
+  last_.image.reset();
+  // The last buffer again unless a caller still holds the frame it showed.
+  if (!image_ || image_.use_count() > 1) image_ = std::make_shared<RgbaImage>();
+  if (cat_column_ < 0) shade_into(*image_, coverage_, width_, height_, job_.shade);
+  else *image_ = shade_categorical(parts_, width_, height_, category_colors(ncat_), job_.shade);
+  return image_;
 }
 
 ViewFrame View::render() {
@@ -144,7 +149,8 @@ ViewFrame View::render() {
   if (!moved && reshade_ && converged_) {
     // Only the shading changed on a converged view: shade the same accumulation again.
     const auto t0 = Clock::now();
-    last_.image = shaded();
+    std::shared_ptr<const RgbaImage> image = shaded();
+    last_.image = std::move(image);
     last_.shade_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
     reshade_ = false;
     return last_;
@@ -157,11 +163,12 @@ ViewFrame View::render() {
   ViewFrame f;
   f.info = amortizer_->render(camera_, level, mode_);
   const auto t0 = Clock::now();
-  if (cat_column_ < 0) {
-    coverage_ = std::move(amortizer_->coverage()[0]);
+  if (cat_column_ < 0) {   // into the buffer of the frame before (coverage_ is the last one's until then)
+    amortizer_->coverage_into(spare_);
+    coverage_.swap(spare_[0]);
     parts_.clear();
   } else {   // the total from the summed fixed point, as the native render's
-    parts_ = amortizer_->coverage(&coverage_);
+    amortizer_->coverage_into(parts_, &coverage_);
   }
   f.image = shaded();
   f.shade_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
@@ -171,7 +178,8 @@ ViewFrame View::render() {
   rendered_level_ = level;
   f.camera = camera_;
   f.moved = moved;
-  f.axes = scene_ticks(amortizer_->scene(), *scenes_, *table_, kLabelPx);
+  // The ticks follow the camera (and the layout, whose change drops the frame: moved).
+  f.axes = moved ? scene_ticks(amortizer_->scene(), *scenes_, *table_, kLabelPx) : last_.axes;
   // Every phase of the level drawn at this camera (a native frame is exact at once).
   f.converged = level == 1 || still_frames_ >= cycle(level);
   converged_ = f.converged;

@@ -23,7 +23,9 @@ struct ViewFrame {
   Camera camera;            // the camera this frame shows
   bool converged = false;   // every pixel is the native render's of `camera`
   bool moved = false;       // the camera changed for this frame (more input may be on its way)
-  RgbaImage image;
+  // The shaded frame (null where the view does not shade its frames). The view shades its next frame
+  // into the same buffer once nothing else holds this one.
+  std::shared_ptr<const RgbaImage> image;
   double shade_ms = 0;
   std::vector<AxisTicks> axes;   // the ticks and labels of `camera` (scene_ticks, 11 px labels)
 };
@@ -43,6 +45,8 @@ class View {
   // level 0: automatic, holding target_fps (the controller of the job, default model).
   void set_level(int level, Mode mode, double target_fps);
   void set_shading(How how, const std::string& cmap);
+  // false: frames are not shaded (image stays null), for a caller that takes the accumulation only.
+  void set_shade_frames(bool on) { shade_frames_ = on; }
   // Drops the history: the next frame starts the level's cycle again from its current samples.
   void refresh();
   // Called with each lattice frame before it is reconstructed, with the camera and view size it is
@@ -94,9 +98,12 @@ class View {
   long still_frames_ = 0;   // frames at this camera and level
   int rendered_level_ = 0;  // the level of the last frame
   bool have_frame_ = false, reshade_ = false, converged_ = false, resend_ = false;
+  bool shade_frames_ = true;
   std::vector<float> coverage_;   // the last frame's accumulation, for re-shading
   std::vector<std::vector<float>> parts_;   // per category (--color-by), for re-shading
-  RgbaImage shaded() const;
+  std::vector<std::vector<float>> spare_;   // the buffer of the frame before coverage_ (no categories)
+  std::shared_ptr<RgbaImage> image_;        // the last shaded frame's buffer
+  std::shared_ptr<const RgbaImage> shaded();
   ViewFrame last_;
   void relayout();
   long cycle(int level) const;

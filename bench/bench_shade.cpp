@@ -1,5 +1,6 @@
-// Shading cost per image: an accumulation of flights-3m (SPLOM or PCP) turned into float coverage
-// and shaded with eq_hist (the peers' shading), timed apart; medians of --rounds.
+// Shading cost per image: an accumulation of flights-3m (scatter distance x delay, SPLOM or PCP) turned into float coverage
+// and shaded with eq_hist (the peers' shading), timed apart; medians of --rounds. The shading into a
+// fresh image (shade: a one-off render) and into the last round's (shade_into: a view's next frame).
 //   bench_shade [--data PATH] [--plot splom] [--size 1920x1080] [--line-width 0] [--rounds 7]
 #include <chrono>
 #include <cstdio>
@@ -26,22 +27,29 @@ int main(int argc, char** argv) {
   auto [W, H] = bench::size_of(size);
   PlotSpec spec = bench::flights_spec(parse_plot(plot), W, H);
   spec.line_width = std::stof(line_width);
+  if (spec.kind == PlotKind::Scatter) spec.columns = {"distance", "delay"};
   SceneBuilder scenes(table, spec);
   const auto acc = pass.render(dt, scenes.build({}), native_lattice(W, H));
   ShadeOptions o;
   o.how = How::EqHist;
   o.cmap = "fire";
-  std::vector<double> cov_ms, shade_ms;
+  std::vector<double> cov_ms, shade_ms, into_ms;
+  RgbaImage reused;
   for (int r = 0; r < std::stoi(rounds_s); ++r) {
     auto t0 = Clock::now();
     const auto cov = to_coverage(acc);
     auto t1 = Clock::now();
     const RgbaImage img = shade(cov, W, H, o);
     auto t2 = Clock::now();
+    shade_into(reused, cov, W, H, o);
+    auto t3 = Clock::now();
+    if (reused.pixels != img.pixels) throw std::runtime_error("shade_into differs from shade");
     cov_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
     shade_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
+    into_ms.push_back(std::chrono::duration<double, std::milli>(t3 - t2).count());
   }
-  std::printf("device %s, %s (line width %s) %s: to_coverage %.2f ms, shade (eq_hist) %.2f ms (medians)\n", rt.device_label().c_str(),
-              plot.c_str(), line_width.c_str(), size.c_str(), bench::median(cov_ms), bench::median(shade_ms));
+  std::printf("device %s, %s (line width %s) %s: to_coverage %.2f ms, shade (eq_hist) %.2f ms, "
+              "shade_into a reused image %.2f ms (medians)\n", rt.device_label().c_str(), plot.c_str(), line_width.c_str(),
+              size.c_str(), bench::median(cov_ms), bench::median(shade_ms), bench::median(into_ms));
   return 0;
 }

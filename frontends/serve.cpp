@@ -470,16 +470,16 @@ std::shared_ptr<std::string> Server::frame_message(Client& c, const ViewFrame& f
   if (e == Encoding::Auto) e = f.converged && !f.moved ? Encoding::Png : Encoding::Jpeg;
   const bool converged = f.converged && !lossy_still && e != Encoding::Jpeg;
   std::vector<std::uint8_t> png_or_jpeg;
-  if (e == Encoding::Png) png_or_jpeg = encode_png(f.image);
-  if (e == Encoding::Jpeg) png_or_jpeg = encode_jpeg(f.image, options.jpeg_quality);
-  const std::size_t body = e == Encoding::Raw ? f.image.pixels.size() : png_or_jpeg.size();
+  if (e == Encoding::Png) png_or_jpeg = encode_png(*f.image);
+  if (e == Encoding::Jpeg) png_or_jpeg = encode_jpeg(*f.image, options.jpeg_quality);
+  const std::size_t body = e == Encoding::Raw ? f.image->pixels.size() : png_or_jpeg.size();
   const std::string axes = axes_json(f.axes);
   auto msg = std::make_shared<std::string>(64 + axes.size() + body, '\0');
   std::string& m = *msg;
   put<std::uint32_t>(m, 0, 0x31544d41u);
   put<std::uint32_t>(m, 4, ++c.seq);
-  put<std::uint32_t>(m, 8, (std::uint32_t)f.image.width);
-  put<std::uint32_t>(m, 12, (std::uint32_t)f.image.height);
+  put<std::uint32_t>(m, 8, (std::uint32_t)f.image->width);
+  put<std::uint32_t>(m, 12, (std::uint32_t)f.image->height);
   put<std::uint32_t>(m, 16, (std::uint32_t)f.info.level);
   const std::uint32_t code = e == Encoding::Raw ? 0 : e == Encoding::Png ? 1 : 2;
   put<std::uint32_t>(m, 20, (converged ? 1u : 0u) | code << 8);
@@ -491,7 +491,7 @@ std::shared_ptr<std::string> Server::frame_message(Client& c, const ViewFrame& f
   put<std::uint32_t>(m, 56, c.applied_id);
   put<std::uint32_t>(m, 60, (std::uint32_t)axes.size());
   std::memcpy(&m[64], axes.data(), axes.size());
-  std::memcpy(&m[64 + axes.size()], e == Encoding::Raw ? f.image.pixels.data() : png_or_jpeg.data(), body);
+  std::memcpy(&m[64 + axes.size()], e == Encoding::Raw ? f.image->pixels.data() : png_or_jpeg.data(), body);
   return msg;
 }
 

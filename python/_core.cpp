@@ -450,6 +450,7 @@ struct PyView {
     const PreparedJob p = prepare_render(job->job, ctx.session, quiet, err);   // checks columns and ranges as a render does
     snap_float64(*job, p);   // the native camera's cells of float64 values: the aggregate's
     view = std::make_unique<View>(ctx.session, job->job, job->table, width, height);
+    view->set_shade_frames(false);   // render() returns the accumulation only
   }
   ~PyView() {
     if (!view) return;

@@ -59,8 +59,41 @@ inline std::uint32_t float_key(float v) {
   return (b & 0x80000000u) ? ~b : (b | 0x80000000u);
 }
 
-// Calls emit(i, t) with t in [0, 1] for every data pixel i under the transfer `how`, and empty(i)
-// for every empty pixel, in pixel order. Linear, log and cbrt: t = f(v - vmin) / f(vmax - vmin), with f the identity, log1p
+// Pixels in blocks of kBlock: a block whose values are all +0 (most of a sparse image: a scatter, an
+// amortized frame of few rows) is told apart by one vectorized OR of its bits and passed on whole.
+constexpr std::size_t kBlock = 16;
+
+inline bool zero_block(const float* v) {
+  std::uint32_t bits[kBlock];
+  std::memcpy(bits, v, sizeof bits);
+  std::uint32_t any = 0;
+  for (std::size_t k = 0; k < kBlock; ++k) any |= bits[k];
+  return any == 0;
+}
+
+// Calls data(i, v) for every data pixel i (value v) and empty(i, n) for runs of n empty pixels from
+// i, in pixel order.
+template <class Data, class Empty>
+void each_pixel(const std::vector<float>& values, Data data, Empty empty) {
+  const float* v = values.data();
+  const std::size_t n = values.size();
+  auto one = [&](std::size_t i) {
+    if (is_data(v[i])) data(i, v[i]);
+    else empty(i, 1);
+  };
+  std::size_t i = 0;
+  for (; i + kBlock <= n; i += kBlock) {
+    if (zero_block(v + i)) {
+      empty(i, kBlock);
+      continue;
+    }
+    for (std::size_t k = i; k < i + kBlock; ++k) one(k);
+  }
+  for (; i < n; ++i) one(i);
+}
+
+// Calls emit(i, t) with t in [0, 1] for every data pixel i under the transfer `how`, and empty(i, n)
+// for every run of n empty pixels from i, in pixel order. Linear, log and cbrt: t = f(v - vmin) / f(vmax - vmin), with f the identity, log1p
 // or cbrt (f(0) = 0 for each). eq_hist: exact ranks (see the top of this file).
 // eq_hist counts the values on a grid in a table and sorts only the others. The grid is the whole
 // numbers below 2^16 (the counts of 1-pixel points and aliased lines, most images' values) or, where
@@ -85,12 +118,12 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
   std::size_t count = 0, others = 0, fixed = 0, large = 0;
   Grid grid = kWhole;
   std::vector<std::uint32_t> small(how == How::EqHist ? grid.size : 0, 0);
-  for (const float v : values) {
-    if (!is_data(v)) continue;
+  auto none = [](std::size_t, std::size_t) {};
+  each_pixel(values, [&](std::size_t, float v) {
     ++count;
     vmin_f = std::min(vmin_f, v);
     vmax_f = std::max(vmax_f, v);
-    if (how != How::EqHist) continue;
+    if (how != How::EqHist) return;
     if (kWhole.holds(v)) {
       ++small[kWhole.key(v)];
       large += v >= 4096.0f;
@@ -98,18 +131,17 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
       ++others;
       fixed += kFixed.holds(v);
     }
-  }
+  }, none);
   // The fixed grid holds the whole numbers below 4096 too: it holds more of the values when more of
   // those off the whole grid lie on it than there are whole numbers from 4096 up. Count those then.
   if (how == How::EqHist && fixed > large) {
     grid = kFixed;
     small.assign(grid.size, 0);
     others = 0;
-    for (const float v : values) {
-      if (!is_data(v)) continue;
+    each_pixel(values, [&](std::size_t, float v) {
       if (grid.holds(v)) ++small[grid.key(v)];
       else ++others;
-    }
+    }, none);
   }
   const double vmin = vmin_f, vmax = vmax_f;
   if (scale) {
@@ -120,7 +152,7 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
     scale->vmax = count ? vmax : 0.0;
   }
   if (count == 0) {
-    for (std::size_t i = 0; i < values.size(); ++i) empty(i);
+    empty(0, values.size());
     return;
   }
 
@@ -129,15 +161,10 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
       const double top = f(vmax - vmin);
       const bool flat = !(top > 0.0);   // all data values equal: the top of the colormap
       const double scale = flat ? 0.0 : 1.0 / top;
-      for (std::size_t i = 0; i < values.size(); ++i) {
-        const float v = values[i];
-        if (!is_data(v)) {
-          empty(i);
-          continue;
-        }
+      each_pixel(values, [&](std::size_t i, float v) {
         emit(i, flat ? 1.0f
                      : static_cast<float>(std::clamp(f(static_cast<double>(v) - vmin) * scale, 0.0, 1.0)));
-      }
+      }, empty);
     };
     if (how == How::Log) span([](double d) { return std::log1p(d); });
     else if (how == How::Cbrt) span([](double d) { return std::cbrt(d); });
@@ -151,8 +178,9 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
   std::vector<std::uint64_t> a(others), b(others);
   if (others > 0) {
     std::size_t k = 0;
-    for (std::size_t i = 0; i < values.size(); ++i)
-      if (is_data(values[i]) && !grid.holds(values[i])) a[k++] = (static_cast<std::uint64_t>(float_key(values[i])) << 32) | i;
+    each_pixel(values, [&](std::size_t i, float v) {
+      if (!grid.holds(v)) a[k++] = (static_cast<std::uint64_t>(float_key(v)) << 32) | i;
+    }, none);
   }
   if (others > 0) {
     constexpr int kShift[3] = {32, 43, 54};
@@ -218,11 +246,8 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
   }
   a = std::vector<std::uint64_t>();
   if constexpr (requires { emit.keys(grid.size); }) emit.keys(grid.size);
-  for (std::size_t p = 0; p < values.size(); ++p) {
-    const float v = values[p];
-    if (!is_data(v)) {
-      empty(p);
-    } else if (grid.holds(v)) {
+  each_pixel(values, [&](std::size_t p, float v) {
+    if (grid.holds(v)) {
       const std::uint32_t sv = grid.key(v);
       // An emitter that takes the key and the keys' t can cache its colour per key (and read t once).
       if constexpr (std::is_invocable_v<Emit, std::size_t, const float*, std::uint32_t>) emit(p, t_small.data(), sv);
@@ -230,7 +255,7 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
     } else {
       emit(p, ts[p]);
     }
-  }
+  }, empty);
 }
 
 inline std::uint8_t round8(double x) {
@@ -262,12 +287,26 @@ struct Lut {
   float lo[256][3], step[256][3];
 };
 
-RgbaImage sized(int width, int height) {
-  RgbaImage img;
+// An image of width x height in `img`, keeping its buffer where it is large enough (its pixels are
+// then whatever they were: the shading writes every one).
+void size_image(RgbaImage& img, int width, int height) {
   img.width = width;
   img.height = height;
   img.pixels.resize(static_cast<std::size_t>(width) * static_cast<std::size_t>(height) * 4);
+}
+
+RgbaImage sized(int width, int height) {
+  RgbaImage img;
+  size_image(img, width, height);
   return img;
+}
+
+// n pixels of colour c from p (a loop of 4-byte stores, which the compiler vectorizes).
+inline void fill_pixels(std::uint8_t* p, std::size_t n, Rgba c) {
+  const std::uint8_t px[4] = {c.r, c.g, c.b, c.a};
+  std::uint32_t word;
+  std::memcpy(&word, px, 4);
+  for (std::size_t k = 0; k < n; ++k) std::memcpy(p + 4 * k, &word, 4);
 }
 
 }  // namespace
@@ -354,9 +393,16 @@ const std::vector<std::array<std::uint8_t, 3>>& colormap(const std::string& name
 
 RgbaImage shade(const std::vector<float>& values, int width, int height, const ShadeOptions& options,
                 ShadeScale* scale) {
+  RgbaImage img;
+  shade_into(img, values, width, height, options, scale);
+  return img;
+}
+
+void shade_into(RgbaImage& img, const std::vector<float>& values, int width, int height, const ShadeOptions& options,
+                ShadeScale* scale) {
   check_size(values.size(), width, height, "shade");
   const Lut lookup(colormap(options.cmap));
-  RgbaImage img = sized(width, height);
+  size_image(img, width, height);
   std::uint8_t* out = img.pixels.data();
   const Rgba bg = options.background;
   // eq_hist gives every pixel of one value on its grid the same t: its colour is computed once.
@@ -378,8 +424,7 @@ RgbaImage shade(const std::vector<float>& values, int width, int height, const S
     }
   };
   transfer_each(values, options.how, Emit{lookup, out, cache},
-                [&](std::size_t i) { put(out + i * 4, bg.r, bg.g, bg.b, bg.a); }, scale);
-  return img;
+                [&](std::size_t i, std::size_t n) { fill_pixels(out + i * 4, n, bg); }, scale);
 }
 
 RgbaImage shade_categorical(const std::vector<std::vector<float>>& per_category, int width, int height,
@@ -431,7 +476,7 @@ RgbaImage shade_categorical(const std::vector<std::vector<float>>& per_category,
     const double ws = sa / oa, wb = ba * (1.0 - sa) / oa;
     auto ch = [&](int c) { return round8(std::clamp(sum[c] * inv_tot, 0.0, 255.0) * ws + bgc[c] * wb); };
     put(out + i * 4, ch(0), ch(1), ch(2), round8(oa * 255.0));
-  }, [&](std::size_t i) { put(out + i * 4, bg.r, bg.g, bg.b, bg.a); }, scale);
+  }, [&](std::size_t i, std::size_t n) { fill_pixels(out + i * 4, n, bg); }, scale);
   return img;
 }
 

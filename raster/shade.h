@@ -45,6 +45,10 @@ struct ShadeScale {
 // given, receives the mapping used.
 RgbaImage shade(const std::vector<float>& values, int width, int height, const ShadeOptions& options,
                 ShadeScale* scale = nullptr);
+// The same into `img`, whose buffer is kept where it is large enough (frames of a view: no fresh
+// 4 * width * height bytes to allocate and fault in per frame). Every pixel is written.
+void shade_into(RgbaImage& img, const std::vector<float>& values, int width, int height, const ShadeOptions& options,
+                ShadeScale* scale = nullptr);
 
 // The colours at each t of a colormap, exactly as shade picks them.
 std::vector<std::array<std::uint8_t, 3>> colormap_at(const std::string& cmap, const std::vector<float>& t);

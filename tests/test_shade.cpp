@@ -422,4 +422,72 @@ TEST(Shade, LargeImageEqHist) {
 }
 
 }  // namespace
+// Sparse images go by blocks of 16 pixels, all-zero blocks passed on whole; shade_into keeps the
+// buffer of the image it is given. Lone data values at every offset of a block, full blocks, -0, NaN
+// and infinity among zeros, a tail that is no whole block (37 x 23 = 851 pixels), shaded into a fresh
+// image, into one that held another (larger, smaller, same size) image's bytes and a different
+// background: every pixel against a per-pixel reference (ranks for eq_hist, the span for linear).
+TEST(Shade, SparseBlocksAndReusedImagesGiveEveryPixel) {
+  const int w = 37, h = 23, n = w * h;
+  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  std::mt19937 rng(1224);
+  std::vector<float> values(n, 0.0f);
+  for (int b = 0; b < n / 16; ++b) {
+    const int kind = b % 5;   // 0: empty block, 1: one value at offset b mod 16, 2: full, 3: odd empties
+    for (int k = 0; k < 16; ++k) {
+      float& v = values[b * 16 + k];
+      if (kind == 1 && k == (b / 5) % 16) v = 1.0f + (float)(rng() % 7);
+      if (kind == 2) v = 0.25f * (float)(1 + rng() % 40);
+      if (kind == 3) v = k % 4 == 0 ? -0.0f : k % 4 == 1 ? nan : k % 4 == 2 ? -inf : 0.0f;
+      if (kind == 4 && k == 15) v = 3.0f;
+    }
+  }
+  values[n - 1] = 9.5f;   // in the tail
+  values[n - 3] = inf;
+  const auto& g = colormap("greys");
+  for (How how : {How::EqHist, How::Linear})
+    for (Rgba bg : {Rgba{0, 0, 0, 0}, Rgba{16, 32, 48, 255}}) {
+      SCOPED_TRACE(std::string(how_name(how)) + " bg alpha " + std::to_string(bg.a));
+      const ShadeOptions o = opts(how, "greys", bg);
+      std::vector<float> data;
+      for (float v : values)
+        if (v != 0.0f && std::isfinite(v)) data.push_back(v);
+      const float lo = *std::min_element(data.begin(), data.end()), hi = *std::max_element(data.begin(), data.end());
+      const RankReference ranks(values);
+      auto check = [&](const RgbaImage& img) {
+        ASSERT_EQ(img.width, w);
+        ASSERT_EQ(img.height, h);
+        ASSERT_EQ(img.pixels.size(), (std::size_t)n * 4);
+        int data_px = 0;
+        for (int i = 0; i < n; ++i) {
+          const float v = values[i];
+          const std::uint8_t* p = &img.pixels[(std::size_t)i * 4];
+          if (!(v != 0.0f && std::isfinite(v))) {
+            ASSERT_EQ((Px{p[0], p[1], p[2], p[3]}), (Px{bg.r, bg.g, bg.b, bg.a})) << "empty pixel " << i;
+            continue;
+          }
+          const double t = how == How::EqHist ? ranks.t(v) : (v - lo) / (double)(hi - lo);
+          const double pos = t * 255.0;
+          const int l = std::min(254, (int)pos);
+          const double expect = g[l][0] + (pos - l) * (g[l + 1][0] - g[l][0]);
+          ASSERT_LE(std::abs(p[0] - expect), 0.51) << "pixel " << i << " value " << v;
+          ASSERT_EQ(p[3], 255) << "pixel " << i;
+          ++data_px;
+        }
+        EXPECT_EQ(data_px, (int)data.size());
+      };
+      const RgbaImage fresh = shade(values, w, h, o);
+      check(fresh);
+      for (int other_w : {60, 20, 37}) {
+        RgbaImage reused;
+        reused.width = other_w;
+        reused.height = 23;
+        reused.pixels.assign((std::size_t)other_w * 23 * 4, 0xAB);
+        shade_into(reused, values, w, h, o);
+        check(reused);
+        EXPECT_EQ(reused.pixels, fresh.pixels);
+      }
+    }
+}
+
 }  // namespace amortile
