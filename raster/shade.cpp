@@ -22,6 +22,7 @@
 #include <limits>
 #include <map>
 #include <stdexcept>
+#include <thread>
 #include <type_traits>
 
 #include "host/error.h"
@@ -74,14 +75,13 @@ inline bool zero_block(const float* v) {
 // Calls data(i, v) for every data pixel i (value v) and empty(i, n) for runs of n empty pixels from
 // i, in pixel order.
 template <class Data, class Empty>
-void each_pixel(const std::vector<float>& values, Data data, Empty empty) {
+void each_pixel(const std::vector<float>& values, std::size_t begin, std::size_t n, Data data, Empty empty) {
   const float* v = values.data();
-  const std::size_t n = values.size();
   auto one = [&](std::size_t i) {
     if (is_data(v[i])) data(i, v[i]);
     else empty(i, 1);
   };
-  std::size_t i = 0;
+  std::size_t i = begin;
   for (; i + kBlock <= n; i += kBlock) {
     if (zero_block(v + i)) {
       empty(i, kBlock);
@@ -90,6 +90,27 @@ void each_pixel(const std::vector<float>& values, Data data, Empty empty) {
     for (std::size_t k = i; k < i + kBlock; ++k) one(k);
   }
   for (; i < n; ++i) one(i);
+}
+
+// How many parts an image of n pixels is shaded in (threads: ShadeOptions::threads).
+std::size_t parts_for(std::size_t n, unsigned threads) {
+  constexpr std::size_t kMinPart = std::size_t(1) << 17;   // pixels a thread of its own pays for
+  std::size_t parts = threads ? threads : std::min<std::size_t>(std::max(1u, std::thread::hardware_concurrency()), 8);
+  if (!threads) parts = std::min(parts, n / kMinPart);
+  return std::clamp<std::size_t>(parts, 1, std::max<std::size_t>(1, n / kBlock));
+}
+
+// f(part, begin, end) for `parts` ranges of [0, n) that start at whole blocks, the first on the
+// calling thread and the others on threads of their own; returns once all are done.
+template <class F>
+void in_parts(std::size_t n, std::size_t parts, F f) {
+  if (parts <= 1) return f(std::size_t(0), std::size_t(0), n);
+  const std::size_t step = (n / parts + kBlock - 1) / kBlock * kBlock;
+  std::vector<std::thread> threads;
+  for (std::size_t k = 1; k < parts; ++k)
+    threads.emplace_back(f, k, std::min(n, k * step), k + 1 == parts ? n : std::min(n, (k + 1) * step));
+  f(std::size_t(0), std::size_t(0), std::min(n, step));
+  for (std::thread& t : threads) t.join();
 }
 
 // Calls emit(i, t) with t in [0, 1] for every data pixel i under the transfer `how`, and empty(i, n)
@@ -112,37 +133,90 @@ struct Grid {
 };
 constexpr Grid kWhole{1.0f, 65536}, kFixed{256.0f, 1u << 20};
 
-template <class Emit, class Empty>
-void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty empty, ShadeScale* scale = nullptr) {
-  float vmin_f = std::numeric_limits<float>::infinity(), vmax_f = -vmin_f;
+// What one part of an image holds: data pixels and their span, and for eq_hist the counts of the
+// values on the whole grid (small), of the others on the fixed grid (on_fixed, sized at the first),
+// how many are off the whole grid (others), how many of those lie on the fixed grid (fixed) and how
+// many whole numbers are 4096 or more (large: off the fixed grid). Parts merge exactly.
+struct Tally {
   std::size_t count = 0, others = 0, fixed = 0, large = 0;
-  Grid grid = kWhole;
-  std::vector<std::uint32_t> small(how == How::EqHist ? grid.size : 0, 0);
-  auto none = [](std::size_t, std::size_t) {};
-  each_pixel(values, [&](std::size_t, float v) {
-    ++count;
-    vmin_f = std::min(vmin_f, v);
-    vmax_f = std::max(vmax_f, v);
-    if (how != How::EqHist) return;
-    if (kWhole.holds(v)) {
-      ++small[kWhole.key(v)];
-      large += v >= 4096.0f;
-    } else {
-      ++others;
-      fixed += kFixed.holds(v);
-    }
-  }, none);
-  // The fixed grid holds the whole numbers below 4096 too: it holds more of the values when more of
-  // those off the whole grid lie on it than there are whole numbers from 4096 up. Count those then.
-  if (how == How::EqHist && fixed > large) {
-    grid = kFixed;
-    small.assign(grid.size, 0);
-    others = 0;
-    each_pixel(values, [&](std::size_t, float v) {
-      if (grid.holds(v)) ++small[grid.key(v)];
-      else ++others;
-    }, none);
+  float vmin = std::numeric_limits<float>::infinity(), vmax = -std::numeric_limits<float>::infinity();
+  std::vector<std::uint32_t> small, on_fixed;
+  void merge(const Tally& t) {
+    count += t.count;
+    others += t.others;
+    fixed += t.fixed;
+    large += t.large;
+    vmin = std::min(vmin, t.vmin);
+    vmax = std::max(vmax, t.vmax);
+    for (std::size_t k = 0; k < small.size(); ++k) small[k] += t.small[k];
+    if (t.on_fixed.empty()) return;
+    if (on_fixed.empty()) on_fixed.assign(kFixed.size, 0);
+    for (std::size_t k = 0; k < on_fixed.size(); ++k) on_fixed[k] += t.on_fixed[k];
   }
+  // The values off the fixed grid: those off both grids and the large whole numbers.
+  std::size_t others_fixed() const { return others - fixed + large; }
+};
+
+// The image's tally (eq_hist: on both grids, in one pass), in parts; each part's own in `tallies`.
+Tally tally(const std::vector<float>& values, bool eq_hist, std::size_t parts, std::vector<Tally>& tallies) {
+  tallies.assign(parts, Tally{});
+  in_parts(values.size(), parts, [&](std::size_t part, std::size_t b, std::size_t e) {
+    Tally& t = tallies[part];
+    if (eq_hist) t.small.assign(kWhole.size, 0);
+    each_pixel(values, b, e, [&](std::size_t, float v) {
+      ++t.count;
+      t.vmin = std::min(t.vmin, v);
+      t.vmax = std::max(t.vmax, v);
+      if (!eq_hist) return;
+      if (kWhole.holds(v)) {
+        ++t.small[kWhole.key(v)];
+        t.large += v >= 4096.0f;
+      } else {
+        ++t.others;
+        if (kFixed.holds(v)) {
+          ++t.fixed;
+          if (t.on_fixed.empty()) t.on_fixed.assign(kFixed.size, 0);
+          ++t.on_fixed[kFixed.key(v)];
+        }
+      }
+    }, [](std::size_t, std::size_t) {});
+  });
+  Tally all = tallies[0];
+  for (std::size_t k = 1; k < parts; ++k) all.merge(tallies[k]);
+  return all;
+}
+
+template <class Emit, class Empty>
+void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty empty, ShadeScale* scale,
+                   unsigned threads) {
+  const std::size_t parts = parts_for(values.size(), threads);
+  Grid grid = kWhole;
+  std::vector<Tally> tallies;
+  Tally all = tally(values, how == How::EqHist, parts, tallies);
+  std::vector<std::size_t> part_others(parts);
+  for (std::size_t k = 0; k < parts; ++k) part_others[k] = tallies[k].others;
+  // The fixed grid holds the whole numbers below 4096 too: it holds more of the values when more of
+  // those off the whole grid lie on it than there are whole numbers from 4096 up. Its counts are
+  // then those of the values off the whole grid on it and of the whole numbers below 4096.
+  if (how == How::EqHist && all.fixed > all.large) {
+    grid = kFixed;
+    for (std::uint32_t k = 1; k < 4096; ++k) all.on_fixed[k * 256] += all.small[k];
+    all.small = std::move(all.on_fixed);
+    all.others = all.others_fixed();
+    for (std::size_t k = 0; k < parts; ++k) part_others[k] = tallies[k].others_fixed();
+  }
+  tallies.clear();
+  const std::size_t count = all.count, others = all.others;
+  const float vmin_f = all.vmin, vmax_f = all.vmax;
+  std::vector<std::uint32_t>& small = all.small;
+  auto none = [](std::size_t, std::size_t) {};
+  // Each part emits with an emitter of its own (one may cache colours per key).
+  auto emit_parts = [&](auto each) {
+    in_parts(values.size(), parts, [&](std::size_t, std::size_t b, std::size_t e) {
+      Emit own = emit;
+      each(own, b, e);
+    });
+  };
   const double vmin = vmin_f, vmax = vmax_f;
   if (scale) {
     *scale = ShadeScale{};
@@ -161,10 +235,12 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
       const double top = f(vmax - vmin);
       const bool flat = !(top > 0.0);   // all data values equal: the top of the colormap
       const double scale = flat ? 0.0 : 1.0 / top;
-      each_pixel(values, [&](std::size_t i, float v) {
-        emit(i, flat ? 1.0f
-                     : static_cast<float>(std::clamp(f(static_cast<double>(v) - vmin) * scale, 0.0, 1.0)));
-      }, empty);
+      emit_parts([&](Emit& own, std::size_t b, std::size_t e) {
+        each_pixel(values, b, e, [&](std::size_t i, float v) {
+          own(i, flat ? 1.0f
+                      : static_cast<float>(std::clamp(f(static_cast<double>(v) - vmin) * scale, 0.0, 1.0)));
+        }, empty);
+      });
     };
     if (how == How::Log) span([](double d) { return std::log1p(d); });
     else if (how == How::Cbrt) span([](double d) { return std::cbrt(d); });
@@ -176,12 +252,14 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
   // The values other than small whole numbers, as (key << 32 | index), are sorted by key with an LSD
   // radix sort (3 passes of 11, 11, 10 bits). cum(v) = #(data values <= v) over both sets.
   std::vector<std::uint64_t> a(others), b(others);
-  if (others > 0) {
-    std::size_t k = 0;
-    each_pixel(values, [&](std::size_t i, float v) {
-      if (!grid.holds(v)) a[k++] = (static_cast<std::uint64_t>(float_key(v)) << 32) | i;
-    }, none);
-  }
+  if (others > 0)   // in pixel order: each part from the sum of the parts' before it
+    in_parts(values.size(), parts, [&](std::size_t part, std::size_t b, std::size_t e) {
+      std::size_t k = 0;
+      for (std::size_t q = 0; q < part; ++q) k += part_others[q];
+      each_pixel(values, b, e, [&](std::size_t i, float v) {
+        if (!grid.holds(v)) a[k++] = (static_cast<std::uint64_t>(float_key(v)) << 32) | i;
+      }, none);
+    });
   if (others > 0) {
     constexpr int kShift[3] = {32, 43, 54};
     constexpr std::uint64_t kMask = 0x7ff;
@@ -206,7 +284,7 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
   // Merge the two ascending sets: value by value, cum = how many data values are <= it.
   // cdf(v) = cum(v) / N; t = (cum - cum(vmin)) / (N - cum(vmin)).
   const double n = static_cast<double>(count);
-  std::vector<float> t_small(grid.size, 0.0f), ts(others ? values.size() : 0);
+  std::vector<float> t_small(grid.size, 0.0f);
   auto value_of = [&](std::size_t k) { return values[static_cast<std::uint32_t>(a[k])]; };
   double cmin = -1.0;
   std::size_t cum = 0, i = 0;
@@ -234,7 +312,7 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
       while (j < others && static_cast<std::uint32_t>(a[j] >> 32) == key) ++j;
       cum += j - i;
       const float t = t_of(static_cast<double>(cum));
-      for (std::size_t k = i; k < j; ++k) ts[static_cast<std::uint32_t>(a[k])] = t;
+      for (std::size_t k = i; k < j; ++k) emit(static_cast<std::uint32_t>(a[k]), t);   // the pixels off the grid now
       record(value_of(i), t);
       i = j;
     } else if (s < grid.size) {
@@ -245,17 +323,17 @@ void transfer_each(const std::vector<float>& values, How how, Emit emit, Empty e
     }
   }
   a = std::vector<std::uint64_t>();
-  if constexpr (requires { emit.keys(grid.size); }) emit.keys(grid.size);
-  each_pixel(values, [&](std::size_t p, float v) {
-    if (grid.holds(v)) {
-      const std::uint32_t sv = grid.key(v);
-      // An emitter that takes the key and the keys' t can cache its colour per key (and read t once).
-      if constexpr (std::is_invocable_v<Emit, std::size_t, const float*, std::uint32_t>) emit(p, t_small.data(), sv);
-      else emit(p, t_small[sv]);
-    } else {
-      emit(p, ts[p]);
-    }
-  }, empty);
+  emit_parts([&](Emit& own, std::size_t b, std::size_t e) {
+    if constexpr (requires { own.keys(grid.size); }) own.keys(grid.size);
+    each_pixel(values, b, e, [&](std::size_t p, float v) {
+      if (grid.holds(v)) {
+        const std::uint32_t sv = grid.key(v);
+        // An emitter that takes the key and the keys' t can cache its colour per key (and read t once).
+        if constexpr (std::is_invocable_v<Emit, std::size_t, const float*, std::uint32_t>) own(p, t_small.data(), sv);
+        else own(p, t_small[sv]);
+      }   // (those off it were emitted with their ranks above)
+    }, empty);
+  });
 }
 
 inline std::uint8_t round8(double x) {
@@ -405,12 +483,12 @@ void shade_into(RgbaImage& img, const std::vector<float>& values, int width, int
   size_image(img, width, height);
   std::uint8_t* out = img.pixels.data();
   const Rgba bg = options.background;
-  // eq_hist gives every pixel of one value on its grid the same t: its colour is computed once.
-  std::vector<std::uint32_t> cache;   // per key of the grid: 0 not yet (alpha 255 when set)
+  // eq_hist gives every pixel of one value on its grid the same t: its colour is computed once (per
+  // part of the image: each part's emitter has a cache of its own).
   struct Emit {
     const Lut& lookup;
     std::uint8_t* out;
-    std::vector<std::uint32_t>& cache;
+    std::vector<std::uint32_t> cache;   // per key of the grid: 0 not yet (alpha 255 when set)
     std::uint32_t* colour = nullptr;
     void keys(std::uint32_t n) {
       cache.assign(n, 0);
@@ -423,8 +501,8 @@ void shade_into(RgbaImage& img, const std::vector<float>& values, int width, int
       std::memcpy(out + i * 4, &c, 4);
     }
   };
-  transfer_each(values, options.how, Emit{lookup, out, cache},
-                [&](std::size_t i, std::size_t n) { fill_pixels(out + i * 4, n, bg); }, scale);
+  transfer_each(values, options.how, Emit{lookup, out, {}},
+                [&](std::size_t i, std::size_t n) { fill_pixels(out + i * 4, n, bg); }, scale, options.threads);
 }
 
 RgbaImage shade_categorical(const std::vector<std::vector<float>>& per_category, int width, int height,
@@ -476,7 +554,7 @@ RgbaImage shade_categorical(const std::vector<std::vector<float>>& per_category,
     const double ws = sa / oa, wb = ba * (1.0 - sa) / oa;
     auto ch = [&](int c) { return round8(std::clamp(sum[c] * inv_tot, 0.0, 255.0) * ws + bgc[c] * wb); };
     put(out + i * 4, ch(0), ch(1), ch(2), round8(oa * 255.0));
-  }, [&](std::size_t i, std::size_t n) { fill_pixels(out + i * 4, n, bg); }, scale);
+  }, [&](std::size_t i, std::size_t n) { fill_pixels(out + i * 4, n, bg); }, scale, options.threads);
   return img;
 }
 

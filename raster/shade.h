@@ -26,6 +26,9 @@ struct ShadeOptions {
   How how = How::EqHist;
   std::string cmap = "fire";
   Rgba background{0, 0, 0, 0};
+  // Threads the shading runs on (the image in parts of whole 16-pixel blocks): 0, as many as the
+  // machine has (up to 8) where each gets 2^17 pixels or more. The same bytes for any number.
+  unsigned threads = 0;
 };
 
 // How one shaded image's values map to t in [0, 1] along the colormap: what a colour bar shows.

@@ -314,6 +314,24 @@ TEST(ShadeCategorical, AlphaFollowsTransfer) {
   EXPECT_EQ(px(img, 2, 0), (Px{10, 20, 30, 255}));
 }
 
+// Determinism: the same bytes on any number of threads (parts of the image), for every transfer.
+TEST(ShadeCategorical, SameBytesOnAnyNumberOfThreads) {
+  std::mt19937 rng(7);
+  const int w = 129, h = 41;
+  std::vector<std::vector<float>> cats(3, std::vector<float>(w * h, 0.0f));
+  for (auto& c : cats)
+    for (float& v : c) v = rng() % 3 == 0 ? (float)(rng() % 70000) / (rng() % 2 ? 1.0f : 256.0f) : 0.0f;
+  for (How how : {How::EqHist, How::Linear, How::Log, How::Cbrt}) {
+    ShadeOptions o = opts(how, "fire", {16, 32, 48, 128});
+    o.threads = 1;
+    const RgbaImage one = shade_categorical(cats, w, h, category_colors(3), o);
+    for (unsigned threads : {2u, 3u, 8u}) {
+      o.threads = threads;
+      EXPECT_EQ(shade_categorical(cats, w, h, category_colors(3), o).pixels, one.pixels) << how_name(how) << threads;
+    }
+  }
+}
+
 TEST(ShadeCategorical, TooFewColoursOrWrongSize) {
   EXPECT_THROW(shade_categorical(kCats, 3, 1, {kRedBlue[0]}, opts(How::Linear, "fire")), InputError);
   EXPECT_THROW(shade_categorical({{1, 2}}, 3, 1, kRedBlue, opts(How::Linear, "fire")), std::invalid_argument);
@@ -370,8 +388,12 @@ TEST(Shade, EqHistRanksMixedWholeFractionalAndLargeValues) {
         : kind == 4 ? (float)k * 0.25f
                     : (rng() % 50 == 0 ? std::numeric_limits<float>::quiet_NaN() : std::numeric_limits<float>::infinity());
   }
-  const RgbaImage img = shade(values, w, h, opts(How::EqHist, "greys"));
-  EXPECT_GT(RankReference(values).check_greys(values, img), 8000u);
+  for (unsigned threads : {1u, 2u, 3u, 7u}) {   // the image in parts of whole blocks, one thread each
+    ShadeOptions o = opts(How::EqHist, "greys");
+    o.threads = threads;
+    const RgbaImage img = shade(values, w, h, o);
+    EXPECT_GT(RankReference(values).check_greys(values, img), 8000u) << threads << " threads";
+  }
 }
 
 // Shading anti-aliased coverage, mostly multiples of 1/256 below 4096 (the fixed grid counted in a
@@ -392,16 +414,21 @@ TEST(Shade, EqHistRanksCoverageOnTheFixedGridAndOffIt) {
         : kind == 8 ? 0.0f
                     : (rng() % 2 ? std::numeric_limits<float>::quiet_NaN() : std::numeric_limits<float>::infinity());
   }
-  ShadeScale scale;
-  const RgbaImage img = shade(values, w, h, opts(How::EqHist, "greys"), &scale);
   const RankReference ref(values);
-  EXPECT_GT(ref.check_greys(values, img), 11000u);
-  ASSERT_GT(scale.ranks.size(), 100u);
-  EXPECT_EQ(scale.ranks.front().first, ref.data.front());
-  EXPECT_EQ(scale.ranks.back().first, ref.data.back());
-  for (auto [v, t] : scale.ranks) {
-    EXPECT_TRUE(std::binary_search(ref.data.begin(), ref.data.end(), (float)v)) << v;
-    EXPECT_NEAR(t, ref.t((float)v), 1e-6) << v;
+  for (unsigned threads : {1u, 2u, 3u, 7u}) {   // the image in parts of whole blocks, one thread each
+    SCOPED_TRACE(std::to_string(threads) + " threads");
+    ShadeScale scale;
+    ShadeOptions o = opts(How::EqHist, "greys");
+    o.threads = threads;
+    const RgbaImage img = shade(values, w, h, o, &scale);
+    EXPECT_GT(ref.check_greys(values, img), 11000u);
+    ASSERT_GT(scale.ranks.size(), 100u);
+    EXPECT_EQ(scale.ranks.front().first, ref.data.front());
+    EXPECT_EQ(scale.ranks.back().first, ref.data.back());
+    for (auto [v, t] : scale.ranks) {
+      EXPECT_TRUE(std::binary_search(ref.data.begin(), ref.data.end(), (float)v)) << v;
+      EXPECT_NEAR(t, ref.t((float)v), 1e-6) << v;
+    }
   }
 }
 
@@ -478,6 +505,11 @@ TEST(Shade, SparseBlocksAndReusedImagesGiveEveryPixel) {
       };
       const RgbaImage fresh = shade(values, w, h, o);
       check(fresh);
+      for (unsigned threads : {2u, 5u}) {
+        ShadeOptions ot = o;
+        ot.threads = threads;
+        check(shade(values, w, h, ot));
+      }
       for (int other_w : {60, 20, 37}) {
         RgbaImage reused;
         reused.width = other_w;
