@@ -1,6 +1,9 @@
 #include "raster/line_walk.h"
 
+#include <algorithm>
+#include <atomic>
 #include <cstdlib>
+#include <thread>
 
 namespace amortile {
 
@@ -31,29 +34,48 @@ SegmentShape segment_shape(int dx, int dy, const Lattice& lat) {
   return g;
 }
 
-// Hit lists of a pair whose axes are not both inside the image: every lattice step of every class
-// (pair, dy, r), keeping the hits in columns [0, W).
-void clipped_pair_lists(LineWalkTable& t, std::size_t p, int x0, int x1, const Lattice& lat) {
+// Hit lists of a pair whose axes are not both inside the image: every lattice step of each class
+// (pair, dy, r) of one dy, keeping the hits in columns [0, W).
+void clipped_class_lists(LineWalkTable& t, std::vector<at_int>& hits, std::size_t p, int dy, int x0, int x1,
+                         const Lattice& lat) {
   const int W = lat.native_w, H = lat.native_h, sy = lat.stride_y, dx = x1 - x0;
-  for (int dy = -(H - 1); dy <= H - 1; ++dy) {
+  {
     const auto [transposed, A, B, ia, ib, sa, pa, sb, pb, tie] = segment_shape(dx, dy, lat);
-    (void)sb;
-    (void)pb;
     const std::size_t li = p * t.span + (dy + H - 1);
     for (int r = 0; r < sy; ++r) {
       const int a0 = transposed ? r : x0, b0 = transposed ? x0 : r;
       const int rem = mod(a0 - pa, sa);
       AtHitHead& h = t.heads[li * sy + r];
-      h.begin = (at_uint)t.hits.size();
+      h.begin = (at_uint)hits.size();
       int count = 0, vertex = 0;
-      for (int n = ia > 0 ? (sa - rem) % sa : rem; n <= A; n += sa) {
-        const int k = (int)((2LL * B * n + A - tie) / (2LL * A));
+      // Step n by sa from the first n whose major coordinate a lies on the lattice (so every step's
+      // does), with Bresenham's minor step k = floor((2 B n + A - tie) / 2 A) and the minor
+      // coordinate's residue mod sb carried from step to step: no division per step.
+      const int n0 = ia > 0 ? (sa - rem) % sa : rem;
+      const long long den = 2LL * A, inc = 2LL * B * sa;
+      const int dq = (int)(inc / den), sbr = mod(ib * dq, sb);
+      const long long dr = inc % den;
+      long long num = 2LL * B * n0 + A - tie;
+      int k = (int)(num / den);
+      long long kr = num % den;
+      int bres = mod(b0 + ib * k - pb, sb);
+      for (int n = n0; n <= A; n += sa) {
         const int a = a0 + ia * n, b = b0 + ib * k;
         const int x = transposed ? b : a, y = transposed ? a : b;
-        if (x < 0 || x >= W || mod(x - lat.phase_x, lat.stride_x) != 0 || mod(y - lat.phase_y, sy) != 0) continue;
-        if (count == 0 && n == 0) vertex = 1;
-        t.hits.push_back(((y - lat.phase_y) / sy) * lat.low_w + (x - lat.phase_x) / lat.stride_x);
-        ++count;
+        if (x >= 0 && x < W && bres == 0) {
+          if (count == 0 && n == 0) vertex = 1;
+          hits.push_back(((y - lat.phase_y) / sy) * lat.low_w + (x - lat.phase_x) / lat.stride_x);
+          ++count;
+        }
+        k += dq;
+        bres += sbr;
+        kr += dr;
+        if (kr >= den) {
+          kr -= den;
+          ++k;
+          bres += ib;
+        }
+        bres = bres >= sb ? bres - sb : bres < 0 ? bres + sb : bres;   // from [-1, 2 sb)
       }
       h.info = 2 * count + vertex;
     }
@@ -84,17 +106,48 @@ LineWalkTable build_line_walks(const Scene& scene, const Lattice& lat, const Lin
     t.entries.assign(pairs * t.span * sy, AtLineEntry{-1, 0, 0, 0});
   }
   if (lists) t.heads.assign(pairs * t.span * sy, AtHitHead{0, -1});
-  for (std::size_t p = 0; p < pairs; ++p) {
-    const int x0 = scene.axes[p].x_pix, x1 = scene.axes[p + 1].x_pix, dx = x1 - x0;
-    if (dx <= 0 || dx >= 16384) continue;   // not tabulated: the kernel walks
-    if (x0 < 0 || x1 >= W) {
-      // An axis outside the image (a pan pushed it out): no walk table, and hit lists by stepping,
-      // keeping the hits inside the image's columns.
-      if (lists) clipped_pair_lists(t, p, x0, x1, lat);
-      if (lists && t.hits.size() > o.max_hits) return over_budget(scene, lat, o, full_rate, min_stride);
-      continue;
-    }
-    for (int dy = -(H - 1); dy <= H - 1; ++dy) {
+  auto tabulated = [&](std::size_t p) {
+    const int dx = scene.axes[p + 1].x_pix - scene.axes[p].x_pix;
+    return dx > 0 && dx < 16384;   // else not tabulated: the kernel walks
+  };
+  auto clipped = [&](std::size_t p) { return scene.axes[p].x_pix < 0 || scene.axes[p + 1].x_pix >= W; };
+  // The classes (pair, dy) in chunks of the flat range [0, pairs * span), which the threads take in
+  // turn (a pan makes some pairs' classes far slower: clipped pairs step): each chunk lists its hits
+  // on its own, from 0; they are then joined in order and each chunk's heads moved by its offset, so
+  // that the table is the same for any number of threads.
+  const std::size_t classes = pairs * (std::size_t)t.span;
+  std::size_t parts = o.threads ? o.threads : std::min<std::size_t>(std::max(1u, std::thread::hardware_concurrency()), 8);
+  if (!o.threads) parts = std::min(parts, classes * sy / 4096);
+  parts = std::clamp<std::size_t>(parts, 1, classes);
+  const std::size_t chunks = parts == 1 ? 1 : std::min<std::size_t>(classes, 32 * parts);
+  std::vector<std::vector<at_int>> chunk_hits(chunks);
+  std::atomic<bool> over{false};
+  std::atomic<std::size_t> next{0}, listed{0};
+  auto one_chunk = [&](std::size_t chunk) {
+    std::vector<at_int>& hits = chunk_hits[chunk];
+    const std::size_t f0 = classes * chunk / chunks, f1 = classes * (chunk + 1) / chunks;
+    for (std::size_t f = f0; f < f1 && !over.load(std::memory_order_relaxed); ++f) {
+      const std::size_t before = hits.size();
+      // Over the budget (all chunks' lists together): stop; the table walks instead.
+      struct Count {
+        std::atomic<std::size_t>& listed;
+        std::atomic<bool>& over;
+        const std::vector<at_int>& hits;
+        std::size_t before, max;
+        ~Count() {
+          if (listed.fetch_add(hits.size() - before) + hits.size() - before > max) over = true;
+        }
+      } count{listed, over, hits, before, o.max_hits};
+      const std::size_t p = f / t.span;
+      const int dy = (int)(f % t.span) - (H - 1);
+      if (!tabulated(p)) continue;
+      const int x0 = scene.axes[p].x_pix, dx = scene.axes[p + 1].x_pix - x0;
+      if (clipped(p)) {
+        // An axis outside the image (a pan pushed it out): no walk table, and hit lists by
+        // stepping, keeping the hits inside the image's columns.
+        if (lists) clipped_class_lists(t, hits, p, dy, x0, x0 + dx, lat);
+        continue;
+      }
       const auto [transposed, A, B, ia, ib, sa, pa, sb, pb, tie] = segment_shape(dx, dy, lat);
       if (A >= 16384 || sa > 64 || sb > 64) continue;
       const int ma = transposed ? lat.low_w : 1, mb = transposed ? 1 : lat.low_w;
@@ -107,12 +160,12 @@ LineWalkTable build_line_walks(const Scene& scene, const Lattice& lat, const Lin
           const int rem = mod(a0 - pa, sa);
           const int n0 = ia > 0 ? (sa - rem) % sa : rem;
           AtHitHead& h = t.heads[li * sy + r];
-          h.begin = (at_uint)t.hits.size();
+          h.begin = (at_uint)hits.size();
           int count = 0;
           for (int n = n0; n <= A; n += sa, ++count) {
             const int k = (2 * B * n + A - tie) / (2 * A);
             const int la = (a0 + ia * n - pa) / sa, lb = b0 + ib * k - pb;
-            t.hits.push_back(lb * mb + la * ma);
+            hits.push_back(lb * mb + la * ma);
           }
           h.info = 2 * count + (count > 0 && n0 == 0 ? 1 : 0);
         }
@@ -143,16 +196,36 @@ LineWalkTable build_line_walks(const Scene& scene, const Lattice& lat, const Lin
           if (sb >= min_stride && min_stride > 0) t.entries[li * sy + r] = E;
           if (!lists) continue;
           AtHitHead& h = t.heads[li * sy + r];
-          h.begin = (at_uint)t.hits.size();
+          h.begin = (at_uint)hits.size();
           int count = 0;
           for (int n = E.n, x = E.x, idx = E.t; E.n >= 0 && n <= L.nend; ++count) {
-            t.hits.push_back(idx);
+            hits.push_back(idx);
             AT_WALK_NEXT(L, n, x, idx)
           }
           h.info = 2 * count + (count > 0 && E.n == 0 ? 1 : 0);
         }
       }
-      if (lists && t.hits.size() > o.max_hits) return over_budget(scene, lat, o, full_rate, min_stride);
+    }
+  };
+  auto run = [&] {
+    for (std::size_t c; !over.load(std::memory_order_relaxed) && (c = next.fetch_add(1)) < chunks;) one_chunk(c);
+  };
+  std::vector<std::thread> threads;
+  for (std::size_t part = 1; part < parts; ++part) threads.emplace_back(run);
+  run();
+  for (std::thread& th : threads) th.join();
+  std::size_t total = 0;
+  for (const auto& h : chunk_hits) total += h.size();
+  if (lists && (over || total > o.max_hits)) return over_budget(scene, lat, o, full_rate, min_stride);
+  if (lists) {
+    t.hits.reserve(total);
+    for (std::size_t chunk = 0; chunk < chunks; ++chunk) {
+      const at_uint offset = (at_uint)t.hits.size();
+      const std::size_t f0 = classes * chunk / chunks, f1 = classes * (chunk + 1) / chunks;
+      for (std::size_t f = f0; f < f1; ++f)
+        for (int r = 0; r < sy; ++r)
+          if (t.heads[f * sy + r].info >= 0) t.heads[f * sy + r].begin += offset;
+      t.hits.insert(t.hits.end(), chunk_hits[chunk].begin(), chunk_hits[chunk].end());
     }
   }
   return t;

@@ -27,6 +27,7 @@ struct LineWalkOptions {
   int min_stride = 2;                  // walk entries where the minor stride is at least this (>= 2; 0: none)
   std::size_t max_hits = 0;            // hit lists when they hold at most this many entries (0: none)
   bool full_rate = false;              // hit lists for a full-rate (native) lattice too
+  unsigned threads = 0;                // threads building it (0: up to 8 where there is work); the same table for any
 };
 
 // Empty (span 0) for a full-rate lattice unless full_rate asks for hit lists: the native walk is

@@ -438,17 +438,30 @@ TEST(LatticeWalk, HitListsHoldEveryHitOfTheirClassOnce) {
   // Independent of the kernels: each listed class (pair, dy, y0 mod stride_y) against a brute-force
   // Bresenham of its representative segment, filtered to the lattice. Isotropic, both 1-D shapes and
   // the native lattice; the vertex flag says whether the first hit is the start pixel.
+  // Built on 1, 2, 3 and 5 threads (the same table each time), and with the camera panned so that
+  // the first axis lies left of the image (its pair listed by stepping, hits kept in the image).
   const Table& t = flights_rows(300);
   SceneBuilder scenes(t, spec_of("pcp", 97, 61, 0.0f));
-  const Scene scene = scenes.build({});
-  std::size_t lists = 0;
+  Camera panned;
+  panned.pan(-10, 0);
+  std::size_t lists = 0, clipped = 0;
+  for (const Scene& scene : {scenes.build({}), scenes.build(panned)})
   for (LevelShape shape : {LevelShape{3, 3}, LevelShape{4, 1}, LevelShape{1, 5}, LevelShape{1, 1}}) {
     const Lattice lat = frame_lattice(97, 61, shape, shape.ax - 1, shape.ay / 2);
     LineWalkOptions o;
     o.max_hits = 1u << 20;
     o.full_rate = true;
+    o.threads = 1;
     const LineWalkTable wt = build_line_walks(scene, lat, o);
     ASSERT_FALSE(wt.heads.empty());
+    for (unsigned threads : {2u, 3u, 5u}) {
+      o.threads = threads;
+      const LineWalkTable other = build_line_walks(scene, lat, o);
+      ASSERT_EQ(other.hits, wt.hits) << threads << " threads";
+      ASSERT_EQ(other.heads.size(), wt.heads.size());
+      for (std::size_t k = 0; k < wt.heads.size(); ++k)
+        ASSERT_TRUE(other.heads[k].begin == wt.heads[k].begin && other.heads[k].info == wt.heads[k].info) << k;
+    }
     const int H = lat.native_h, sy = lat.stride_y;
     for (std::size_t k = 0; k + 1 < scene.axes.size(); ++k) {
       const int x0 = scene.axes[k].x_pix, x1 = scene.axes[k + 1].x_pix;
@@ -459,6 +472,7 @@ TEST(LatticeWalk, HitListsHoldEveryHitOfTheirClassOnce) {
           const auto pixels = test::ds_bresenham_up(x0, -r, x1, -(r + dy));
           for (std::size_t n = 0; n < pixels.size(); ++n) {
             const int x = pixels[n].first, y = -pixels[n].second;
+            if (x < 0 || x >= lat.native_w) continue;   // a clipped pair keeps the image's columns
             const int lx = x - lat.phase_x, ly = y - lat.phase_y;
             auto fmod = [](int v, int m) { return ((v % m) + m) % m; };
             if (fmod(lx, lat.stride_x) || fmod(ly, lat.stride_y)) continue;
@@ -472,10 +486,12 @@ TEST(LatticeWalk, HitListsHoldEveryHitOfTheirClassOnce) {
           if (h.info & 1) got.insert(got.begin() + 1, -1);
           ASSERT_EQ(got, want) << shape.ax << "x" << shape.ay << " pair " << k << " dy " << dy << " r " << r;
           ++lists;
+          clipped += x0 < 0;
         }
     }
   }
   EXPECT_GT(lists, 1000u);
+  EXPECT_GT(clipped, 100u);
 }
 
 TEST(Amortizer, FirstFrameIsNearestNeighbourUpscalingOfTheLattice) {
