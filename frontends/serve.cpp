@@ -131,6 +131,7 @@ class Client : public std::enable_shared_from_this<Client> {
   struct Out { std::shared_ptr<std::string> bytes; bool binary; };
   std::deque<Out> queue_;
   bool writing_ = false, close_after_ = false;
+  std::uint32_t acked_ = 0;   // the newest frame the client acknowledged
   void read();
   // Parses one message into `pending`; false: malformed, the client is answered and closed.
   bool on_message(const std::string& text);
@@ -277,7 +278,10 @@ bool Client::on_message(const std::string& text) {
   }
   const std::string t = m["t"].get<std::string>();
   if (t == "ack") {
-    if (m.contains("seq") && m["seq"].is_number_unsigned() && in_flight > 0) --in_flight;
+    if (m.contains("seq") && m["seq"].is_number_unsigned()) {
+      acked_ = std::max(acked_, m["seq"].get<std::uint32_t>());
+      if (in_flight > 0) --in_flight;
+    }
     server_.notify();
     return true;
   }
@@ -339,8 +343,16 @@ void Client::send(std::shared_ptr<std::string> bytes, bool binary) {
     if (binary && in_flight > 0) --in_flight;
     return;
   }
-  // Latest frame wins: a frame still waiting behind the one being written is replaced.
-  if (binary && queue_.size() > (writing_ ? 1u : 0u) && queue_.back().binary) {
+  // Latest frame wins: a frame still waiting behind the one being written is replaced. The one being
+  // written may already be acknowledged (its ack read before its write's completion ran): then the
+  // frame behind it is the next to go, not a waiting one, and is kept.
+  std::size_t busy = writing_ ? 1 : 0;
+  if (writing_ && queue_.front().binary && queue_.front().bytes->size() >= 8) {
+    std::uint32_t front_seq = 0;
+    std::memcpy(&front_seq, queue_.front().bytes->data() + 4, 4);
+    if (front_seq <= acked_) busy = 2;
+  }
+  if (binary && queue_.size() > busy && queue_.back().binary) {
     queue_.back().bytes = std::move(bytes);
     if (in_flight > 0) --in_flight;
     return;

@@ -2,6 +2,7 @@
 // the native render, pans with the world- and screen-anchored phase, zoom, level changes, refresh.
 #include <gtest/gtest.h>
 
+#include <malloc.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -1091,6 +1092,12 @@ std::size_t resident_bytes() {
   statm >> pages >> resident;
   return resident * (std::size_t)sysconf(_SC_PAGESIZE);
 }
+// The bytes malloc has handed out and not had back, over all its arenas: what a leak grows, where
+// resident memory also moves with what the arenas of the threads (line walking, shading) keep.
+std::size_t heap_in_use_bytes() {
+  const struct mallinfo2 mi = mallinfo2();
+  return mi.uordblks + mi.hblkhd;
+}
 }  // namespace
 
 TEST(Soak, BufferCountFollowsCreationAndRelease) {
@@ -1108,8 +1115,8 @@ TEST(Soak, BufferCountFollowsCreationAndRelease) {
 // 10,000 amortized frames: a PCP and a SPLOM (point buckets) taking turns every 500 frames, the
 // camera panning by whole and fractional pixels and zooming in and out, the level changing every
 // 37 frames (1..6) and the mode every 101, a refresh now and then. After a warm-up of 1,000 frames
-// the process's resident memory stays within 1% and no more buffers are alive than during the
-// warm-up; once the amortizers are gone, exactly the buffers alive before remain.
+// malloc's bytes in use stay within 0.5% (resident memory within 4%) and no more buffers are alive
+// than during the warm-up; once the amortizers are gone, exactly the buffers alive before remain.
 TEST(Soak, TenThousandFramesKeepMemoryAndBuffersFlat) {
   rt().queue().finish();
   const long buffers_before = rt().live_buffers();
@@ -1128,7 +1135,7 @@ TEST(Soak, TenThousandFramesKeepMemoryAndBuffersFlat) {
     // 220-228 MiB at frame 1000 and 230 MiB at most in every run, and a sample can stand out by
     // 1-3 MiB: the two halves' largest samples differed by -0.6..+1.3% over runs of one build. A
     // leak keeps growing: 1 KiB a frame moves the second half's median by 4.4 MiB, 2%.)
-    std::vector<std::size_t> rss_first, rss_second;
+    std::vector<std::size_t> rss_first, rss_second, heap_first, heap_second;
     std::size_t programs_warm = 0;
     const int frames = 10000, warm = 1000;
     for (int f = 0; f < frames; ++f) {
@@ -1145,13 +1152,14 @@ TEST(Soak, TenThousandFramesKeepMemoryAndBuffersFlat) {
       if (f % 100 == 99) {
         // Counted against the warm-up's once the released buffers' frees have landed.
         const long live = settled_live_buffers(rt(), f >= warm ? warm_buffers : LONG_MAX);
-        const std::size_t rss = resident_bytes();
+        const std::size_t rss = resident_bytes(), heap = heap_in_use_bytes();
         if (f < warm) {
           warm_buffers = std::max(warm_buffers, live);
           programs_warm = rt().program_count();
         } else {
           EXPECT_LE(live, warm_buffers) << "frame " << f;
           (f < (warm + frames) / 2 ? rss_first : rss_second).push_back(rss);
+          (f < (warm + frames) / 2 ? heap_first : heap_second).push_back(heap);
         }
       }
     }
@@ -1161,12 +1169,18 @@ TEST(Soak, TenThousandFramesKeepMemoryAndBuffersFlat) {
     };
     const std::size_t rss0 = median(rss_first), rss_max = median(rss_second);
     EXPECT_GT(rss0, 0u);
+    const std::size_t heap0 = median(heap_first), heap_max = median(heap_second);
     std::printf("soak: resident memory's median %.1f MiB in the first half after the warm-up, %.1f MiB in the second "
-                "(%+.2f%%); %ld buffers live\n",
-                rss0 / 1048576.0, rss_max / 1048576.0, 100.0 * ((double)rss_max / rss0 - 1), warm_buffers);
+                "(%+.2f%%); heap in use %.2f / %.2f MiB (%+.2f%%); %ld buffers live\n",
+                rss0 / 1048576.0, rss_max / 1048576.0, 100.0 * ((double)rss_max / rss0 - 1), heap0 / 1048576.0,
+                heap_max / 1048576.0, 100.0 * ((double)heap_max / heap0 - 1), warm_buffers);
 #if !defined(__SANITIZE_ADDRESS__)
     // (AddressSanitizer holds freed memory in quarantine; there LeakSanitizer checks the heap.)
-    EXPECT_LE((double)rss_max, 1.01 * rss0);
+    // The heap in use held within 0.01% over runs, resident memory within -2.5..+1.9% (the threads'
+    // arenas): the heap is held to 0.5% (a leak of 1 KiB a frame grows it by 4.4 MiB, 5%), resident
+    // memory to 4% for what the heap does not see (a driver's own mappings).
+    EXPECT_LE((double)heap_max, 1.005 * heap0);
+    EXPECT_LE((double)rss_max, 1.04 * rss0);
 #endif
     EXPECT_EQ(rt().program_count(), programs_warm) << "no program is built after the warm-up";
   }
