@@ -93,11 +93,13 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   // frame sorts at once: a view that starts zooming is rare, and waiting cost a frame from the rows
   // (a SPLOM of flights-3m at 1920x1080, a = 4: 70 ms before the sort's 140).
   const bool settled = eager_sort_ || frame_ == 0 || camera.zoom == prev_camera_.zoom;
-  // Level 1 reads every point anyway: buckets pay only from a = 2 on.
+  // Without bins level 1 reads every point anyway: class buckets pay only from a = 2 on. With bins
+  // (PointBuckets::bins_apply) every level reads the counts of its pixels, and one build serves them all.
   // A category's points (--color-by) are bucketed from its rows in category order, where the pass
   // keeps them so (RasterPass::category_range); else its frames filter the table's rows.
   bool bucketed = false;
-  if (bucket_points_ && shape.ax * shape.ay > 1 && scene_.primitive == Scene::Primitive::Points && scene_.size == 1.0f) {
+  if (bucket_points_ && scene_.primitive == Scene::Primitive::Points && scene_.size == 1.0f &&
+      (shape.ax * shape.ay > 1 || buckets_.bins_apply(scene_))) {
     bucketed = buckets_.serves(camera, shape, scene_.view_table);
     if (!bucketed && settled) {
       if (cat_column_ < 0) {

@@ -12,9 +12,11 @@ constexpr int kBias = 32768;
 // Host copy of kernels/point_buckets.cl's BucketParams.
 struct BucketParams {
   RasterParams raster;
-  at_int bias, pad0, pad1, pad2;
+  at_int bias, bands;
+  at_uint band_mag;
+  at_int bin_x0, bin_y0, bin_w, bin_h, pad0;
 };
-static_assert(sizeof(BucketParams) == 92, "BucketParams layout");
+static_assert(sizeof(BucketParams) == 108, "BucketParams layout");
 
 bool whole(double v) { return v == std::floor(v); }
 
@@ -31,10 +33,31 @@ PointBuckets::PointBuckets(Runtime& rt)
       count_cells_(rt.kernel("point_buckets.cl", "bucket_count_cells")),
       fill_cells_(rt.kernel("point_buckets.cl", "bucket_fill_cells")),
       cells_(rt.kernel("raster_points.cl", "point_cells")),
-      cells_near_(rt.kernel("raster_points.cl", "point_cells_near")) {}
+      cells_near_(rt.kernel("raster_points.cl", "point_cells_near")),
+      bin_(rt.kernel("point_buckets.cl", "bucket_bin")) {}
+
+PointBuckets::BinRegion PointBuckets::bin_region(const Scene& scene) const {
+  BinRegion r;
+  const int mx = (int)std::ceil(bin_margin_ * scene.width), my = (int)std::ceil(bin_margin_ * scene.height);
+  r.x0 = -mx;
+  r.y0 = -my;
+  r.w = scene.width + 2 * mx;
+  r.h = scene.height + 2 * my;
+  return r;
+}
+
+bool PointBuckets::bins_apply(const Scene& scene) const {
+  // On a CPU, where a few bands keep the cores busy (a GPU would want thousands of work-items, or
+  // atomics), within the entries' range, and at most 1/16 of the device's memory in one buffer.
+  if (rt_.is_gpu() || bin_margin_ <= 0 || bin_margin_ > 4 || scene.width <= 0 || scene.height <= 0) return false;
+  const BinRegion r = bin_region(scene);
+  const std::size_t bytes = (std::size_t)r.w * (std::size_t)r.h * sizeof(std::uint32_t);
+  return -r.x0 < kBias / 2 && -r.y0 < kBias / 2 && r.w < kBias && r.h < kBias && bytes <= rt_.max_alloc() &&
+         bytes <= rt_.global_mem() / 16;
+}
 
 bool PointBuckets::serves(const Camera& c, LevelShape shape, const std::shared_ptr<const Table>& view) const {
-  return valid_ && view == view_ && shape.ax == shape_.ax && shape.ay == shape_.ay && c.zoom == camera_.zoom &&
+  return valid_ && view == view_ && (binned_mode() || (shape.ax == shape_.ax && shape.ay == shape_.ay)) && c.zoom == camera_.zoom &&
          whole(c.off_x - camera_.off_x) && whole(c.off_y - camera_.off_y) &&
          std::abs(c.off_x - camera_.off_x) < kBias / 2 && std::abs(c.off_y - camera_.off_y) < kBias / 2;
 }
@@ -42,6 +65,8 @@ bool PointBuckets::serves(const Camera& c, LevelShape shape, const std::shared_p
 bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Camera& camera, LevelShape shape,
                          std::size_t row_lo, std::size_t row_hi) {
   valid_ = false;
+  bands_ = 0;
+  binned_ = 0;
   view_ = scene.view_table;
   if (scene.view_table && table.columns != scene.view_table->columns.size())
     throw std::logic_error("PointBuckets::build: the scene reads a view table; pass RasterPass::table_for");
@@ -49,7 +74,16 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
   if ((row_lo > 0 || row_hi < table.rows) && table.chunk_count() != 1)
     throw std::logic_error("PointBuckets::build: a row range of a table in chunks");
   if (scene.primitive != Scene::Primitive::Points || scene.size != 1.0f || row_lo >= row_hi) return false;
-  const int classes = shape.ax * shape.ay;
+  // With bins, one class: the bins serve every lattice, and the entries are the points beyond them.
+  const bool with_bins = bins_apply(scene);
+  if (with_bins) shape = LevelShape{1, 1};
+  // With bins, the classes are bands of the bins' rows (about 4 a core, band b the rows r with
+  // r * band_mag >> 21 = b) and, last, the points beyond the bins.
+  const BinRegion region = with_bins ? bin_region(scene) : BinRegion{};
+  const int want_bands = with_bins ? (int)std::min<std::size_t>((std::size_t)region.h, 4 * std::max<std::size_t>(1, rt_.compute_units())) : 0;
+  const std::uint32_t band_mag = with_bins ? (std::uint32_t)(((std::uint64_t)want_bands << 21) / (std::uint64_t)region.h) : 0;
+  const int bands = with_bins ? (int)(((std::uint32_t)(region.h - 1) * band_mag) >> 21) + 1 : 0;
+  const int classes = with_bins ? bands + 1 : shape.ax * shape.ay;
   try {
     rt_.queue().finish();
     auto up = [&](cl::Buffer& b, const void* data, std::size_t bytes) {
@@ -71,6 +105,12 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
       bp.raster.row_end = (at_uint)std::min<std::size_t>(row_hi - c0, bp.raster.nrows);
       bp.raster.cat_column = -1;   // point_cells reads it
       bp.bias = kBias;
+      bp.bands = bands;
+      bp.band_mag = band_mag;
+      bp.bin_x0 = region.x0;
+      bp.bin_y0 = region.y0;
+      bp.bin_w = region.w;
+      bp.bin_h = region.h;
       up(params[ci], &bp, sizeof bp);
     }
     // Slices of rows, one per work-item: enough of them to keep a GPU busy, a few per core on a CPU.
@@ -162,6 +202,25 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
     fill_cells_.setArg(7, cur);
     fill_cells_.setArg(8, entries_);
     over_rows(fill_, fill_cells_, true);
+    if (with_bins) {
+      bins_ = rt_.scratch_buffer((std::size_t)region.w * (std::size_t)region.h * sizeof(std::uint32_t));
+      cl::Buffer off = rt_.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, offsets_.size() * 4, offsets_.data());
+      bin_x0_ = region.x0;
+      bin_y0_ = region.y0;
+      bin_w_ = region.w;
+      bin_h_ = region.h;
+      bands_ = bands;
+      int a = 0;
+      bin_.setArg(a++, entries_);
+      bin_.setArg(a++, off);
+      bin_.setArg(a++, (cl_uint)band_mag);
+      for (int v : {bin_x0_ + kBias, bin_y0_ + kBias, bin_w_, bin_h_}) bin_.setArg(a++, (cl_int)v);
+      bin_.setArg(a++, bins_);
+      rt_.queue().enqueueNDRangeKernel(bin_, cl::NullRange, cl::NDRange((std::size_t)bands), cl::NDRange(1));
+      binned_ = offsets_[(std::size_t)bands];
+    } else {
+      bins_ = cl::Buffer();
+    }
     rt_.queue().finish();
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "bucketing points on " + rt_.device_label());
@@ -176,6 +235,9 @@ const cl::Buffer& PointBuckets::render(RasterPass& raster, const Camera& camera,
   // A pan by whole pixels moves every bucketed pixel by (dx, dy): the frame's class in bucket terms.
   const int dx = (int)(camera.off_x - camera_.off_x), dy = (int)(camera.off_y - camera_.off_y);
   const int cx = floor_mod((long long)lat.phase_x - dx, shape_.ax), cy = floor_mod((long long)lat.phase_y - dy, shape_.ay);
+  if (binned_mode())   // native pixel x is x - dx at bucketing: bin x - dx - bin_x0_
+    return raster.render_binned(bins_, bin_w_, bin_h_, -dx - bin_x0_, -dy - bin_y0_, entries_, offsets_[(std::size_t)bands_],
+                                offsets_[(std::size_t)bands_ + 1], dx, dy, kBias, lat);
   const int c = cx + shape_.ax * cy;
   return raster.render_entries(entries_, offsets_[c], offsets_[c + 1], dx, dy, kBias, lat);
 }

@@ -31,12 +31,32 @@ class PointBuckets {
   void invalidate() { valid_ = false; }
 
   std::size_t entries() const { return offsets_.empty() ? 0 : offsets_.back(); }
+  // Of those, the ones counted in the bins (0 without bins).
+  std::size_t binned() const { return binned_; }
+
+  // Bins: the points counted per native pixel over the view at bucketing time and a margin of this
+  // fraction of its size on each side (0: no bins; the frames add their class's points one by one).
+  // With bins the buckets serve every level shape, level 1 too.
+  void set_bin_margin(double fraction) { bin_margin_ = fraction; }
+  // True where build makes bins for `scene` (a CPU device, the bins within the device's limits).
+  bool bins_apply(const Scene& scene) const;
 
  private:
   Runtime& rt_;
-  cl::Kernel count_, fill_, count_cells_, fill_cells_, cells_, cells_near_;
-  cl::Buffer entries_, maps_, edges_, panels_, classes_, cells_buf_;
+  struct BinRegion { int x0 = 0, y0 = 0, w = 0, h = 0; };
+  BinRegion bin_region(const Scene& scene) const;
+  bool binned_mode() const { return bands_ > 0; }
+
+  cl::Kernel count_, fill_, count_cells_, fill_cells_, cells_, cells_near_, bin_;
+  cl::Buffer entries_, maps_, edges_, panels_, classes_, cells_buf_, bins_;
   std::vector<std::uint32_t> offsets_;   // class c holds entries [offsets_[c], offsets_[c + 1])
+  // With bins (bands_ > 0): classes 0 .. bands_ - 1 are the binned points by band of rows, class
+  // bands_ the points beyond the bins; the counts are bin_w_ x bin_h_ native pixels from pixel
+  // (bin_x0_, bin_y0_) of the bucketing camera.
+  int bands_ = 0;
+  int bin_x0_ = 0, bin_y0_ = 0, bin_w_ = 0, bin_h_ = 0;
+  std::size_t binned_ = 0;
+  double bin_margin_ = 0.25;
   Camera camera_;
   LevelShape shape_{0, 0};
   std::shared_ptr<const Table> view_;   // the built scene's view table (kept: its address identifies it)

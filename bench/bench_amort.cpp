@@ -5,7 +5,9 @@
 // --pan DX,DY moves the camera by whole pixels every amortized frame (a pan; 0,0: a static view).
 // Each plot first warms up (kernel builds and PoCL's first launch per work-group size are one-time
 // costs of a process), untimed. Also reported: the one-time sort of a zoom level (segment buckets
-// for width-0 lines, point buckets per level shape for points), which a zoom pays again.
+// for width-0 lines, point buckets per level shape for points), which a zoom pays again. Native is
+// the fastest of the paths the project has for the view: from the rows, for width-0 lines from the
+// sorted segments, for 1-pixel points from the points counted per native pixel once per zoom.
 // --zoom F instead times a continuous zoom: per plot and level, a cycle still, 30 frames zoomed by F
 // per frame about the centre, then a cycle still again, frame by frame interleaved between the
 // amortizer (its sorts wait for a settled zoom) and one that sorts at every zoom (the behaviour
@@ -113,15 +115,28 @@ int main(int argc, char** argv) {
           // segments sorted once per zoom (SegmentBuckets, built outside the timing, as a native
           // renderer of an interactive view could keep them); both are timed each time.
           SegmentBuckets segs(rt);
-          const auto tb = Clock::now();
+          auto tb = Clock::now();
           const bool have_segs = segs.build(dt, scene, Camera{});
           const double sort_ms = std::chrono::duration<double, std::milli>(Clock::now() - tb).count();
-          std::vector<double> rows_ms, segs_ms;
+          // For 1-pixel points, the native frame from the points counted per pixel once per zoom
+          // (PointBuckets of the native lattice: its one class's bins), a pan's frame without the rows.
+          PointBuckets native_bins(rt);
+          tb = Clock::now();
+          const bool have_bins = native_bins.build(dt, scene, Camera{}, LevelShape{1, 1}) && native_bins.binned() > 0;
+          const double bin_ms = std::chrono::duration<double, std::milli>(Clock::now() - tb).count();
+          std::vector<double> rows_ms, segs_ms, bins_ms;
           auto native_frame = [&] {
             auto t0 = Clock::now();
             pass.render(dt, scene, native_lattice(W, H));
             const double t_rows = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
             rows_ms.push_back(t_rows);
+            if (have_bins) {
+              t0 = Clock::now();
+              native_bins.render(pass, Camera{}, native_lattice(W, H));
+              rt.queue().finish();
+              bins_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+              return std::min(t_rows, bins_ms.back());
+            }
             if (!have_segs) return t_rows;
             t0 = Clock::now();
             segs.render(pass, scene, Camera{}, native_lattice(W, H));
@@ -158,6 +173,9 @@ int main(int argc, char** argv) {
                               {"native_rows_ms", bench::median(rows_ms)},
                               {"native_sorted_segments_ms", segs_ms.empty() ? 0.0 : bench::median(segs_ms)},
                               {"segment_sort_ms", have_segs ? sort_ms : 0.0}, {"point_sort_ms", point_sort_ms},
+                              {"native_binned_ms", bins_ms.empty() ? 0.0 : bench::median(bins_ms)},
+                              {"native_bin_ms", have_bins ? bin_ms : 0.0},
+                              {"alpha_vs_rows", bench::median(rows_ms) / mean},
                               {"pan_px", {pan_x, pan_y}},
                               {"amortized_mean_ms", mean}, {"reconstruct_mean_ms", recon / frames},
                               {"alpha", native_ms / mean}};
@@ -166,6 +184,10 @@ int main(int argc, char** argv) {
             std::printf("       native from rows %8.1f ms, from sorted segments %8.1f ms (medians); sorting them %.1f ms\n",
                         bench::median(rows_ms), bench::median(segs_ms), sort_ms);
           if (point_sort_ms > 0) std::printf("       sorting the points by class once: %.1f ms\n", point_sort_ms);
+          if (!bins_ms.empty())
+            std::printf("       native from rows %8.1f ms, from the points counted per pixel %8.1f ms (medians); "
+                        "counting them %.1f ms; alpha against the rows %.2f\n",
+                        bench::median(rows_ms), bench::median(bins_ms), bin_ms, bench::median(rows_ms) / mean);
           std::printf("%-6s %-10s a=%d %-10s native %8.1f ms  amortized %8.1f ms  alpha %5.2f  reconstruct %6.2f ms (%.1f%% of native)\n",
                       plot.c_str(), sz.c_str(), a, ms.c_str(), native_ms, mean, native_ms / mean, recon / frames,
                       100.0 * recon / frames / native_ms);

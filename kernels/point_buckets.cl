@@ -8,12 +8,26 @@
 typedef struct {
   RasterParams raster;   // rows, panels, lattice strides (phase unused)
   int bias;              // 32768
-  int pad0, pad1, pad2;
+  // Bins (bands > 0): the classes are bands of the bins' rows, (y - bin_y0) * band_mag >> 21, and
+  // class `bands` the points beyond the bins (bin_w x bin_h native pixels from (bin_x0, bin_y0)).
+  int bands;
+  uint band_mag;
+  int bin_x0, bin_y0, bin_w, bin_h;
+  int pad0;
 } BucketParams;
 
 static inline int at_floor_mod(int v, int m) {
   int r = v % m;
   return r < 0 ? r + m : r;
+}
+
+// A pixel's class: its lattice class (x mod stride_x, y mod stride_y) or, with bins, its band.
+static inline int at_bucket_class(const BucketParams bp, int x, int y) {
+  if (bp.bands == 0)
+    return at_floor_mod(x, bp.raster.lat.stride_x) + bp.raster.lat.stride_x * at_floor_mod(y, bp.raster.lat.stride_y);
+  const uint rx = (uint)(x - bp.bin_x0), ry = (uint)(y - bp.bin_y0);
+  if (rx >= (uint)bp.bin_w || ry >= (uint)bp.bin_h) return bp.bands;
+  return (int)((ry * bp.band_mag) >> 21);
 }
 
 // Calls BODY(x, y) for the pixel of each (panel, row) of this work-item's slice of rows.
@@ -40,11 +54,11 @@ __kernel void bucket_count(__global const float* table, __global const AxisMap* 
                            __global const PanelDesc* panels, __global const BucketParams* params,
                            __global uint* counts_arg) {
   const BucketParams bp = params[0];
-  const int classes = bp.raster.lat.stride_x * bp.raster.lat.stride_y;
+  const int classes = bp.bands ? bp.bands + 1 : bp.raster.lat.stride_x * bp.raster.lat.stride_y;
   __global uint* counts = counts_arg + (ulong)get_global_id(0) * (ulong)(classes + 1);
   AT_FOR_POINT_PIXELS(bp, {
     if (x < -bp.bias || y < -bp.bias || x >= bp.bias || y >= bp.bias) { ++counts[classes]; continue; }
-    ++counts[at_floor_mod(x, p.lat.stride_x) + p.lat.stride_x * at_floor_mod(y, p.lat.stride_y)];
+    ++counts[at_bucket_class(bp, x, y)];
   })
 }
 
@@ -52,11 +66,11 @@ __kernel void bucket_fill(__global const float* table, __global const AxisMap* m
                           __global const PanelDesc* panels, __global const BucketParams* params,
                           __global uint* cursors_arg, __global uint* entries) {
   const BucketParams bp = params[0];
-  const int classes = bp.raster.lat.stride_x * bp.raster.lat.stride_y;
+  const int classes = bp.bands ? bp.bands + 1 : bp.raster.lat.stride_x * bp.raster.lat.stride_y;
   __global uint* cursors = cursors_arg + (ulong)get_global_id(0) * (ulong)classes;
   AT_FOR_POINT_PIXELS(bp, {
     if (x < -bp.bias || y < -bp.bias || x >= bp.bias || y >= bp.bias) continue;
-    const int c = at_floor_mod(x, p.lat.stride_x) + p.lat.stride_x * at_floor_mod(y, p.lat.stride_y);
+    const int c = at_bucket_class(bp, x, y);
     entries[cursors[c]++] = ((uint)(y + bp.bias) << 16) | (uint)(x + bp.bias);
   })
 }
@@ -83,7 +97,9 @@ __kernel void bucket_fill(__global const float* table, __global const AxisMap* m
       if (a < 0 || b < 0) continue;                                                                     \
       const int x = bx + stx * a, y = by + sty * b;                                                     \
       int cls;                                                                                          \
-      if (x >= 0 && y >= 0 && x < xlim && y < ylim)                                                     \
+      if (bp.bands)                                                                                     \
+        cls = at_bucket_class(bp, x, y);                                                                \
+      else if (x >= 0 && y >= 0 && x < xlim && y < ylim)                                                \
         cls = (x - (int)(((ulong)x * xmag) >> 21) * sx_) + sx_ * (y - (int)(((ulong)y * ymag) >> 21) * sy_); \
       else                                                                                              \
         cls = at_floor_mod(x, sx_) + sx_ * at_floor_mod(y, sy_);                                        \
@@ -95,7 +111,7 @@ __kernel void bucket_count_cells(__global const short* cells, __global const Axi
                                  __global const PanelDesc* panels, __global const int* classes,
                                  __global const BucketParams* params, uint b0, uint b1, __global uint* counts_arg) {
   const BucketParams bp = params[0];
-  const int nclass = bp.raster.lat.stride_x * bp.raster.lat.stride_y;
+  const int nclass = bp.bands ? bp.bands + 1 : bp.raster.lat.stride_x * bp.raster.lat.stride_y;
   __global uint* counts = counts_arg + (ulong)get_global_id(0) * (ulong)(nclass + 1);
   AT_FOR_CELL_PIXELS(bp, {
     if (x < -bp.bias || y < -bp.bias || x >= bp.bias || y >= bp.bias) { ++counts[nclass]; continue; }
@@ -108,7 +124,7 @@ __kernel void bucket_fill_cells(__global const short* cells, __global const Axis
                                 __global const BucketParams* params, uint b0, uint b1, __global uint* cursors_arg,
                                 __global uint* entries) {
   const BucketParams bp = params[0];
-  const int nclass = bp.raster.lat.stride_x * bp.raster.lat.stride_y;
+  const int nclass = bp.bands ? bp.bands + 1 : bp.raster.lat.stride_x * bp.raster.lat.stride_y;
   __global uint* cursors = cursors_arg + (ulong)get_global_id(0) * (ulong)nclass;
   AT_FOR_CELL_PIXELS(bp, {
     if (x < -bp.bias || y < -bp.bias || x >= bp.bias || y >= bp.bias) continue;
@@ -132,4 +148,47 @@ __kernel void raster_bucket(__global const uint* entries, __global const RasterP
     const int i = at_lattice_index_mag(lat, mag, x, y);
     if (i >= 0) AT_ADD(img, i, AT_WEIGHT_ONE);
   }
+}
+
+// Bins: the points that lie in a region around the view at bucketing time (bw x bh native pixels
+// from the biased pixel (x0, y0)), counted per pixel, so that a frame of any lattice reads its
+// pixels' counts as a window instead of adding point by point. The entries are sorted by band of
+// the region's rows (BucketParams.bands): work-item k zeroes and counts band k's rows from band k's
+// entries, [offsets[k], offsets[k + 1]) (no atomics; integer counts are exact in any order).
+__kernel void bucket_bin(__global const uint* entries, __global const uint* offsets, uint band_mag, int x0, int y0,
+                         int bw, int bh, __global uint* bins) {
+  const uint k = (uint)get_global_id(0);
+  for (uint r = 0; r < (uint)bh; ++r)
+    if (((r * band_mag) >> 21) == k)
+      for (uint i = r * (uint)bw; i < (r + 1) * (uint)bw; ++i) bins[i] = 0;
+  for (uint e = offsets[k]; e < offsets[k + 1]; ++e) {
+    const uint v = entries[e];
+    ++bins[(uint)((int)(v >> 16) - y0) * (uint)bw + (uint)((int)(v & 0xFFFFu) - x0)];
+  }
+}
+
+// A frame's U from the bins: its low-resolution pixel (s, t) is bin (ox + s * sx, oy + t * sy)
+// (the lattice's strides), each count a full-coverage weight; outside the bins, and in the
+// lattice's columns from `cols` and rows from `rows` on (beyond the native image), 0 (the entries
+// beyond the bins are drawn after, onto U). One work-item per row.
+__kernel void bucket_window(__global const uint* bins, int bw, int bh, int ox, int oy, int sx, int sy, int low_w,
+                            int low_h, int cols, int rows, __global ulong* u) {
+  const int t = (int)get_global_id(0);
+  if (t >= low_h) return;
+  __global ulong* row = u + (ulong)t * (ulong)low_w;
+  const int v = oy + t * sy;
+  if (v < 0 || v >= bh || t >= rows) {
+    for (int s = 0; s < low_w; ++s) row[s] = 0;
+    return;
+  }
+  __global const uint* b = bins + (ulong)v * (ulong)bw;
+  // The columns s with 0 <= ox + s * sx < bw.
+  const int s0 = clamp(ox >= 0 ? 0 : (-ox + sx - 1) / sx, 0, cols);
+  const int s1 = clamp(bw > ox ? (bw - ox + sx - 1) / sx : 0, s0, cols);
+  for (int s = 0; s < s0; ++s) row[s] = 0;
+  if (sx == 1)
+    for (int s = s0; s < s1; ++s) row[s] = (ulong)b[s + ox] * AT_WEIGHT_ONE;
+  else
+    for (int s = s0; s < s1; ++s) row[s] = (ulong)b[ox + s * sx] * AT_WEIGHT_ONE;
+  for (int s = s1; s < low_w; ++s) row[s] = 0;
 }

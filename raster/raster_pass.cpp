@@ -136,6 +136,7 @@ RasterPass::RasterPass(Runtime& rt, RasterConfig config) : rt_(rt), config_(conf
   points_ = rt.kernel("raster_points.cl", "raster_points", defines);
   lines_ = rt.kernel("raster_lines.cl", "raster_lines", defines);
   bucket_ = rt.kernel("point_buckets.cl", "raster_bucket", defines);
+  window_ = rt.kernel("point_buckets.cl", "bucket_window", defines);
   segs_ = rt.kernel("raster_lines.cl", "raster_seg_buckets", defines);
   cells_ = rt.kernel("raster_points.cl", "point_cells", defines);
   cells_near_ = rt.kernel("raster_points.cl", "point_cells_near", defines);
@@ -397,7 +398,7 @@ void RasterPass::upload_line_tables(const Scene& scene, const Lattice& lat, Rast
 // Launches `k` once per entry range of `launches` (argument launch_arg: its index), each followed by
 // the sum of the private images into U.
 void RasterPass::launch_entries(cl::Kernel& k, int launch_arg, const std::vector<RasterParams>& launches,
-                                std::size_t n) {
+                                std::size_t n, bool onto_u) {
   reduce_.setArg(0, images_);
   reduce_.setArg(1, (cl_uint)image_count());
   reduce_.setArg(2, (cl_ulong)n);
@@ -410,7 +411,7 @@ void RasterPass::launch_entries(cl::Kernel& k, int launch_arg, const std::vector
       std::size_t global = owner_ == Owner::Atomic ? round_up(count, 64) : workers_;
       rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(global), cl::NDRange(local));
     }
-    reduce_.setArg(3, (cl_uint)(li == 0 ? 0 : 1));
+    reduce_.setArg(3, (cl_uint)(li == 0 && !onto_u ? 0 : 1));
     rt_.queue().enqueueNDRangeKernel(reduce_, cl::NullRange, cl::NDRange(round_up(n, 256)), cl::NDRange(256));
   }
 }
@@ -457,32 +458,59 @@ const cl::Buffer& RasterPass::render_segments(const cl::Buffer& entries, const c
 
 const cl::Buffer& RasterPass::render_entries(const cl::Buffer& entries, std::size_t begin, std::size_t end, int dx,
                                              int dy, int bias, const Lattice& lat) {
-  const std::size_t n = (std::size_t)lat.low_w * lat.low_h;
   try {
-    ensure_images(n);
-    // Each entry adds AT_WEIGHT_ONE to one pixel: bound a launch so no 32-bit pixel overflows.
-    const std::size_t chunk = std::min<std::size_t>(0xFFFFFFFFull / AT_WEIGHT_ONE, std::max<std::size_t>(1, config_.chunk_rows));
-    std::vector<RasterParams> launches;
-    for (std::size_t e0 = begin; e0 < end || launches.empty(); e0 += chunk) {
-      RasterParams p{};
-      p.lat = lat;
-      p.row_begin = (at_uint)e0;
-      p.row_end = (at_uint)std::min(end, e0 + chunk);
-      launches.push_back(p);
-    }
-    rt_.queue().finish();
-    upload(rt_, params_, launches);
-    bucket_.setArg(0, entries);
-    bucket_.setArg(1, params_);
-    bucket_.setArg(3, (cl_int)dx);
-    bucket_.setArg(4, (cl_int)dy);
-    bucket_.setArg(5, (cl_int)bias);
-    bucket_.setArg(6, images_);
-    launch_entries(bucket_, 2, launches, n);
+    draw_entries(entries, begin, end, dx, dy, bias, lat, false);
   } catch (const cl::Error& e) {
     rethrow_cl_error(e, "rendering bucketed points on " + rt_.device_label());
   }
   return u_;
+}
+
+const cl::Buffer& RasterPass::render_binned(const cl::Buffer& bins, int bw, int bh, int ox, int oy,
+                                            const cl::Buffer& entries, std::size_t begin, std::size_t end, int dx,
+                                            int dy, int bias, const Lattice& lat) {
+  try {
+    ensure_images((std::size_t)lat.low_w * lat.low_h);
+    // The lattice's columns and rows in the native image (its last ones can lie beyond).
+    const int cols = std::max(0, (lat.native_w - lat.phase_x + lat.stride_x - 1) / lat.stride_x);
+    const int rows = std::max(0, (lat.native_h - lat.phase_y + lat.stride_y - 1) / lat.stride_y);
+    int a = 0;
+    window_.setArg(a++, bins);
+    // Lattice pixel (s, t) is native (phase_x + s * stride_x, ...): bin (ox + phase_x + s * stride_x, ...).
+    for (int v : {bw, bh, ox + lat.phase_x, oy + lat.phase_y, lat.stride_x, lat.stride_y, lat.low_w, lat.low_h, cols, rows})
+      window_.setArg(a++, (cl_int)v);
+    window_.setArg(a++, u_);
+    rt_.queue().enqueueNDRangeKernel(window_, cl::NullRange, cl::NDRange((std::size_t)lat.low_h), cl::NullRange);
+    if (end > begin) draw_entries(entries, begin, end, dx, dy, bias, lat, true);
+  } catch (const cl::Error& e) {
+    rethrow_cl_error(e, "rendering binned points on " + rt_.device_label());
+  }
+  return u_;
+}
+
+void RasterPass::draw_entries(const cl::Buffer& entries, std::size_t begin, std::size_t end, int dx, int dy, int bias,
+                              const Lattice& lat, bool onto_u) {
+  const std::size_t n = (std::size_t)lat.low_w * lat.low_h;
+  ensure_images(n);
+  // Each entry adds AT_WEIGHT_ONE to one pixel: bound a launch so no 32-bit pixel overflows.
+  const std::size_t chunk = std::min<std::size_t>(0xFFFFFFFFull / AT_WEIGHT_ONE, std::max<std::size_t>(1, config_.chunk_rows));
+  std::vector<RasterParams> launches;
+  for (std::size_t e0 = begin; e0 < end || launches.empty(); e0 += chunk) {
+    RasterParams p{};
+    p.lat = lat;
+    p.row_begin = (at_uint)e0;
+    p.row_end = (at_uint)std::min(end, e0 + chunk);
+    launches.push_back(p);
+  }
+  rt_.queue().finish();
+  upload(rt_, params_, launches);
+  bucket_.setArg(0, entries);
+  bucket_.setArg(1, params_);
+  bucket_.setArg(3, (cl_int)dx);
+  bucket_.setArg(4, (cl_int)dy);
+  bucket_.setArg(5, (cl_int)bias);
+  bucket_.setArg(6, images_);
+  launch_entries(bucket_, 2, launches, n, onto_u);
 }
 
 const DeviceTable& RasterPass::table_for(const DeviceTable& table, const Scene& scene) {

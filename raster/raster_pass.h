@@ -148,6 +148,11 @@ class RasterPass {
   // pixels) onto `lat`; returns U on the device like render_device.
   const cl::Buffer& render_entries(const cl::Buffer& entries, std::size_t begin, std::size_t end, int dx, int dy,
                                    int bias, const Lattice& lat);
+  // The same with most points counted per native pixel beforehand (kernels/point_buckets.cl
+  // bucket_bin): U is `lat`'s pixels of the bw x bh counts `bins`, native pixel (x, y) being bin
+  // (x + ox, y + oy) (0 beyond them), then entries [begin, end) are added as render_entries adds them.
+  const cl::Buffer& render_binned(const cl::Buffer& bins, int bw, int bh, int ox, int oy, const cl::Buffer& entries,
+                                  std::size_t begin, std::size_t end, int dx, int dy, int bias, const Lattice& lat);
 
   // Draws width-0 PCP segments sorted by (axis pair, dy) (amort/segment_buckets.h: entries, the
   // non-empty buckets' (key, first entry) with a sentinel, moved down by pan_dy whole pixels) onto
@@ -172,7 +177,7 @@ class RasterPass {
   RasterConfig config_;
   Owner owner_;
   std::size_t workers_;
-  cl::Kernel points_, lines_, clear_, reduce_, bucket_, segs_, cells_, cells_near_, raster_cells_, cells_categories_,
+  cl::Kernel points_, lines_, clear_, reduce_, bucket_, window_, segs_, cells_, cells_near_, raster_cells_, cells_categories_,
       raster_owned_, raster_counts_;
   // render_device; where `counts` and the frame is one panel drawn by image-row owners, into 32-bit
   // counts of points instead of U (raster_cells_counts): then `counted` and the counts' buffer.
@@ -181,7 +186,12 @@ class RasterPass {
   // Calls `use` with the n counts of the frame just drawn as counts (mapped), then unmaps them.
   void with_counts(std::size_t n, const std::function<void(const std::uint32_t*)>& use);
   void upload_scene(const Scene& scene);
-  void launch_entries(cl::Kernel& k, int launch_arg, const std::vector<RasterParams>& launches, std::size_t n);
+  // render_entries' launches (onto_u: adding onto U as it is).
+  void draw_entries(const cl::Buffer& entries, std::size_t begin, std::size_t end, int dx, int dy, int bias,
+                    const Lattice& lat, bool onto_u);
+  // onto_u: the first launch adds onto U too (else it sets U).
+  void launch_entries(cl::Kernel& k, int launch_arg, const std::vector<RasterParams>& launches, std::size_t n,
+                      bool onto_u = false);
   void upload_line_tables(const Scene& scene, const Lattice& lat, RasterParams& p);
   // U of n pixels (and 8 spare slots per worker past them), and the private images unless !images.
   void ensure_images(std::size_t n, bool images = true);

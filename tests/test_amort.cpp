@@ -633,38 +633,61 @@ TEST(Amortizer, PanWithWorldAnchoredPhaseIsExactWhereverSeenLongEnough) {
   }
 }
 
+// 1-pixel points sorted by class at one camera draw, for whole-pixel pans of it, exactly the lattice
+// frame of the panned scene from the table's rows: four level shapes (the native lattice too), every
+// phase, a streamed table; the points counted per pixel in bins around the view (the default margin
+// of a quarter), pans that bring points from beyond the bins into view (a zoomed camera's), and no
+// bins at all (margin 0: sorted by lattice class).
 TEST(Amortizer, PointBucketsDrawExactlyTheLatticeFrame) {
   Fixture f(flights_rows(20000), spec_of("splom", 211, 143, 1.0f));
-  PointBuckets buckets(rt()), streamed_buckets(rt());
+  PointBuckets buckets(rt()), streamed_buckets(rt()), unbinned(rt());
+  unbinned.set_bin_margin(0);
   // The same table streamed through the device in chunks of 3000 rows buckets the same points.
   DeviceTable streamed = upload_table(rt(), f.table, {3000 * f.table.columns.size() * sizeof(float), 0});
   ASSERT_TRUE(streamed.streamed);
-  for (auto [a, m] : std::vector<std::pair<int, Mode>>{{2, Mode::Isotropic}, {3, Mode::Horizontal}, {5, Mode::Vertical}}) {
-    LevelShape shape = level_shape(a, m);
-    Camera built;
-    built.pan(3, -2);
-    ASSERT_TRUE(buckets.build(f.dt, f.scenes.build(built), built, shape));
-    ASSERT_TRUE(streamed_buckets.build(streamed, f.scenes.build(built), built, shape));
-    EXPECT_GT(buckets.entries(), 50000u);
-    EXPECT_EQ(streamed_buckets.entries(), buckets.entries());
-    for (Camera cam : {built, [&] { Camera c = built; c.pan(-7, 5); return c; }()}) {
-      ASSERT_TRUE(buckets.serves(cam, shape));
-      for (auto [px, py] : sampling_sequence(shape.ax, shape.ay)) {
-        Lattice lat = frame_lattice(211, 143, shape, px, py);
-        const cl::Buffer& u = buckets.render(f.pass, cam, lat);
-        std::vector<std::uint64_t> got((std::size_t)lat.low_w * lat.low_h);
-        rt().queue().enqueueReadBuffer(u, CL_TRUE, 0, got.size() * 8, got.data());
-        const auto want = f.pass.render(f.dt, f.scenes.build(cam), lat);
-        EXPECT_EQ(count_diff(got, want), 0u) << a << " " << px << "," << py;
-        const cl::Buffer& us = streamed_buckets.render(f.pass, cam, lat);
-        rt().queue().enqueueReadBuffer(us, CL_TRUE, 0, got.size() * 8, got.data());
-        EXPECT_EQ(count_diff(got, want), 0u) << "streamed " << a << " " << px << "," << py;
+  Camera rest, zoomed;
+  rest.pan(3, -2);
+  zoomed.zoom_about(2.5, 100, 70);
+  for (const Camera& built : {rest, zoomed})
+    for (auto [a, m] : std::vector<std::pair<int, Mode>>{{2, Mode::Isotropic}, {3, Mode::Horizontal}, {5, Mode::Vertical}, {1, Mode::Isotropic}}) {
+      LevelShape shape = level_shape(a, m);
+      ASSERT_TRUE(buckets.build(f.dt, f.scenes.build(built), built, shape));
+      // Bins serve every level shape; class buckets only their own.
+      ASSERT_TRUE(buckets.bins_apply(f.scenes.build(built)));
+      EXPECT_TRUE(buckets.serves(built, LevelShape{4, 4}));
+      EXPECT_FALSE(unbinned.bins_apply(f.scenes.build(built)));
+      ASSERT_TRUE(streamed_buckets.build(streamed, f.scenes.build(built), built, shape));
+      ASSERT_TRUE(unbinned.build(f.dt, f.scenes.build(built), built, shape));
+      EXPECT_FALSE(unbinned.serves(built, LevelShape{4, 4}));
+      EXPECT_GT(buckets.entries(), 50000u);
+      EXPECT_EQ(streamed_buckets.entries(), buckets.entries());
+      EXPECT_EQ(streamed_buckets.binned(), buckets.binned());
+      EXPECT_EQ(unbinned.binned(), 0u);
+      // At rest every point is in view, so in the bins; zoomed, many lie beyond them.
+      if (built.zoom == 1.0) EXPECT_EQ(buckets.binned(), buckets.entries());
+      else EXPECT_LT(buckets.binned(), buckets.entries() * 3 / 4);
+      EXPECT_GT(buckets.binned(), buckets.entries() / 10);
+      for (auto [dx, dy] : std::vector<std::pair<int, int>>{{0, 0}, {-7, 5}, {-90, 60}, {150, -41}}) {
+        Camera cam = built;
+        cam.pan(dx, dy);
+        ASSERT_TRUE(buckets.serves(cam, shape));
+        const Scene scene = f.scenes.build(cam);
+        for (auto [px, py] : sampling_sequence(shape.ax, shape.ay)) {
+          Lattice lat = frame_lattice(211, 143, shape, px, py);
+          const auto want = f.pass.render(f.dt, scene, lat);
+          std::vector<std::uint64_t> got((std::size_t)lat.low_w * lat.low_h);
+          for (PointBuckets* b : {&buckets, &streamed_buckets, &unbinned}) {
+            const cl::Buffer& u = b->render(f.pass, cam, lat);
+            rt().queue().enqueueReadBuffer(u, CL_TRUE, 0, got.size() * 8, got.data());
+            EXPECT_EQ(count_diff(got, want), 0u) << (b == &buckets ? "" : b == &unbinned ? "unbinned " : "streamed ")
+                                                 << a << " " << px << "," << py << " pan " << dx << "," << dy;
+          }
+        }
       }
+      Camera z = built;
+      z.zoom_about(1.1, 50, 50);
+      EXPECT_FALSE(buckets.serves(z, shape));
     }
-    Camera zoomed = built;
-    zoomed.zoom_about(1.1, 50, 50);
-    EXPECT_FALSE(buckets.serves(zoomed, shape));
-  }
 }
 
 TEST(Amortizer, SegmentBucketsDrawExactlyTheLatticeFrame) {
