@@ -208,7 +208,7 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   if (!reconstructs) {
     // Another process reconstructs: nothing here to keep but the camera.
   } else if (native_copy) {
-    rt_.queue().enqueueCopyBuffer(u, acc_[cur_], 0, 0, (std::size_t)width_ * height_ * sizeof(std::uint64_t));
+    reconstruct_.copy_native(u, (std::size_t)width_ * height_, acc_[cur_]);
     rt_.queue().finish();
     ring_x_ = ring_y_ = 0;
   } else if (whole) {

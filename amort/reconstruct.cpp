@@ -85,7 +85,8 @@ ReconstructPass::ReconstructPass(Runtime& rt)
       still_classes_(rt.kernel("reconstruct.cl", "reconstruct_still_classes")),
       converged_(rt.kernel("reconstruct.cl", "reconstruct_converged")),
       detect_(rt.kernel("reconstruct.cl", "reconstruct_detect")),
-      clamp_table_(rt.kernel("reconstruct.cl", "lattice_clamp_table")) {
+      clamp_table_(rt.kernel("reconstruct.cl", "lattice_clamp_table")),
+      copy_(rt.kernel("reconstruct.cl", "copy_native")) {
   params_ = rt.buffer(CL_MEM_READ_ONLY, sizeof(ReconParams));
 }
 
@@ -261,6 +262,14 @@ bool ReconstructPass::detect(const cl::Buffer& u, const cl::Buffer& a, const cl:
     rethrow_cl_error(e, "looking for scene changes on " + rt_.device_label());
   }
   return last == p.stamp;
+}
+
+void ReconstructPass::copy_native(const cl::Buffer& u, std::size_t n, cl::Buffer& a) {
+  copy_.setArg(0, u);
+  copy_.setArg(1, (cl_ulong)n);
+  copy_.setArg(2, a);
+  const std::size_t items = (n + 15) / 16;
+  rt_.queue().enqueueNDRangeKernel(copy_, cl::NullRange, cl::NDRange((items + 63) / 64 * 64), cl::NDRange(64));
 }
 
 }  // namespace amortile

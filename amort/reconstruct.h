@@ -58,6 +58,8 @@ class ReconstructPass {
   // Tabulates the clamp ranges of lattice frame U (kernels/reconstruct.cl lattice_clamp_table) for
   // the kernels that run with ReconParams.clamp_table set: once per frame, before them.
   void clamp_ranges(const cl::Buffer& u, const Lattice& lat);
+  // a[0, n) = u[0, n): a native frame taken as it is.
+  void copy_native(const cl::Buffer& u, std::size_t n, cl::Buffer& a);
   bool detect(const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap, const cl::Buffer& as, cl::Buffer& flags,
               const ReconParams& p);
 
@@ -71,7 +73,7 @@ class ReconstructPass {
   void launch(cl::Kernel& k, const cl::Buffer& u, const cl::Buffer& a, const cl::Buffer& ap, const cl::Buffer& as,
               const ReconParams& p, const cl::Buffer* b, const cl::Buffer* bp, const cl::Buffer* bs,
               const cl::Buffer* flags, const cl::Buffer* stamps, int x0 = 0, int y0 = 0, int w = -1, int h = -1);
-  cl::Kernel clamp_table_;
+  cl::Kernel clamp_table_, copy_;
   cl::Buffer params_, near_x_, near_y_, classes_;
   // clamp_ranges' table and each pixel column's and row's clamp window.
   cl::Buffer ctab_, cw_x_, cw_y_;

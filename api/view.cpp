@@ -37,6 +37,9 @@ void View::relayout() {
   amortizer_ = std::make_unique<CategoryAmortizer>(session_.rt(), *pass_, *device_table_, *scenes_, cat_column_, ncat_,
                                                    job_.color_by, job_.anchor);
   amortizer_->set_rule(job_.rule);
+  // Level 1 (the controller's, or a fixed one): the native render as it is, as `render` has it: a
+  // reconstruction would give the same pixels (each is its own sample) and cost a full-size pass.
+  amortizer_->set_native_level_one(true);
   if (hook_) set_frame_hook(hook_);
   still_frames_ = 0;
   have_frame_ = false;

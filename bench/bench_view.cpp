@@ -43,7 +43,7 @@ int main(int argc, char** argv) {
     View view(session, job, prepared.table, W, H);
     const int frames = std::stoi(frames_s), warm = std::stoi(warm_s);
     const double pan = std::stod(pan_s);
-    std::vector<double> total, amortizer, shading, jpeg;
+    std::vector<double> total, amortizer, raster, shading, jpeg;
     for (int f = 0; f < frames; ++f) {
       if (f % 2 == 0) view.pan(pan, 0);
       const auto t0 = Clock::now();
@@ -54,13 +54,15 @@ int main(int argc, char** argv) {
       if (f < warm) continue;
       total.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
       amortizer.push_back(frame.info.total_ms);
+      raster.push_back(frame.info.render_ms);
       shading.push_back(frame.shade_ms);
       jpeg.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
     }
-    std::printf("device %s, %s %s %s level %s: View::render %.2f ms (amortizer %.2f, coverage and shading %.2f), "
-                "JPEG %.2f ms (medians of %zu frames)\n",
+    std::printf("device %s, %s %s %s level %s: View::render %.2f ms (amortizer %.2f, of which raster %.2f; coverage "
+                "and shading %.2f), JPEG %.2f ms (medians of %zu frames)\n",
                 session.rt().device_label().c_str(), data.c_str(), plot.c_str(), size.c_str(), level.c_str(),
-                bench::median(total), bench::median(amortizer), bench::median(shading), bench::median(jpeg), total.size());
+                bench::median(total), bench::median(amortizer), bench::median(raster), bench::median(shading),
+                bench::median(jpeg), total.size());
   } catch (const std::exception& e) {
     std::cerr << "bench_view: " << e.what() << "\n";
     return 1;

@@ -269,3 +269,10 @@ __kernel void reconstruct_detect(__global const ulong* u, __global const ulong* 
   const int cell = at_ring_cell(p, x, y);
   at_detect(p, flags, x, y, acc[cell], pos[cell], sc[cell], u[t * p.lat.low_w + s], at_world(p, x, y));
 }
+
+// Level 1's native frame, copied into the history as it is: 16 values a work-item (a kernel: the
+// copy of a 1920x1080 frame took 15 ms with clEnqueueCopyBuffer on PoCL, which copies on one core).
+__kernel void copy_native(__global const ulong* u, ulong n, __global ulong* a) {
+  const ulong i0 = get_global_id(0) * 16;
+  for (ulong i = i0; i < min(n, i0 + 16); ++i) a[i] = u[i];
+}
