@@ -1196,7 +1196,7 @@ TEST(Soak, TenThousandFramesKeepMemoryAndBuffersFlat) {
     std::printf("soak: resident memory's median %.1f MiB in the first half after the warm-up, %.1f MiB in the second "
                 "(%+.2f%%); heap in use %.2f / %.2f MiB (%+.2f%%); %ld buffers live\n",
                 rss0 / 1048576.0, rss_max / 1048576.0, 100.0 * ((double)rss_max / rss0 - 1), heap0 / 1048576.0,
-                heap_max / 1048576.0, 100.0 * ((double)heap_max / heap0 - 1), warm_buffers);
+                heap_max / 1048576.0, heap0 ? 100.0 * ((double)heap_max / heap0 - 1) : 0.0, warm_buffers);
 #if !defined(__SANITIZE_ADDRESS__)
     // (AddressSanitizer holds freed memory in quarantine; there LeakSanitizer checks the heap.)
     // The heap in use held within 0.01% over runs, resident memory within -2.5..+1.9% (the threads'
