@@ -42,7 +42,6 @@ int main(int argc, char** argv) {
     PlotSpec spec = bench::flights_spec(parse_plot(name), W, H);
     spec.margin = -1;   // the layout's default, as `render` uses it
     if (spec.kind == PlotKind::Scatter) {
-      spec.columns = {"distance", "delay"};
       spec.y_range = {{-60.0, 180.0}};
     }
     plots.push_back({name, std::make_unique<SceneBuilder>(table, spec), {}, {}, {}, 0});

@@ -131,7 +131,6 @@ int main(int argc, char** argv) {
       for (auto& v : split(parse_plot(plot) == PlotKind::Pcp ? line_width : point_size)) runs.emplace_back(plot, std::stof(v));
     for (auto& [plot, psize] : runs) {
       PlotSpec spec = bench::flights_spec(parse_plot(plot), W, H);
-      if (spec.kind == PlotKind::Scatter) spec.columns = {"distance", "delay"};
       if (spec.kind != PlotKind::Pcp) spec.point_size = psize;
       else spec.line_width = psize;
       char size_note[32] = "";

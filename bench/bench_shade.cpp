@@ -29,7 +29,6 @@ int main(int argc, char** argv) {
   auto [W, H] = bench::size_of(size);
   PlotSpec spec = bench::flights_spec(parse_plot(plot), W, H);
   spec.line_width = std::stof(line_width);
-  if (spec.kind == PlotKind::Scatter) spec.columns = {"distance", "delay"};
   SceneBuilder scenes(table, spec);
   const auto acc = pass.render(dt, scenes.build({}), native_lattice(W, H));
   ShadeOptions o;

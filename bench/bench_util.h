@@ -48,7 +48,9 @@ inline bool parse_options(int argc, char** argv, const std::map<std::string, std
 inline PlotSpec flights_spec(PlotKind kind, int width, int height) {
   PlotSpec spec;
   spec.kind = kind;
-  spec.columns = {"day", "hour", "delay", "distance"};
+  // A scatter of the two columns the README's scatter draws; the others over all four.
+  spec.columns = kind == PlotKind::Scatter ? std::vector<std::string>{"distance", "delay"}
+                                           : std::vector<std::string>{"day", "hour", "delay", "distance"};
   spec.width = width;
   spec.height = height;
   spec.margin = 0;
