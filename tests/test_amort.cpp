@@ -690,6 +690,34 @@ TEST(Amortizer, PointBucketsDrawExactlyTheLatticeFrame) {
     }
 }
 
+// A scatter's bins, at a zoom that leaves most points beyond them, for pans that bring them in
+// and take the bins out of view: a = 4 and the native lattice, against the frames from the rows.
+TEST(Amortizer, ScatterBinsDrawExactlyTheLatticeFrame) {
+  Fixture f(flights_rows(20000), spec_of("scatter", 197, 131, 1.0f));
+  PointBuckets buckets(rt());
+  Camera built;
+  built.zoom_about(3.0, 60, 90);
+  ASSERT_TRUE(buckets.build(f.dt, f.scenes.build(built), built, LevelShape{4, 4}));
+  EXPECT_GT(buckets.binned(), 200u);
+  EXPECT_LT(buckets.binned(), buckets.entries() / 2);
+  for (auto [dx, dy] : std::vector<std::pair<int, int>>{{0, 0}, {37, -12}, {-250, 180}, {400, -300}}) {
+    Camera cam = built;
+    cam.pan(dx, dy);
+    const Scene scene = f.scenes.build(cam);
+    for (LevelShape shape : {LevelShape{4, 4}, LevelShape{1, 1}})
+      for (auto [px, py] : sampling_sequence(shape.ax, shape.ay)) {
+        const Lattice lat = frame_lattice(197, 131, shape, px, py);
+        const auto want = f.pass.render(f.dt, scene, lat);
+        std::vector<std::uint64_t> got(want.size());
+        rt().queue().enqueueReadBuffer(buckets.render(f.pass, cam, lat), CL_TRUE, 0, got.size() * 8, got.data());
+        EXPECT_EQ(count_diff(got, want), 0u) << shape.ax << " " << px << "," << py << " pan " << dx << "," << dy;
+        std::uint64_t sum = 0;
+        for (std::uint64_t v : want) sum += v;
+        if (dx == 37 && shape.ax == 1) EXPECT_GT(sum, 0u);   // the comparison sees points
+      }
+  }
+}
+
 TEST(Amortizer, SegmentBucketsDrawExactlyTheLatticeFrame) {
   // Width-0 PCP segments sorted by (pair, dy) at one camera draw, for whole-pixel pans of it, exactly
   // the twin's lattice frame of the panned scene: every phase of four shapes (the native lattice
