@@ -354,11 +354,14 @@ CategoryAmortizer::CategoryAmortizer(Runtime& rt, RasterPass& raster, const Devi
     : column_(column) {
   const std::size_t parts = column < 0 ? 1 : std::max<std::size_t>(1, ncat);
   const std::size_t pixels = (std::size_t)scenes.spec().width * scenes.spec().height;
-  const std::size_t need = parts * pixels * Amortizer::kBytesPerPixel, room = rt.global_mem() / 2;
+  // 1-pixel points add each part's bins (PointBuckets: 1.5 x 1.5 native pixels of 4 bytes; a CPU's).
+  const bool bins = !rt.is_gpu() && scenes.spec().kind != PlotKind::Pcp && scenes.spec().point_size == 1.0f;
+  const std::size_t per_pixel = Amortizer::kBytesPerPixel + (bins ? 9 : 0);
+  const std::size_t need = parts * pixels * per_pixel, room = rt.global_mem() / 2;
   if (column >= 0 && need > room)
     throw InputError("--color-by '" + column_name + "': " + std::to_string(parts) + " categories amortized at " +
                      std::to_string(scenes.spec().width) + "x" + std::to_string(scenes.spec().height) + " need " +
-                     std::to_string(need >> 20) + " MiB of device memory (" + std::to_string(Amortizer::kBytesPerPixel) +
+                     std::to_string(need >> 20) + " MiB of device memory (" + std::to_string(per_pixel) +
                      " bytes a pixel each), more than half of the device's " + std::to_string(rt.global_mem() >> 20) +
                      " MiB; use a smaller --size, a column of fewer categories, or no --amort");
   for (std::size_t k = 0; k < parts; ++k) {
