@@ -67,6 +67,9 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
   valid_ = false;
   bands_ = 0;
   binned_ = 0;
+  entries_base_ = 0;
+  entries_ = cl::Buffer();   // the last build's, freed before this one's are made
+  bins_ = cl::Buffer();
   view_ = scene.view_table;
   if (scene.view_table && table.columns != scene.view_table->columns.size())
     throw std::logic_error("PointBuckets::build: the scene reads a view table; pass RasterPass::table_for");
@@ -218,6 +221,17 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
       bin_.setArg(a++, bins_);
       rt_.queue().enqueueNDRangeKernel(bin_, cl::NullRange, cl::NDRange((std::size_t)bands), cl::NDRange(1));
       binned_ = offsets_[(std::size_t)bands];
+      // Frames read only the entries beyond the bins: where those are under half of them, they move
+      // to a buffer of their own and the rest is freed (flights-3m's SPLOM kept 72 MB of entries).
+      const std::size_t beyond = total - binned_;
+      if (beyond * 2 < total) {
+        cl::Buffer kept_entries = rt_.scratch_buffer(std::max<std::size_t>(4, beyond * 4));
+        if (beyond)
+          rt_.queue().enqueueCopyBuffer(entries_, kept_entries, binned_ * 4, 0, beyond * 4);
+        rt_.queue().finish();
+        entries_ = kept_entries;
+        entries_base_ = binned_;
+      }
     } else {
       bins_ = cl::Buffer();
     }
@@ -236,8 +250,9 @@ const cl::Buffer& PointBuckets::render(RasterPass& raster, const Camera& camera,
   const int dx = (int)(camera.off_x - camera_.off_x), dy = (int)(camera.off_y - camera_.off_y);
   const int cx = floor_mod((long long)lat.phase_x - dx, shape_.ax), cy = floor_mod((long long)lat.phase_y - dy, shape_.ay);
   if (binned_mode())   // native pixel x is x - dx at bucketing: bin x - dx - bin_x0_
-    return raster.render_binned(bins_, bin_w_, bin_h_, -dx - bin_x0_, -dy - bin_y0_, entries_, offsets_[(std::size_t)bands_],
-                                offsets_[(std::size_t)bands_ + 1], dx, dy, kBias, lat);
+    return raster.render_binned(bins_, bin_w_, bin_h_, -dx - bin_x0_, -dy - bin_y0_, entries_,
+                                offsets_[(std::size_t)bands_] - entries_base_,
+                                offsets_[(std::size_t)bands_ + 1] - entries_base_, dx, dy, kBias, lat);
   const int c = cx + shape_.ax * cy;
   return raster.render_entries(entries_, offsets_[c], offsets_[c + 1], dx, dy, kBias, lat);
 }

@@ -31,6 +31,8 @@ class PointBuckets {
   void invalidate() { valid_ = false; }
 
   std::size_t entries() const { return offsets_.empty() ? 0 : offsets_.back(); }
+  // Bytes of entries kept on the device (with bins: those beyond them only, where they are few).
+  std::size_t entry_bytes() const { return (entries() - entries_base_) * 4; }
   // Of those, the ones counted in the bins (0 without bins).
   std::size_t binned() const { return binned_; }
 
@@ -56,6 +58,7 @@ class PointBuckets {
   int bands_ = 0;
   int bin_x0_ = 0, bin_y0_ = 0, bin_w_ = 0, bin_h_ = 0;
   std::size_t binned_ = 0;
+  std::size_t entries_base_ = 0;   // the first entry entries_ holds (the bins' count once compacted)
   double bin_margin_ = 0.25;
   Camera camera_;
   LevelShape shape_{0, 0};

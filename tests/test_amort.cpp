@@ -645,10 +645,11 @@ TEST(Amortizer, PointBucketsDrawExactlyTheLatticeFrame) {
   // The same table streamed through the device in chunks of 3000 rows buckets the same points.
   DeviceTable streamed = upload_table(rt(), f.table, {3000 * f.table.columns.size() * sizeof(float), 0});
   ASSERT_TRUE(streamed.streamed);
-  Camera rest, zoomed;
+  Camera rest, nudged, zoomed;
   rest.pan(3, -2);
+  nudged.zoom_about(1.8, 105, 70);
   zoomed.zoom_about(2.5, 100, 70);
-  for (const Camera& built : {rest, zoomed})
+  for (const Camera& built : {rest, nudged, zoomed})
     for (auto [a, m] : std::vector<std::pair<int, Mode>>{{2, Mode::Isotropic}, {3, Mode::Horizontal}, {5, Mode::Vertical}, {1, Mode::Isotropic}}) {
       LevelShape shape = level_shape(a, m);
       ASSERT_TRUE(buckets.build(f.dt, f.scenes.build(built), built, shape));
@@ -664,8 +665,20 @@ TEST(Amortizer, PointBucketsDrawExactlyTheLatticeFrame) {
       EXPECT_EQ(streamed_buckets.binned(), buckets.binned());
       EXPECT_EQ(unbinned.binned(), 0u);
       // At rest every point is in view, so in the bins; zoomed, many lie beyond them.
-      if (built.zoom == 1.0) EXPECT_EQ(buckets.binned(), buckets.entries());
-      else EXPECT_LT(buckets.binned(), buckets.entries() * 3 / 4);
+      // Nudged, most are binned and the few beyond move to a buffer of their own (the pans below
+      // draw them from it).
+      const std::size_t beyond = buckets.entries() - buckets.binned();
+      if (built.zoom == 1.0) {
+        EXPECT_EQ(beyond, 0u);
+        EXPECT_EQ(buckets.entry_bytes(), 0u);
+      } else if (built.zoom == nudged.zoom) {
+        EXPECT_GT(beyond, 1000u);
+        EXPECT_LT(beyond, buckets.entries() / 2);
+        EXPECT_EQ(buckets.entry_bytes(), beyond * 4);
+      } else {
+        EXPECT_LT(buckets.binned(), buckets.entries() * 3 / 4);
+        EXPECT_EQ(buckets.entry_bytes(), buckets.entries() * 4);
+      }
       EXPECT_GT(buckets.binned(), buckets.entries() / 10);
       for (auto [dx, dy] : std::vector<std::pair<int, int>>{{0, 0}, {-7, 5}, {-90, 60}, {150, -41}}) {
         Camera cam = built;
@@ -713,7 +726,9 @@ TEST(Amortizer, ScatterBinsDrawExactlyTheLatticeFrame) {
         EXPECT_EQ(count_diff(got, want), 0u) << shape.ax << " " << px << "," << py << " pan " << dx << "," << dy;
         std::uint64_t sum = 0;
         for (std::uint64_t v : want) sum += v;
-        if (dx == 37 && shape.ax == 1) EXPECT_GT(sum, 0u);   // the comparison sees points
+        if (dx == 37 && shape.ax == 1) {
+          EXPECT_GT(sum, 0u);   // the comparison sees points
+        }
       }
   }
 }
