@@ -30,7 +30,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def start(amortile, data, plot, level, encoding):
-    args = [amortile, "serve", "--data", data, "--plot", plot, "--columns", ",".join(COLUMNS), "--margin", "0",
+    cols = ["--x", "distance", "--y", "delay"] if plot == "scatter" else ["--columns", ",".join(COLUMNS)]
+    args = [amortile, "serve", "--data", data, "--plot", plot, *cols, "--margin", "0",
             "--port", "0", "--encoding", encoding, "--quiet"]
     args += ["--amort", "auto", "--target-fps", "10"] if level == "auto" else ["--amort", str(level)]
     proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -47,9 +48,16 @@ def parse(m):
     return seq, level, bool(flags & 1), last_id
 
 
+def camera(m):
+    return struct.unpack_from("<3d", m, 24)
+
+
 async def explore(url, w, h, steps, k):
     """One client's exploration: steps camera messages (pans, every fourth a zoom), each waited for."""
-    out = dict(latency=[], moving_bytes=[], moving_frames=0, still_ms=None, still_bytes=None, levels=[])
+    # repeats: frames while moving that show the camera of the frame before (a lossless still of a
+    # camera the client has already left: the server sent them at once until December 25).
+    out = dict(latency=[], moving_bytes=[], moving_frames=0, repeats=0, still_ms=None, still_bytes=None, levels=[])
+    shown = [None]
     async with websockets.connect(url, max_size=None) as ws:
         await ws.send(json.dumps({"t": "hello", "w": w, "h": h}))
 
@@ -59,7 +67,9 @@ async def explore(url, w, h, steps, k):
                 if isinstance(m, bytes):
                     seq, level, conv, last_id = parse(m)
                     await ws.send(json.dumps({"t": "ack", "seq": seq}))
-                    return len(m), level, conv, last_id
+                    repeat = camera(m) == shown[0]
+                    shown[0] = camera(m)
+                    return len(m), level, conv, last_id, repeat
 
         await frame()
         t_move = time.perf_counter()
@@ -72,8 +82,9 @@ async def explore(url, w, h, steps, k):
             t0 = time.perf_counter()
             await ws.send(json.dumps(msg))
             while True:
-                size, level, conv, last_id = await frame()
+                size, level, conv, last_id, repeat = await frame()
                 out["moving_frames"] += 1
+                out["repeats"] += repeat
                 out["moving_bytes"].append(size)
                 out["levels"].append(level)
                 if last_id >= i:
@@ -83,7 +94,7 @@ async def explore(url, w, h, steps, k):
         # From the last input (t0) to the exact still: the frame that showed it may be exact already
         # (native frames are), else the camera rests until one is.
         while not conv:
-            size, level, conv, last_id = await frame()
+            size, level, conv, last_id, _ = await frame()
         out["still_ms"] = (time.perf_counter() - t0) * 1e3
         out["still_bytes"] = size
     return out
@@ -119,6 +130,11 @@ def datashader_anchor(data, plot, w, h, views):
                     yr = (lo[b], lo[b] + (hi[b] - lo[b]) / zoom)
                     cv = ds.Canvas(plot_width=w // 3, plot_height=h // 3, x_range=xr, y_range=yr)
                     tf.shade(cv.points(df, a, b), how="eq_hist")
+        elif plot == "scatter":
+            a, b = "distance", "delay"
+            cv = ds.Canvas(plot_width=w, plot_height=h, x_range=(lo[a], lo[a] + (hi[a] - lo[a]) / zoom),
+                           y_range=(lo[b], lo[b] + (hi[b] - lo[b]) / zoom))
+            tf.shade(cv.points(df, a, b), how="eq_hist")
         else:
             norm = pd.DataFrame({c: (df[c] - lo[c]) / (hi[c] - lo[c]) for c in COLUMNS})
             cv = ds.Canvas(plot_width=w, plot_height=h, x_range=(0, (len(COLUMNS) - 1) / zoom), y_range=(0, 1 / zoom))
@@ -162,6 +178,8 @@ def main():
                             lat = [x for c in per for x in c["latency"]]
                             r = dict(plot=plot, size=size, level=level, encoding=enc, clients=n,
                                      fps_per_client=statistics.mean(c["moving_frames"] / c["moving_s"] for c in per),
+                                     new_camera_fps_per_client=statistics.mean(
+                                         (c["moving_frames"] - c["repeats"]) / c["moving_s"] for c in per),
                                      latency_median_ms=statistics.median(lat), latency_p95_ms=p95(lat),
                                      still_after_rest_ms=statistics.median(c["still_ms"] for c in per),
                                      moving_bytes_per_frame=statistics.mean(x for c in per for x in c["moving_bytes"]),
@@ -170,7 +188,7 @@ def main():
                             results.append(r)
                             save()
                             print(f"{plot:5} {size:9} level {level:4} {enc:4} clients {n}: "
-                                  f"{r['fps_per_client']:5.1f} fps/client, latency {r['latency_median_ms']:7.1f} ms "
+                                  f"{r['fps_per_client']:5.1f} fps/client ({r['new_camera_fps_per_client']:5.1f} of new cameras), latency {r['latency_median_ms']:7.1f} ms "
                                   f"(p95 {r['latency_p95_ms']:7.1f}), exact still {r['still_after_rest_ms']:7.1f} ms "
                                   f"after rest, {r['moving_bytes_per_frame'] / 1024:7.1f} KiB/frame moving, "
                                   f"still {r['still_bytes'] / 1024:7.1f} KiB, levels {r['levels_seen']}", flush=True)

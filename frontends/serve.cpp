@@ -60,6 +60,11 @@ using Clock = std::chrono::steady_clock;
 constexpr int kInFlight = 2;                     // frames sent and not yet acknowledged, per client
 constexpr std::size_t kMaxMessage = 64 * 1024;   // bytes of one message from a page
 constexpr int kMaxSide = 4096;                   // pixels of a view's width or height
+// --encoding auto: how long the camera must rest after a frame sent lossy (JPEG) though exact before
+// its lossless still (PNG) is sent. Encoding a 1920x1080 PNG takes ~60 ms on one core here; sent at
+// once it held up the next camera message's frame by that much at every step of a drag (serve_bench:
+// level 1 gave 15 frames/s, half of them stills nobody saw).
+constexpr auto kStillRest = std::chrono::milliseconds(120);
 
 const std::vector<OptionSpec>& serve_only_options() {
   static const std::vector<OptionSpec> specs = {
@@ -123,6 +128,8 @@ class Client : public std::enable_shared_from_this<Client> {
   std::unique_ptr<View> view;     // render thread only
   std::uint32_t seq = 0;          // render thread only
   std::uint32_t applied_id = 0;   // render thread only
+  bool still_owed = false;        // render thread only: a lossless still is owed at still_at
+  Clock::time_point still_at{};   // render thread only
 
  private:
   Server& server_;
@@ -549,6 +556,11 @@ bool Server::serve_client(const std::shared_ptr<Client>& c) {
     }
   }
   if (p.last_id) c->applied_id = p.last_id;
+  if (!p.ops.empty()) c->still_at = Clock::now() + kStillRest;   // the camera has not rested yet
+  if (c->still_owed && Clock::now() >= c->still_at) {
+    c->view->want_still();
+    c->still_owed = false;
+  }
   try {
     if (p.level) {
       const nlohmann::json& m = *p.level;
@@ -580,7 +592,8 @@ bool Server::serve_client(const std::shared_ptr<Client>& c) {
   const ViewFrame f = c->view->render();
   ++c->in_flight;
   post(c, frame_message(*c, f), true);
-  if (options.encoding == Encoding::Auto && f.converged && f.moved) c->view->want_still();
+  c->still_owed = options.encoding == Encoding::Auto && f.converged && f.moved;
+  if (c->still_owed) c->still_at = Clock::now() + kStillRest;
   return true;
 }
 
@@ -615,8 +628,11 @@ void Server::render_loop() {
     }
     ++turn;
     if (!busy) {
+      auto until = Clock::now() + std::chrono::milliseconds(200);
+      for (const auto& c : list)
+        if (c->still_owed) until = std::min(until, c->still_at);
       std::unique_lock<std::mutex> lock(mutex);
-      wake.wait_for(lock, std::chrono::milliseconds(200), [&] { return work || stopping.load(); });
+      wake.wait_until(lock, until, [&] { return work || stopping.load(); });
     }
   }
   std::lock_guard<std::mutex> lock(mutex);

@@ -177,6 +177,40 @@ def test_pans_merge_frames_in_order_and_the_still_is_the_native_render(server, t
     assert int((got != want).any(axis=2).sum()) == 0
 
 
+def test_auto_encoding_sends_the_lossless_still_only_once_the_camera_rests(tmp_path):
+    """At level 1 every frame is exact, sent as JPEG while the camera moves; the PNG still waits until
+    the camera has rested 120 ms (it used to follow every moving frame at once, and its encoding held
+    up the next step of a drag). A still that arrives sooner than that after the client's last camera
+    message is a failure; the one after the drag is the native render, every pixel."""
+    s = Server([*SCATTER, "--amort", "1", "--encoding", "auto"])
+    try:
+        async def go():
+            async with websockets.connect(s.ws, max_size=None) as ws:
+                v = await opened(ws, 240, 150)
+                early = []
+                for i in range(1, 13):   # a drag: each pan as soon as the last one is shown
+                    await v.send(t="pan", dx=2, dy=1, id=i)
+                    sent = time.monotonic()
+                    while True:
+                        h = await v.next()
+                        if h["converged"] and time.monotonic() - sent < 0.12:
+                            early.append((i, h["last_id"], time.monotonic() - sent))
+                        if h["last_id"] == i and h["encoding"] == 2:
+                            break
+                assert not h["converged"]   # exact, but lossy: not flagged converged
+                still = await v.converged(last_id=12)
+                waited = time.monotonic() - sent
+                return v, early, still, waited
+        v, early, still, waited = run(go())
+        assert early == []
+        assert waited >= 0.12
+        assert still["encoding"] == 1 and (still["ox"], still["oy"]) == (24.0, 12.0)
+        want = native(tmp_path, 240, 150, [{"frames": 1, "pan_px": [24, 12]}])
+        assert int((rgba(v.frames[-1][1], still) != want).any(axis=2).sum()) == 0
+    finally:
+        s.stop()
+
+
 def test_zoom_about_a_pixel_converges_to_the_native_render(server, tmp_path):
     async def go():
         async with websockets.connect(server.ws, max_size=None) as ws:
