@@ -63,6 +63,52 @@ static int floor_mod(long long v, int m) {
   return (int)(r < 0 ? r + m : r);
 }
 
+void Amortizer::sorted_for(const Camera& camera, LevelShape shape, bool settled, bool& bucketed, bool& segs) {
+  if (!have_scene_ || !(scene_camera_ == camera)) {
+    scene_ = scenes_->build(camera);
+    scene_camera_ = camera;
+    have_scene_ = true;
+  }
+  // Without bins level 1 reads every point anyway: class buckets pay only from a = 2 on. With bins
+  // (PointBuckets::bins_apply) every level reads the counts of its pixels, and one build serves them all.
+  // A category's points (--color-by) are bucketed from its rows in category order, where the pass
+  // keeps them so (RasterPass::category_range); else its frames filter the table's rows.
+  bucketed = false;
+  if (bucket_points_ && scene_.primitive == Scene::Primitive::Points && scene_.size == 1.0f &&
+      (shape.ax * shape.ay > 1 || buckets_.bins_apply(scene_))) {
+    bucketed = buckets_.serves(camera, shape, scene_.view_table);
+    if (!bucketed && settled) {
+      if (cat_column_ < 0) {
+        bucketed = buckets_.build(raster_.table_for(*table_, scene_), scene_, camera, shape);
+        ++sorts_;
+      } else {
+        std::size_t lo = 0, hi = 0;
+        if (const DeviceTable* sorted = raster_.category_range(*table_, scene_, cat_column_, cat_code_, lo, hi)) {
+          bucketed = buckets_.build(*sorted, scene_, camera, shape, lo, hi);
+          sorts_ += bucketed;   // (an empty category has nothing to sort)
+        }
+      }
+    }
+  }
+  segs = false;
+  // Sorted segments pay at level 1 too (bench_amort: the native frame from them is the faster).
+  if (bucket_points_ && cat_column_ < 0 && scene_.primitive == Scene::Primitive::Lines && scene_.size == 0.0f) {
+    segs = segments_.serves(camera);
+    if (!segs && settled) {
+      segs = segments_.build(raster_.table_for(*table_, scene_), scene_, camera);
+      ++sorts_;
+    }
+  }
+}
+
+bool Amortizer::prepare(const Camera& camera, int level, Mode mode) {
+  const long before = sorts_;
+  bool bucketed = false, segs = false;
+  sorted_for(camera, level_shape(level, mode), true, bucketed, segs);
+  rt_.queue().finish();
+  return sorts_ != before;
+}
+
 FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   const auto t0 = Clock::now();
   const LevelShape shape = level_shape(level, mode);
@@ -82,47 +128,14 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
     sy = floor_mod(sy + std::llround(camera.off_y), shape.ay);
   }
   const Lattice lat = frame_lattice(width_, height_, shape, sx, sy);
-  if (!have_scene_ || !(scene_camera_ == camera)) {
-    scene_ = scenes_->build(camera);
-    scene_camera_ = camera;
-    have_scene_ = true;
-  }
   // Buckets are sorted for one zoom. While the zoom changes from frame to frame a sort would serve
   // that frame only and cost more than the frame drawn from the table's rows (bench_amort --zoom), so
   // such frames read the rows, and the sort waits until the zoom has held for one frame. The first
   // frame sorts at once: a view that starts zooming is rare, and waiting cost a frame from the rows
   // (a SPLOM of flights-3m at 1920x1080, a = 4: 70 ms before the sort's 140).
   const bool settled = eager_sort_ || frame_ == 0 || camera.zoom == prev_camera_.zoom;
-  // Without bins level 1 reads every point anyway: class buckets pay only from a = 2 on. With bins
-  // (PointBuckets::bins_apply) every level reads the counts of its pixels, and one build serves them all.
-  // A category's points (--color-by) are bucketed from its rows in category order, where the pass
-  // keeps them so (RasterPass::category_range); else its frames filter the table's rows.
-  bool bucketed = false;
-  if (bucket_points_ && scene_.primitive == Scene::Primitive::Points && scene_.size == 1.0f &&
-      (shape.ax * shape.ay > 1 || buckets_.bins_apply(scene_))) {
-    bucketed = buckets_.serves(camera, shape, scene_.view_table);
-    if (!bucketed && settled) {
-      if (cat_column_ < 0) {
-        bucketed = buckets_.build(raster_.table_for(*table_, scene_), scene_, camera, shape);
-        ++sorts_;
-      } else {
-        std::size_t lo = 0, hi = 0;
-        if (const DeviceTable* sorted = raster_.category_range(*table_, scene_, cat_column_, cat_code_, lo, hi)) {
-          bucketed = buckets_.build(*sorted, scene_, camera, shape, lo, hi);
-          sorts_ += bucketed;   // (an empty category has nothing to sort)
-        }
-      }
-    }
-  }
-  bool segs = false;
-  // Sorted segments pay at level 1 too (bench_amort: the native frame from them is the faster).
-  if (bucket_points_ && cat_column_ < 0 && scene_.primitive == Scene::Primitive::Lines && scene_.size == 0.0f) {
-    segs = segments_.serves(camera);
-    if (!segs && settled) {
-      segs = segments_.build(raster_.table_for(*table_, scene_), scene_, camera);
-      ++sorts_;
-    }
-  }
+  bool bucketed = false, segs = false;
+  sorted_for(camera, shape, settled, bucketed, segs);
   const cl::Buffer& u = bucketed ? buckets_.render(raster_, camera, lat)
                         : segs   ? segments_.render(raster_, scene_, camera, lat)
                                  : raster_.render_device(*table_, scene_, lat, cat_column_, cat_code_);
@@ -371,6 +384,12 @@ CategoryAmortizer::CategoryAmortizer(Runtime& rt, RasterPass& raster, const Devi
       parts_.back()->set_first_frame_fill(scenes.spec().kind == PlotKind::Pcp);
     }
   }
+}
+
+bool CategoryAmortizer::prepare(const Camera& camera, int level, Mode mode) {
+  bool sorted = false;
+  for (auto& p : parts_) sorted = p->prepare(camera, level, mode) || sorted;
+  return sorted;
 }
 
 FrameInfo CategoryAmortizer::render(const Camera& camera, int level, Mode mode) {

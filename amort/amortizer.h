@@ -47,6 +47,10 @@ class Amortizer {
   // Renders the next frame at `level` / `mode` for `camera`. A level or mode change keeps the
   // history (its world positions stay valid); the sequence restarts at its first phase.
   FrameInfo render(const Camera& camera, int level, Mode mode);
+  // Sorts now what a frame of `camera` at `level` / `mode` would read sorted (point or segment
+  // buckets), as if its zoom had settled: for a caller whose view rests after a zoom, so that the
+  // next frame does not pay the sort. Draws nothing. Returns whether it sorted.
+  bool prepare(const Camera& camera, int level, Mode mode);
   // The native accumulation of the last frame (row 0 = top), read back from the device.
   std::vector<std::uint64_t> accumulation();
   std::vector<WorldPos> world_positions();
@@ -160,6 +164,8 @@ class Amortizer {
   long class_still_frames_ = 0;
   template <class T>
   std::vector<T> read_unrotated(const cl::Buffer& buf, const char* what);
+  // The scene of `camera`, and its buckets where they serve it or (settled) are sorted for it.
+  void sorted_for(const Camera& camera, LevelShape shape, bool settled, bool& bucketed, bool& segs);
   long frame_ = 0;
   std::size_t seq_index_ = 0;
   int last_level_ = 0;
@@ -191,6 +197,7 @@ class CategoryAmortizer {
   CategoryAmortizer(Runtime& rt, RasterPass& raster, const DeviceTable& table, const SceneBuilder& scenes,
                     int column, std::size_t ncat, const std::string& column_name, PhaseAnchor anchor = PhaseAnchor::World);
   FrameInfo render(const Camera& camera, int level, Mode mode);
+  bool prepare(const Camera& camera, int level, Mode mode);   // every category's (Amortizer::prepare)
   // Per category (one entry without categories): coverage, or the fixed-point accumulation.
   // total: also every category's coverage together, from their summed fixed point.
   std::vector<std::vector<float>> coverage(std::vector<float>* total = nullptr);

@@ -123,6 +123,14 @@ bool View::needs_frame() const {
   return !have_frame_ || reshade_ || resend_ || !(camera_ == last_camera_) || !converged_;
 }
 
+bool View::prepare() { return have_frame_ && amortizer_->prepare(camera_, level_, mode_); }
+
+long View::sorts() const {
+  long n = 0;
+  for (std::size_t k = 0; k < amortizer_->size(); ++k) n += amortizer_->part(k).sorts();
+  return n;
+}
+
 void View::refresh() {
   amortizer_->refresh();
   converged_ = false;

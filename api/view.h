@@ -65,6 +65,12 @@ class View {
   // Once more, the last frame as it is (no rendering), unless the camera moves first: for a front end
   // that sent a converged frame in a lossy form while the camera moved and owes the lossless still.
   void want_still() { resend_ = true; }
+  // For a front end whose view rests: sorts what the next moving frame at this zoom would sort (the
+  // buckets of 1-pixel points and width-0 PCP segments; after a zoom the first frame that holds it
+  // sorts, ~170 ms for flights-3m's SPLOM), so that a pan after the rest does not wait for it.
+  // Renders nothing; the frames are the same. Returns whether it sorted.
+  bool prepare();
+  long sorts() const;   // buckets sorted so far (every category's)
 
   const Camera& camera() const { return camera_; }
   int width() const { return width_; }

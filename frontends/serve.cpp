@@ -129,7 +129,8 @@ class Client : public std::enable_shared_from_this<Client> {
   std::uint32_t seq = 0;          // render thread only
   std::uint32_t applied_id = 0;   // render thread only
   bool still_owed = false;        // render thread only: a lossless still is owed at still_at
-  Clock::time_point still_at{};   // render thread only
+  bool sort_owed = false;         // render thread only: View::prepare is owed at still_at
+  Clock::time_point still_at{};   // render thread only: when the camera will have rested
 
  private:
   Server& server_;
@@ -556,8 +557,12 @@ bool Server::serve_client(const std::shared_ptr<Client>& c) {
     }
   }
   if (p.last_id) c->applied_id = p.last_id;
-  if (!p.ops.empty()) c->still_at = Clock::now() + kStillRest;   // the camera has not rested yet
-  if (c->still_owed && Clock::now() >= c->still_at) {
+  if (!p.ops.empty()) {   // the camera has not rested yet
+    c->still_at = Clock::now() + kStillRest;
+    c->sort_owed = true;
+  }
+  const bool rested = Clock::now() >= c->still_at;
+  if (c->still_owed && rested) {
     c->view->want_still();
     c->still_owed = false;
   }
@@ -588,7 +593,14 @@ bool Server::serve_client(const std::shared_ptr<Client>& c) {
   }
   // A refused camera step gets a frame even when nothing changed: it shows the page the camera the
   // server kept, so that the page takes it at once instead of at the next move.
-  if (c->closing || c->in_flight >= kInFlight || !(c->view->needs_frame() || refused_camera)) return false;
+  if (c->closing || c->in_flight >= kInFlight || !(c->view->needs_frame() || refused_camera)) {
+    // Rested with nothing to draw: sort now for the camera's zoom what its next pan would sort.
+    if (!c->closing && rested && c->sort_owed && !c->view->needs_frame()) {
+      c->sort_owed = false;
+      return c->view->prepare();
+    }
+    return false;
+  }
   const ViewFrame f = c->view->render();
   ++c->in_flight;
   post(c, frame_message(*c, f), true);
@@ -628,9 +640,11 @@ void Server::render_loop() {
     }
     ++turn;
     if (!busy) {
-      auto until = Clock::now() + std::chrono::milliseconds(200);
+      // Until the next rest falls due (one already due waits for what holds it: an ack, a frame).
+      const auto now = Clock::now();
+      auto until = now + std::chrono::milliseconds(200);
       for (const auto& c : list)
-        if (c->still_owed) until = std::min(until, c->still_at);
+        if ((c->still_owed || c->sort_owed) && c->still_at > now) until = std::min(until, c->still_at);
       std::unique_lock<std::mutex> lock(mutex);
       wake.wait_until(lock, until, [&] { return work || stopping.load(); });
     }

@@ -78,5 +78,46 @@ TEST(View, FramesInReusedBuffersAreTheirCoveragesShadingAndConverge) {
   EXPECT_FALSE(bare.render().image);
 }
 
+// A view that rests after a zoom sorts for it in prepare(), so that the next pan's frame does not;
+// the frames are those of a view that sorts in that frame itself. 1-pixel points (the SPLOM, in bins
+// on a CPU, at level 1 and 3) and width-0 PCP segments.
+TEST(View, PrepareAtRestSortsForTheNextPanAndChangesNoFrame) {
+  Session session;
+  for (const char* plot : {"splom", "pcp"})
+    for (const char* amort : {"1", "3"}) {
+      SCOPED_TRACE(std::string(plot) + " --amort " + amort);
+      const OptionMap options = {{"data", AMORTILE_SOURCE_DIR "/data/flights-100k.csv"}, {"plot", plot},
+                                 {"columns", "day,hour,delay,distance"}, {"size", "200x140"}, {"amort", amort},
+                                 {"margin", "0"}};
+      const RenderJob job = validate_render(options, false);
+      std::ostringstream err;
+      ProgressLine quiet{false, err, {}};
+      PreparedJob prepared = prepare_render(job, session, quiet, err);
+      View resting(session, job, prepared.table, 200, 140), plain(session, job, prepared.table, 200, 140);
+      for (View* v : {&resting, &plain}) {
+        v->render();   // the first frame sorts at once
+        v->zoom_about(1.5, 60, 50);
+        v->render();   // a new zoom: from the rows
+      }
+      const long before = resting.sorts();
+      EXPECT_EQ(plain.sorts(), before);
+      EXPECT_TRUE(resting.prepare());
+      EXPECT_EQ(resting.sorts(), before + 1);
+      EXPECT_FALSE(resting.prepare());   // sorted already
+      for (int f = 0; f < 12; ++f) {
+        SCOPED_TRACE("frame " + std::to_string(f));
+        if (f % 2 == 0) {
+          resting.pan(4, -3);
+          plain.pan(4, -3);
+        }
+        const ViewFrame a = resting.render(), b = plain.render();
+        ASSERT_EQ(resting.coverage(), plain.coverage());
+        ASSERT_EQ(a.image->pixels, b.image->pixels);
+      }
+      EXPECT_EQ(resting.sorts(), before + 1);   // the pans read what prepare sorted
+      EXPECT_EQ(plain.sorts(), before + 1);     // the first pan sorted
+    }
+}
+
 }  // namespace
 }  // namespace amortile
