@@ -64,13 +64,10 @@ static inline int at_first_on_lattice(int lo, int phase, int stride) {
   return phase + ((lo - phase + stride - 1) / stride) * stride;
 }
 
-// at_fixed(at_clamp01(c)) of 8 and 16 lanes: c is never NaN, and -0 and 0 give the same weight; a
+// at_fixed(at_clamp01(c)) of 8 lanes: c is never NaN, and -0 and 0 give the same weight; a
 // value in [0.5, 256.5] converts to int as to uint, in a single instruction.
 static inline uint8 at_fixed_clamped8(const float8 c) {
   return as_uint8(convert_int8(fmin(fmax(c, 0.0f), 1.0f) * (float)AT_WEIGHT_ONE + 0.5f));
-}
-static inline uint16 at_fixed_clamped16(const float16 c) {
-  return as_uint16(convert_int16(fmin(fmax(c, 0.0f), 1.0f) * (float)AT_WEIGHT_ONE + 0.5f));
 }
 
 // The first lattice index k >= 0 with stride * k >= n (n > -stride), without a division or a branch

@@ -182,15 +182,17 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
               const float4 dx = (convert_float4((int4)ox[r - r0] + (int4)(0, 1, 2, 3) * lat.stride_x) + 0.5f) - u;
               const float4 dy = (convert_float4((int4)oy[r - r0] + (int4)(0, 1, 2, 3) * lat.stride_y) + 0.5f) - v;
               const float4 dxx = dx * dx, dyy = dy * dy;
-              const float16 d2 = (float16)(dxx + dyy.s0, dxx + dyy.s1, dxx + dyy.s2, dxx + dyy.s3);
-              const uint16 f = at_fixed_clamped16(reach - sqrt(d2));
-              vstore4(vload4(0, q) + f.s0123, 0, q);
+              // Two rows per 8 lanes (16-lane builtins take a 512-bit register that AVX2 lacks: clang
+              // warned of the ABI on every fresh build there; the lanes and so the bits are the same).
+              const float8 d01 = (float8)(dxx + dyy.s0, dxx + dyy.s1), d23 = (float8)(dxx + dyy.s2, dxx + dyy.s3);
+              const uint8 f01 = at_fixed_clamped8(reach - sqrt(d01)), f23 = at_fixed_clamped8(reach - sqrt(d23));
+              vstore4(vload4(0, q) + f01.s0123, 0, q);
               q += lat.low_w;
-              vstore4(vload4(0, q) + f.s4567, 0, q);
+              vstore4(vload4(0, q) + f01.s4567, 0, q);
               q += lat.low_w;
-              vstore4(vload4(0, q) + f.s89ab, 0, q);
+              vstore4(vload4(0, q) + f23.s0123, 0, q);
               q += lat.low_w;
-              vstore4(vload4(0, q) + f.scdef, 0, q);
+              vstore4(vload4(0, q) + f23.s4567, 0, q);
               continue;
             }
           }
