@@ -19,9 +19,10 @@ Amortizer::Amortizer(Runtime& rt, RasterPass& raster, const DeviceTable& table, 
     : rt_(rt), raster_(raster), table_(&table), scenes_(&scenes), reconstruct_(rt), anchor_(anchor),
       width_(scenes.spec().width), height_(scenes.spec().height), bucket_points_(bucket_points), buckets_(rt), segments_(rt) {
   const std::size_t n = (std::size_t)width_ * height_;
+  acc_bytes_ = raster.u_bytes_for(n);   // U's size at level 1, so that a native frame's U can become the history
   try {
     for (int k = 0; k < 2; ++k) {
-      acc_[k] = rt.scratch_buffer(n * sizeof(std::uint64_t));
+      acc_[k] = rt.scratch_buffer(acc_bytes_);
       pos_[k] = rt.scratch_buffer(n * sizeof(WorldPos));
       scl_[k] = rt.scratch_buffer(n * sizeof(float));
     }
@@ -221,7 +222,10 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   if (!reconstructs) {
     // Another process reconstructs: nothing here to keep but the camera.
   } else if (native_copy) {
-    reconstruct_.copy_native(u, (std::size_t)width_ * height_, acc_[cur_]);
+    // The frame's U becomes the history where the pass's U is this view's size (several views of
+    // other sizes share one pass in a server): no copy (2.2 of a 4.5 ms frame from the bins at
+    // 1920x1080, flights-3m's SPLOM).
+    if (!raster_.exchange_u(u, acc_[cur_], acc_bytes_)) reconstruct_.copy_native(u, (std::size_t)width_ * height_, acc_[cur_]);
     rt_.queue().finish();
     ring_x_ = ring_y_ = 0;
   } else if (whole) {

@@ -130,6 +130,7 @@ class Amortizer {
   PhaseAnchor anchor_;
   int width_, height_;
   cl::Buffer acc_[2], pos_[2], scl_[2];   // ping-pong: [cur_] is the last output
+  std::size_t acc_bytes_ = 0;             // each acc_'s (RasterPass::u_bytes_for the view's pixels)
   cl::Buffer flags_;                      // change tiles + 1 summary slot (ReconParams.detect)
   cl::Buffer stamps_;                     // per ring cell, the frame stamp that last wrote it
   int episode_ = 0;                       // the stamp of the frame that first found the current change (0: none)

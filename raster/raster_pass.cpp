@@ -155,6 +155,16 @@ static void upload(Runtime& rt, cl::Buffer& buf, const std::vector<T>& v) {
   if (!v.empty()) rt.queue().enqueueWriteBuffer(buf, CL_TRUE, 0, v.size() * sizeof(T), v.data());
 }
 
+std::size_t RasterPass::u_bytes_for(std::size_t n) const {
+  return (n + AT_SPARE_STRIDE / 2 * workers_) * sizeof(std::uint64_t);   // raster_cells_owned's spares
+}
+
+bool RasterPass::exchange_u(const cl::Buffer& u, cl::Buffer& other, std::size_t other_bytes) {
+  if (&u != &u_ || other_bytes != u_bytes_) return false;
+  std::swap(u_, other);
+  return true;
+}
+
 void RasterPass::ensure_images(std::size_t n, bool with_images) {
   const std::size_t images = image_count();
   // Images live as long as this pass and are reused frame to frame.
@@ -173,7 +183,7 @@ void RasterPass::ensure_images(std::size_t n, bool with_images) {
     clear_.setArg(1, (cl_ulong)(need / sizeof(std::uint32_t)));
     rt_.queue().enqueueNDRangeKernel(clear_, cl::NullRange, cl::NDRange(round_up(need / 4, 256)), cl::NDRange(256));
   }
-  const std::size_t u_need = (n + AT_SPARE_STRIDE / 2 * workers_) * sizeof(std::uint64_t);   // raster_cells_owned's spares
+  const std::size_t u_need = u_bytes_for(n);
   if (u_bytes_ < u_need) {
     rt_.queue().finish();
     u_ = rt_.scratch_buffer(u_need);

@@ -169,6 +169,13 @@ class RasterPass {
   bool last_owned() const { return last_owned_; }
   bool last_counted() const { return last_counted_; }
   std::size_t image_count() const { return owner_ == Owner::Atomic ? 1 : workers_; }
+  // Bytes of U for a lattice of n pixels (its spare slots past them included).
+  std::size_t u_bytes_for(std::size_t n) const;
+  // Exchanges U with `other` (a buffer of other_bytes) where `u` is U and U has exactly that size:
+  // for a caller that keeps the frame just drawn (a native frame as the amortizer's history) instead
+  // of copying it; the next frame is drawn into other's old buffer (every frame sets U's pixels
+  // before it adds, and its spare slots are never read). Returns false, exchanging nothing, else.
+  bool exchange_u(const cl::Buffer& u, cl::Buffer& other, std::size_t other_bytes);
   // Device bytes this pass holds for images (private images + U + the point cells' block).
   std::size_t image_bytes() const { return images_bytes_ + u_bytes_ + cell_bytes_ + counts_bytes_; }
 

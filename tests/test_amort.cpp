@@ -882,10 +882,14 @@ TEST(Amortizer, NativeLevelOneIsTheNativeRenderAndTheNextLevelStartsAfresh) {
   am.set_native_level_one(true);
   Camera cam;
   cam.pan(3, -2);
-  for (int t = 0; t < 3; ++t) {
+  // Panned frames, the two amortizers drawing through one pass in turn: a native frame's U becomes
+  // am's history (RasterPass::exchange_u) and the next frame is drawn into the history's old buffer.
+  for (int t = 0; t < 4; ++t) {
+    cam.pan(t, -2 * t);
     am.render(cam, 1, Mode::Isotropic);
     kept.render(cam, 1, Mode::Isotropic);
     ASSERT_EQ(count_diff(am.accumulation(), f.native(cam)), 0u) << t;
+    ASSERT_EQ(count_diff(kept.accumulation(), f.native(cam)), 0u) << t;
   }
   am.render(cam, 4, Mode::Isotropic);
   kept.render(cam, 4, Mode::Isotropic);
