@@ -403,20 +403,12 @@ def test_port_in_use_and_help():
 
 def test_eight_clients_pan_and_zoom_then_leave_and_memory_returns():
     """The load test: 8 clients panning and zooming on loopback (AMORTILE_LOAD_SECONDS, default 60),
-    then leaving; every client's frames in order, no crash, resident memory back within 5% of idle."""
+    then leaving; every client's frames in order, no crash, resident memory back within 5% of idle
+    (after a first 3 s of the same load)."""
     seconds = float(os.environ.get("AMORTILE_LOAD_SECONDS", "60"))
     s = Server([*SCATTER, "--amort", "auto", "--target-fps", "20", "--encoding", "auto"])
     try:
-        async def warm():   # one view's whole life first: the kernels and buffers of a first view
-            async with websockets.connect(s.ws, max_size=None) as ws:
-                v = View(ws)
-                await v.send(t="hello", w=320, h=200)
-                await v.converged()
-        run(warm())
-        time.sleep(1.0)
-        idle = s.rss_kib()
-
-        async def client(k):
+        async def client(k, seconds):
             async with websockets.connect(s.ws, max_size=None) as ws:
                 v = View(ws)
                 await v.send(t="hello", w=320 + 16 * k, h=200)
@@ -430,9 +422,16 @@ def test_eight_clients_pan_and_zoom_then_leave_and_memory_returns():
                         await v.send(t="pan", dx=(k % 3) - 1 or 1, dy=1 if i % 2 else -1, id=i)
                     await v.next()
                 return v
-        async def all_clients():
-            return await asyncio.gather(*(client(k) for k in range(8)))
-        views = run(all_clients())
+
+        async def all_clients(seconds):
+            return await asyncio.gather(*(client(k, seconds) for k in range(8)))
+        # The same load for 3 s first: what the server keeps once it has served 8 views (the pass's
+        # buffers grown to the largest, the allocator's arenas of its threads; 1-17 MB of RSS here,
+        # which varied from run to run) is idle. A leak per frame or per view grows past it again.
+        run(all_clients(3.0))
+        time.sleep(1.0)
+        idle = s.rss_kib()
+        views = run(all_clients(seconds))
         for v in views:
             seqs = [h["seq"] for h, _ in v.frames]
             assert seqs == sorted(seqs) and len(seqs) > 10
