@@ -177,7 +177,13 @@ struct Server {
   void accept() {
     acceptor.async_accept(ioc, [this](beast::error_code ec, tcp::socket socket) {
       if (stopping) return;
-      if (!ec) handle_http(std::make_shared<beast::tcp_stream>(std::move(socket)));
+      if (!ec) {
+        // Nagle's algorithm holds a small write back while earlier bytes are unacknowledged, and the
+        // client delays its ACK (~40 ms): every small frame (a sparse or zoomed-in view) would wait.
+        beast::error_code ignored;
+        socket.set_option(tcp::no_delay(true), ignored);
+        handle_http(std::make_shared<beast::tcp_stream>(std::move(socket)));
+      }
       accept();
     });
   }

@@ -6,8 +6,11 @@ reading slow another. Bad input gets its error and the server serves on. The con
 native render of the same view, every pixel (against `amortile render` of a camera path).
 """
 import asyncio
+import ctypes
+import errno
 import json
 import os
+import socket
 import struct
 import subprocess
 import time
@@ -152,6 +155,53 @@ def test_page_and_only_the_page_is_served(server):
         with pytest.raises(urllib.error.HTTPError) as e:
             urllib.request.urlopen(server.url + path)
         assert e.value.code == 404, path
+
+
+def server_tcp_nodelay(pid):
+    """TCP_NODELAY of each of the server's connected TCP sockets, by peer address: the server's own
+    descriptors, duplicated into this process with pidfd_getfd (Linux >= 5.6, same user)."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    pidfd_getfd = 438  # the syscall's number on every Linux architecture
+    pidfd = os.pidfd_open(pid)
+    found = {}
+    try:
+        for fd in os.listdir(f"/proc/{pid}/fd"):
+            try:
+                if not os.readlink(f"/proc/{pid}/fd/{fd}").startswith("socket:"):
+                    continue
+            except OSError:
+                continue  # closed meanwhile
+            local = libc.syscall(pidfd_getfd, pidfd, int(fd), 0)
+            if local < 0:
+                err = ctypes.get_errno()
+                if err == errno.EBADF:
+                    continue
+                raise OSError(err, "pidfd_getfd: " + os.strerror(err))
+            s = socket.socket(fileno=local)
+            try:
+                if s.family == socket.AF_INET and s.type == socket.SOCK_STREAM:
+                    try:
+                        found[s.getpeername()] = s.getsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY)
+                    except OSError:
+                        pass  # the listener: no peer
+            finally:
+                s.close()
+    finally:
+        os.close(pidfd)
+    return found
+
+
+def test_frames_are_not_held_back_by_nagles_algorithm(server):
+    # With Nagle's algorithm a small frame waits for the client's delayed ACK of the one before
+    # (measured: pans of a 2-row table 56 ms a frame, 12-18 ms without it). The server's socket of this
+    # connection, read from the server process itself, has TCP_NODELAY set.
+    async def go():
+        async with websockets.connect(server.ws, max_size=None) as ws:
+            await opened(ws, 64, 48)
+            return server_tcp_nodelay(server.proc.pid), ws.local_address[:2]
+    found, me = run(go())
+    assert me in found, (me, found)
+    assert found[me] != 0
 
 
 def test_pans_merge_frames_in_order_and_the_still_is_the_native_render(server, tmp_path):
