@@ -340,3 +340,88 @@ def test_color_by_shows_its_legend_and_the_native_colours(browser, tmp_path):
     assert legend["entries"] == [{"name": n, "color": rgb(c)} for n, c in said.items()]
     want = render_reference([{"frames": 1}], header["width"], header["height"], tmp_path, "iris", IRIS_BY_SPECIES)
     assert_same_pixels(px, want, "iris-color-by")
+
+
+# ---- axis labels and the page's own boxes --------------------------------------------------------
+
+COLUMNS_4 = ["day", "hour", "delay", "distance"]
+
+
+def label_report(pg):
+    """After the page's draw: the frame, the canvas as shown, the page's boxes over the canvas (the
+    controls, the status line, the legend where shown) and the axis labels the page says it drew."""
+    got = pg.evaluate(
+        """async () => {
+             await new Promise(r => requestAnimationFrame(() => requestAnimationFrame(() => r())));
+             const a = window.amortile, h = a.lastHeader, c = document.getElementById('view');
+             const px = await a.lastRgba();
+             const shown = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+             const enc = v => { let s = ''; for (let i = 0; i < v.length; i += 0x8000)
+                                  s += String.fromCharCode.apply(null, v.subarray(i, i + 0x8000));
+                                return btoa(s); };
+             const boxes = ['panel', 'stats', 'legend'].map(id => {
+               const el = document.getElementById(id), r = el.getBoundingClientRect();
+               return {id, shown: getComputedStyle(el).display !== 'none' && r.width > 0 && r.height > 0,
+                       x0: r.left, y0: r.top, x1: r.right, y1: r.bottom}; }).filter(b => b.shown);
+             return {h, cam: {zoom: a.camera.zoom, offX: a.camera.offX, offY: a.camera.offY},
+                     w: c.width, hh: c.height, frame: enc(px), shown: enc(shown), boxes,
+                     labels: a.labels};
+           }""")
+    h = got["h"]
+    assert (got["cam"]["zoom"], got["cam"]["offX"], got["cam"]["offY"]) == (h["zoom"], h["offX"], h["offY"])
+    frame = np.frombuffer(base64.b64decode(got["frame"]), np.uint8).reshape(h["height"], h["width"], 4)
+    shown = np.frombuffer(base64.b64decode(got["shown"]), np.uint8).reshape(got["hh"], got["w"], 4)
+    assert frame.shape == shown.shape
+    return np.any(shown != frame, axis=2), got["boxes"], got["labels"]
+
+
+def assert_labels_clear_of_boxes(pg, names, name):
+    """Every axis name is drawn (the canvas differs from the frame inside its box), and nothing the
+    page draws over the frame (labels, ticks) lies under the controls, the status line or the legend."""
+    drawn, boxes, labels = label_report(pg)
+    H, W = drawn.shape
+    assert {b["id"] for b in boxes} >= {"panel", "stats"}
+    for b in boxes:
+        ys = slice(max(0, int(np.floor(b["y0"]))), min(H, int(np.ceil(b["y1"]))))
+        xs = slice(max(0, int(np.floor(b["x0"]))), min(W, int(np.ceil(b["x1"]))))
+        under = int(drawn[ys, xs].sum())
+        if under:
+            OUT_DIR.mkdir(parents=True, exist_ok=True)
+            pg.screenshot(path=str(OUT_DIR / f"{name}-labels.png"))
+        assert under == 0, f"{name}: {under} pixels of axis labels or ticks under #{b['id']} ({OUT_DIR})"
+    for n in names:
+        mine = [l for l in labels if l["text"] == n]
+        assert mine, f"{name}: no label {n!r} among {[l['text'] for l in labels]}"
+        l = mine[0]
+        ys = slice(max(0, int(l["y0"])), min(H, int(np.ceil(l["y1"]))))
+        xs = slice(max(0, int(l["x0"])), min(W, int(np.ceil(l["x1"]))))
+        assert drawn[ys, xs].sum() > 0, f"{name}: the label {n!r} is not drawn where the page says"
+    return labels
+
+
+@pytest.mark.parametrize("plot", ["scatter", "splom", "pcp"])
+def test_axis_labels_stay_clear_of_the_controls_and_the_status_line(browser, plot):
+    """At 1280x800 the SPLOM's 'day' lay under the status line and the PCP's last axis name and
+    maximum under the controls; labels now move past the page's boxes, and back when the controls close."""
+    args = {"scatter": PLOT_ARGS,
+            "splom": ["--data", DATA, "--plot", "splom", "--columns", ",".join(COLUMNS_4)],
+            "pcp": ["--data", DATA, "--plot", "pcp", "--columns", ",".join(COLUMNS_4)]}[plot]
+    names = ["distance", "delay"] if plot == "scatter" else COLUMNS_4
+    with serving(args, f"server-labels-{plot}-stderr.log") as url:
+        for size in [(1280, 800), (640, 400)]:
+            pg = browser.new_page(viewport={"width": size[0], "height": size[1]})
+            try:
+                pg.goto(url)
+                pg.wait_for_function("() => window.amortile && window.amortile.frames > 0", timeout=CONVERGE_TIMEOUT_MS)
+                wait_converged(pg)
+                tag = f"{plot}-{size[0]}"
+                open_labels = assert_labels_clear_of_boxes(pg, names, tag)
+                if plot == "pcp":
+                    pg.click("#toggle")   # the controls close to their title: the labels under them rise
+                    closed_labels = assert_labels_clear_of_boxes(pg, names, tag + "-closed")
+                    y_open = {l["text"]: l["y0"] for l in open_labels}
+                    y_closed = {l["text"]: l["y0"] for l in closed_labels}
+                    assert y_closed["distance"] < y_open["distance"]
+                    assert y_closed["day"] == y_open["day"]
+            finally:
+                pg.close()
