@@ -16,8 +16,8 @@ static double ms_since(Clock::time_point t) {
 
 Amortizer::Amortizer(Runtime& rt, RasterPass& raster, const DeviceTable& table, const SceneBuilder& scenes,
                      PhaseAnchor anchor, bool bucket_points)
-    : rt_(rt), raster_(raster), table_(&table), scenes_(&scenes), reconstruct_(rt), anchor_(anchor),
-      width_(scenes.spec().width), height_(scenes.spec().height), bucket_points_(bucket_points), buckets_(rt), segments_(rt) {
+    : rt_(rt), raster_(raster), reconstruct_(rt), anchor_(anchor), width_(scenes.spec().width),
+      height_(scenes.spec().height), source_(rt, raster, table, scenes, bucket_points) {
   const std::size_t n = (std::size_t)width_ * height_;
   acc_bytes_ = raster.u_bytes_for(n);   // U's size at level 1, so that a native frame's U can become the history
   try {
@@ -40,23 +40,14 @@ Amortizer::Amortizer(Runtime& rt, RasterPass& raster, const DeviceTable& table, 
 
 void Amortizer::refresh() { history_ = false; }
 
-void Amortizer::set_category(int column, float code) {
-  cat_column_ = column;
-  cat_code_ = code;
-  buckets_.invalidate();
-  segments_.invalidate();
-}
+void Amortizer::set_category(int column, float code) { source_.set_category(column, code); }
 
 void Amortizer::set_scene(const DeviceTable& table, const SceneBuilder& scenes) {
   if (scenes.spec().width != width_ || scenes.spec().height != height_)
     throw InputError("set_scene: the new scene is " + std::to_string(scenes.spec().width) + "x" +
                      std::to_string(scenes.spec().height) + ", the amortizer's " + std::to_string(width_) + "x" +
                      std::to_string(height_));
-  table_ = &table;
-  scenes_ = &scenes;
-  have_scene_ = false;
-  buckets_.invalidate();
-  segments_.invalidate();
+  source_.set_scene(table, scenes);
 }
 
 static int floor_mod(long long v, int m) {
@@ -64,50 +55,11 @@ static int floor_mod(long long v, int m) {
   return (int)(r < 0 ? r + m : r);
 }
 
-void Amortizer::sorted_for(const Camera& camera, LevelShape shape, bool settled, bool& bucketed, bool& segs) {
-  if (!have_scene_ || !(scene_camera_ == camera)) {
-    scene_ = scenes_->build(camera);
-    scene_camera_ = camera;
-    have_scene_ = true;
-  }
-  // Without bins level 1 reads every point anyway: class buckets pay only from a = 2 on. With bins
-  // (PointBuckets::bins_apply) every level reads the counts of its pixels, and one build serves them all.
-  // A category's points (--color-by) are bucketed from its rows in category order, where the pass
-  // keeps them so (RasterPass::category_range); else its frames filter the table's rows.
-  bucketed = false;
-  if (bucket_points_ && scene_.primitive == Scene::Primitive::Points && scene_.size == 1.0f &&
-      (shape.ax * shape.ay > 1 || buckets_.bins_apply(scene_))) {
-    bucketed = buckets_.serves(camera, shape, scene_.view_table);
-    if (!bucketed && settled) {
-      if (cat_column_ < 0) {
-        bucketed = buckets_.build(raster_.table_for(*table_, scene_), scene_, camera, shape);
-        ++sorts_;
-      } else {
-        std::size_t lo = 0, hi = 0;
-        if (const DeviceTable* sorted = raster_.category_range(*table_, scene_, cat_column_, cat_code_, lo, hi)) {
-          bucketed = buckets_.build(*sorted, scene_, camera, shape, lo, hi);
-          sorts_ += bucketed;   // (an empty category has nothing to sort)
-        }
-      }
-    }
-  }
-  segs = false;
-  // Sorted segments pay at level 1 too (bench_amort: the native frame from them is the faster).
-  if (bucket_points_ && cat_column_ < 0 && scene_.primitive == Scene::Primitive::Lines && scene_.size == 0.0f) {
-    segs = segments_.serves(camera);
-    if (!segs && settled) {
-      segs = segments_.build(raster_.table_for(*table_, scene_), scene_, camera);
-      ++sorts_;
-    }
-  }
-}
-
 bool Amortizer::prepare(const Camera& camera, int level, Mode mode) {
-  const long before = sorts_;
-  bool bucketed = false, segs = false;
-  sorted_for(camera, level_shape(level, mode), true, bucketed, segs);
+  const long before = source_.sorts();
+  source_.sorted_for(camera, level_shape(level, mode), true);
   rt_.queue().finish();
-  return sorts_ != before;
+  return source_.sorts() != before;
 }
 
 FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
@@ -135,11 +87,7 @@ FrameInfo Amortizer::render(const Camera& camera, int level, Mode mode) {
   // frame sorts at once: a view that starts zooming is rare, and waiting cost a frame from the rows
   // (a SPLOM of flights-3m at 1920x1080, a = 4: 70 ms before the sort's 140).
   const bool settled = eager_sort_ || frame_ == 0 || camera.zoom == prev_camera_.zoom;
-  bool bucketed = false, segs = false;
-  sorted_for(camera, shape, settled, bucketed, segs);
-  const cl::Buffer& u = bucketed ? buckets_.render(raster_, camera, lat)
-                        : segs   ? segments_.render(raster_, scene_, camera, lat)
-                                 : raster_.render_device(*table_, scene_, lat, cat_column_, cat_code_);
+  const cl::Buffer& u = source_.render(camera, lat, settled);
   rt_.queue().finish();
   const double render_ms = ms_since(t0);
   const auto th = Clock::now();

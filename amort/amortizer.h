@@ -9,9 +9,8 @@
 #include <utility>
 #include <vector>
 
-#include "amort/point_buckets.h"
+#include "amort/lattice_source.h"
 #include "amort/reconstruct.h"
-#include "amort/segment_buckets.h"
 #include "amort/sampling.h"
 #include "raster/layout.h"
 #include "raster/raster_pass.h"
@@ -110,9 +109,9 @@ class Amortizer {
   int width() const { return width_; }
   int height() const { return height_; }
   // The native scene of the last frame's camera.
-  const Scene& scene() const { return scene_; }
+  const Scene& scene() const { return source_.scene(); }
   // How many times point or segment buckets were sorted (once per settled zoom and level shape).
-  long sorts() const { return sorts_; }
+  long sorts() const { return source_.sorts(); }
   // Sort at every new zoom, even while the zoom keeps changing (the behaviour before sorts waited
   // for a settled zoom; for benchmarks).
   void set_eager_sort(bool eager) { eager_sort_ = eager; }
@@ -124,8 +123,6 @@ class Amortizer {
  private:
   Runtime& rt_;
   RasterPass& raster_;
-  const DeviceTable* table_;
-  const SceneBuilder* scenes_;
   ReconstructPass reconstruct_;
   PhaseAnchor anchor_;
   int width_, height_;
@@ -165,25 +162,15 @@ class Amortizer {
   long class_still_frames_ = 0;
   template <class T>
   std::vector<T> read_unrotated(const cl::Buffer& buf, const char* what);
-  // The scene of `camera`, and its buckets where they serve it or (settled) are sorted for it.
-  void sorted_for(const Camera& camera, LevelShape shape, bool settled, bool& bucketed, bool& segs);
   long frame_ = 0;
   std::size_t seq_index_ = 0;
   int last_level_ = 0;
   Mode last_mode_ = Mode::Isotropic;
   std::vector<std::pair<int, int>> sequence_;
-  Scene scene_;
-  Camera scene_camera_;
-  bool have_scene_ = false;
-  bool bucket_points_;
   bool eager_sort_ = false;
-  long sorts_ = 0;
-  PointBuckets buckets_;
-  SegmentBuckets segments_;
+  LatticeSource source_;   // the frames' U: buckets or rows
   LatticeHook lattice_hook_;
   bool native_level_one_ = false;
-  int cat_column_ = -1;
-  float cat_code_ = 0.0f;
 };
 
 // One amortizer per category of a categorical column (--color-by), or one for every row: the same

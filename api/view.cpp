@@ -123,7 +123,11 @@ bool View::needs_frame() const {
   return !have_frame_ || reshade_ || resend_ || !(camera_ == last_camera_) || !converged_;
 }
 
-bool View::prepare() { return have_frame_ && amortizer_->prepare(camera_, level_, mode_); }
+bool View::prepare() {
+  if (!have_frame_) return false;
+  if (prepare_hook_) prepare_hook_(camera_, level_shape(level_, mode_), width_, height_);
+  return amortizer_->prepare(camera_, level_, mode_);
+}
 
 long View::sorts() const {
   long n = 0;

@@ -53,6 +53,10 @@ class View {
   // of (Amortizer::LatticeHook): rank 0 of `mpirun amortile serve` adds the other ranks' frames.
   using FrameHook = std::function<bool(const cl::Buffer& u, const Lattice& lat, const Camera& camera, int width, int height)>;
   void set_frame_hook(FrameHook hook);
+  // Called by prepare() before this process sorts, with what it sorts for (the camera, the level's
+  // shape, the view size): rank 0 of `mpirun amortile serve` has the other ranks sort their rows too.
+  using PrepareHook = std::function<void(const Camera& camera, LevelShape shape, int width, int height)>;
+  void set_prepare_hook(PrepareHook hook) { prepare_hook_ = std::move(hook); }
   // The last frame's accumulation (units of full coverage, row 0 = top): every category's together.
   const std::vector<float>& coverage() const { return coverage_; }
   // With --color-by: each category's, in the column's code order (empty without).
@@ -96,6 +100,7 @@ class View {
   std::size_t ncat_ = 0;
   std::unique_ptr<LevelController> controller_;
   FrameHook hook_;
+  PrepareHook prepare_hook_;
   Camera camera_, last_camera_;
   int level_ = 1, fixed_level_ = 1;
   Mode mode_ = Mode::Isotropic;

@@ -22,6 +22,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "amort/lattice_source.h"
 #include "api/session.h"
 #include "api/summary.h"
 #include "frontends/cli.h"
@@ -57,7 +58,8 @@
 // Timing (benchmarks, bench/mpi_scaling.py): with AMORTILE_MPI_TIMES=FILE.json rank 0 writes how long
 // each step took (on rank 0: a step ends when the slowest rank has reported), each rank's own time in
 // it, and the sums of the aggregates (the wait for the slowest rank apart from the reduction), each
-// followed, for comparison, by the same reduction again into a scratch buffer, timed apart.
+// followed, for comparison, by the same reduction again into a scratch buffer, timed apart; and each
+// rank's counts (own_counts: a serving rank's frames and bucket sorts, in frames and at rest).
 
 namespace amortile {
 
@@ -206,17 +208,24 @@ class Ranks {
   const std::string& last_failure() const { return last_failure_; }
 
   bool timing() const { return !times_path_.empty(); }
+  // A count of this rank's, written beside its times (own_counts).
+  void count(const std::string& what, long n) {
+    if (timing()) own_n_[what] += n;
+  }
   // With AMORTILE_MPI_TIMES, after a run that succeeded: rank 0 writes the times (a collective).
   void write_times() {
     if (!timing()) return;
     nlohmann::json mine = own_s_;
     std::vector<std::string> all = allgather(mine.dump(), "gathering the times");
+    std::vector<std::string> counts = allgather(nlohmann::json(own_n_).dump(), "gathering the counts");
     if (!root()) return;
     nlohmann::json j;
     j["ranks"] = size_;
     j["steps_s"] = step_s_;
     j["own_s"] = nlohmann::json::array();
     for (const std::string& a : all) j["own_s"].push_back(nlohmann::json::parse(a));
+    j["own_counts"] = nlohmann::json::array();
+    for (const std::string& a : counts) j["own_counts"].push_back(nlohmann::json::parse(a));
     for (const auto& [what, sums] : sums_)
       j["sums"][what] = {{"count", sums.count}, {"bytes", sums.bytes}, {"barrier_s", sums.barrier_s},
                          {"seconds", sums.seconds}, {"again_s", sums.again_s}};
@@ -353,6 +362,7 @@ class Ranks {
   double timeout_s_ = 600;
   std::string times_path_, last_failure_;
   std::map<std::string, double> step_s_, own_s_;
+  std::map<std::string, long> own_n_;
   struct Sums {
     std::uint64_t count = 0, bytes = 0;
     double barrier_s = 0, seconds = 0, again_s = 0;
@@ -796,11 +806,13 @@ int mpi_batch(Ranks& R, const std::vector<std::string>& args, std::ostream& err)
 // `mpirun -n N amortile serve ...`: rank 0 is the server and keeps every view (camera, history,
 // level controller); for each lattice frame a view renders, it sends the other ranks what the frame
 // is (the view's size, the camera, the lattice), every rank renders that lattice frame of its rows,
-// and rank 0 adds their 64-bit frames to its own before it reconstructs. A rank that fails a frame
+// and rank 0 adds their 64-bit frames to its own before it reconstructs. Each rank draws its frames
+// as rank 0's amortizer draws its own (amort/lattice_source.h): from buckets sorted once a zoom holds,
+// and sorted when rank 0's view rests (an order of its own). A rank that fails a frame
 // fails that view (rank 0 says why, the view is dropped, nothing partial is shown); the server
 // serves on. The other ranks wait for orders until rank 0 stops (SIGINT / SIGTERM to it or mpirun).
 struct FrameOrder {
-  int op = 0;     // 0: stop (code: the exit code), 1: render a lattice frame
+  int op = 0;     // 0: stop (code: the exit code), 1: render a lattice frame, 2: sort for a camera at rest
   int code = 0;
   int width = 0, height = 0;
   double zoom = 1, off_x = 0, off_y = 0;
@@ -815,7 +827,39 @@ int serve_ranks(Ranks& R, Session& session, ShareJob& s) {
   RasterPass& pass = session.pass(s.job);
   ProgressLine none{false, std::cerr, {}};
   const DeviceTable& dt = session.device_table(s.job, s.prepared.key, *s.prepared.table, none);
-  std::map<std::pair<int, int>, std::unique_ptr<SceneBuilder>> layouts;   // per view size
+  // Per view size: its layout and, as rank 0's amortizer has them, buckets sorted once a zoom holds
+  // (for a frame whose zoom is the last frame's of that size, or at rank 0's order when a view rests).
+  // The rank is not told when a view goes: the sizes least recently drawn go beyond kLayouts (a
+  // window being resized sends a size per step; the bins take 9 bytes per pixel).
+  struct Layout {
+    std::unique_ptr<SceneBuilder> scenes;
+    std::unique_ptr<LatticeSource> source;
+    bool framed = false;
+    double last_zoom = 0;
+    long used = 0;
+  };
+  constexpr std::size_t kLayouts = 8;
+  std::map<std::pair<int, int>, Layout> layouts;
+  long tick = 0;
+  auto layout_for = [&](const FrameOrder& o) -> Layout& {
+    const std::pair<int, int> size{o.width, o.height};
+    if (!layouts.count(size) && layouts.size() >= kLayouts) {
+      auto oldest = layouts.begin();
+      for (auto it = layouts.begin(); it != layouts.end(); ++it)
+        if (it->second.used < oldest->second.used) oldest = it;
+      layouts.erase(oldest);
+    }
+    Layout& l = layouts[size];
+    l.used = ++tick;
+    if (!l.scenes) {
+      PlotSpec spec = s.job.spec;
+      spec.width = o.width;
+      spec.height = o.height;
+      l.scenes = std::make_unique<SceneBuilder>(*s.prepared.table, spec);
+      l.source = std::make_unique<LatticeSource>(rt, pass, dt, *l.scenes);
+    }
+    return l;
+  };
   for (;;) {
     FrameOrder o;
     MPI_Request r;
@@ -825,23 +869,34 @@ int serve_ranks(Ranks& R, Session& session, ShareJob& s) {
       if (!done) std::this_thread::sleep_for(std::chrono::microseconds(500));
     }
     if (o.op == 0) return o.code;
+    Camera camera;
+    camera.zoom = o.zoom;
+    camera.off_x = o.off_x;
+    camera.off_y = o.off_y;
+    if (o.op == 2) {
+      // Nothing to report: a sort that fails here is tried again, and reported, by the next frame.
+      try {
+        Layout& l = layout_for(o);
+        const long before = l.source->sorts();
+        l.source->sorted_for(camera, LevelShape{o.lat.stride_x, o.lat.stride_y}, true);
+        rt.queue().finish();
+        R.count("sorts at rest", l.source->sorts() - before);
+      } catch (const std::exception&) {
+      }
+      continue;
+    }
     std::vector<std::uint64_t> v;
     try {
       R.step("frame", [&] {
         if (env_long("AMORTILE_TEST_MPI_FAIL_FRAME") == R.rank()) throw DeviceError("a frame failed (test)");
-        auto& layout = layouts[{o.width, o.height}];
-        if (!layout) {
-          if (layouts.size() > 64) layouts.clear();
-          PlotSpec spec = s.job.spec;
-          spec.width = o.width;
-          spec.height = o.height;
-          layout = std::make_unique<SceneBuilder>(*s.prepared.table, spec);
-        }
-        Camera camera;
-        camera.zoom = o.zoom;
-        camera.off_x = o.off_x;
-        camera.off_y = o.off_y;
-        const cl::Buffer& u = pass.render_device(dt, layout->build(camera), o.lat);
+        Layout& l = layout_for(o);
+        const bool settled = !l.framed || camera.zoom == l.last_zoom;
+        l.framed = true;
+        l.last_zoom = camera.zoom;
+        const long before = l.source->sorts();
+        const cl::Buffer& u = l.source->render(camera, o.lat, settled);
+        R.count("sorts in frames", l.source->sorts() - before);
+        R.count("frames", 1);
         v.resize((std::size_t)o.lat.low_w * (std::size_t)o.lat.low_h);
         rt.queue().enqueueReadBuffer(u, CL_TRUE, 0, v.size() * sizeof(std::uint64_t), v.data());
       });
@@ -896,10 +951,22 @@ int mpi_serve(Ranks& R, const std::vector<std::string>& args, std::ostream& out,
     rt.queue().enqueueWriteBuffer(u, CL_TRUE, 0, v.size() * sizeof(std::uint64_t), v.data());
     return true;
   };
+  View::PrepareHook prepare = [&](const Camera& camera, LevelShape shape, int w, int h) {
+    FrameOrder o;
+    o.op = 2;
+    o.width = w;
+    o.height = h;
+    o.zoom = camera.zoom;
+    o.off_x = camera.off_x;
+    o.off_y = camera.off_y;
+    o.lat.stride_x = shape.ax;
+    o.lat.stride_y = shape.ay;
+    order(o);
+  };
   setup.job = s.job;   // with the whole table's ranges and rows
   setup.job.quiet = s.quiet;
   int code = kExitOk;
-  const Outcome o = attempt([&] { code = serve_prepared(setup, session, s.prepared, hook, out, err); });
+  const Outcome o = attempt([&] { code = serve_prepared(setup, session, s.prepared, ViewHooks{hook, prepare}, out, err); });
   FrameOrder stop;
   stop.code = o.code != kExitOk ? o.code : code;
   order(stop);

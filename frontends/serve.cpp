@@ -154,7 +154,7 @@ struct Server {
   RenderJob job;
   Session& session;
   std::shared_ptr<Table> table;
-  View::FrameHook hook;   // set on every view (MPI: the other ranks' frames)
+  ViewHooks hooks;   // set on every view (MPI: the other ranks' frames and sorts)
   net::io_context ioc{1};
   tcp::acceptor acceptor{ioc};
   std::mutex mutex;   // guards clients and work
@@ -536,7 +536,8 @@ bool Server::serve_client(const std::shared_ptr<Client>& c) {
         refuse("hello: this view exists already; send size to resize it");
       } else {
         c->view = std::make_unique<View>(session, job, table, p.w, p.h);
-        if (hook) c->view->set_frame_hook(hook);
+        if (hooks.frame) c->view->set_frame_hook(hooks.frame);
+        if (hooks.prepare) c->view->set_prepare_hook(hooks.prepare);
         post(c, scene_message(*c->view), false);
       }
     }
@@ -718,7 +719,7 @@ int run_serve(const std::vector<std::string>& args, std::ostream& out, std::ostr
   return serve_prepared(setup, session, prepared, {}, out, err);
 }
 
-int serve_prepared(const ServeSetup& setup, Session& session, PreparedJob& prepared, View::FrameHook hook,
+int serve_prepared(const ServeSetup& setup, Session& session, PreparedJob& prepared, ViewHooks hooks,
                    std::ostream& out, std::ostream& err) {
   const ServeOptions& so = setup.options;
   boost::system::error_code ec;
@@ -726,7 +727,7 @@ int serve_prepared(const ServeSetup& setup, Session& session, PreparedJob& prepa
   auto server = std::make_unique<Server>(session, err);
   server->options = so;
   server->job = setup.job;
-  server->hook = std::move(hook);
+  server->hooks = std::move(hooks);
   const auto t0 = setup.started;
   ProgressLine progress{!server->job.quiet && isatty(fileno(stderr)) != 0, err, {}};
   server->table = prepared.table;

@@ -34,9 +34,14 @@ std::string serve_help();
 // Loads the table, listens, prints `open http://ADDRESS:PORT/` on `out` and serves until SIGINT or
 // SIGTERM. Throws InputError for bad options, data or a port in use.
 int run_serve(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
+// Set on every view where set (MPI: the other ranks' frames and sorts).
+struct ViewHooks {
+  View::FrameHook frame;
+  View::PrepareHook prepare;
+};
 // The same for a job whose table prepare_render has prepared in `session` (under MPI: this rank's
-// share, the ranges of the whole); `hook`, when set, is every view's frame hook.
-int serve_prepared(const ServeSetup& setup, Session& session, PreparedJob& prepared, View::FrameHook hook,
+// share, the ranges of the whole).
+int serve_prepared(const ServeSetup& setup, Session& session, PreparedJob& prepared, ViewHooks hooks,
                    std::ostream& out, std::ostream& err);
 
 }  // namespace amortile

@@ -4,6 +4,7 @@ same image, aggregate and summary line, bit for bit, on 1, 2 and 4 ranks (oversu
 values, ranks with no rows, and parts that see different column types and categories. And ranks
 that fail: a malformed row on one rank, a rank that dies, one that hangs."""
 import gzip
+import json
 import os
 import shutil
 import struct
@@ -425,7 +426,8 @@ def stop(p):
 
 def view_frames(url, ops, w, h):
     """A view's frames (or its error): after hello, and after each camera message until the frame
-    that shows it has converged. One message at a time, so the frames are the same on any server."""
+    that shows it has converged. One message at a time, so the frames are the same on any server.
+    An op {"rest": s} waits s seconds instead."""
     import asyncio
     import json
     import websockets
@@ -450,7 +452,12 @@ def view_frames(url, ops, w, h):
                         return True
             await ws.send(json.dumps({"t": "hello", "w": w, "h": h}))
             if await until_converged(0):
-                for i, op in enumerate(ops, 1):
+                i = 0
+                for op in ops:
+                    if "rest" in op:   # the view rests that long (seconds), nothing sent
+                        await asyncio.sleep(op["rest"])
+                        continue
+                    i += 1
                     await ws.send(json.dumps(dict(op, id=i)))
                     if not await until_converged(i):
                         break
@@ -508,6 +515,33 @@ def test_serve_auto_level_under_mpirun_converges_to_the_native_render(files, tmp
     want = np.asarray(Image.open(ref).convert("RGBA"))
     got = np.frombuffer(frames[-1][4], np.uint8).reshape(90, 90, 4)
     assert int((got != want).any(axis=2).sum()) == 0
+
+
+def test_serve_ranks_draw_from_buckets_sorted_as_rank_0_sorts(files, tmp_path):
+    """The other ranks draw their rows of rank 0's frames as rank 0 does, from buckets sorted once a zoom
+    holds (they read every row of every frame before): at level 1 the first frame sorts, the pan after
+    it draws from those buckets, the zoom's frame reads the rows, and the rest after it sorts for the
+    new zoom (rank 0's order), so that the pan after the rest sorts nothing. The frames are one
+    process's (buckets and rows give the same bits)."""
+    args = ["--data", files["csv"], *unsized(SCENES["scatter-offset"]), "--amort", "1"]
+    ops = [{"t": "pan", "dx": 3, "dy": -2}, {"t": "zoom", "f": 1.3, "x": 30, "y": 20}, {"rest": 2.0},
+           {"t": "pan", "dx": -7, "dy": 1}]
+    times = tmp_path / "times.json"
+    runs = {}
+    for n in (0, 2):
+        p, url = serve(n, args, env={"AMORTILE_MPI_TIMES": str(times)} if n else None)
+        try:
+            runs[n] = view_frames(url, ops, 96, 64)
+        finally:
+            stop(p)
+        assert all(isinstance(f, tuple) for f in runs[n]), runs[n][-1]
+    assert len(runs[2]) == len(runs[0]) == 4
+    for k, (a, b) in enumerate(zip(runs[2], runs[0])):
+        assert a == b, f"frame {k} differs"
+    rank1 = json.loads(times.read_text())["own_counts"][1]
+    assert rank1.get("frames") == 4, rank1
+    assert rank1.get("sorts in frames") == 1, rank1   # the first frame's
+    assert rank1.get("sorts at rest") == 1, rank1     # after the zoom
 
 
 def test_serve_a_rank_that_fails_a_frame_fails_the_view_naming_it_and_serves_on(files):
