@@ -52,6 +52,17 @@ def camera(m):
     return struct.unpack_from("<3d", m, 24)
 
 
+async def shown(ws, i):
+    """Receives (acknowledging each frame) until a frame shows camera message i; returns its bytes."""
+    while True:
+        m = await ws.recv()
+        if isinstance(m, bytes):
+            seq, level, conv, last_id = parse(m)
+            await ws.send(json.dumps({"t": "ack", "seq": seq}))
+            if last_id >= i:
+                return len(m)
+
+
 async def explore(url, w, h, steps, k):
     """One client's exploration: steps camera messages (pans, every fourth a zoom), each waited for."""
     # repeats: frames while moving that show the camera of the frame before (a lossless still of a

@@ -930,14 +930,18 @@ int mpi_serve(Ranks& R, const std::vector<std::string>& args, std::ostream& out,
     MPI_Ibcast(&copy, (int)sizeof copy, MPI_BYTE, 0, MPI_COMM_WORLD, &r);
     R.wait(r, "sending the ranks a frame");
   };
-  View::FrameHook hook = [&](const cl::Buffer& u, const Lattice& lat, const Camera& camera, int w, int h) {
+  auto order_of = [](int op, const Camera& camera, int w, int h) {
     FrameOrder o;
-    o.op = 1;
+    o.op = op;
     o.width = w;
     o.height = h;
     o.zoom = camera.zoom;
     o.off_x = camera.off_x;
     o.off_y = camera.off_y;
+    return o;
+  };
+  View::FrameHook hook = [&](const cl::Buffer& u, const Lattice& lat, const Camera& camera, int w, int h) {
+    FrameOrder o = order_of(1, camera, w, h);
     o.lat = lat;
     order(o);
     try {
@@ -952,13 +956,7 @@ int mpi_serve(Ranks& R, const std::vector<std::string>& args, std::ostream& out,
     return true;
   };
   View::PrepareHook prepare = [&](const Camera& camera, LevelShape shape, int w, int h) {
-    FrameOrder o;
-    o.op = 2;
-    o.width = w;
-    o.height = h;
-    o.zoom = camera.zoom;
-    o.off_x = camera.off_x;
-    o.off_y = camera.off_y;
+    FrameOrder o = order_of(2, camera, w, h);
     o.lat.stride_x = shape.ax;
     o.lat.stride_y = shape.ay;
     order(o);

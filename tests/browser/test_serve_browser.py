@@ -166,12 +166,12 @@ def render_reference(steps, width, height, tmp_path, name, plot_args=PLOT_ARGS):
     return np.asarray(Image.open(out).convert("RGBA"))
 
 
-def assert_canvas_shows_frame_moved(pg):
-    """The on-screen canvas shows the last drawn frame moved by the pan the page has made since
-    (zoom 1: a whole-pixel shift), checked on a window clear of the axis labels and the panels."""
+def canvas_and_frame(pg, extra="null"):
+    """After the page's own draw: the last drawn frame's header and pixels (H, W, 4), the page's
+    camera, the canvas as shown (H, W, 4), and `extra` (a JavaScript expression, in the page)."""
     got = pg.evaluate(
         """async () => {
-             await new Promise(r => requestAnimationFrame(() => r()));   // after the page's own draw
+             await new Promise(r => requestAnimationFrame(() => requestAnimationFrame(() => r())));
              const a = window.amortile, h = a.lastHeader, c = document.getElementById('view');
              const px = await a.lastRgba();
              const shown = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
@@ -179,15 +179,22 @@ def assert_canvas_shows_frame_moved(pg):
                                   s += String.fromCharCode.apply(null, v.subarray(i, i + 0x8000));
                                 return btoa(s); };
              return {h, cam: {zoom: a.camera.zoom, offX: a.camera.offX, offY: a.camera.offY},
-                     w: c.width, hh: c.height, frame: enc(px), shown: enc(shown)};
-           }""")
-    h, cam = got["h"], got["cam"]
+                     w: c.width, hh: c.height, frame: enc(px), shown: enc(shown), extra: (EXTRA)};
+           }""".replace("EXTRA", extra))
+    h = got["h"]
+    frame = np.frombuffer(base64.b64decode(got["frame"]), np.uint8).reshape(h["height"], h["width"], 4)
+    shown = np.frombuffer(base64.b64decode(got["shown"]), np.uint8).reshape(got["hh"], got["w"], 4)
+    return h, got["cam"], frame, shown, got["extra"]
+
+
+def assert_canvas_shows_frame_moved(pg):
+    """The on-screen canvas shows the last drawn frame moved by the pan the page has made since
+    (zoom 1: a whole-pixel shift), checked on a window clear of the axis labels and the panels."""
+    h, cam, frame, shown, _ = canvas_and_frame(pg)
     assert cam["zoom"] == h["zoom"] == 1.0
     tx, ty = cam["offX"] - h["offX"], cam["offY"] - h["offY"]
     assert tx == int(tx) and ty == int(ty)
     tx, ty = int(tx), int(ty)
-    frame = np.frombuffer(base64.b64decode(got["frame"]), np.uint8).reshape(h["height"], h["width"], 4)
-    shown = np.frombuffer(base64.b64decode(got["shown"]), np.uint8).reshape(got["hh"], got["w"], 4)
     want = np.zeros_like(shown)
     H, W = shown.shape[:2]
     fh, fw = frame.shape[:2]
@@ -350,29 +357,15 @@ COLUMNS_4 = ["day", "hour", "delay", "distance"]
 def label_report(pg):
     """After the page's draw: the frame, the canvas as shown, the page's boxes over the canvas (the
     controls, the status line, the legend where shown) and the axis labels the page says it drew."""
-    got = pg.evaluate(
-        """async () => {
-             await new Promise(r => requestAnimationFrame(() => requestAnimationFrame(() => r())));
-             const a = window.amortile, h = a.lastHeader, c = document.getElementById('view');
-             const px = await a.lastRgba();
-             const shown = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-             const enc = v => { let s = ''; for (let i = 0; i < v.length; i += 0x8000)
-                                  s += String.fromCharCode.apply(null, v.subarray(i, i + 0x8000));
-                                return btoa(s); };
-             const boxes = ['panel', 'stats', 'legend'].map(id => {
-               const el = document.getElementById(id), r = el.getBoundingClientRect();
-               return {id, shown: getComputedStyle(el).display !== 'none' && r.width > 0 && r.height > 0,
-                       x0: r.left, y0: r.top, x1: r.right, y1: r.bottom}; }).filter(b => b.shown);
-             return {h, cam: {zoom: a.camera.zoom, offX: a.camera.offX, offY: a.camera.offY},
-                     w: c.width, hh: c.height, frame: enc(px), shown: enc(shown), boxes,
-                     labels: a.labels};
-           }""")
-    h = got["h"]
-    assert (got["cam"]["zoom"], got["cam"]["offX"], got["cam"]["offY"]) == (h["zoom"], h["offX"], h["offY"])
-    frame = np.frombuffer(base64.b64decode(got["frame"]), np.uint8).reshape(h["height"], h["width"], 4)
-    shown = np.frombuffer(base64.b64decode(got["shown"]), np.uint8).reshape(got["hh"], got["w"], 4)
+    h, cam, frame, shown, extra = canvas_and_frame(pg, """{
+        boxes: ['panel', 'stats', 'legend'].map(id => {
+          const el = document.getElementById(id), r = el.getBoundingClientRect();
+          return {id, shown: getComputedStyle(el).display !== 'none' && r.width > 0 && r.height > 0,
+                  x0: r.left, y0: r.top, x1: r.right, y1: r.bottom}; }).filter(b => b.shown),
+        labels: a.labels}""")
+    assert (cam["zoom"], cam["offX"], cam["offY"]) == (h["zoom"], h["offX"], h["offY"])
     assert frame.shape == shown.shape
-    return np.any(shown != frame, axis=2), got["boxes"], got["labels"]
+    return np.any(shown != frame, axis=2), extra["boxes"], extra["labels"]
 
 
 def assert_labels_clear_of_boxes(pg, names, name):

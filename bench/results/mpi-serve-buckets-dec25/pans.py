@@ -24,22 +24,12 @@ url = "ws://127.0.0.1:" + line.split()[1].rstrip("/").rsplit(":", 1)[1] + "/ws"
 async def go():
     async with websockets.connect(url, max_size=None) as ws:
         await ws.send(json.dumps({"t": "hello", "w": W, "h": H}))
-
-        async def shown(i):
-            while True:
-                m = await ws.recv()
-                if isinstance(m, bytes):
-                    seq, lv, conv, last_id = sb.parse(m)
-                    await ws.send(json.dumps({"t": "ack", "seq": seq}))
-                    if last_id >= i:
-                        return
-
-        await shown(0)
+        await sb.shown(ws, 0)
         ts = []
         for i in range(1, 25):
             t0 = time.perf_counter()
             await ws.send(json.dumps({"t": "pan", "dx": 7, "dy": 3, "id": i}))
-            await shown(i)
+            await sb.shown(ws, i)
             ts.append((time.perf_counter() - t0) * 1e3)
         print(f"{amortile} ranks {n} level {level}: a pan to its frame median {statistics.median(ts):.1f} ms, "
               f"min {min(ts):.1f}, max {max(ts):.1f}", flush=True)

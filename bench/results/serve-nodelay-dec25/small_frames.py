@@ -14,17 +14,7 @@ W, H = 1920, 1080
 async def session(url):
     async with websockets.connect(url, max_size=None) as ws:
         await ws.send(json.dumps({"t": "hello", "w": W, "h": H}))
-
-        async def shown(i):
-            while True:
-                m = await ws.recv()
-                if isinstance(m, bytes):
-                    seq, level, conv, last_id = sb.parse(m)
-                    await ws.send(json.dumps({"t": "ack", "seq": seq}))
-                    if last_id >= i:
-                        return len(m)
-
-        await shown(0)
+        await sb.shown(ws, 0)
         i = 0
         for r in range(4):
             times, sizes = [], []
@@ -34,7 +24,7 @@ async def session(url):
                        else {"t": "pan", "dx": 7, "dy": 3, "id": i})
                 t0 = time.perf_counter()
                 await ws.send(json.dumps(msg))
-                sizes.append(await shown(i))
+                sizes.append(await sb.shown(ws, i))
                 times.append((time.perf_counter() - t0) * 1e3)
                 if k == 0:
                     await asyncio.sleep(0.5)
