@@ -17,6 +17,7 @@
 #include <iostream>
 #include <limits>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <thread>
 
@@ -67,6 +68,32 @@ namespace {
 
 constexpr int kTagStatus = 7001;
 constexpr std::size_t kMaxMessage = 4000;
+
+// A frame's first `count` 64-bit words on the device, mapped into host memory for the sum (no copy
+// on a device that shares the host's memory, such as PoCL's: a 1920x1080 frame is 16.6 MB), and
+// unmapped when it goes (enqueued: the queue's next commands see what was written).
+class MappedFrame {
+ public:
+  MappedFrame(Runtime& rt, const cl::Buffer& u, std::size_t count, bool write) : rt_(rt), u_(u), count_(count) {
+    try {
+      p_ = static_cast<std::uint64_t*>(rt.queue().enqueueMapBuffer(u, CL_TRUE, write ? CL_MAP_READ | CL_MAP_WRITE : CL_MAP_READ,
+                                                                   0, count * sizeof(std::uint64_t)));
+    } catch (const cl::Error& e) {
+      rethrow_cl_error(e, "reading the frame back from " + rt.device_label());
+    }
+  }
+  ~MappedFrame() { clEnqueueUnmapMemObject(rt_.queue()(), u_(), p_, 0, nullptr, nullptr); }
+  MappedFrame(const MappedFrame&) = delete;
+  MappedFrame& operator=(const MappedFrame&) = delete;
+  std::uint64_t* data() const { return p_; }
+  std::size_t size() const { return count_; }
+
+ private:
+  Runtime& rt_;
+  cl::Buffer u_;
+  std::size_t count_;
+  std::uint64_t* p_ = nullptr;
+};
 
 // An error already reported by rank 0: every rank returns its exit code.
 struct RanksFailed {
@@ -173,7 +200,8 @@ class Ranks {
   // reduction is then a blocking MPI_Reduce, which cannot wait for a rank that hangs (a rank that
   // dies, mpirun ends the job). A non-blocking one, tested between sleeps of 200 us, took 615 ms
   // for a 1920x1080 aggregate on 2 ranks here; MPI_Reduce 20-27 ms.
-  void sum_to_root(std::vector<std::uint64_t>& data, const std::string& what) {
+  void sum_to_root(std::vector<std::uint64_t>& data, const std::string& what) { sum_to_root(data.data(), data.size(), what); }
+  void sum_to_root(std::uint64_t* values, std::size_t count, const std::string& what) {
     MPI_Request r;
     auto t = std::chrono::steady_clock::now();
     MPI_Ibarrier(MPI_COMM_WORLD, &r);
@@ -184,7 +212,7 @@ class Ranks {
     }
     const std::size_t piece = std::size_t(1) << 26;
     auto each_piece = [&](const std::function<void(std::uint64_t*, int)>& f) {
-      for (std::size_t at = 0; at < data.size(); at += piece) f(data.data() + at, (int)std::min(piece, data.size() - at));
+      for (std::size_t at = 0; at < count; at += piece) f(values + at, (int)std::min(piece, count - at));
     };
     each_piece([&](std::uint64_t* p, int n) {
       MPI_Reduce(root() ? MPI_IN_PLACE : p, p, n, MPI_UINT64_T, MPI_SUM, 0, MPI_COMM_WORLD);
@@ -192,14 +220,14 @@ class Ranks {
     if (!timing()) return;
     Sums& sums = sums_[what];
     sums.seconds += since(t);
-    sums.bytes += data.size() * sizeof(std::uint64_t);
+    sums.bytes += count * sizeof(std::uint64_t);
     ++sums.count;
     // For comparison: the same reduction again (the first in a process pays for first touches).
-    std::vector<std::uint64_t> scratch(root() ? data.size() : 0);
+    std::vector<std::uint64_t> scratch(root() ? count : 0);
     MPI_Barrier(MPI_COMM_WORLD);
     t = std::chrono::steady_clock::now();
     each_piece([&](std::uint64_t* p, int n) {
-      MPI_Reduce(p, root() ? scratch.data() + (p - data.data()) : nullptr, n, MPI_UINT64_T, MPI_SUM, 0, MPI_COMM_WORLD);
+      MPI_Reduce(p, root() ? scratch.data() + (p - values) : nullptr, n, MPI_UINT64_T, MPI_SUM, 0, MPI_COMM_WORLD);
     });
     sums.again_s += since(t);
   }
@@ -694,10 +722,8 @@ void render_share(Ranks& R, Session& session, ShareJob& s, std::ostream& err) {
     shared.rows = &s.rows;
     shared.hook = [&](const cl::Buffer& u, const Lattice& lat) {
       if (env_long("AMORTILE_TEST_MPI_KILL") == R.rank()) std::raise(SIGKILL);   // a rank that dies
-      std::vector<std::uint64_t> v((std::size_t)lat.low_w * (std::size_t)lat.low_h);
-      rt.queue().enqueueReadBuffer(u, CL_TRUE, 0, v.size() * sizeof(std::uint64_t), v.data());
-      R.sum_to_root(v, "summing the frames");
-      if (R.root()) rt.queue().enqueueWriteBuffer(u, CL_TRUE, 0, v.size() * sizeof(std::uint64_t), v.data());
+      const MappedFrame v(rt, u, (std::size_t)lat.low_w * (std::size_t)lat.low_h, R.root());
+      R.sum_to_root(v.data(), v.size(), "summing the frames");
       return R.root();
     };
     R.step("render", [&] {
@@ -885,7 +911,7 @@ int serve_ranks(Ranks& R, Session& session, ShareJob& s) {
       }
       continue;
     }
-    std::vector<std::uint64_t> v;
+    std::optional<MappedFrame> v;
     try {
       R.step("frame", [&] {
         if (env_long("AMORTILE_TEST_MPI_FAIL_FRAME") == R.rank()) throw DeviceError("a frame failed (test)");
@@ -897,13 +923,12 @@ int serve_ranks(Ranks& R, Session& session, ShareJob& s) {
         const cl::Buffer& u = l.source->render(camera, o.lat, settled);
         R.count("sorts in frames", l.source->sorts() - before);
         R.count("frames", 1);
-        v.resize((std::size_t)o.lat.low_w * (std::size_t)o.lat.low_h);
-        rt.queue().enqueueReadBuffer(u, CL_TRUE, 0, v.size() * sizeof(std::uint64_t), v.data());
+        v.emplace(rt, u, (std::size_t)o.lat.low_w * (std::size_t)o.lat.low_h, false);
       });
     } catch (const RanksFailed&) {
       continue;   // rank 0 has said why and drops the view
     }
-    R.sum_to_root(v, "summing the frames");
+    R.sum_to_root(v->data(), v->size(), "summing the frames");
   }
 }
 
@@ -949,10 +974,8 @@ int mpi_serve(Ranks& R, const std::vector<std::string>& args, std::ostream& out,
     } catch (const RanksFailed&) {
       throw DeviceError(R.last_failure());
     }
-    std::vector<std::uint64_t> v((std::size_t)lat.low_w * (std::size_t)lat.low_h);
-    rt.queue().enqueueReadBuffer(u, CL_TRUE, 0, v.size() * sizeof(std::uint64_t), v.data());
-    R.sum_to_root(v, "summing the frames");
-    rt.queue().enqueueWriteBuffer(u, CL_TRUE, 0, v.size() * sizeof(std::uint64_t), v.data());
+    const MappedFrame v(rt, u, (std::size_t)lat.low_w * (std::size_t)lat.low_h, true);
+    R.sum_to_root(v.data(), v.size(), "summing the frames");
     return true;
   };
   View::PrepareHook prepare = [&](const Camera& camera, LevelShape shape, int w, int h) {
