@@ -6,6 +6,8 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <tuple>
+#include <utility>
 
 #include "host/text.h"
 
@@ -166,16 +168,26 @@ std::string number_label(double v, double step) {
   return b;
 }
 
-// A range end, as precisely as it matters: numbers to 6 significant digits, times to the second.
-std::string end_label(double v, bool time) {
+// A range's ends, as precisely as they matter: times to the second; numbers to at least 6
+// significant digits and as many more as it takes for both labels to lie within 1/1000 of the
+// range of their values (1e12 + [0, 1000) reads 1000000000000 to 1000000000999, not "1e+12" twice).
+std::pair<std::string, std::string> end_labels(double lo, double hi, bool time) {
   if (time) {
-    const Civil c = civil(v);
-    if (c.second_of_day == 0 && c.frac == 0) return date_text(c);
-    return date_text(c) + " " + clock_text(c, c.second_of_day % 60 != 0 || c.frac != 0, c.frac != 0 ? 3 : 0);
+    auto text = [](double v) {
+      const Civil c = civil(v);
+      if (c.second_of_day == 0 && c.frac == 0) return date_text(c);
+      return date_text(c) + " " + clock_text(c, c.second_of_day % 60 != 0 || c.frac != 0, c.frac != 0 ? 3 : 0);
+    };
+    return {text(lo), text(hi)};
   }
-  char b[32];
-  std::snprintf(b, sizeof b, "%.6g", v);
-  return b;
+  const double span = hi - lo, tol = std::isfinite(span) && span > 0 ? span * 1e-3 : 0;
+  char a[40], b[40];
+  for (int digits = 6; digits <= 17; ++digits) {
+    std::snprintf(a, sizeof a, "%.*g", digits, lo);
+    std::snprintf(b, sizeof b, "%.*g", digits, hi);
+    if (!(std::abs(std::strtod(a, nullptr) - lo) > tol) && !(std::abs(std::strtod(b, nullptr) - hi) > tol)) break;
+  }
+  return {a, b};
 }
 
 double estimate_width(const std::string& s, int font_px) { return 0.64 * font_px * (double)s.size(); }
@@ -279,8 +291,7 @@ std::vector<AxisTicks> scene_ticks(const Scene& scene, const SceneBuilder& scene
     a.time = table.column(spec.columns[k]).time;
     a.lo = scenes.ranges()[k].first;
     a.hi = scenes.ranges()[k].second;
-    a.lo_label = end_label(a.lo, a.time);
-    a.hi_label = end_label(a.hi, a.time);
+    std::tie(a.lo_label, a.hi_label) = end_labels(a.lo, a.hi, a.time);
     const std::vector<std::string>& cats = table.column(spec.columns[k]).categories;
     auto name_of = [&](double v, std::string& label) {
       if (v == std::round(v) && v >= 0 && v < (double)cats.size()) label = cats[(std::size_t)v];

@@ -197,6 +197,32 @@ TEST(AxesTicks, LabelsKeepTheirDigitsWithAnOffset) {
   EXPECT_EQ(tick_label(0, 1, false), "0");
 }
 
+TEST(AxesTicks, RangeEndLabelsTellTheEndsApart) {
+  // A PCP axis names its range's ends. 1e12 + [0, 999] at 6 digits is "1e+12" at both ends; each
+  // end must read back within 1/1000 of the range, the labels differing.
+  PlotSpec spec;
+  spec.kind = PlotKind::Pcp;
+  spec.columns = {"a", "b"};
+  spec.width = 400;
+  spec.height = 300;
+  struct Case { const char* csv; const char* lo; const char* hi; };
+  for (const Case& c : {Case{"a,b\n1000000000000,0\n1000000000999,1\n", "1000000000000", "1000000000999"},
+                        Case{"a,b\n0.25,0\n1234567,1\n", "0.25", "1.23457e+06"},
+                        Case{"a,b\n-3.000001,0\n-3.000002,1\n", "-3.000002", "-3.000001"}}) {
+    const Table t = csv_table(c.csv);
+    SceneBuilder sb(t, spec);
+    const Scene s = sb.build({});
+    const std::vector<AxisTicks> axes = scene_ticks(s, sb, t, 12, 80);
+    const AxisTicks& a = axes.at(0);
+    ASSERT_EQ(a.name, "a");
+    EXPECT_EQ(a.lo_label, c.lo) << c.csv;
+    EXPECT_EQ(a.hi_label, c.hi) << c.csv;
+    const double span = a.hi - a.lo;
+    EXPECT_LE(std::abs(std::stod(a.lo_label) - a.lo), span * 1e-3) << a.lo_label;
+    EXPECT_LE(std::abs(std::stod(a.hi_label) - a.hi), span * 1e-3) << a.hi_label;
+  }
+}
+
 TEST(AxesTicks, StringColumnsAreLabelledWithTheirStrings) {
   const Table t = csv_table("kind,v\nbeta,1\nalpha,2\ngamma,3\nbeta,4\n");
   PlotSpec spec;
