@@ -207,6 +207,10 @@ void fill_ticks(AxisTicks& a, double p_lo, double p_hi, double extent, int font_
   const double v0 = std::max(a.lo, std::min(va, vb)), v1 = std::min(a.hi, std::max(va, vb));
   double step = a.time ? time_step(spacing / px_per_unit) : nice_step(spacing / px_per_unit);
   if (!categories.empty()) step = std::max(1.0, step);   // a string column: its codes, named
+  // A step rounded up to 1, 2 or 5 can leave a short axis with one tick (0.03..999.97 on 384 px:
+  // 208 -> 500, one tick at 500): under 3 ticks, start a step finer, if its labels fit (below).
+  if (!a.time && categories.empty() && step > 0 && std::floor(v1 / step) - std::ceil(v0 / step) + 1 < 3)
+    step = nice_step(step / 2.6);
   for (int attempt = 0; attempt < 24 && step != 0; ++attempt) {
     const double step_s = a.time ? time_step_seconds(step) : step;
     std::vector<double> values;

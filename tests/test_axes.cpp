@@ -109,6 +109,23 @@ TEST(AxesTicks, HandComputedScatterTicks) {
   for (const Tick& tk : y.ticks) EXPECT_NEAR(tk.pos, (1.0 - tk.value) / 2.0 * 600.0, 1e-9);
 }
 
+TEST(AxesTicks, ShortAxesGetAFinerStepWhereItsLabelsFit) {
+  // 0.03..999.97 on 384 px at 80 px asks for a step of 208, which rounds up to 500: one tick. The
+  // step below, 200, gives 200, 400, 600, 800 at 76.8 px apart, room enough for their labels.
+  const Table t = csv_table("a,b\n0.03,0\n999.97,1\n");
+  const Scatter sc(t, 384, 100);
+  const AxisTicks x = find_axis(scene_ticks(sc.scene, sc.sb, t, 12, 80), AxisTicks::Dir::X);
+  EXPECT_EQ(x.step, 200);
+  EXPECT_EQ(labels(x), (std::vector<std::string>{"200", "400", "600", "800"}));
+  // 0.03..1499.97 on 300 px: 400 -> 500 gives 500 and 1000; 200 would be 40 px apart, no room for
+  // "1400" and its gap (42.7 px): 500 stays.
+  const Table w = csv_table("a,b\n0.03,0\n1499.97,1\n");
+  const Scatter narrow(w, 300, 100);
+  const AxisTicks n = find_axis(scene_ticks(narrow.scene, narrow.sb, w, 12, 80), AxisTicks::Dir::X);
+  EXPECT_EQ(n.step, 500);
+  EXPECT_EQ(labels(n), (std::vector<std::string>{"500", "1000"}));
+}
+
 TEST(AxesTicks, TickPositionsAgreeWithTheLayoutsCells) {
   // Odd ranges and sizes, zoomed and panned: each tick value's cell by the exact layout edges is the
   // pixel the tick stands in.
