@@ -214,7 +214,7 @@ OptionMap options_of(const std::map<std::string, std::string>& options, const st
 
 // The ranges a job does not give, as Datashader takes them from the data (and as the module's
 // Python did before): min..max of each drawn column's finite values in double, widened by 1 both
-// ways when that is one value, (0, 1) with none, an error for an infinite value: of the values as
+// ways when that is one value, (-1, 1) with none (an empty table too), an error for an infinite value: of the values as
 // make_table read them (Column::seen, in the pass that stores them; a float64 column's offsets may
 // round them).
 void fill_data_ranges(PlotSpec& spec, const Table& t) {
@@ -222,7 +222,7 @@ void fill_data_ranges(PlotSpec& spec, const Table& t) {
   auto range_of = [&](const std::string& name) {
     const Column& c = t.columns.at(t.column_index(name));
     if (c.seen.infinite) throw InputError("column '" + c.name + "' holds infinite values; give an explicit range");
-    if (!(c.seen.lo <= c.seen.hi)) return std::pair<double, double>{0.0, 1.0};
+    if (!(c.seen.lo <= c.seen.hi)) return std::pair<double, double>{-1.0, 1.0};
     if (c.seen.lo == c.seen.hi) return std::pair<double, double>{c.seen.lo - 1.0, c.seen.hi + 1.0};
     return std::pair<double, double>{c.seen.lo, c.seen.hi};
   };
@@ -252,7 +252,7 @@ struct PythonJob {
         throw InputError("option '" + name + "' is not for the Python module");
     job = validate_render(options_of(options, data), false);
     table = make_table(columns, categories, &doubles, origins, &c);
-    if (table->rows > 0) fill_data_ranges(job.spec, *table);
+    fill_data_ranges(job.spec, *table);
     table->source = "the table";
     key = table_key(job);
   }

@@ -28,7 +28,7 @@ std::pair<double, double> data_range(const Column& column) {
     if (v < lo) lo = v;
     if (v > hi) hi = v;
   }
-  if (!(lo <= hi)) return {0.0, 1.0};
+  if (!(lo <= hi)) return {-1.0, 1.0};   // no values: Datashader's range then
   if (!std::isfinite(lo) || !std::isfinite(hi))
     throw InputError("column '" + column.name + "' holds infinite values; give an explicit range");
   const double dlo = column.origin + lo, dhi = column.origin + hi;
@@ -343,14 +343,14 @@ SceneBuilder::SceneBuilder(const Table& table, PlotSpec spec) : table_(table), s
       vhi = std::max(vhi, v);
       any = v >= lo && v <= hi;
     }
-    if (!any) {
+    if (!some) {   // whether or not a range was given: no range can hold it
+      warnings_.push_back("column '" + c.name + "' has no values (every row is missing); the image is empty");
+    } else if (!any) {
       std::ostringstream o;
       o.precision(10);
       o << axis_names[k] << " " << lo << "," << hi << " holds none of column '" << c.name << "'";
       o.precision(c.exact ? 15 : 7);   // float32 offsets: their own digits, not the rounding's
-      if (some) o << " (its values span " << vlo << ".." << vhi << ")";
-      else o << " (it has no values)";
-      o << "; the image is empty";
+      o << " (its values span " << vlo << ".." << vhi << "); the image is empty";
       warnings_.push_back(o.str());
     }
   }

@@ -258,6 +258,14 @@ TEST(CliWarnings, EmptyTablesSilentSurprisesAndBatchChecks) {
     for (auto& w : c.says) EXPECT_NE(r.err.find(w), std::string::npos) << c.args << "\nstderr: " << r.err << "\nmissing: " << w;
     EXPECT_EQ(fs::exists(scratch() / "out.png"), c.writes) << c.args;
   }
+  // A column with no values: Datashader's range for it, -1..1, and a warning that blames no option
+  // (none was given).
+  std::ofstream(scratch() / "warn" / "allnan.csv") << "a,b\n,1\nnan,2\nNA,3\n";
+  CliRun nan = run_cli_bin("render --data warn/allnan.csv --plot scatter --x a --y b --out out.png");
+  EXPECT_EQ(nan.code, 0) << nan.err;
+  EXPECT_NE(nan.err.find("warning: column 'a' has no values"), std::string::npos) << nan.err;
+  EXPECT_NE(nan.err.find("x a -1..1, y b 1..3"), std::string::npos) << nan.err;
+  EXPECT_EQ(nan.err.find("--x-range"), std::string::npos) << nan.err;
   // No warning where nothing is surprising.
   CliRun plain = run_cli_bin("render " + iris + "--x sepal_length --y petal_width --x-range 5,6 --out out.png");
   EXPECT_EQ(plain.code, 0);

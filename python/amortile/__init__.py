@@ -193,17 +193,12 @@ def _categorical(name, col):
     return f, cats
 
 
-def _need_rows(cols):
-    """The ranges the canvas does not give come from the data, in the module's C++ as it stores the
-    columns (python/_core.cpp fill_data_ranges): none without rows."""
-    if any(a.size == 0 for a in cols.values()):
-        raise ValueError("the table has no rows: there is nothing to draw and no range to draw it on")
-
-
 def _array_span(a, name):
     """A column's range as the library takes it from the data (python/_core.cpp fill_data_ranges, for
     the columns it is given as they are): min..max of its finite values, widened by 1 both ways when
-    that is one value."""
+    that is one value, (-1, 1) with none (Datashader's)."""
+    if a.size == 0:
+        return (-1.0, 1.0)
     lo, hi = float(a.min()), float(a.max())   # two passes; NaN or an infinity shows in them
     if np.isfinite(lo) and np.isfinite(hi):
         return (lo - 1.0, hi + 1.0) if lo == hi else (lo, hi)
@@ -211,7 +206,7 @@ def _array_span(a, name):
         raise ValueError(f"column {name!r} holds infinite values; give an explicit range")
     fin = a[np.isfinite(a)]
     if fin.size == 0:
-        return (0.0, 1.0)
+        return (-1.0, 1.0)
     lo, hi = float(fin.min()), float(fin.max())
     return (lo - 1.0, hi + 1.0) if lo == hi else (lo, hi)
 
@@ -293,8 +288,6 @@ class Canvas:
                    "point-size": _float_text(point_size)}
         # Ranges from the data as Datashader takes them, the values' own min and max in double: the
         # module's C++ finds them as it stores the columns.
-        if self.x_range is None or self.y_range is None:
-            _need_rows(cols)
         if self.x_range is not None:
             options["x-range"] = _range_text(self.x_range, "x_range")
         if self.y_range is not None:
@@ -366,10 +359,10 @@ class Canvas:
             hi = max((float(np.nanmax(a)) for a in cols.values() if np.isfinite(a).any()), default=-np.inf)
         else:
             lo, hi = span
-        if self.y_range is None:
+        if self.y_range is None:   # Datashader's: (-1, 1) with no values, widened by 1 around one value
             if not lo <= hi:
-                raise ValueError("the y columns hold no values: give the canvas a y_range")
-            return (lo, hi)
+                return (-1.0, 1.0)
+            return (lo - 1.0, hi + 1.0) if lo == hi else (lo, hi)
         if lo <= hi and (lo < self.y_range[0] or hi > self.y_range[1]):
             raise NotImplementedError(
                 f"line(axis=1) with y_range={self.y_range}: the columns span {lo}..{hi}; Datashader clips the "
@@ -387,7 +380,6 @@ class Canvas:
             total, ranges = _dask_splom(self, source, columns, point_size)
         else:
             cols = _columns(source, columns)
-            _need_rows(cols)   # each column's range from the data (the module's C++)
             options = {"plot": "splom", "columns": ",".join(cols), "size": self._size(),
                        "point-size": _float_text(point_size)}
             total, _, ranges, _ = self.device._ctx.aggregate(options, cols, {})
@@ -439,9 +431,10 @@ def _dask_stats(ddf, names):
 
 
 def _data_span(lo, hi, name):
-    # The library's data_range: min..max, widened by 1 both ways when it is one value.
+    # The library's data_range: min..max, widened by 1 both ways when it is one value; (-1, 1), as
+    # Datashader's, with no values.
     if not lo <= hi:
-        raise ValueError(f"column {name!r} has no values: give the canvas a range")
+        return (-1.0, 1.0)
     return (lo - 1.0, hi + 1.0) if lo == hi else (lo, hi)
 
 
@@ -639,7 +632,6 @@ class View:
             self._axes = None
         elif plot == "splom":
             cols = _columns(source, columns)
-            _need_rows(cols)   # each column's range from the data (the module's C++)
             options = {"plot": "splom", "columns": ",".join(cols), "size": canvas._size(),
                        "point-size": _float_text(point_size)}
             cats = {}

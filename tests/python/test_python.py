@@ -23,6 +23,11 @@ try:
 except ImportError:  # the comparisons say why they are skipped
     ds = None
 
+try:
+    import dask.dataframe as dd
+except ImportError:
+    dd = None
+
 needs_ds = pytest.mark.skipif(ds is None, reason="Datashader is not installed (pip install datashader)")
 
 
@@ -83,6 +88,49 @@ def test_points_splom_and_pcp_equal_the_command_lines_aggregate(tmp_path, flight
 
 
 # ---- Datashader's aggregates ---------------------------------------------------------------------
+
+def test_degenerate_tables_as_datashader():
+    """Tables a filter leaves empty, a column of nothing but NaN, one of a single value: the ranges
+    Datashader 0.19.1 takes from them, (-1, 1) with no values and v -/+ 1 around one value (worked
+    here by hand; compared with Datashader's own where it is installed), and its counts."""
+    nan = np.nan
+    frames = {
+        "empty": pd.DataFrame({"f": np.zeros(0), "g": np.zeros(0)}),
+        "empty float32": pd.DataFrame({"f": np.zeros(0, np.float32), "g": np.zeros(0, np.float32)}),
+        "f all NaN": pd.DataFrame({"f": [nan, nan, nan], "g": [1.0, 2.0, 3.0]}),
+        "all NaN": pd.DataFrame({"f": [nan, nan], "g": [nan, nan]}),
+        "one value": pd.DataFrame({"f": [5.0, 5.0], "g": [5.0, 5.0]}),
+    }
+    # name -> x range, y range, non-zero pixels {(row from the bottom, column): count} of a 4x3 canvas
+    want = {"empty": ((-1, 1), (-1, 1), {}), "empty float32": ((-1, 1), (-1, 1), {}),
+            "f all NaN": ((-1, 1), (1, 3), {}), "all NaN": ((-1, 1), (-1, 1), {}),
+            "one value": ((4, 6), (4, 6), {(1, 2): 2})}
+    for name, df in frames.items():
+        xr_, yr_, px = want[name]
+        for agg in (None, amortile.count("g")):
+            ours = amortile.Canvas(plot_width=4, plot_height=3).points(df, "f", "g", agg=agg)
+            assert ours.attrs["x_range"] == xr_ and ours.attrs["y_range"] == yr_, name
+            expect = np.zeros((3, 4), np.uint32)
+            for (r, c), v in px.items():
+                expect[r, c] = v
+            np.testing.assert_array_equal(ours.values, expect, err_msg=name)
+            if ds is not None:
+                theirs = ds.Canvas(plot_width=4, plot_height=3).points(df, "f", "g", agg=ds.count() if agg is None else ds.count("g"))
+                assert tuple(theirs.attrs["x_range"]) == xr_ and tuple(theirs.attrs["y_range"]) == yr_, name
+                np.testing.assert_array_equal(theirs.values, expect, err_msg=name)
+            if dd is not None:   # the same from 2 partitions (the ranges from the partitions' stats)
+                parts = amortile.Canvas(plot_width=4, plot_height=3).points(dd.from_pandas(df, npartitions=2), "f", "g",
+                                                                            agg=agg)
+                assert parts.attrs["x_range"] == xr_ and parts.attrs["y_range"] == yr_, name
+                np.testing.assert_array_equal(parts.values, expect, err_msg=name)
+        # Parallel coordinates take one y range for both axes: (-1, 1) without values, 4..6 around 5.
+        line = amortile.Canvas(plot_width=4, plot_height=3).line(df, x=np.array([0.0, 1.0]), y=["f", "g"], axis=1)
+        assert line.attrs["y_range"] == (yr_ if name != "f all NaN" else (1, 3)), name
+        assert int(line.values.sum()) == (8 if name == "one value" else 0), name
+    # A SPLOM of no rows: every panel on (-1, 1), nothing drawn.
+    empty = amortile.Canvas(plot_width=64, plot_height=64).splom(frames["empty"].assign(h=np.zeros(0)), ["f", "g", "h"])
+    assert int(empty.values.sum()) == 0
+
 
 @needs_ds
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
@@ -433,8 +481,9 @@ def test_bad_input_raises_the_right_exception_naming_the_problem(flights):
         amortile.Canvas(plot_width=0, plot_height=10)
     with pytest.raises(ValueError, match="rows"):
         cv.points({"x": np.zeros(3), "y": np.zeros(4)}, "x", "y")
-    with pytest.raises(ValueError, match="no rows"):
-        cv.points({"x": np.zeros(0), "y": np.zeros(0)}, "x", "y")
+    # No rows and no ranges: Datashader's empty aggregate on (-1, 1) (test_degenerate_tables_as_datashader).
+    none = cv.points({"x": np.zeros(0), "y": np.zeros(0)}, "x", "y")
+    assert int(none.values.sum()) == 0 and none.attrs["x_range"] == (-1.0, 1.0)
     # No rows but both ranges given: an empty image (the command line's too).
     empty = amortile.Canvas(plot_width=10, plot_height=8, x_range=(0, 1), y_range=(0, 1))
     assert int(empty.points({"x": np.zeros(0), "y": np.zeros(0)}, "x", "y").values.sum()) == 0
