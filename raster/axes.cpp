@@ -341,6 +341,19 @@ std::vector<AxisTicks> scene_ticks(const Scene& scene, const SceneBuilder& scene
       a.start = pa.y.pix0;
       a.end = pa.y.pix0 + pa.y.ncells;
       a.at = pa.x_pix + 0.5;
+      // Zoomed in, an end off the screen: label the value at the screen's edge there (the column's
+      // max at the top, min at the bottom otherwise), which is what the label's place says.
+      const double top = std::max(0.0, a.start), bottom = std::min<double>(scene.height, a.end);
+      if ((a.start < 0 || a.end > scene.height) && bottom > top) {
+        auto value_at = [&](double p) {
+          const double v = a.hi - (p - a.start) / (a.end - a.start) * (a.hi - a.lo);
+          return a.time && (a.hi - a.lo) * (bottom - top) / (a.end - a.start) >= 10 ? std::round(v) : v;   // to the second
+        };
+        const auto [lo_text, hi_text] = end_labels(a.end > scene.height ? value_at(bottom) : a.lo,
+                                                   a.start < 0 ? value_at(top) : a.hi, a.time);
+        if (a.end > scene.height) a.lo_label = lo_text;
+        if (a.start < 0) a.hi_label = hi_text;
+      }
       out.push_back(std::move(a));
     }
   }

@@ -240,6 +240,40 @@ TEST(AxesTicks, RangeEndLabelsTellTheEndsApart) {
   }
 }
 
+TEST(AxesTicks, ZoomedPcpAxesNameTheValuesAtTheScreensEdges) {
+  // a in 0..100 from row 8 (100) to row 292 (0) of 300 (margin 8). Zoomed 2x about row 150 the axis
+  // runs from -134 to 434: the screen's top shows 100 - 134 / 568 * 100 = 76.4085, its bottom
+  // 100 - 434 / 568 * 100 = 23.5915. Unzoomed, and panned so that the bottom end shows, the ends
+  // are the column's own.
+  const Table t = csv_table("a,b\n0,0\n100,1\n");
+  PlotSpec spec;
+  spec.kind = PlotKind::Pcp;
+  spec.columns = {"a", "b"};
+  spec.width = 400;
+  spec.height = 300;
+  SceneBuilder sb(t, spec);
+  auto first = [&](const Camera& cam) {
+    const Scene s = sb.build(cam);
+    return scene_ticks(s, sb, t, 12, 80).at(0);
+  };
+  const AxisTicks plain = first({});
+  EXPECT_EQ(plain.start, 8);
+  EXPECT_EQ(plain.end, 292);
+  EXPECT_EQ(plain.hi_label, "100");
+  EXPECT_EQ(plain.lo_label, "0");
+  Camera cam;
+  cam.zoom_about(2, 200, 150);
+  const AxisTicks zoomed = first(cam);
+  EXPECT_EQ(zoomed.start, -134);
+  EXPECT_EQ(zoomed.end, 434);
+  EXPECT_EQ(zoomed.hi_label, "76.4085");
+  EXPECT_EQ(zoomed.lo_label, "23.5915");
+  cam.pan(0, -200);   // the axis from -334 to 234: its bottom end, 0, on the screen
+  const AxisTicks panned = first(cam);
+  EXPECT_EQ(panned.lo_label, "0");
+  EXPECT_EQ(panned.hi_label, "41.1972");   // 100 - 334 / 568 * 100
+}
+
 TEST(AxesTicks, StringColumnsAreLabelledWithTheirStrings) {
   const Table t = csv_table("kind,v\nbeta,1\nalpha,2\ngamma,3\nbeta,4\n");
   PlotSpec spec;
