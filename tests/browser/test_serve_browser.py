@@ -369,8 +369,9 @@ def label_report(pg):
 
 
 def assert_labels_clear_of_boxes(pg, names, name):
-    """Every axis name is drawn (the canvas differs from the frame inside its box), and nothing the
-    page draws over the frame (labels, ticks) lies under the controls, the status line or the legend."""
+    """Every axis name is drawn (the canvas differs from the frame inside its box), no label lies over
+    another, and nothing the page draws over the frame (labels, ticks) lies under the controls, the
+    status line or the legend."""
     drawn, boxes, labels = label_report(pg)
     H, W = drawn.shape
     assert {b["id"] for b in boxes} >= {"panel", "stats"}
@@ -382,6 +383,11 @@ def assert_labels_clear_of_boxes(pg, names, name):
             OUT_DIR.mkdir(parents=True, exist_ok=True)
             pg.screenshot(path=str(OUT_DIR / f"{name}-labels.png"))
         assert under == 0, f"{name}: {under} pixels of axis labels or ticks under #{b['id']} ({OUT_DIR})"
+    # No label over another (a SPLOM's row names ran over its y tick labels at 640x400).
+    for i, a in enumerate(labels):
+        for b in labels[i + 1:]:
+            assert not (a["x0"] < b["x1"] and b["x0"] < a["x1"] and a["y0"] < b["y1"] and b["y0"] < a["y1"]), \
+                f"{name}: the labels {a['text']!r} and {b['text']!r} overlap: {a} {b}"
     for n in names:
         mine = [l for l in labels if l["text"] == n]
         assert mine, f"{name}: no label {n!r} among {[l['text'] for l in labels]}"
