@@ -71,28 +71,11 @@ constexpr std::size_t kMaxMessage = 4000;
 
 // A frame's first `count` 64-bit words on the device, mapped into host memory for the sum (no copy
 // on a device that shares the host's memory, such as PoCL's: a 1920x1080 frame is 16.6 MB), and
-// unmapped when it goes (enqueued: the queue's next commands see what was written).
-class MappedFrame {
- public:
-  MappedFrame(Runtime& rt, const cl::Buffer& u, std::size_t count, bool write) : rt_(rt), u_(u), count_(count) {
-    try {
-      p_ = static_cast<std::uint64_t*>(rt.queue().enqueueMapBuffer(u, CL_TRUE, write ? CL_MAP_READ | CL_MAP_WRITE : CL_MAP_READ,
-                                                                   0, count * sizeof(std::uint64_t)));
-    } catch (const cl::Error& e) {
-      rethrow_cl_error(e, "reading the frame back from " + rt.device_label());
-    }
-  }
-  ~MappedFrame() { clEnqueueUnmapMemObject(rt_.queue()(), u_(), p_, 0, nullptr, nullptr); }
-  MappedFrame(const MappedFrame&) = delete;
-  MappedFrame& operator=(const MappedFrame&) = delete;
-  std::uint64_t* data() const { return p_; }
-  std::size_t size() const { return count_; }
-
- private:
-  Runtime& rt_;
-  cl::Buffer u_;
-  std::size_t count_;
-  std::uint64_t* p_ = nullptr;
+// unmapped when it goes (enqueued: the queue's next commands see what was written); `write` for the
+// rank that sums into it.
+struct MappedFrame : MappedBuffer<std::uint64_t> {
+  MappedFrame(Runtime& rt, const cl::Buffer& u, std::size_t count, bool write)
+      : MappedBuffer(rt.queue(), u, count, rt.device_label(), write) {}
 };
 
 // An error already reported by rank 0: every rank returns its exit code.

@@ -8,6 +8,7 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -104,6 +105,36 @@ class Runtime {
 // Turns a cl::Error into a DeviceError with the failing call and the code's name.
 [[noreturn]] void rethrow_cl_error(const cl::Error& e, const std::string& what);
 const char* cl_error_name(cl_int code);
+
+// `count` values of type T at the start of a device buffer, mapped into host memory for as long as
+// this lives (no copy on a device that shares the host's memory: PoCL, integrated GPUs); unmapped
+// however its owner's scope ends, since a buffer left mapped would be the next frame's to write.
+// `write`: what is written there goes back to the device (a GPU copies it back when unmapped).
+template <class T>
+class MappedBuffer {
+ public:
+  MappedBuffer(cl::CommandQueue& q, const cl::Buffer& b, std::size_t count, const std::string& device_label,
+               bool write = false)
+      : q_(q), b_(b), count_(count) {
+    const cl_map_flags flags = write ? CL_MAP_READ | CL_MAP_WRITE : CL_MAP_READ;
+    try {
+      p_ = static_cast<T*>(q.enqueueMapBuffer(b, CL_TRUE, flags, 0, count * sizeof(T)));
+    } catch (const cl::Error& e) {
+      rethrow_cl_error(e, "reading the frame back from " + device_label);
+    }
+  }
+  ~MappedBuffer() { clEnqueueUnmapMemObject(q_(), b_(), const_cast<std::remove_const_t<T>*>(p_), 0, nullptr, nullptr); }
+  MappedBuffer(const MappedBuffer&) = delete;
+  MappedBuffer& operator=(const MappedBuffer&) = delete;
+  T* data() const { return p_; }
+  std::size_t size() const { return count_; }
+
+ private:
+  cl::CommandQueue q_;
+  cl::Buffer b_;
+  std::size_t count_;
+  T* p_ = nullptr;
+};
 
 // Sets a kernel's arguments 0, 1, 2, ... in order.
 template <class... Args>

@@ -793,21 +793,8 @@ void RasterPass::render_into(std::uint64_t* out, const DeviceTable& table, const
 }
 
 void RasterPass::with_counts(std::size_t n, const std::function<void(const std::uint32_t*)>& use) {
-  // Mapped: no copy on a device that shares the host's memory. Unmapped however `use` ends (a
-  // buffer left mapped would be the next frame's to write).
-  void* c = nullptr;
-  try {
-    c = rt_.queue().enqueueMapBuffer(counts_, CL_TRUE, CL_MAP_READ, 0, n * sizeof(std::uint32_t));
-  } catch (const cl::Error& e) {
-    rethrow_cl_error(e, "reading the frame back from " + rt_.device_label());
-  }
-  struct Unmap {
-    cl::CommandQueue& q;
-    cl::Buffer& b;
-    void* p;
-    ~Unmap() { clEnqueueUnmapMemObject(q(), b(), p, 0, nullptr, nullptr); }
-  } unmap{rt_.queue(), counts_, c};
-  use(static_cast<const std::uint32_t*>(c));
+  const MappedBuffer<const std::uint32_t> c(rt_.queue(), counts_, n, rt_.device_label());
+  use(c.data());
 }
 
 void RasterPass::render_counts(std::vector<std::uint32_t>& counts, std::vector<std::uint64_t>& raw,
