@@ -58,8 +58,12 @@ typedef struct {
   at_int pix0;           // image coordinate of the start of cell 0
   at_int ncells;         // cells along the axis
   at_int flip;           // 0: cell c is pixel pix0 + c; 1: pixel pix0 + ncells - 1 - c (y axes)
-  at_uint edge_offset;   // index of edges[0] in the edge table
+  at_uint edge_offset;   // index of edges[win0] in the edge table
   at_int column;         // table column this axis reads
+  // The cells whose edges the table holds, edges[win0 .. win1] (0 and ncells unless zoomed far in:
+  // then the cells near the view, raster/layout.cpp). Cells in [win0, win1) are exact; a value below
+  // edges[win0] or at or past edges[win1] gets the float estimate, kept outside the window.
+  at_int win0, win1;
 } AxisMap;
 
 // One SPLOM panel (or the one scatter panel): indices into the AxisMap array.
@@ -159,14 +163,20 @@ AT_INLINE at_int at_cell_estimate(AxisMap m, at_float v) {
 AT_INLINE at_int at_cell(AxisMap m, AT_GLOBAL const at_float* edges, at_float v) {
   if (!(v >= m.lo && v <= m.hi)) return -1;
   at_int c = at_cell_estimate(m, v);
-  AT_GLOBAL const at_float* ed = edges + m.edge_offset;
-  while (c > 0 && v < ed[c]) --c;
-  while (c < m.ncells - 1 && v >= ed[c + 1]) ++c;
+  AT_GLOBAL const at_float* ed = edges + m.edge_offset;   // ed[k]: the edge of cell win0 + k
+  const at_int w0 = m.win0, w1 = m.win1;
+  if (v < ed[0]) return c < w0 - 1 ? c : w0 - 1;   // below the window (w0 > 0: ed[0] = lo otherwise)
+  if (w1 < m.ncells && v >= ed[w1 - w0]) return c > w1 ? c : w1;
+  if (c < w0) c = w0;
+  if (c > w1 - 1) c = w1 - 1;
+  while (c > w0 && v < ed[c - w0]) --c;
+  while (c < w1 - 1 && v >= ed[c + 1 - w0]) ++c;
   return c;
 }
 
 // at_cell for an axis whose estimate is never more than one cell off (the host checks every cell:
-// raster/layout.h one_step_exact): one step down or up, no loop and no branch, so that it vectorizes.
+// raster/layout.h one_step_exact; never for a windowed axis): one step down or up, no loop and no
+// branch, so that it vectorizes.
 AT_INLINE at_int at_cell_near(AxisMap m, AT_GLOBAL const at_float* edges, at_float v) {
   const int in = v >= m.lo && v <= m.hi;
   const at_float w = in ? v : m.lo;   // NaN and outside: a harmless value, dropped below
@@ -538,9 +548,9 @@ typedef struct {
 } AtHitHead;
 
 #ifndef __OPENCL_VERSION__
-static_assert(sizeof(AxisMap) == 32, "AxisMap layout must match kernels/shared_types.h in OpenCL C");
+static_assert(sizeof(AxisMap) == 40, "AxisMap layout must match kernels/shared_types.h in OpenCL C");
 static_assert(sizeof(PanelDesc) == 8, "PanelDesc layout");
-static_assert(sizeof(PcpAxis) == 48, "PcpAxis layout");
+static_assert(sizeof(PcpAxis) == 56, "PcpAxis layout");
 static_assert(sizeof(Lattice) == 32, "Lattice layout");
 static_assert(sizeof(RasterParams) == 76, "RasterParams layout");
 static_assert(sizeof(AtHitHead) == 8, "AtHitHead layout");

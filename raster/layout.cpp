@@ -1,5 +1,6 @@
 #include "raster/layout.h"
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstdint>
@@ -18,6 +19,9 @@ PlotKind parse_plot(const std::string& name) {
 }
 
 int default_margin(PlotKind kind) { return kind == PlotKind::Scatter ? 0 : 8; }
+
+// An axis of more cells than this many screens holds the edges of a window around the view only.
+constexpr long long kWindowScreens = 16;
 
 std::pair<double, double> data_range(const Column& column) {
   float lo = std::numeric_limits<float>::infinity(), hi = -lo;
@@ -106,7 +110,7 @@ float axis_edge(double lo, double hi, double origin, int ncells, int c) {
 }
 
 AxisMap make_axis(double lo, double hi, int pix0, int ncells, bool flip, int column, std::vector<float>& edges,
-                  double origin) {
+                  double origin, int win0, int win1) {
   if (!(lo < hi) || !std::isfinite(lo) || !std::isfinite(hi))
     throw InputError("range " + std::to_string(lo) + "," + std::to_string(hi) +
                      " is empty or not finite; give MIN,MAX with MIN < MAX");
@@ -124,14 +128,20 @@ AxisMap make_axis(double lo, double hi, int pix0, int ncells, bool flip, int col
   m.flip = flip ? 1 : 0;
   m.edge_offset = (at_uint)edges.size();
   m.column = column;
+  if (win1 < 0) win1 = ncells;
+  if (!(0 <= win0 && win0 < win1 && win1 <= ncells)) throw InputError("internal: a cell window outside the axis");
+  m.win0 = win0;
+  m.win1 = win1;
   const double S = ncells / (hi - lo);
   const CellRule rule{origin, S, -lo * S, ncells};
-  edges.push_back(flo);
-  for (int c = 1; c < ncells; ++c) {
+  for (int c = win0; c <= win1; ++c) {
+    if (c == 0 || c == ncells) {
+      edges.push_back(c == 0 ? flo : fhi);
+      continue;
+    }
     const float guess = (float)(lo - origin + (hi - lo) * c / ncells);
     edges.push_back(first_float([&](float v) { return rule.at_or_past(v, c); }, guess));
   }
-  edges.push_back(fhi);
   return m;
 }
 
@@ -240,6 +250,7 @@ Column view_column(const Column& column, double origin, double lo, double hi, in
 }
 
 bool one_step_exact(const AxisMap& m, const std::vector<float>& edges) {
+  if (m.win0 != 0 || m.win1 != m.ncells) return false;   // at_cell_near knows no window
   const float* ed = edges.data() + m.edge_offset;
   auto flush = [](float x) { return std::fabs(x) < std::numeric_limits<float>::min() ? 0.0f : x; };
   auto estimates = [&](float v, int& lo, int& hi) {
@@ -276,8 +287,8 @@ float sure_margin(const AxisMap& m, const std::vector<float>& edges) {
     // so t(v) <= t(prev(edge c)) (t is monotone in v); one whose cell is c* > c lies at or past
     // edge c + 1, so t(v) >= t(edge c + 1). Both are ruled out for every c where, at every inner
     // edge c, t(prev(edge c)) < c + eps and t(edge c) > c - eps.
-    for (int c = 1; c < m.ncells && ok; ++c) {
-      const float e = ed[c], below = std::nextafter(e, -std::numeric_limits<float>::infinity());
+    for (int c = std::max(1, m.win0); c < m.ncells && c <= m.win1 && ok; ++c) {   // the edges held
+      const float e = ed[c - m.win0], below = std::nextafter(e, -std::numeric_limits<float>::infinity());
       for (const bool flushed : {false, true}) {   // in double: c +- eps is exact there
         if (below >= m.lo && !(t_of(below, flushed) < c + (double)eps)) ok = false;
         if (e <= m.hi && !(t_of(e, flushed) > c - (double)eps)) ok = false;
@@ -421,7 +432,21 @@ Scene SceneBuilder::build(const Camera& cam) const {
         }
       }
     }
-    return make_axis(lo, hi, p, m, flip, column, s.edges, origin);
+    // Zoomed far in, the axis has many screens of cells (1920 x 10^4): edges only for the cells
+    // within a screen of the view, the window snapped to whole screens so that a pan keeps it (and
+    // the scene's edges) for a screen's length. Cells further out are the float estimate, which
+    // draws nothing there.
+    const long long screen = along_x ? spec.width : spec.height;
+    int w0 = 0, w1 = m;
+    if ((long long)m > kWindowScreens * screen) {
+      const long long c0 = flip ? (long long)p + m - screen : -(long long)p;   // the first cell in view
+      auto floor_to = [&](long long v) { return (v >= 0 ? v / screen : -((-v + screen - 1) / screen)) * screen; };
+      const long long a = std::clamp(floor_to(c0 - screen), 0LL, (long long)m - 1);
+      const long long b = std::clamp(floor_to(c0 + 2 * screen) + screen, a + 1, (long long)m);
+      w0 = (int)a;
+      w1 = (int)b;
+    }
+    return make_axis(lo, hi, p, m, flip, column, s.edges, origin, w0, w1);
   };
   auto xaxis = [&](std::size_t k, int pix0, int n) { return axis(k, pix0, n, false); };
   auto yaxis = [&](std::size_t k, int pix0, int n) { return axis(k, pix0, n, true); };

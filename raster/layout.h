@@ -113,9 +113,10 @@ Scene build_scene(const Table& table, const PlotSpec& spec);
 // One axis: values [lo, hi] (both inclusive) onto `ncells` cells starting at pixel `pix0`, for a
 // column of float32 offsets from `origin` (Column::origin). Appends the exact edges to `edges`: edge c
 // is axis_edge(lo, hi, origin, ncells, c), edge 0 the smallest offset >= lo, edge ncells the largest
-// <= hi. Bounded cost: at most 64 evaluations of the rule per edge, whatever the range.
+// <= hi. Bounded cost: at most 64 evaluations of the rule per edge, whatever the range. With a
+// window [win0, win1) of cells (win1 = -1: ncells), only edges win0 .. win1 (AxisMap::win0, win1).
 AxisMap make_axis(double lo, double hi, int pix0, int ncells, bool flip, int column, std::vector<float>& edges,
-                  double origin = 0.0);
+                  double origin = 0.0, int win0 = 0, int win1 = -1);
 // The smallest finite float offset v whose value origin + v falls in cell c or later by Datashader's
 // rule on [lo, hi] with `ncells` cells (+inf when none does).
 float axis_edge(double lo, double hi, double origin, int ncells, int c);

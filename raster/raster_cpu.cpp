@@ -7,12 +7,15 @@ namespace amortile {
 
 namespace {
 
-// The cell by binary search: the number of interior edges at or below v.
+// The cell by binary search: win0 and the number of the window's interior edges at or below v;
+// outside the window (AxisMap::win0, win1) the float estimate, kept outside it.
 int cell_by_search(const AxisMap& m, const std::vector<float>& edges, float v) {
   if (!(v >= m.lo && v <= m.hi)) return -1;
-  const float* e = edges.data() + m.edge_offset;
-  int c = (int)(std::upper_bound(e + 1, e + m.ncells, v) - (e + 1));
-  return c;
+  const float* e = edges.data() + m.edge_offset;   // e[k]: the edge of cell win0 + k
+  const int n = m.win1 - m.win0;
+  if (m.win0 > 0 && v < e[0]) return std::min(at_cell_estimate(m, v), m.win0 - 1);
+  if (m.win1 < m.ncells && v >= e[n]) return std::max(at_cell_estimate(m, v), m.win1);
+  return m.win0 + (int)(std::upper_bound(e + 1, e + n, v) - (e + 1));
 }
 
 struct Sink {

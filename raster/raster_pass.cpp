@@ -207,7 +207,7 @@ std::vector<at_int> axis_classes(const Scene& scene) {
     k.pix0 = k.flip = 0;
     k.edge_offset = 0;
     std::string key(reinterpret_cast<const char*>(&k), sizeof k);
-    key.append(reinterpret_cast<const char*>(scene.edges.data() + a.edge_offset), ((std::size_t)a.ncells + 1) * sizeof(float));
+    key.append(reinterpret_cast<const char*>(scene.edges.data() + a.edge_offset), ((std::size_t)(a.win1 - a.win0) + 1) * sizeof(float));
     auto it = std::find(keys.begin(), keys.end(), key);
     if (it == keys.end()) {
       keys.push_back(std::move(key));

@@ -1384,3 +1384,73 @@ TEST(RasterCategories, OnePassCountsEqualEachCategorysTwin) {
   EXPECT_FALSE(pass.render_category_counts(dt, build_scene(t, spec), 400, 300, col, all, cleared.data));
 }
 }  // namespace
+
+// Zoomed 5000x into a 400x300 scatter the axes have 2M and 1.5M cells; the scene holds the edges of
+// the cells within a screen of the view only (a window of at most 4 screens, snapped to whole
+// screens so that a pan of a pixel keeps it). Every point in view is in Datashader's cell of the
+// virtual canvas (its double, the canvas's m cells from pixel p: ds_scatter), on the device and in
+// the twin; a PCP through the same view, whose segments come from vertices far outside the window,
+// gets the twin's bits.
+TEST(LargeCoordinates, DeepZoomHoldsTheEdgesNearTheViewOnly) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> wide(0.0f, 1000.0f), near(499.85f, 500.15f);
+  std::vector<float> x, y;
+  for (int r = 0; r < 60000; ++r) {
+    const bool in = r % 2 == 0;
+    x.push_back(in ? near(rng) : wide(rng));
+    y.push_back(in ? near(rng) : wide(rng));
+  }
+  x.push_back(0.0f), y.push_back(0.0f), x.push_back(1000.0f), y.push_back(1000.0f);   // the ranges: 0..1000
+  const Table t = rows_table({x, y});
+  PlotSpec spec;
+  spec.columns = {"c0", "c1"};
+  spec.width = 400;
+  spec.height = 300;
+  SceneBuilder sb(t, spec);
+  Camera cam;
+  cam.zoom_about(5000, 200, 150);
+  const Scene s = sb.build(cam);
+  const AxisMap &mx = s.maps[0], &my = s.maps[1];
+  EXPECT_EQ(mx.ncells, 2000000);
+  EXPECT_EQ(my.ncells, 1500000);
+  EXPECT_GT(mx.win0, 0);
+  EXPECT_LT(mx.win1, mx.ncells);
+  EXPECT_LE(mx.win1 - mx.win0, 4 * 400);
+  EXPECT_LE(my.win1 - my.win0, 4 * 300);
+  EXPECT_LE(s.edges.size(), 4u * 700 + 2);
+  std::vector<double> xd(x.begin(), x.end()), yd(y.begin(), y.end());
+  const auto expect = test::ds_scatter(xd, yd, 0, 1000, mx.ncells, mx.pix0, 0, 1000, my.ncells, my.pix0, 400, 300);
+  std::uint64_t in_view = 0;
+  for (std::uint64_t c : expect) in_view += c / AT_WEIGHT_ONE;
+  EXPECT_GT(in_view, 5000u);
+  EXPECT_EQ(count_diff(device_render(t, s), expect), 0u);
+  EXPECT_EQ(count_diff(raster_cpu(t, s, native_lattice(400, 300)), expect), 0u);
+  // A pan of a pixel: the same window, the same edges.
+  Camera moved = cam;
+  moved.pan(1, -1);
+  EXPECT_EQ(sb.build(moved).edges, s.edges);
+  // Unzoomed: every cell's edge, as before.
+  const Scene plain = sb.build({});
+  EXPECT_EQ(plain.maps[0].win0, 0);
+  EXPECT_EQ(plain.maps[0].win1, 400);
+  EXPECT_EQ(plain.edges.size(), 401u + 301u);
+
+  PlotSpec pcp;
+  pcp.kind = PlotKind::Pcp;
+  pcp.columns = {"c0", "c1", "c0"};
+  pcp.width = 400;
+  pcp.height = 300;
+  const Table few = rows_table({std::vector<float>(x.end() - 3000, x.end()), std::vector<float>(y.end() - 3000, y.end())});
+  SceneBuilder pb(few, pcp);
+  Camera pc;
+  pc.zoom_about(40, 200, 150);   // 12000 cells a y axis, over 16 screens; segments 7700 pixels long
+  const Scene ps = pb.build(pc);
+  ASSERT_EQ(ps.axes.size(), 3u);
+  EXPECT_GT(ps.axes[1].y.win0, 0);
+  EXPECT_LT(ps.axes[1].y.win1, ps.axes[1].y.ncells);
+  const auto dev = device_render(few, ps);
+  std::uint64_t drawn = 0;
+  for (std::uint64_t c : dev) drawn += c;
+  EXPECT_GT(drawn, 1000u * AT_WEIGHT_ONE);
+  EXPECT_EQ(count_diff(dev, raster_cpu(few, ps, native_lattice(400, 300))), 0u);
+}
