@@ -184,8 +184,14 @@ bool PointBuckets::build(const DeviceTable& table, const Scene& scene, const Cam
     count_cells_.setArg(7, cbuf);
     over_rows(count_, count_cells_, false);
     rt_.queue().enqueueReadBuffer(cbuf, CL_TRUE, 0, counts.size() * 4, counts.data());
-    for (std::size_t g = 0; g < slices; ++g)
-      if (counts[g * (classes + 1) + classes] != 0) return false;   // a point beyond the 16-bit entry range
+    // A point beyond the 16-bit entry range (|x| or |y| >= kBias at bucketing) is left out where the
+    // image's sides are at most kBias / 2: the buckets serve pans of less than kBias / 2 (serves), after
+    // which it still lies outside the image. A view zoomed far in has most of its points there (flights-
+    // 100k at 100x on 800x600 spans 80000 x 60000 pixels), and failing made every frame of it count
+    // every row again to fail again.
+    const bool leave_beyond = scene.width > 0 && scene.height > 0 && scene.width <= kBias / 2 && scene.height <= kBias / 2;
+    for (std::size_t g = 0; g < slices && !leave_beyond; ++g)
+      if (counts[g * (classes + 1) + classes] != 0) return false;
     // Class by class, slice by slice: slice g's points of class c go to cursors[g][c] onwards.
     offsets_.assign(classes + 1, 0);
     std::vector<std::uint32_t> cursors(slices * classes);

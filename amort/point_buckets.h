@@ -21,7 +21,8 @@ class PointBuckets {
   // Sorts the scene's points by class, of the table's rows [row_lo, row_hi) (a one-chunk table's
   // range: a category's rows in category order, RasterPass::category_range). Returns false (and
   // builds nothing) when the scene is not 1-pixel points, the range is empty, or a point lies beyond
-  // the 16-bit entry range.
+  // the 16-bit entry range of an image with a side over 16384 pixels (in smaller ones such points are
+  // left out: no pan that the buckets serve brings them into view).
   bool build(const DeviceTable& table, const Scene& scene, const Camera& camera, LevelShape shape,
              std::size_t row_lo = 0, std::size_t row_hi = SIZE_MAX);
   // Draws the class that frame lattice `lat` samples, for `camera`, through `raster`.

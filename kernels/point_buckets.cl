@@ -83,15 +83,16 @@ __kernel void bucket_fill(__global const float* table, __global const AxisMap* m
   const RasterParams p = (bp).raster;                                                                   \
   const uint n = b1 - b0;                                                                               \
   AT_SLICE(0u, n, first, last);                                                                         \
-  const int nc = classes[0], sx_ = p.lat.stride_x, sy_ = p.lat.stride_y;                                \
+  const int sx_ = p.lat.stride_x, sy_ = p.lat.stride_y;                                                 \
   const uint xmag = ((1u << 21) + (uint)sx_ - 1) / (uint)sx_, ymag = ((1u << 21) + (uint)sy_ - 1) / (uint)sy_; \
   const int xlim = (1 << 21) / sx_, ylim = (1 << 21) / sy_;                                             \
   for (int k = 0; k < p.nitems; ++k) {                                                                  \
     const AxisMap mx = maps[panels[k].xmap], my = maps[panels[k].ymap];                                 \
-    __global const short* cxs = cells + (ulong)classes[1 + nc + panels[k].xmap] * n;                    \
-    __global const short* cys = cells + (ulong)classes[1 + nc + panels[k].ymap] * n;                    \
-    const int bx = at_cell_base(mx), stx = at_cell_step(mx);                                            \
-    const int by = at_cell_base(my), sty = at_cell_step(my);                                            \
+    const int clx = AT_CLASS_OF(classes, panels[k].xmap), cly = AT_CLASS_OF(classes, panels[k].ymap);  \
+    __global const short* cxs = cells + (ulong)clx * n;                                                 \
+    __global const short* cys = cells + (ulong)cly * n;                                                 \
+    const int stx = at_cell_step(mx), bx = at_cell_base(mx) + stx * AT_CLASS_OFFSET(classes, clx);      \
+    const int sty = at_cell_step(my), by = at_cell_base(my) + sty * AT_CLASS_OFFSET(classes, cly);      \
     for (uint i = first; i < last; ++i) {                                                               \
       const int a = cxs[i], b = cys[i];                                                                 \
       if (a < 0 || b < 0) continue;                                                                     \
@@ -147,6 +148,21 @@ __kernel void raster_bucket(__global const uint* entries, __global const RasterP
     int x = (int)(v & 0xFFFFu) - bias + dx, y = (int)(v >> 16) - bias + dy;
     const int i = at_lattice_index_mag(lat, mag, x, y);
     if (i >= 0) AT_ADD(img, i, AT_WEIGHT_ONE);
+  }
+}
+
+// raster_bucket for few entries (RasterPass::draw_entries): one work-item adds them straight into
+// the 64-bit accumulation U, with no private images to clear and sum (a view zoomed far in keeps a
+// few thousand points beyond its bins, and summing two 800x600 images took most of its frame).
+__kernel void raster_bucket_u(__global const uint* entries, __global const RasterParams* params, uint launch,
+                              int dx, int dy, int bias, __global ulong* u) {
+  const RasterParams p = params[launch];
+  const Lattice lat = p.lat;
+  const AtLatticeMag mag = at_lattice_mag(lat);
+  for (uint e = p.row_begin; e < p.row_end; ++e) {
+    const uint v = entries[e];
+    const int i = at_lattice_index_mag(lat, mag, (int)(v & 0xFFFFu) - bias + dx, (int)(v >> 16) - bias + dy);
+    if (i >= 0) u[i] += AT_WEIGHT_ONE;
   }
 }
 

@@ -4,8 +4,7 @@
 // Host prepends shared_types.h and accumulate.h.
 
 // Axis classes (SPLOM): maps of one column with the same cells, which panels in one grid column or
-// row share. classes[0] = nc (0: none, draw panel by panel), classes[1 .. nc] = a representative map
-// per class, classes[1 + nc + m] = the class of map m.
+// row share (shared_types.h AT_CLASS_OF; nc = classes[0] = 0: none, draw panel by panel).
 #define AT_MAX_CLASSES 16
 // AT_DISC_BOX = 0: every disc by its chords, 8 pixels at a time where they fit (the benchmarks'
 // baseline for the boxes);
@@ -53,8 +52,8 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
         sy[AT_MAX_PANELS];
     for (int k = 0; k < p.nitems; ++k) {
       const AxisMap mx = maps[panels[k].xmap], my = maps[panels[k].ymap];
-      cls_x[k] = classes[1 + nc + panels[k].xmap];
-      cls_y[k] = classes[1 + nc + panels[k].ymap];
+      cls_x[k] = AT_CLASS_OF(classes, panels[k].xmap);
+      cls_y[k] = AT_CLASS_OF(classes, panels[k].ymap);
       bx[k] = at_cell_base(mx);
       sx[k] = at_cell_step(mx);
       by[k] = at_cell_base(my);
@@ -292,12 +291,13 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
     __global const int* classes = classes_arg;                                                        \
     __global short* cells = cells_arg;                                                                \
     const AxisMap m = maps[classes[1 + cls]];                                                         \
+    const int off = AT_CLASS_OFFSET(classes, cls);                                                    \
     const uint n = b1 - b0;                                                                           \
     AT_SLICE(0u, n, first, last);                                                                     \
     __global const float* restrict col = table + (ulong)m.column * p.nrows + b0;                      \
     __global short* restrict out = cells + (ulong)cls * n;                                            \
     if (margin >= 0.5f) {                                                                             \
-      for (uint i = first; i < last; ++i) out[i] = (short)CELL(m, edges, col[i]);                     \
+      for (uint i = first; i < last; ++i) out[i] = (short)at_cell_stored(CELL(m, edges, col[i]), off); \
     } else {                                                                                          \
       /* The float estimate alone (no edge lookups: gathers), a block at a time in a loop with no  */ \
       /* branch; a block where some value lies within `margin` of a cell's end takes CELL for all. */ \
@@ -312,11 +312,11 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
           const float t = ((in ? v : lo) - lo) * scale;                                               \
           const int c = (int)t;                                                                       \
           const float f = t - (float)c; /* exact */                                                   \
-          out[i] = (short)(in ? c : -1);                                                              \
+          out[i] = (short)(in ? at_cell_stored(c, off) : -1);                                         \
           unsure |= in & (f < margin | f > top | c >= ncells);                                        \
         }                                                                                             \
         if (unsure)                                                                                   \
-          for (uint i = b; i < e; ++i) out[i] = (short)CELL(m, edges, col[i]);                        \
+          for (uint i = b; i < e; ++i) out[i] = (short)at_cell_stored(CELL(m, edges, col[i]), off);   \
       }                                                                                               \
     }                                                                                                 \
     if (p.cat_column >= 0) {                                                                          \
@@ -328,35 +328,37 @@ __kernel void raster_points(__global const float* table_arg, __global const Axis
 AT_POINT_CELLS(point_cells, at_cell)
 AT_POINT_CELLS(point_cells_near, at_cell_near)
 
-// The cells of a panel (axes mx, my) whose pixels lie inside a native w x h image, [lo, lo + span]
-// on each axis, so that -1 and the cells outside fail one unsigned comparison; 0 when none.
-inline int at_cells_inside(const AxisMap mx, const AxisMap my, const int w, const int h, int* xlo, int* ylo,
-                           uint* xspan, uint* yspan) {
-  const int bx = at_cell_base(mx), sx = at_cell_step(mx);
-  const int by = at_cell_base(my), sy = at_cell_step(my);
+// The stored cells of a panel (pixel = base + step * cell along each axis, nx, ny cells stored
+// from the class's offset on) whose pixels lie inside a native w x h image, [lo, lo + span] on each
+// axis, so that -1 and the cells outside fail one unsigned comparison; 0 when none.
+inline int at_cells_inside(const int bx, const int sx, const int nx, const int by, const int sy, const int ny,
+                           const int w, const int h, int* xlo, int* ylo, uint* xspan, uint* yspan) {
   *xlo = max(0, sx > 0 ? -bx : bx - w + 1);
   *ylo = max(0, sy > 0 ? -by : by - h + 1);
-  const int xhi = min(mx.ncells - 1, sx > 0 ? w - 1 - bx : bx);
-  const int yhi = min(my.ncells - 1, sy > 0 ? h - 1 - by : by);
+  const int xhi = min(nx - 1, sx > 0 ? w - 1 - bx : bx);
+  const int yhi = min(ny - 1, sy > 0 ? h - 1 - by : by);
   if (xhi < *xlo || yhi < *ylo) return 0;
   *xspan = (uint)(xhi - *xlo);
   *yspan = (uint)(yhi - *ylo);
   return 1;
 }
 
-// Declares panel k's cells for the block's n rows (cx, cy: its x and y classes' cells; pixel = base
-// + step * cell along each axis: bx, sx, by, sy) and, in `inside`, whether any of its cells' pixels
-// lie inside the native w x h image, [xlo, xlo + xspan] x [ylo, ylo + yspan] (at_cells_inside).
-// Needs cells, maps, panels and classes in scope.
-#define AT_PANEL_CELLS(k, n, w, h)                                                               \
-  const AxisMap at_mx_ = maps[panels[k].xmap], at_my_ = maps[panels[k].ymap];                    \
-  __global const short* cx = cells + (ulong)classes[1 + classes[0] + panels[k].xmap] * (n);      \
-  __global const short* cy = cells + (ulong)classes[1 + classes[0] + panels[k].ymap] * (n);      \
-  const int bx = at_cell_base(at_mx_), sx = at_cell_step(at_mx_);                                \
-  const int by = at_cell_base(at_my_), sy = at_cell_step(at_my_);                                \
-  int xlo = 0, ylo = 0;                                                                          \
-  uint xspan = 0, yspan = 0;                                                                     \
-  const int inside = at_cells_inside(at_mx_, at_my_, (w), (h), &xlo, &ylo, &xspan, &yspan)
+// Declares panel k's stored cells for the block's n rows (cx, cy: its x and y classes' cells; pixel =
+// base + step * stored cell along each axis: bx, sx, by, sy, the class's offset in the base) and, in
+// `inside`, whether any of its cells' pixels lie inside the native w x h image, [xlo, xlo + xspan] x
+// [ylo, ylo + yspan] (at_cells_inside). Needs cells, maps, panels and classes in scope.
+#define AT_PANEL_CELLS(k, n, w, h)                                                                   \
+  const AxisMap at_mx_ = maps[panels[k].xmap], at_my_ = maps[panels[k].ymap];                        \
+  const int at_cx_ = AT_CLASS_OF(classes, panels[k].xmap), at_cy_ = AT_CLASS_OF(classes, panels[k].ymap); \
+  const int at_ox_ = AT_CLASS_OFFSET(classes, at_cx_), at_oy_ = AT_CLASS_OFFSET(classes, at_cy_);    \
+  __global const short* cx = cells + (ulong)at_cx_ * (n);                                            \
+  __global const short* cy = cells + (ulong)at_cy_ * (n);                                            \
+  const int sx = at_cell_step(at_mx_), bx = at_cell_base(at_mx_) + sx * at_ox_;                      \
+  const int sy = at_cell_step(at_my_), by = at_cell_base(at_my_) + sy * at_oy_;                      \
+  int xlo = 0, ylo = 0;                                                                              \
+  uint xspan = 0, yspan = 0;                                                                         \
+  const int inside = at_cells_inside(bx, sx, at_mx_.ncells - at_ox_, by, sy, at_my_.ncells - at_oy_, (w), (h), \
+                                     &xlo, &ylo, &xspan, &yspan)
 
 __kernel void raster_cells(__global const short* cells_arg, __global const AxisMap* maps_arg,
                            __global const PanelDesc* panels_arg, __global const int* classes_arg,

@@ -192,6 +192,18 @@ AT_INLINE at_int at_cell_base(AxisMap m) { return m.flip ? m.pix0 + m.ncells - 1
 AT_INLINE at_int at_cell_step(AxisMap m) { return m.flip ? -1 : 1; }
 AT_INLINE at_int at_cell_pixel(AxisMap m, at_int cell) { return at_cell_base(m) + at_cell_step(m) * cell; }
 
+// Axis classes of a points scene (raster/raster_pass.h axis_classes): classes[0] = nc (0: none),
+// classes[1 .. nc] = a representative map per class, classes[1 + nc + c] = class c's cell offset,
+// classes[1 + 2 nc + m] = the class of map m. Cells stored as shorts (point_cells) are a class's cells
+// minus its offset, in [0, AT_CELLS_SPAN); -1 for none or a cell beyond that window (whose pixel lies
+// outside the image: the host picks the offset so that every cell in view fits).
+#define AT_CLASS_OF(classes, m) (classes)[1 + 2 * (classes)[0] + (m)]
+#define AT_CLASS_OFFSET(classes, c) (classes)[1 + (classes)[0] + (c)]
+#define AT_CELLS_SPAN 32767
+AT_INLINE at_int at_cell_stored(at_int cell, at_int offset) {
+  return (at_uint)(cell - offset) < (at_uint)AT_CELLS_SPAN ? cell - offset : -1;
+}
+
 // Continuous image coordinate of value v (pixel p spans [p, p + 1), its centre is p + 0.5), relative
 // to the whole pixel `anchor` (Scene::anchor_*). A pan by whole pixels moves pix0 and the anchor
 // alike, so pix0 - anchor, and with it every float of a footprint evaluated in these coordinates

@@ -6,6 +6,7 @@
 #include <climits>
 #include <cstring>
 #include <cstdlib>
+#include <tuple>
 
 #include "host/error.h"
 #include "host/parse.h"
@@ -136,6 +137,7 @@ RasterPass::RasterPass(Runtime& rt, RasterConfig config) : rt_(rt), config_(conf
   points_ = rt.kernel("raster_points.cl", "raster_points", defines);
   lines_ = rt.kernel("raster_lines.cl", "raster_lines", defines);
   bucket_ = rt.kernel("point_buckets.cl", "raster_bucket", defines);
+  bucket_u_ = rt.kernel("point_buckets.cl", "raster_bucket_u", defines);
   window_ = rt.kernel("point_buckets.cl", "bucket_window", defines);
   segs_ = rt.kernel("raster_lines.cl", "raster_seg_buckets", defines);
   cells_ = rt.kernel("raster_points.cl", "point_cells", defines);
@@ -220,8 +222,41 @@ std::vector<at_int> axis_classes(const Scene& scene) {
   if (rep.size() > 16 || scene.panels.size() > 64) return out;   // AT_MAX_CLASSES, AT_MAX_PANELS: panel by panel
   out[0] = (at_int)rep.size();
   out.insert(out.end(), rep.begin(), rep.end());
+  out.insert(out.end(), rep.size(), 0);   // the cell offsets (classes_cell_window)
   out.insert(out.end(), of.begin(), of.end());
   return out;
+}
+
+bool classes_cell_window(const Scene& scene, std::vector<at_int>& classes, int width, int height) {
+  const int nc = classes[0];
+  std::vector<int> lo(nc, INT_MAX), hi(nc, -1);
+  // The cells [c0, c1] of map m whose pixels (base + step * cell) lie in [0, side).
+  auto in_view = [&](int m, int side, long long& c0, long long& c1) {
+    const AxisMap& a = scene.maps[m];
+    const long long b = at_cell_base(a), first = at_cell_step(a) > 0 ? -b : b - side + 1;
+    c0 = std::max(0LL, first);
+    c1 = std::min((long long)a.ncells - 1, first + side - 1);
+    return c0 <= c1;
+  };
+  // A panel with cells in view on both axes needs them stored; another draws nothing.
+  for (const PanelDesc& p : scene.panels) {
+    long long x0, x1, y0, y1;
+    if (!in_view(p.xmap, width, x0, x1) || !in_view(p.ymap, height, y0, y1)) continue;
+    for (auto [m, c0, c1] : {std::tuple{p.xmap, x0, x1}, std::tuple{p.ymap, y0, y1}}) {
+      const int c = AT_CLASS_OF(classes, m);
+      lo[c] = std::min(lo[c], (int)c0);
+      hi[c] = std::max(hi[c], (int)c1);
+    }
+  }
+  bool fits = true;
+  for (int c = 0; c < nc; ++c) {
+    at_int& off = AT_CLASS_OFFSET(classes, c);
+    off = 0;
+    if (scene.maps[classes[1 + c]].ncells <= AT_CELLS_SPAN || hi[c] < 0) continue;   // all fit, or none in view
+    if (hi[c] - lo[c] + 1 > AT_CELLS_SPAN) fits = false;
+    else off = lo[c];
+  }
+  return fits;
 }
 
 int classes_max_cells(const Scene& scene, const std::vector<at_int>& classes) {
@@ -265,21 +300,22 @@ void enqueue_point_cells(Runtime& rt, cl::Kernel& k, const cl::Buffer& chunk, co
   }
 }
 
-void RasterPass::upload_scene(const Scene& scene) {
+void RasterPass::upload_scene(const Scene& scene, int width, int height) {
   // The scene's small arrays go up only when they change (a static or panned view re-renders the
   // same arrays frame after frame, up to pix0).
   const bool points = scene.primitive == Scene::Primitive::Points;
   std::string key = bytes_of(scene.maps) + '|' + bytes_of(scene.edges) + '|' +
-                    (points ? bytes_of(scene.panels) : bytes_of(scene.axes));
+                    (points ? bytes_of(scene.panels) : bytes_of(scene.axes)) + '|' + std::to_string(width) + 'x' +
+                    std::to_string(height);
   if (key != scene_key_) {
     rt_.queue().finish();   // the old buffers may still be in use by the last frame
     upload(rt_, maps_, scene.maps);
     upload(rt_, edges_, scene.edges);
     if (points) upload(rt_, items_, scene.panels);
     else upload(rt_, items_, scene.axes);
-    const std::vector<at_int> classes = axis_classes(scene);
+    std::vector<at_int> classes = axis_classes(scene);
     nclasses_ = classes[0];
-    class_cells_max_ = classes_max_cells(scene, classes);
+    cells_fit_ = nclasses_ > 0 && width > 0 && height > 0 && classes_cell_window(scene, classes, width, height);
     classes_near_ = classes_one_step(scene, classes);
     margins_ = classes_margins(scene, classes);
     upload(rt_, classes_, classes);
@@ -308,8 +344,8 @@ bool RasterPass::render_category_counts(const DeviceTable& base, const Scene& sc
     return false;
   if ((double)table.rows * (double)std::max<std::size_t>(1, scene.panels.size()) > 4294967295.0) return false;
   try {
-    upload_scene(scene);
-    if (nclasses_ == 0 || class_cells_max_ > 32767) return false;
+    upload_scene(scene, width, height);
+    if (!cells_fit_) return false;
     const std::size_t block = std::max<std::size_t>(1, std::min(config_.cell_block_rows, std::max<std::size_t>(1, table.chunk_rows)));
     ensure_cells(block * nclasses_ * sizeof(cl_short));
     RasterParams p{};
@@ -514,13 +550,26 @@ void RasterPass::draw_entries(const cl::Buffer& entries, std::size_t begin, std:
   }
   rt_.queue().finish();
   upload(rt_, params_, launches);
-  bucket_.setArg(0, entries);
-  bucket_.setArg(1, params_);
-  bucket_.setArg(3, (cl_int)dx);
-  bucket_.setArg(4, (cl_int)dy);
-  bucket_.setArg(5, (cl_int)bias);
-  bucket_.setArg(6, images_);
-  launch_entries(bucket_, 2, launches, n, onto_u);
+  // Fewer entries than an eighth of the pixels: one work-item adds them into U (raster_bucket_u),
+  // where the private images would cost a clear and a sum of every pixel each.
+  const bool direct = owner_ == Owner::Private && (end - begin) * 8 <= n;
+  cl::Kernel& k = direct ? bucket_u_ : bucket_;
+  k.setArg(0, entries);
+  k.setArg(1, params_);
+  k.setArg(3, (cl_int)dx);
+  k.setArg(4, (cl_int)dy);
+  k.setArg(5, (cl_int)bias);
+  k.setArg(6, direct ? u_ : images_);
+  if (!direct) return launch_entries(bucket_, 2, launches, n, onto_u);
+  if (!onto_u) {
+    clear_.setArg(0, u_);
+    clear_.setArg(1, (cl_ulong)(2 * n));   // U's 64-bit words as 32-bit ones
+    rt_.queue().enqueueNDRangeKernel(clear_, cl::NullRange, cl::NDRange(round_up(2 * n, 256)), cl::NDRange(256));
+  }
+  for (std::size_t li = 0; li < launches.size(); ++li) {
+    k.setArg(2, (cl_uint)li);
+    rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(1), cl::NDRange(1));
+  }
 }
 
 const DeviceTable& RasterPass::table_for(const DeviceTable& table, const Scene& scene) {
@@ -616,7 +665,7 @@ const cl::Buffer& RasterPass::render_frame(const DeviceTable& base, const Scene&
   if (n == 0) throw InputError("internal: an empty lattice");
   try {
     const bool points = scene.primitive == Scene::Primitive::Points;
-    upload_scene(scene);
+    upload_scene(scene, lat.native_w, lat.native_h);
     // Size-1 SPLOM points on private images go cells first, then panel by panel (raster_cells). One
     // panel on a native lattice: image rows as owners (raster_cells_owned), where y / workers is
     // mul_hi(y, divm). Every owner reads every row's cells (G times the reads) where private images
@@ -625,7 +674,7 @@ const cl::Buffer& RasterPass::render_frame(const DeviceTable& base, const Scene&
     // 15% faster at 1920x1080 and 6% at 3840x2160, private images 18% faster at 960x540; `owners-by-
     // size.json`). A SPLOM keeps private images: 6 panels with owners took 24 against 21.5 ms.
     const bool by_cells = points && owner_ == Owner::Private && config_.point_cells && scene.size == 1.0f &&
-                          nclasses_ > 0 && class_cells_max_ <= 32767;
+                          cells_fit_;
     const cl_uint divm = workers_ > 1 ? (cl_uint)(((std::uint64_t(1) << 32) + workers_ - 1) / workers_) : 0;
     const std::size_t drawn = std::min(hi, table.rows) - std::min(lo, std::min(hi, table.rows));
     bool owned = by_cells && config_.owned_rows && workers_ > 1 && scene.panels.size() == 1 && lat.stride_x == 1 &&
@@ -633,6 +682,7 @@ const cl::Buffer& RasterPass::render_frame(const DeviceTable& base, const Scene&
     for (std::uint64_t y = 0; owned && y < (std::uint64_t)lat.native_h; ++y)
       owned = ((y * divm) >> 32) == y / workers_;
     last_owned_ = owned;
+    last_by_cells_ = by_cells;
     // A row adds 1 to one pixel at most: 32-bit counts hold any table of up to 2^32 - 1 rows.
     counted = owned && counts && drawn <= 0xFFFFFFFFull;
     ensure_images(n, !owned);

@@ -87,9 +87,15 @@ Lattice native_lattice(int width, int height);
 
 // kernels/raster_points.cl's axis classes of a points scene: maps of one column with identical cells
 // (the same range, cell count and edges), which SPLOM panels of one grid column or row share.
-// {nc, a representative map per class (nc), the class of each map}; {0} for lines, or over 16
-// classes or 64 panels (then points go panel by panel).
+// {nc, a representative map per class (nc), each class's cell offset (nc, 0 here), the class of each
+// map} (kernels/shared_types.h AT_CLASS_OF); {0} for lines, or over 16 classes or 64 panels (then
+// points go panel by panel).
 std::vector<at_int> axis_classes(const Scene& scene);
+// Sets the cell offsets of classes of more than AT_CELLS_SPAN cells (a zoomed axis) to the first of
+// their cells whose pixels lie in a width x height image, so that point_cells stores the cells in view
+// as shorts; whether every class's cells in view fit (at most AT_CELLS_SPAN of them). Offsets of
+// classes that fit whole stay 0.
+bool classes_cell_window(const Scene& scene, std::vector<at_int>& classes, int width, int height);
 // The classes' largest cell count, and whether every class passes one_step_exact (raster/layout.h).
 int classes_max_cells(const Scene& scene, const std::vector<at_int>& classes);
 bool classes_one_step(const Scene& scene, const std::vector<at_int>& classes);
@@ -167,6 +173,8 @@ class RasterPass {
   // Whether the last render_device drew with image rows as owners (RasterConfig::owned_rows), and
   // whether the last render_into drew them as 32-bit counts, widened on the host.
   bool last_owned() const { return last_owned_; }
+  // Whether the last render_device found its points' cells first (RasterConfig::point_cells).
+  bool last_by_cells() const { return last_by_cells_; }
   bool last_counted() const { return last_counted_; }
   std::size_t image_count() const { return owner_ == Owner::Atomic ? 1 : workers_; }
   // Bytes of U for a lattice of n pixels (its spare slots past them included).
@@ -184,7 +192,7 @@ class RasterPass {
   RasterConfig config_;
   Owner owner_;
   std::size_t workers_;
-  cl::Kernel points_, lines_, clear_, reduce_, bucket_, window_, segs_, cells_, cells_near_, raster_cells_, cells_categories_,
+  cl::Kernel points_, lines_, clear_, reduce_, bucket_, bucket_u_, window_, segs_, cells_, cells_near_, raster_cells_, cells_categories_,
       raster_owned_, raster_counts_;
   // render_device; where `counts` and the frame is one panel drawn by image-row owners, into 32-bit
   // counts of points instead of U (raster_cells_counts): then `counted` and the counts' buffer.
@@ -192,7 +200,9 @@ class RasterPass {
                                  float cat_code, const Progress& progress, bool counts, bool& counted);
   // Calls `use` with the n counts of the frame just drawn as counts (mapped), then unmaps them.
   void with_counts(std::size_t n, const std::function<void(const std::uint32_t*)>& use);
-  void upload_scene(const Scene& scene);
+  // The scene's arrays, and for a points scene drawn on a native width x height image its axis classes
+  // (cells_fit_: whether point_cells can take it).
+  void upload_scene(const Scene& scene, int width = 0, int height = 0);
   // render_entries' launches (onto_u: adding onto U as it is).
   void draw_entries(const cl::Buffer& entries, std::size_t begin, std::size_t end, int dx, int dy, int bias,
                     const Lattice& lat, bool onto_u);
@@ -205,10 +215,11 @@ class RasterPass {
   cl::Buffer images_, u_, counts_;
   std::size_t images_bytes_ = 0, u_bytes_ = 0, counts_bytes_ = 0;
   cl::Buffer maps_, edges_, items_, classes_, params_;
-  int nclasses_ = 0, class_cells_max_ = 0;   // the scene's axis classes and their largest cell count
+  int nclasses_ = 0;        // the scene's axis classes
+  bool cells_fit_ = false;  // their cells in view fit point_cells' shorts (classes_cell_window)
   bool classes_near_ = false;                // every class passes one_step_exact
   std::vector<float> margins_;               // each class's sure_margin
-  bool last_owned_ = false, last_counted_ = false;
+  bool last_owned_ = false, last_counted_ = false, last_by_cells_ = false;
   cl::Buffer cell_buf_;
   std::size_t cell_bytes_ = 0;
   void ensure_cells(std::size_t bytes);

@@ -1454,3 +1454,73 @@ TEST(LargeCoordinates, DeepZoomHoldsTheEdgesNearTheViewOnly) {
   EXPECT_GT(drawn, 1000u * AT_WEIGHT_ONE);
   EXPECT_EQ(count_diff(dev, raster_cpu(few, ps, native_lattice(400, 300))), 0u);
 }
+
+// A zoomed axis has more cells than point_cells' shorts hold: the cells in view are stored from the
+// first of them (classes_cell_window), so a zoomed scatter or SPLOM still goes cells first (it fell
+// back to drawing row by row on private images: flights-3m zoomed 100x took 82 ms a frame, 4.5 ms
+// after). Every frame equals the twin's, native and strided, panned to every side; a SPLOM whose
+// column is in view both as an x and as a y axis, at cells too far apart for one window, falls back.
+TEST(LargeCoordinates, ZoomedPointsGoCellsFirstFromTheFirstCellInView) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> wide(0.0f, 1000.0f), near(499.0f, 501.0f);
+  std::uniform_real_distribution<float> low(0.5f, 2.0f), high(998.0f, 999.5f);
+  std::vector<float> x, y, z;
+  for (int r = 0; r < 40000; ++r) {
+    const int kind = r % 4;   // 0, 1: near the middle, 2: anywhere, 3: where a SPLOM's panels meet
+    x.push_back(kind < 2 ? near(rng) : kind == 2 ? wide(rng) : high(rng));
+    y.push_back(kind < 2 ? near(rng) : kind == 2 ? wide(rng) : low(rng));
+    z.push_back(kind < 2 ? near(rng) : kind == 2 ? wide(rng) : high(rng));
+  }
+  for (auto* c : {&x, &y, &z}) c->push_back(0.0f), c->push_back(1000.0f);   // the ranges: 0..1000
+  const Table t = rows_table({x, y, z});
+  RasterPass pass(rt());
+  auto check = [&](const Scene& s, const Lattice& lat, bool cells, const std::string& what) {
+    const auto dev = pass.render(on_device(t), s, lat);
+    EXPECT_EQ(pass.last_by_cells(), cells) << what;
+    std::uint64_t drawn = 0;
+    for (std::uint64_t c : dev) drawn += c / AT_WEIGHT_ONE;
+    EXPECT_GT(drawn, 50u) << what;   // the comparison sees points
+    EXPECT_EQ(count_diff(dev, raster_cpu(t, s, lat)), 0u) << what;
+  };
+  PlotSpec spec;
+  spec.columns = {"c0", "c1"};
+  spec.width = 400;
+  spec.height = 300;
+  SceneBuilder sb(t, spec);
+  for (auto [dx, dy] : std::vector<std::pair<double, double>>{{0, 0}, {-150, 90}, {170, -120}, {-250, 190}}) {
+    Camera cam;
+    cam.zoom_about(200, 200, 150);   // 80000 x 60000 cells
+    cam.pan(dx, dy);
+    const Scene s = sb.build(cam);
+    ASSERT_GT(s.maps[0].ncells, 32767);
+    const std::string what = "scatter pan " + std::to_string(dx) + "," + std::to_string(dy);
+    check(s, native_lattice(400, 300), true, what);
+    check(s, frame_lattice(400, 300, {3, 2}, 1, 1), true, what + " strided");
+  }
+  // A SPLOM of three columns zoomed where its three panels meet: c1 in view as the upper-left panel's
+  // y axis and the lower-right one's x axis, at its low end both times, one window of cells for both
+  // (c0 and c2 at their high ends in two panels each).
+  PlotSpec splom;
+  splom.kind = PlotKind::Splom;
+  splom.columns = {"c0", "c1", "c2"};
+  splom.width = splom.height = 390;
+  splom.margin = 0;
+  SceneBuilder gb(t, splom);
+  Camera meet;
+  meet.zoom_about(400, 195, 195);
+  const Scene ms = gb.build(meet);
+  ASSERT_EQ(ms.panels.size(), 3u);
+  ASSERT_GT(ms.maps[ms.panels[2].xmap].ncells, 60000);
+  check(ms, native_lattice(390, 390), true, "splom");
+  // Two panels in view with one class's cells 40000 apart (a scene made by hand: no layout puts them
+  // so): too far apart for one window, drawn row by row.
+  Camera cam;
+  cam.zoom_about(200, 200, 150);
+  Scene apart = sb.build(cam);
+  AxisMap far = apart.maps[0];
+  far.pix0 += 40000;
+  apart.maps.push_back(far);
+  apart.maps.push_back(apart.maps[1]);
+  apart.panels.push_back({2, 3});
+  check(apart, native_lattice(400, 300), false, "cells 40000 apart");
+}
