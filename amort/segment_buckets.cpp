@@ -1,6 +1,8 @@
 #include "amort/segment_buckets.h"
 
+#include <climits>
 #include <cmath>
+#include <stdexcept>
 
 namespace amortile {
 
@@ -23,9 +25,17 @@ bool SegmentBuckets::build(const DeviceTable& table, const Scene& scene, const C
   valid_ = false;
   if (scene.primitive != Scene::Primitive::Lines || scene.size != 0.0f || scene.axes.size() < 2 || table.rows == 0)
     return false;
+  if (scene.view_table && table.columns != scene.view_table->columns.size())
+    throw std::logic_error("SegmentBuckets::build: the scene reads a view table; pass RasterPass::table_for");
   const std::size_t pairs = scene.axes.size() - 1;
   const std::size_t keys = pairs * kKspan;
   if (table.rows * pairs * 4 > std::min(rt_.max_alloc(), rt_.global_mem() / 4)) return false;
+  // The last build failed at this zoom, and the pan since leaves a vertex it found beyond the range.
+  if (failed_ && camera.zoom == failed_camera_.zoom && whole(camera.off_y - failed_camera_.off_y)) {
+    const double dy = camera.off_y - failed_camera_.off_y;
+    if (failed_hi_ + dy >= kBias || failed_lo_ + dy < -kBias) return false;
+  }
+  failed_ = false;
   try {
     rt_.queue().finish();
     auto up = [&](const void* data, std::size_t bytes) {
@@ -55,13 +65,24 @@ bool SegmentBuckets::build(const DeviceTable& table, const Scene& scene, const C
         if (c.rows) rt_.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(round_up(c.rows, 64)), cl::NDRange(64));
       }
     };
-    std::vector<std::uint32_t> counts(keys, 0), overflow(1, 0);
+    std::vector<std::uint32_t> counts(keys, 0);
+    std::vector<cl_int> beyond{0, INT_MIN, INT_MAX};   // kernels/raster_lines.cl seg_count
     cl::Buffer cbuf = rt_.buffer(CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, counts.size() * 4, counts.data());
-    cl::Buffer obuf = rt_.buffer(CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, 4, overflow.data());
+    cl::Buffer obuf = rt_.buffer(CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, beyond.size() * 4, beyond.data());
     over_rows(count_, cbuf, obuf);
+    ++count_passes_;
     rt_.queue().enqueueReadBuffer(cbuf, CL_TRUE, 0, counts.size() * 4, counts.data());
-    rt_.queue().enqueueReadBuffer(obuf, CL_TRUE, 0, 4, overflow.data());
-    if (overflow[0] != 0) return false;   // a vertex beyond the 16-bit entry range
+    rt_.queue().enqueueReadBuffer(obuf, CL_TRUE, 0, beyond.size() * 4, beyond.data());
+    if (beyond[0] != 0) {   // a vertex beyond the 16-bit entry range
+      // Remembered: a view zoomed in far has vertices beyond it at every pan, and trying again each
+      // frame read every row to fail again (flights-100k's PCP at 100x on 800x600, panning: 149-162
+      // -> 144-146 ms a frame, the rest being the frame drawn from the rows).
+      failed_ = true;
+      failed_camera_ = camera;
+      failed_hi_ = beyond[1];
+      failed_lo_ = beyond[2];
+      return false;
+    }
     // Cursors (each bucket's first entry) and the non-empty buckets with a sentinel.
     std::vector<std::uint32_t> cursors(keys);
     std::vector<cl_int2> groups;

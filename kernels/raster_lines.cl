@@ -496,13 +496,22 @@ __kernel void raster_lines(__global const float* table, __global const PcpAxis* 
     }                                                                                      \
   }
 
+// beyond[0]: the segments with a vertex beyond the entry range, beyond[1]: the highest vertex at or
+// above `bias`, beyond[2]: the lowest below -bias (SegmentBuckets::build: which pans cannot bring
+// them all in range).
 __kernel void seg_count(__global const float* table, __global const PcpAxis* axes, __global const float* edges,
                         __global const RasterParams* params, int bias, __global uint* counts,
-                        __global uint* overflow) {
+                        __global int* beyond) {
   const RasterParams p = params[0];
   AT_FOR_ROW_SEGMENTS({
-    if (y0 < -bias || y0 >= bias || y1 < -bias || y1 >= bias) atomic_inc(overflow);
-    else atomic_inc(&counts[k * AT_SEG_KSPAN + (y1 - y0) + AT_SEG_DMAX]);
+    const int lo = min(y0, y1), hi = max(y0, y1);
+    if (lo < -bias || hi >= bias) {
+      atomic_inc(beyond);
+      if (hi >= bias) atomic_max(beyond + 1, hi);
+      if (lo < -bias) atomic_min(beyond + 2, lo);
+    } else {
+      atomic_inc(&counts[k * AT_SEG_KSPAN + (y1 - y0) + AT_SEG_DMAX]);
+    }
   })
 }
 

@@ -8,6 +8,7 @@
 #include <chrono>
 #include <climits>
 #include <cmath>
+#include <map>
 #include <cstdio>
 #include <fstream>
 #include <random>
@@ -731,6 +732,94 @@ TEST(Amortizer, ScatterBinsDrawExactlyTheLatticeFrame) {
         }
       }
   }
+}
+
+// Zoomed far in (2000x at 197x131: 394000 x 262000 pixels), most points lie beyond the buckets'
+// 16-bit entry range. They are left out (a pan the buckets serve, under 16384 pixels, cannot bring
+// one into view) where the build failed, and every frame counted every row again to fail again.
+// The few beyond the bins, or in a class, are drawn straight into U. The frames of pans up to the
+// largest served equal the frames from the rows, binned and not, a = 3 and native.
+TEST(Amortizer, PointBucketsServeAViewZoomedFarIn) {
+  std::mt19937 rng(3);
+  std::normal_distribution<float> near(500.0f, 0.05f);
+  std::uniform_real_distribution<float> wide(0.0f, 1000.0f);
+  Table t;
+  t.rows = 20000;
+  t.columns = {Column{"distance", {}, {}}, Column{"delay", {}, {}}};
+  for (std::size_t r = 0; r < t.rows; ++r)
+    for (Column& c : t.columns) c.values.push_back(r < 2 ? 1000.0f * (float)r : r % 20 == 0 ? near(rng) : wide(rng));
+  Fixture f(t, spec_of("scatter", 197, 131, 1.0f));
+  PointBuckets binned(rt()), unbinned(rt());
+  unbinned.set_bin_margin(0);
+  Camera built;
+  built.zoom_about(2000, 98.5, 65.5);   // (500, 500)
+  const Scene scene = f.scenes.build(built);
+  for (PointBuckets* b : {&binned, &unbinned})
+    for (LevelShape shape : {LevelShape{3, 3}, LevelShape{1, 1}}) {
+      ASSERT_TRUE(b->build(f.dt, scene, built, shape));
+      EXPECT_LT(b->entries(), 20000u / 2);   // most are beyond the entry range
+      EXPECT_GT(b->entries(), 0u);
+      std::size_t seen = 0;
+      for (auto [dx, dy] : std::vector<std::pair<int, int>>{{0, 0}, {16383, 0}, {-16383, 9000}, {300, -16383}, {-5000, -7000}}) {
+        Camera cam = built;
+        cam.pan(dx, dy);
+        ASSERT_TRUE(b->serves(cam, shape));
+        const Scene panned = f.scenes.build(cam);
+        for (auto [px, py] : sampling_sequence(shape.ax, shape.ay)) {
+          const Lattice lat = frame_lattice(197, 131, shape, px, py);
+          const auto want = f.pass.render(f.dt, panned, lat);
+          std::vector<std::uint64_t> got(want.size());
+          rt().queue().enqueueReadBuffer(b->render(f.pass, cam, lat), CL_TRUE, 0, got.size() * 8, got.data());
+          EXPECT_EQ(count_diff(got, want), 0u) << (b == &binned ? "binned " : "") << shape.ax << " " << px << ","
+                                               << py << " pan " << dx << "," << dy;
+          for (std::uint64_t v : want) seen += v / AT_WEIGHT_ONE;
+        }
+      }
+      EXPECT_GT(seen, 100u);   // the comparisons see points
+      Camera far = built;
+      far.pan(16384, 0);
+      EXPECT_FALSE(b->serves(far, shape));
+    }
+}
+
+// Zoomed so far that a vertex lies beyond the entry range, a build fails; one at a pan that leaves
+// such a vertex beyond fails without reading the rows again (every frame of a zoomed PCP did), and
+// one at a pan that brings every vertex in range sorts them, and its frames are exact.
+TEST(Amortizer, SegmentBucketsRememberAViewTheyCannotHold) {
+  Fixture f(flights_rows(3000), spec_of("pcp", 211, 143, 0.0f));
+  SegmentBuckets buckets(rt());
+  Camera top;
+  top.zoom_about(400, 105, 0);   // the vertices lie 0 .. 54000 pixels down
+  // The table of each scene's view columns (Scene::view_table, where its view needs them).
+  auto table = [&](const Scene& s) -> const DeviceTable& { return f.pass.table_for(f.dt, s); };
+  const Scene ts = f.scenes.build(top);
+  EXPECT_FALSE(buckets.build(table(ts), ts, top));
+  EXPECT_EQ(buckets.count_passes(), 1u);
+  Camera near = top;
+  near.pan(0, -5000);   // up to 49000
+  const Scene ns = f.scenes.build(near);
+  EXPECT_FALSE(buckets.build(table(ns), ns, near));
+  EXPECT_EQ(buckets.count_passes(), 1u);
+  Camera fits = top;
+  fits.pan(0, -22000);   // -22000 .. 32000
+  const Scene scene = f.scenes.build(fits);
+  ASSERT_TRUE(buckets.build(table(scene), scene, fits));
+  EXPECT_EQ(buckets.count_passes(), 2u);
+  for (const Lattice& lat : {native_lattice(211, 143), frame_lattice(211, 143, {2, 2}, 1, 0)}) {
+    const auto want = f.pass.render(f.dt, scene, lat);   // from the rows (the twin walks 50000-pixel segments)
+    std::vector<std::uint64_t> got(want.size());
+    rt().queue().enqueueReadBuffer(buckets.render(f.pass, scene, fits, lat), CL_TRUE, 0, got.size() * 8, got.data());
+    EXPECT_EQ(count_diff(got, want), 0u);
+    std::uint64_t sum = 0;
+    for (std::uint64_t v : want) sum += v;
+    EXPECT_GT(sum, 0u);   // the comparison sees lines
+  }
+  // Another scene forgets the failure.
+  buckets.invalidate();
+  EXPECT_FALSE(buckets.build(table(ns), ns, near));
+  EXPECT_EQ(buckets.count_passes(), 3u);
+  // A scene of view columns with the builder's table is a caller's error, not a read past the table.
+  EXPECT_THROW(buckets.build(f.dt, scene, fits), std::logic_error);
 }
 
 TEST(Amortizer, SegmentBucketsDrawExactlyTheLatticeFrame) {
