@@ -411,11 +411,11 @@ Scene SceneBuilder::build(const Camera& cam) const {
     const auto [lo, hi] = ranges_[k];
     double origin = origins_[k];
     int column = cols_[k];
+    // The cells in view: pixel p + c (x), p + m - 1 - c (y, flipped) within [0, screen), from view0.
+    const long long screen = along_x ? spec.width : spec.height;
+    const long long view0 = flip ? (long long)p + m - screen : -(long long)p;
     if (!col.exact) {
-      const long long screen = along_x ? spec.width : spec.height;
-      // The cells in view: pixel p + c (x), p + m - 1 - c (y, flipped) within [0, screen).
-      long long c0 = flip ? (long long)p + m - screen : -(long long)p;
-      long long c1 = c0 + screen;
+      long long c0 = view0, c1 = view0 + screen;
       c0 = std::max(0LL, c0);
       c1 = std::min((long long)m, c1);
       if (c0 < c1) {
@@ -436,13 +436,11 @@ Scene SceneBuilder::build(const Camera& cam) const {
     // within a screen of the view, the window snapped to whole screens so that a pan keeps it (and
     // the scene's edges) for a screen's length. Cells further out are the float estimate, which
     // draws nothing there.
-    const long long screen = along_x ? spec.width : spec.height;
     int w0 = 0, w1 = m;
     if ((long long)m > kWindowScreens * screen) {
-      const long long c0 = flip ? (long long)p + m - screen : -(long long)p;   // the first cell in view
       auto floor_to = [&](long long v) { return (v >= 0 ? v / screen : -((-v + screen - 1) / screen)) * screen; };
-      const long long a = std::clamp(floor_to(c0 - screen), 0LL, (long long)m - 1);
-      const long long b = std::clamp(floor_to(c0 + 2 * screen) + screen, a + 1, (long long)m);
+      const long long a = std::clamp(floor_to(view0 - screen), 0LL, (long long)m - 1);
+      const long long b = std::clamp(floor_to(view0 + 2 * screen) + screen, a + 1, (long long)m);
       w0 = (int)a;
       w1 = (int)b;
     }
